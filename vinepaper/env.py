@@ -1,0 +1,306 @@
+"""Gymnasium and Stable-Baselines3 shells over the pure MDP functions of :mod:`vinepaper.mdp`.
+
+* :class:`VineyardNavEnv` — one robot, registered as ``vinepaper/VineyardNav-v0``.
+* :class:`VineyardVecEnv` — N robots stepped by one numpy call, an SB3 ``VecEnv`` with SB3's auto-reset;
+  robot ``i`` behaves step for step like a ``VineyardNavEnv`` reset with ``seed + i``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from . import mdp, paths
+from .mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
+from .terrain import WINDOW, PassabilityMap, load_aerial_map
+
+MAP_CHOICES = ("auto", "aerial", "synthetic")
+
+
+def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Task:
+    """The task episodes are drawn from.
+
+    :param map: ``"aerial"`` (the paper's five training routes on segments A and B of the aerial map; fails
+        if the map is not available), ``"synthetic"`` (two seeded synthetic vineyard segments), ``"auto"``
+        (aerial if a local copy exists, else synthetic with a warning), an aerial :class:`PassabilityMap`, or a
+        ready :class:`Task`.
+    :param seed: seed of the synthetic segments.
+    """
+    from .scenarios import synthetic_segments, training_segments
+
+    if isinstance(map, Task):
+        return map
+    if isinstance(map, PassabilityMap):
+        return Task(f"paper-training({map.source})", tuple(training_segments(map)))
+    if map not in MAP_CHOICES:
+        raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a Task")
+    if map == "auto":
+        local = paths.aerial_map_path()
+        if local is not None and local.exists():
+            map = "aerial"
+        else:
+            warnings.warn(
+                "aerial map not found (set $VINEPAPER_AERIAL_MAP or run vinepaper.terrain.fetch_aerial_map()); "
+                "using a synthetic vineyard",
+                stacklevel=2,
+            )
+            map = "synthetic"
+    if map == "aerial":
+        return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
+    return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
+
+
+def observation_space() -> spaces.Box:
+    """The 407-dimensional observation space (eq. 6): bounded where the quantity is bounded."""
+    low = np.zeros(OBS_DIM, dtype=np.float32)
+    high = np.ones(OBS_DIM, dtype=np.float32)
+    low[:4] = -1.0  # sin th, cos th, sin e, cos e
+    high[4] = np.inf  # d / d0 grows if the robot moves away from the goal
+    low[5] = -1.0  # v / 5 within the 5 m/s cap
+    low[6], high[6] = -np.inf, np.inf  # omega / 5 is not capped
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def action_space(params: MDPParams) -> spaces.Box:
+    lim = params.action_limit
+    return spaces.Box(-lim, lim, shape=(4,), dtype=np.float32)
+
+
+def _info(tr: mdp.Transition, i: int) -> dict[str, Any]:
+    terms = {k: float(tr.terms[k][i]) for k in REWARD_TERMS}
+    return {
+        "rewards": terms,
+        "t_diff": float(tr.terms["t_diff"][i]),
+        "v_safe": float(tr.terms["v_safe"][i]),
+        "distance": float(tr.terms["distance"][i]),
+        "end_reason": REASONS[int(tr.reason[i])],
+        "is_success": bool(tr.reason[i] == mdp.GOAL),
+    }
+
+
+class VineyardNavEnv(gym.Env):
+    """Torque-level navigation of the four-track vineyard robot on a passability map.
+
+    ## Description
+    The robot must reach a goal on a segment of a vineyard passability map by commanding its four track
+    torques (paper Sec. 3.2). Dynamics: :mod:`vinepaper.robot` (eqs. 1-3, arc integration, dt = 0.05 s).
+
+    ## Action Space
+    ``Box(-10, 10, (4,), float32)``
+
+    | index | action | unit |
+    |---|---|---|
+    | 0-3 | torque of the FL, FR, RL, RR motor, clipped to [-10, 10] (eq. 7) | N m |
+
+    ## Observation Space
+    ``Box(407,)`` float32 (eqs. 4-6)
+
+    | index | observation | unit |
+    |---|---|---|
+    | 0, 1 | sin, cos of the heading theta | - |
+    | 2, 3 | sin, cos of the heading error to the goal | - |
+    | 4 | goal distance / distance when the goal became active | - |
+    | 5 | v / 5 | (m/s) / (m/s) |
+    | 6 | omega / 5 | (rad/s) / (rad/s) |
+    | 7-406 | 20 x 20 passability window in the global frame, row-major, 1 = impassable | - |
+
+    ## Rewards
+    ``R = r_fin + r_progress + r_heading - r_speed`` (eqs. 8-13); each term is in ``info["rewards"]``.
+
+    ## Starting State
+    A segment uniformly, one of its routes uniformly, start and goal swapped with probability 0.5, heading
+    uniform in [-pi, pi), at rest.
+
+    ## Episode End
+    Terminated on reaching the goal (d < 0.3 m, +100), collision, leaving the map, entrapment, a non-finite
+    state, or the step limit (-500 each); ``info["end_reason"]`` names it. With
+    ``step_limit_is_failure=False`` the step limit truncates without the penalty.
+
+    ## Arguments
+    ``gym.make("vinepaper/VineyardNav-v0", map="auto", render_mode=None, params=None, **mdp_overrides)``;
+    ``map`` is ``"auto"``, ``"aerial"``, ``"synthetic"``, a :class:`PassabilityMap` or a :class:`Task`;
+    ``mdp_overrides`` are fields of :class:`vinepaper.mdp.MDPParams` (unknown names are rejected).
+
+    ## Version History
+    * v0: the paper's MDP.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, map: str | PassabilityMap | Task = "auto", *, render_mode: str | None = None,
+                 params: MDPParams | dict | None = None, task_seed: int = 0, **overrides) -> None:
+        from .config import from_dict
+
+        base = from_dict(MDPParams, params) if not isinstance(params, MDPParams) else params
+        if overrides:
+            base = from_dict(MDPParams, {**_shallow(base), **overrides})
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
+        self.params = base
+        self.task = make_task(map, seed=task_seed)
+        self.render_mode = render_mode
+        self.observation_space = observation_space()
+        self.action_space = action_space(base)
+        self.state: mdp.NavState | None = None
+        self._last_obs: np.ndarray | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        k, start, goal, theta = self.task.sample(self.np_random, self.params.resolution)
+        if "start" in options or "goal" in options or "map_id" in options:
+            k = int(options.get("map_id", k))
+            start = np.asarray(options.get("start", start), dtype=np.float64)
+            goal = np.asarray(options.get("goal", goal), dtype=np.float64)
+            theta = float(options.get("theta", theta))
+        elif "theta" in options:
+            theta = float(options["theta"])
+        self.state = mdp.reset_state([k], start[None], goal[None], [theta], self.params)
+        obs = mdp.observe(self.state, self.task.maps, self.params)[0]
+        self._last_obs = obs
+        return obs, {"segment": self.task.segments[k].name, "start": start.copy(), "goal": goal.copy()}
+
+    def step(self, action):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        tr = mdp.transition(self.state, np.asarray(action, dtype=np.float64)[None], self.task.maps, self.params)
+        self.state = tr.state
+        self._last_obs = tr.obs[0]
+        return tr.obs[0], float(tr.reward[0]), bool(tr.terminated[0]), bool(tr.truncated[0]), _info(tr, 0)
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.state is None:
+            return None
+        from .plotting import render_frame
+
+        s = self.state
+        return render_frame(self.task.segments[int(s.map_id[0])].map.grid, s.robot[0], s.goal[0])
+
+
+def _shallow(params: MDPParams) -> dict:
+    return {f: getattr(params, f) for f in MDPParams.__dataclass_fields__}
+
+
+class VineyardVecEnv(VecEnv):
+    """N robots in one batched environment, an SB3 ``VecEnv``.
+
+    Auto-resets as SB3 expects: a robot whose episode ended is reset at once; its last observation is in
+    ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` tells a truncation. Every
+    info also carries ``end_reason`` and ``is_success`` at episode end. The reward terms of the last step are
+    in :attr:`last_terms` (arrays), kept out of the per-robot dicts for speed.
+
+    :param num_envs: number of robots.
+    :param map: as for :func:`make_task`.
+    :param params: MDP parameters.
+    :param seed: robot ``i`` uses ``seed + i``, as SB3's ``VecEnv.seed``.
+    """
+
+    def __init__(self, num_envs: int, map: str | PassabilityMap | Task = "auto", *,
+                 params: MDPParams | dict | None = None, seed: int | None = None, task_seed: int = 0,
+                 render_mode: str | None = None) -> None:
+        from .config import from_dict
+
+        self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
+        self.task = make_task(map, seed=task_seed)
+        super().__init__(num_envs, observation_space(), action_space(self.params))
+        self.render_mode = render_mode
+        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        if seed is not None:
+            self.seed(seed)
+        self.state: mdp.NavState | None = None
+        self._actions: np.ndarray | None = None
+        self.last_terms: dict[str, np.ndarray] = {}
+        self.last_reason = np.zeros(num_envs, dtype=np.int64)
+
+    # -- SB3 VecEnv API --------------------------------------------------------------------------------
+    def _apply_seeds(self) -> None:
+        for i, s in enumerate(self._seeds):
+            if s is not None:
+                self._rngs[i] = seeding.np_random(s)[0]
+        self._reset_seeds()
+
+    def _draw(self, indices) -> mdp.NavState:
+        draws = [self.task.sample(self._rngs[i], self.params.resolution) for i in indices]
+        k = np.array([d[0] for d in draws])
+        start = np.array([d[1] for d in draws], dtype=np.float64)
+        goal = np.array([d[2] for d in draws], dtype=np.float64)
+        theta = np.array([d[3] for d in draws])
+        return mdp.reset_state(k, start, goal, theta, self.params)
+
+    def reset(self) -> np.ndarray:
+        self._apply_seeds()
+        self.state = self._draw(range(self.num_envs))
+        self._reset_options()
+        return mdp.observe(self.state, self.task.maps, self.params)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        tr = mdp.transition(self.state, self._actions, self.task.maps, self.params)
+        done = tr.terminated | tr.truncated
+        obs = tr.obs
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        state = tr.state
+        if done.any():
+            idx = np.flatnonzero(done)
+            fresh = self._draw(idx)
+            full = _scatter(state, fresh, idx)
+            state = mdp.merge(state, full, done)
+            obs = obs.copy()
+            obs[idx] = mdp.observe(fresh, self.task.maps, self.params)
+            for j, i in enumerate(idx):
+                infos[i] = {
+                    "terminal_observation": tr.obs[i],
+                    "TimeLimit.truncated": bool(tr.truncated[i] and not tr.terminated[i]),
+                    "end_reason": REASONS[int(tr.reason[i])],
+                    "is_success": bool(tr.reason[i] == mdp.GOAL),
+                }
+                del j
+        self.state = state
+        self.last_terms = tr.terms
+        self.last_reason = tr.reason
+        return obs, tr.reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        from .plotting import render_frame
+
+        s = self.state
+        return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
+                for i in range(self.num_envs)]
+
+
+def _scatter(like: mdp.NavState, rows: mdp.NavState, idx: np.ndarray) -> mdp.NavState:
+    """A full-size NavState with ``rows`` at ``idx`` (other rows copied from ``like``)."""
+    out = {}
+    for name in mdp.NavState.__dataclass_fields__:
+        a = getattr(like, name).copy()
+        a[idx] = getattr(rows, name)
+        out[name] = a
+    return mdp.NavState(**out)
+
+
+assert WINDOW == 20

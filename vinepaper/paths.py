@@ -1,0 +1,29 @@
+"""Every place vinepaper reads or writes, in one module (data, build, figures, runs)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "data"
+FIGURES = ROOT / "figures"
+BUILD = ROOT / "build"
+NOTEBOOKS = ROOT / "notebooks"
+RUNS = ROOT / "runs"
+
+#: Environment variable naming a local copy of the aerial passability map.
+AERIAL_MAP_ENV = "VINEPAPER_AERIAL_MAP"
+#: Where ``fetch_aerial_map`` keeps its download.
+AERIAL_MAP_CACHE = DATA / "vineyard_passability.jpg"
+
+
+def aerial_map_path() -> Path | None:
+    """The local aerial map named by ``$VINEPAPER_AERIAL_MAP`` or already downloaded into ``data/``, else None.
+
+    This never downloads; see :func:`vinepaper.terrain.fetch_aerial_map` for that.
+    """
+    env = os.environ.get(AERIAL_MAP_ENV)
+    if env:
+        return Path(env).expanduser()
+    return AERIAL_MAP_CACHE if AERIAL_MAP_CACHE.exists() else None

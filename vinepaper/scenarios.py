@@ -1,0 +1,158 @@
+"""The paper's training segments and routes and the two test scenarios, stored as data in
+``data/scenarios.json``, loaded and validated here.
+
+A waypoint or route end must lie on its segment, on a cell below 1.0, and out of collision (fewer than five
+impassable cells in its 5 x 5 hitbox); otherwise :class:`ScenarioError` names it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import paths
+from .terrain import RESOLUTION, PassabilityMap, hitbox
+
+SCENARIO_FILE = paths.DATA / "scenarios.json"
+COLLISION_CELLS = 5  # hitbox cells at 1.0 that make a collision (facts.md)
+
+
+class ScenarioError(ValueError):
+    """A scenario file or one of its waypoints is invalid."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A segment of a map with its routes.
+
+    :param name: e.g. ``"A"`` or ``"test1"``.
+    :param map: the segment's passability grid (outside the corner polygon = 1).
+    :param corners: ``(4, 2)`` 1-based inclusive [row, col] corners in the parent map (None for a whole map).
+    :param routes: ``(k, 2, 2)`` start and goal cells (0-based row, col) of each route.
+    """
+
+    name: str
+    map: PassabilityMap
+    corners: np.ndarray | None
+    routes: np.ndarray
+
+    @property
+    def routes_m(self) -> np.ndarray:
+        """``(k, 2, 2)`` routes in world metres."""
+        return self.routes.astype(np.float64) * self.map.resolution
+
+
+@dataclass(frozen=True)
+class TestScenario:
+    """A held-out scenario: a segment and the waypoints to visit in order.
+
+    :param waypoints: ``(n, 2)`` 0-based (row, col) cells.
+    :param straight_line_m: [m] the paper's straight-line reference length.
+    """
+
+    name: str
+    map: PassabilityMap
+    corners: np.ndarray | None
+    waypoints: np.ndarray
+    straight_line_m: float
+    choice: str = ""
+
+    @property
+    def waypoints_m(self) -> np.ndarray:
+        return self.waypoints.astype(np.float64) * self.map.resolution
+
+
+def check_cell(grid: np.ndarray, cell, what: str) -> None:
+    """Raise :class:`ScenarioError` naming ``what`` if ``cell`` is off the grid, impassable or in collision."""
+    r, c = int(cell[0]), int(cell[1])
+    rows, cols = grid.shape
+    if not (0 <= r < rows and 0 <= c < cols):
+        raise ScenarioError(f"{what} cell {(r, c)} lies off its {rows} x {cols} segment")
+    if grid[r, c] >= 1.0:
+        raise ScenarioError(f"{what} cell {(r, c)} is impassable (value 1.0); move it onto free ground")
+    n_ones = int((hitbox(grid, r * RESOLUTION, c * RESOLUTION) >= 1.0).sum())
+    if n_ones >= COLLISION_CELLS:
+        raise ScenarioError(
+            f"{what} cell {(r, c)} is in collision: {n_ones} of its 25 hitbox cells are impassable "
+            f"(>= {COLLISION_CELLS}); move it or choose another crop"
+        )
+
+
+def _cells(value, what: str) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.ndim < 1 or arr.shape[-1] != 2 or not np.issubdtype(arr.dtype, np.integer):
+        raise ScenarioError(f"{what}: expected integer (row, col) cells, got {value!r}")
+    return arr.astype(np.int64)
+
+
+def load_spec(path: str | Path = SCENARIO_FILE) -> dict:
+    """The raw scenario specification (JSON), checked for its top-level keys."""
+    try:
+        spec = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from exc
+    missing = {"training_segments", "test_scenarios"} - set(spec)
+    if missing:
+        raise ScenarioError(f"{path}: missing {sorted(missing)}")
+    return spec
+
+
+def training_segments(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[Segment]:
+    """The paper's training segments A and B cut from ``aerial``, with their routes, validated."""
+    out = []
+    for name, entry in load_spec(path)["training_segments"].items():
+        seg_map = aerial.segment(entry["corners"], name=name)
+        routes = _cells(entry["routes"], f"segment {name} routes").reshape(-1, 2, 2)
+        for k, (a, b) in enumerate(routes):
+            check_cell(seg_map.grid, a, f"segment {name} route {k} start")
+            check_cell(seg_map.grid, b, f"segment {name} route {k} goal")
+        out.append(Segment(name, seg_map, np.asarray(entry["corners"]), routes))
+    return out
+
+
+def test_scenarios(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[TestScenario]:
+    """The two held-out test scenarios cut from ``aerial``, validated."""
+    out = []
+    for name, entry in load_spec(path)["test_scenarios"].items():
+        seg_map = aerial.segment(entry["corners"], name=f"test{name}")
+        wps = _cells(entry["waypoints"], f"scenario {name} waypoints")
+        for k, w in enumerate(wps):
+            check_cell(seg_map.grid, w, f"scenario {name} waypoint {k}")
+        out.append(TestScenario(name, seg_map, np.asarray(entry["corners"]), wps,
+                                float(entry["straight_line_m"]), entry.get("choice", "")))
+    return out
+
+
+def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_routes: int = 3,
+                       min_length_m: float = 6.0) -> list[Segment]:
+    """Training segments on synthetic vineyards: each with ``n_routes`` routes along free inter-row lanes.
+
+    Starts and goals are drawn (seeded) among cells whose whole hitbox is free of impassable cells, with the
+    goal at least ``min_length_m`` away; used when the aerial map is not available and for extra training maps.
+    """
+    from .terrain import synthetic_vineyard
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n_segments):
+        seg_map = synthetic_vineyard(shape, seed=int(rng.integers(2**31)), angle_deg=float(rng.choice([0, 90])))
+        grid = seg_map.grid
+        # free cells: no impassable cell within the 5 x 5 hitbox, and low passability around
+        from scipy.ndimage import maximum_filter
+
+        free = np.argwhere(maximum_filter(grid, size=7, mode="constant", cval=1.0) < 0.6)
+        if len(free) < 2:
+            raise ScenarioError(f"synthetic segment {k}: no free cells for routes; change the seed")
+        routes = []
+        for _ in range(200 * n_routes):
+            a, b = free[rng.integers(len(free), size=2)]
+            if np.hypot(*(a - b)) * seg_map.resolution >= min_length_m:
+                routes.append((a, b))
+            if len(routes) == n_routes:
+                break
+        seg = Segment(f"syn{k}", seg_map, None, np.asarray(routes, dtype=np.int64).reshape(-1, 2, 2))
+        out.append(seg)
+    return out

@@ -1,0 +1,498 @@
+"""The passability map: loading, cutting segments, fetching the paper's aerial map, synthetic vineyards, and the
+robot's local window and hitbox.
+
+Conventions (facts.md, "Map and frames")
+----------------------------------------
+* A passability grid holds values in ``[0, 1]``; 1.0 (white) is impassable, 0 (black) free. The aerial map
+  is 8-bit, so its values are ``k / 255``.
+* Cells are 0-based ``(row, col)``; the world frame is ``x = row * res``, ``y = col * res`` with
+  ``res = 0.1`` m. A point reads its nearest cell ``(round(x / res), round(y / res))`` (halves round up);
+  anything off the map reads 1.0.
+* The local window is 20 x 20 cells in the global frame (not rotated with the heading): index ``[i, j]`` is
+  the cell at ``(x + (i - 10) res, y + (j - 10) res)``, so the robot sits at ``[10, 10]``. The hitbox is the
+  5 x 5 block centred on the robot's cell, window ``[8:13, 8:13]``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import paths
+
+RESOLUTION = 0.1  # [m] per cell (Sec. 4, facts.md)
+WINDOW = 20  # [cells] side of the local window (eq. 4)
+WINDOW_CENTER = 10  # window index of the robot's cell
+HITBOX = 5  # [cells] side of the contact hitbox (eq. 13)
+#: MATLAB rgb2gray weights, as facts.md gives them.
+GRAY_WEIGHTS = (0.2989, 0.5870, 0.1140)
+
+#: The paper's aerial map in the authors' public repository at a pinned commit (facts.md).
+AERIAL_MAP_COMMIT = "3eb9925026bf11d6c6be4a71158016930e23396a"
+AERIAL_MAP_URL = f"https://raw.githubusercontent.com/XVendelin/diplomovka/{AERIAL_MAP_COMMIT}/image.jpg"
+AERIAL_MAP_SHA256 = "f303e4a8987db6daa431c90651d25f6133206611b2f59593d761fbee161cf8de"
+AERIAL_MAP_SHAPE = (882, 1600)
+
+
+class MapError(ValueError):
+    """A passability map could not be read or is not a valid grid of values in [0, 1]."""
+
+
+class AerialMapUnavailable(RuntimeError):
+    """The aerial map is neither available locally nor downloadable."""
+
+
+@dataclass(frozen=True, eq=False)
+class PassabilityMap:
+    """A passability grid and where it came from.
+
+    :param grid: ``(rows, cols)`` float32 values in [0, 1], read-only; 1.0 is impassable.
+    :param resolution: [m] cell size.
+    :param source: a human-readable origin (file name, ``synthetic(seed=...)``, ``segment of ...``).
+    :param offset: ``(row, col)`` of this grid's cell (0, 0) in the map it was cut from (0-based).
+    """
+
+    grid: np.ndarray
+    resolution: float = RESOLUTION
+    source: str = ""
+    offset: tuple[int, int] = (0, 0)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        grid = validate_grid(self.grid, what=self.source or "passability grid")
+        grid.setflags(write=False)
+        object.__setattr__(self, "grid", grid)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.grid.shape  # type: ignore[return-value]
+
+    @property
+    def extent_m(self) -> tuple[float, float]:
+        """[m] size along x (rows) and y (columns)."""
+        return self.shape[0] * self.resolution, self.shape[1] * self.resolution
+
+    def segment(self, corners, name: str = "") -> PassabilityMap:
+        """Cut a segment by four 1-based inclusive ``[row, col]`` corners (see :func:`cut_segment`)."""
+        grid, (r0, c0) = cut_segment(self.grid, corners)
+        label = f"segment {name} of {self.source}" if name else f"segment of {self.source}"
+        return PassabilityMap(grid, self.resolution, label, (self.offset[0] + r0, self.offset[1] + c0))
+
+    def __repr__(self) -> str:
+        return f"PassabilityMap(shape={self.shape}, resolution={self.resolution}, source={self.source!r})"
+
+
+def validate_grid(grid, *, what: str = "passability grid") -> np.ndarray:
+    """Check ``grid`` is a non-empty 2-D finite array in [0, 1]; return it as float32 (a copy)."""
+    arr = np.asarray(grid)
+    if arr.dtype == np.uint8:
+        arr = arr / np.float32(255.0)
+    if arr.ndim != 2 or arr.size == 0:
+        raise MapError(f"{what}: expected a non-empty 2-D grid, got shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
+        raise MapError(f"{what}: expected real numbers, got dtype {arr.dtype}")
+    arr = np.array(arr, dtype=np.float32)
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise MapError(
+            f"{what}: {int((~np.isfinite(arr)).sum())} non-finite values (NaN or inf), first at cell "
+            f"{tuple(int(i) for i in bad)}; a passability grid must be finite"
+        )
+    lo, hi = float(arr.min()), float(arr.max())
+    if lo < 0.0 or hi > 1.0:
+        raise MapError(
+            f"{what}: values must lie in [0, 1] (1 = impassable), found [{lo:g}, {hi:g}]; "
+            "divide 8-bit images by 255"
+        )
+    return arr
+
+
+def rgb_to_passability(rgb: np.ndarray) -> np.ndarray:
+    """MATLAB-style ``rgb2gray`` rounded to 8 bits, divided by 255: ``(H, W, 3) uint8 -> (H, W) float32``."""
+    rgb = np.asarray(rgb, dtype=np.float64)
+    w = np.asarray(GRAY_WEIGHTS)
+    gray = np.clip(np.floor(rgb[..., :3] @ w + 0.5), 0, 255)
+    return (gray / 255.0).astype(np.float32)
+
+
+def load_passability(path: str | os.PathLike) -> PassabilityMap:
+    """Load a passability grid from an image (JPEG, PNG, ...) or a ``.npy`` array.
+
+    Colour images are converted with MATLAB's grayscale weights and rounded to 8 bits; grayscale images are
+    taken as they are; 8-bit values are divided by 255. A ``.npy`` file holds a 2-D array, either ``uint8``
+    or floats in [0, 1].
+
+    :raises FileNotFoundError: when ``path`` does not exist.
+    :raises MapError: on an empty, corrupt or non-image file, NaNs, or values outside [0, 1].
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"passability map {str(path)!r} does not exist. For the paper's aerial map call "
+            f"vinepaper.terrain.fetch_aerial_map() or set ${paths.AERIAL_MAP_ENV} to a local copy."
+        )
+    if path.stat().st_size == 0:
+        raise MapError(f"{path}: the file is empty; expected an image (PNG/JPEG) or a .npy passability grid")
+    if path.suffix.lower() == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except Exception as exc:  # numpy raises ValueError/OSError/EOFError for corrupt files
+            raise MapError(f"{path}: not a readable .npy array ({exc})") from exc
+        return PassabilityMap(validate_grid(arr, what=str(path)), source=path.name)
+
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("L", "I;16", "I", "F", "1", "LA"):
+                if im.mode == "1":
+                    im = im.convert("L")
+                arr = np.asarray(im.convert("L") if im.mode == "LA" else im)
+                if arr.dtype == np.uint8:
+                    grid = arr / np.float32(255.0)
+                elif arr.dtype == np.uint16 or im.mode == "I;16":
+                    grid = arr / np.float32(65535.0)
+                else:
+                    grid = arr.astype(np.float32)
+            else:
+                grid = rgb_to_passability(np.asarray(im.convert("RGB")))
+    except UnidentifiedImageError as exc:
+        raise MapError(
+            f"{path}: not an image file PIL can read; expected a PNG/JPEG or a .npy passability grid"
+        ) from exc
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise MapError(f"{path}: the image is corrupt or truncated ({exc})") from exc
+    return PassabilityMap(validate_grid(grid, what=str(path)), source=path.name)
+
+
+# --------------------------------------------------------------------------------------------------------
+# Segments
+# --------------------------------------------------------------------------------------------------------
+
+
+def polygon_mask(shape: tuple[int, int], vertices: np.ndarray) -> np.ndarray:
+    """Cells of a ``shape`` grid whose centres lie inside or on the polygon ``vertices`` ``(k, 2)`` (row, col).
+
+    Even-odd crossing test plus an on-edge test, vectorised over cells.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    rr, cc = np.mgrid[0 : shape[0], 0 : shape[1]]
+    r, c = rr.astype(np.float64)[..., None], cc.astype(np.float64)[..., None]
+    a, b = vertices, np.roll(vertices, -1, axis=0)
+    ar, ac, br, bc = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    crosses = (ar > r) != (br > r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c_at = ac + (r - ar) * (bc - ac) / (br - ar)
+    inside = (np.count_nonzero(crosses & (c < c_at), axis=-1) % 2) == 1
+    # on an edge: collinear and within the segment's bounding box
+    cross = (br - ar) * (c - ac) - (bc - ac) * (r - ar)
+    within = (
+        (np.minimum(ar, br) - 1e-9 <= r)
+        & (r <= np.maximum(ar, br) + 1e-9)
+        & (np.minimum(ac, bc) - 1e-9 <= c)
+        & (c <= np.maximum(ac, bc) + 1e-9)
+    )
+    on_edge = ((np.abs(cross) < 1e-9) & within).any(axis=-1)
+    return inside | on_edge
+
+
+def cut_segment(grid: np.ndarray, corners) -> tuple[np.ndarray, tuple[int, int]]:
+    """Cut a segment by four ``[row, col]`` corners (1-based, inclusive, as in the authors' code).
+
+    The grid is cropped to the corners' bounding box and every cell outside the polygon is set to 1.
+
+    :return: ``(segment, (row0, col0))``, the 0-based offset of the segment's cell (0, 0) in ``grid``.
+    :raises MapError: when the corners are not four (row, col) pairs inside the grid.
+    """
+    corners = np.asarray(corners)
+    if corners.shape != (4, 2) or not np.issubdtype(corners.dtype, np.integer):
+        raise MapError(f"segment corners must be four integer [row, col] pairs (1-based), got {corners.tolist()}")
+    grid = np.asarray(grid)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    if (lo < 1).any() or hi[0] > grid.shape[0] or hi[1] > grid.shape[1]:
+        raise MapError(
+            f"segment corners {corners.tolist()} reach outside the {grid.shape[0]} x {grid.shape[1]} map "
+            "(corners are 1-based)"
+        )
+    r0, c0 = int(lo[0]) - 1, int(lo[1]) - 1
+    crop = np.array(grid[r0 : int(hi[0]), c0 : int(hi[1])], dtype=np.float32)
+    mask = polygon_mask(crop.shape, corners - 1 - np.array([r0, c0]))
+    crop[~mask] = 1.0
+    return crop, (r0, c0)
+
+
+# --------------------------------------------------------------------------------------------------------
+# The aerial map
+# --------------------------------------------------------------------------------------------------------
+
+
+def sha256_of(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def fetch_aerial_map(
+    path: str | os.PathLike | None = None,
+    *,
+    url: str = AERIAL_MAP_URL,
+    sha256: str = AERIAL_MAP_SHA256,
+    cache: str | os.PathLike = paths.AERIAL_MAP_CACHE,
+    timeout: float = 15.0,
+) -> Path:
+    """The path of a verified local copy of the paper's aerial map, downloading it once if needed.
+
+    Looks in order at ``path``, ``$VINEPAPER_AERIAL_MAP`` and ``cache`` (``data/vineyard_passability.jpg``);
+    otherwise downloads ``url`` (the authors' repository at a pinned commit) into ``cache`` with pooch, checking
+    the sha256.
+
+    :raises AerialMapUnavailable: when no local copy exists and the download fails (offline, say); the message
+        says where to put the file.
+    :raises MapError: when a local copy's sha256 does not match.
+    """
+    import pooch
+
+    candidates = [Path(p) for p in (path, os.environ.get(paths.AERIAL_MAP_ENV), cache) if p]
+    for cand in candidates[:-1]:
+        if not cand.exists():
+            raise AerialMapUnavailable(f"aerial map {str(cand)!r} does not exist")
+    for cand in candidates:
+        if cand.exists():
+            digest = sha256_of(cand)
+            if digest != sha256:
+                raise MapError(
+                    f"{cand}: sha256 {digest} does not match the paper's aerial map ({sha256}); "
+                    "delete it and fetch again, or point to the right file"
+                )
+            return cand
+    cache = Path(cache)
+    try:
+        fetched = pooch.retrieve(
+            url,
+            known_hash=f"sha256:{sha256}",
+            fname=cache.name,
+            path=cache.parent,
+            downloader=pooch.HTTPDownloader(timeout=timeout, progressbar=False),
+        )
+    except ValueError as exc:  # pooch: hash mismatch
+        raise MapError(f"downloaded aerial map failed its sha256 check: {exc}") from exc
+    except Exception as exc:  # requests: connection refused, DNS failure, timeout, HTTP errors
+        raise AerialMapUnavailable(
+            f"could not download the aerial map from {url} ({type(exc).__name__}: {exc}).\n"
+            f"Offline? Copy the file (sha256 {sha256}) to {cache}, or set ${paths.AERIAL_MAP_ENV} "
+            "(or pass path=...) to a local copy. Without it, vinepaper runs on a synthetic vineyard."
+        ) from exc
+    return Path(fetched)
+
+
+def load_aerial_map(path: str | os.PathLike | None = None) -> PassabilityMap:
+    """Load the paper's 1600 x 882 aerial map (see :func:`fetch_aerial_map` for where it is looked for)."""
+    return load_passability(fetch_aerial_map(path))
+
+
+def default_map(prefer: str = "auto", seed: int = 0) -> PassabilityMap:
+    """The map notebooks run on: ``"aerial"``, ``"synthetic"``, or ``"auto"`` (aerial if it is available
+    locally, else a synthetic vineyard the size of the aerial map). Never downloads in ``"auto"`` mode."""
+    if prefer not in ("auto", "aerial", "synthetic"):
+        raise ValueError(f"unknown map {prefer!r}: use 'auto', 'aerial' or 'synthetic'")
+    if prefer == "aerial":
+        return load_aerial_map()
+    if prefer == "auto":
+        local = paths.aerial_map_path()
+        if local is not None and local.exists():
+            return load_aerial_map(local)
+    return synthetic_vineyard(AERIAL_MAP_SHAPE, seed=seed)
+
+
+# --------------------------------------------------------------------------------------------------------
+# Synthetic vineyards
+# --------------------------------------------------------------------------------------------------------
+
+
+def synthetic_vineyard(
+    shape: tuple[int, int] = (121, 121),
+    *,
+    seed: int = 0,
+    row_spacing: float = 2.2,
+    row_width: float = 0.5,
+    angle_deg: float = 0.0,
+    gap_fraction: float = 0.06,
+    gap_length: float = 1.2,
+    headland: float = 1.5,
+    n_trees: int | None = None,
+    tree_radius: tuple[float, float] = (0.6, 1.5),
+    texture: float = 0.18,
+    resolution: float = RESOLUTION,
+) -> PassabilityMap:
+    """A seeded vineyard-like passability map.
+
+    Parallel vine rows (impassable cores with a soft margin) at ``row_spacing`` metres, rotated by ``angle_deg``
+    (0: rows run along the columns, i.e. horizontally in an image), broken by random gaps; free headlands at both
+    ends of the rows; trees and bushes as round blobs; smooth ground texture in between. Values are quantised to
+    8 bits like the aerial map, so impassable cells are exactly 1.0.
+
+    :param shape: ``(rows, cols)`` in cells.
+    :param seed: the only source of randomness.
+    :param row_spacing: [m] distance between vine-row centres.
+    :param row_width: [m] width of the impassable vine core.
+    :param angle_deg: [deg] rotation of the rows.
+    :param gap_fraction: expected share of a row's length that is gaps.
+    :param gap_length: [m] mean length of one gap.
+    :param headland: [m] free strip at each end of the rows.
+    :param n_trees: number of blobs (default: one per 60 m^2).
+    :param tree_radius: [m] range of blob radii.
+    :param texture: peak passability of the ground texture.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(seed)
+    rows, cols = shape
+    res = resolution
+    rr, cc = np.mgrid[0:rows, 0:cols].astype(np.float64) * res
+    a = np.deg2rad(angle_deg)
+    # across-row coordinate u and along-row coordinate w
+    u = rr * np.cos(a) - cc * np.sin(a)
+    w = rr * np.sin(a) + cc * np.cos(a)
+    phase = rng.uniform(0, row_spacing)
+    row_index = np.floor((u - phase) / row_spacing + 0.5)
+    dist = np.abs(u - phase - row_index * row_spacing)
+
+    # ground texture: smooth noise in [0, texture]
+    noise = gaussian_filter(rng.standard_normal(shape), sigma=6.0 / (res * 10))
+    noise = (noise - noise.min()) / max(np.ptp(noise), 1e-12)
+    grid = texture * noise ** 1.5
+
+    # vine rows with random gaps; headlands at both ends of the rows
+    w_lo, w_hi = w.min() + headland, w.max() - headland
+    vine = np.clip(1.0 - (dist - row_width / 2) / 0.25, 0.0, 1.0)
+    vine = np.where(dist <= row_width / 2, 1.0, vine * 0.8)
+    keep = (w >= w_lo) & (w <= w_hi)
+    n_rows = int(row_index.max() - row_index.min()) + 1
+    row_len = max(w_hi - w_lo, res)
+    for k in range(int(row_index.min()), int(row_index.max()) + 1):
+        n_gaps = rng.poisson(gap_fraction * row_len / max(gap_length, res))
+        on_row = row_index == k
+        for _ in range(n_gaps):
+            centre = rng.uniform(w_lo, w_hi)
+            half = rng.uniform(0.5, 1.5) * gap_length / 2
+            keep &= ~(on_row & (np.abs(w - centre) < half))
+    del n_rows
+    grid = np.maximum(grid, np.where(keep, vine, 0.0))
+
+    # trees and bushes
+    area = rows * cols * res * res
+    n = int(round(area / 60.0)) if n_trees is None else n_trees
+    for _ in range(n):
+        cr, cc0 = rng.uniform(0, rows * res), rng.uniform(0, cols * res)
+        radius = rng.uniform(*tree_radius)
+        d = np.hypot(rr - cr, cc - cc0)
+        blob = np.clip((radius - d) / (0.3 * radius) + 1.0, 0.0, 1.0)  # 1 inside r*0.7, soft rim
+        grid = np.maximum(grid, np.where(d <= 0.7 * radius, 1.0, blob * 0.9))
+
+    grid = np.floor(np.clip(grid, 0, 1) * 255 + 0.5) / 255.0
+    return PassabilityMap(grid.astype(np.float32), res, f"synthetic_vineyard(seed={seed})",
+                          meta={"row_spacing": row_spacing, "angle_deg": angle_deg})
+
+
+# --------------------------------------------------------------------------------------------------------
+# Local window and hitbox
+# --------------------------------------------------------------------------------------------------------
+
+
+def world_to_cell(x, y, resolution: float = RESOLUTION) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest cell ``(row, col)`` of world points, halves rounding up: ``floor(x / res + 0.5)``."""
+    row = np.floor(np.asarray(x, dtype=np.float64) / resolution + 0.5).astype(np.int64)
+    col = np.floor(np.asarray(y, dtype=np.float64) / resolution + 0.5).astype(np.int64)
+    return row, col
+
+
+class MapStack:
+    """Several grids padded into one array so that many robots' windows are gathered by one numpy call.
+
+    Each grid is surrounded by ``PAD`` cells of 1.0 (and smaller grids are filled up to the largest one with
+    1.0), so a window of any robot, on or off its map, is a contiguous 20 x 20 block of the stack: robots
+    farther off the map than the window reaches are clamped to a block that lies wholly in the padding, which
+    reads 1.0 everywhere, as the true window would.
+
+    :param grids: 2-D arrays or :class:`PassabilityMap` objects.
+    """
+
+    PAD = WINDOW  # >= 20 cells keeps every clamped window inside the padding
+
+    def __init__(self, grids) -> None:
+        arrays = [np.asarray(g.grid if isinstance(g, PassabilityMap) else g, dtype=np.float32) for g in grids]
+        if not arrays:
+            raise ValueError("MapStack needs at least one grid")
+        self.shapes = np.array([a.shape for a in arrays], dtype=np.int64)  # (M, 2)
+        h, w = self.shapes.max(axis=0)
+        p = self.PAD
+        stack = np.ones((len(arrays), h + 2 * p, w + 2 * p), dtype=np.float32)
+        for k, a in enumerate(arrays):
+            stack[k, p : p + a.shape[0], p : p + a.shape[1]] = a
+        stack.setflags(write=False)
+        self.stack = stack
+        self._windows = np.lib.stride_tricks.sliding_window_view(stack, (WINDOW, WINDOW), axis=(1, 2))
+        self._lo = -WINDOW_CENTER
+        self._hi = self.shapes + WINDOW_CENTER  # (M, 2)
+
+    def __len__(self) -> int:
+        return len(self.shapes)
+
+    def on_map(self, map_id: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+        """Whether cell ``(row, col)`` lies on grid ``map_id``."""
+        shp = self.shapes[map_id]
+        return (row >= 0) & (col >= 0) & (row < shp[..., 0]) & (col < shp[..., 1])
+
+    def cell_windows(self, map_id: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+        """``(N, 20, 20)`` windows centred (at index 10) on cells ``(row, col)`` of grids ``map_id`` ``(N,)``."""
+        hi = self._hi[map_id]
+        r = np.minimum(np.maximum(row, self._lo), hi[..., 0])
+        c = np.minimum(np.maximum(col, self._lo), hi[..., 1])
+        off = self.PAD - WINDOW_CENTER
+        return self._windows[map_id, r + off, c + off]
+
+    def windows(self, map_id, x, y, resolution: float = RESOLUTION) -> np.ndarray:
+        """``(..., 20, 20)`` local windows of robots at world ``(x, y)`` [m] on grids ``map_id``."""
+        row, col = world_to_cell(x, y, resolution)
+        map_id, row, col = np.broadcast_arrays(np.asarray(map_id, dtype=np.int64), row, col)
+        shape = row.shape
+        out = self.cell_windows(map_id.ravel(), row.ravel(), col.ravel())
+        return out.reshape(shape + (WINDOW, WINDOW))
+
+    def values(self, map_id, row, col) -> np.ndarray:
+        """Grid values at cells (off-map = 1.0)."""
+        map_id, row, col = np.broadcast_arrays(np.asarray(map_id), np.asarray(row), np.asarray(col))
+        p = self.PAD
+        r = np.clip(row, -p, self.stack.shape[1] - p - 1) + p
+        c = np.clip(col, -p, self.stack.shape[2] - p - 1) + p
+        return self.stack[map_id, r, c]
+
+
+def local_window(grid, x, y, resolution: float = RESOLUTION) -> np.ndarray:
+    """The robot's 20 x 20 local window, batched over ``x`` and ``y``.
+
+    :param grid: a 2-D passability grid or :class:`PassabilityMap`.
+    :param x: [m] robot position(s) along the rows; any shape, broadcast with ``y``.
+    :param y: [m] robot position(s) along the columns.
+    :return: ``(..., 20, 20)`` float32; ``[i, j]`` is the cell nearest ``(x + (i - 10) res, y + (j - 10) res)``,
+        1.0 off the map.
+    """
+    return MapStack([grid]).windows(0, x, y, resolution)
+
+
+def hitbox_of(window: np.ndarray) -> np.ndarray:
+    """The 5 x 5 hitbox ``(..., 5, 5)`` centred on the robot's cell, from its window ``(..., 20, 20)``."""
+    lo = WINDOW_CENTER - HITBOX // 2
+    return window[..., lo : lo + HITBOX, lo : lo + HITBOX]
+
+
+def hitbox(grid, x, y, resolution: float = RESOLUTION) -> np.ndarray:
+    """The 5 x 5 cells ``(..., 5, 5)`` centred on the robot's cell (off-map = 1.0)."""
+    return hitbox_of(local_window(grid, x, y, resolution))
