@@ -56,14 +56,18 @@ def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Ta
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
 
 
-def observation_space() -> spaces.Box:
-    """The 407-dimensional observation space (eq. 6): bounded where the quantity is bounded."""
+def observation_space(params: MDPParams | None = None) -> spaces.Box:
+    """The 407-dimensional observation space (eq. 6), with the bounds the dynamics guarantee."""
+    params = params or MDPParams()
+    rp = params.robot
     low = np.zeros(OBS_DIM, dtype=np.float32)
     high = np.ones(OBS_DIM, dtype=np.float32)
     low[:4] = -1.0  # sin th, cos th, sin e, cos e
-    high[4] = np.inf  # d / d0 grows if the robot moves away from the goal
-    low[5] = -1.0  # v / 5 within the 5 m/s cap
-    low[6], high[6] = -np.inf, np.inf  # omega / 5 is not capped
+    high[4] = mdp.DISTANCE_RATIO_MAX  # d / d0 grows if the robot moves away from the goal (capped)
+    low[5], high[5] = -rp.v_max / params.v_norm, rp.v_max / params.v_norm  # the speed cap
+    # omega never exceeds its terminal value with all tracks saturated against each other, starting at rest
+    w_max = 4.0 * rp.F_max * rp.y_offset / max(rp.b_omega, 1e-9) / params.omega_norm
+    low[6], high[6] = -w_max * 1.001, w_max * 1.001
     return spaces.Box(low, high, dtype=np.float32)
 
 
@@ -145,7 +149,7 @@ class VineyardNavEnv(gym.Env):
         self.params = base
         self.task = make_task(map, seed=task_seed)
         self.render_mode = render_mode
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(base)
         self.action_space = action_space(base)
         self.state: mdp.NavState | None = None
         self._last_obs: np.ndarray | None = None
@@ -208,8 +212,8 @@ class VineyardVecEnv(VecEnv):
 
         self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
         self.task = make_task(map, seed=task_seed)
-        super().__init__(num_envs, observation_space(), action_space(self.params))
         self.render_mode = render_mode
+        super().__init__(num_envs, observation_space(self.params), action_space(self.params))
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         if seed is not None:
             self.seed(seed)
@@ -245,7 +249,7 @@ class VineyardVecEnv(VecEnv):
     def step_wait(self):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        tr = mdp.transition(self.state, self._actions, self.task.maps, self.params)
+        tr = mdp.transition(self.state, self._actions, self.task.maps, self.params, inplace=True)
         done = tr.terminated | tr.truncated
         obs = tr.obs
         infos: list[dict] = [{} for _ in range(self.num_envs)]
@@ -253,18 +257,18 @@ class VineyardVecEnv(VecEnv):
         if done.any():
             idx = np.flatnonzero(done)
             fresh = self._draw(idx)
-            full = _scatter(state, fresh, idx)
-            state = mdp.merge(state, full, done)
-            obs = obs.copy()
-            obs[idx] = mdp.observe(fresh, self.task.maps, self.params)
-            for j, i in enumerate(idx):
+            # goal, d0 and map_id are shared with the previous state: copy before writing rows into them
+            state = mdp.NavState(state.robot, state.map_id.copy(), state.goal.copy(), state.d0.copy(),
+                                 state.d_prev, state.t, state.history)
+            for i in idx:
                 infos[i] = {
-                    "terminal_observation": tr.obs[i],
+                    "terminal_observation": obs[i].copy(),
                     "TimeLimit.truncated": bool(tr.truncated[i] and not tr.terminated[i]),
                     "end_reason": REASONS[int(tr.reason[i])],
                     "is_success": bool(tr.reason[i] == mdp.GOAL),
                 }
-                del j
+            mdp.assign(state, idx, fresh)
+            obs[idx] = mdp.observe(fresh, self.task.maps, self.params)
         self.state = state
         self.last_terms = tr.terms
         self.last_reason = tr.reason
@@ -291,16 +295,6 @@ class VineyardVecEnv(VecEnv):
         s = self.state
         return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
                 for i in range(self.num_envs)]
-
-
-def _scatter(like: mdp.NavState, rows: mdp.NavState, idx: np.ndarray) -> mdp.NavState:
-    """A full-size NavState with ``rows`` at ``idx`` (other rows copied from ``like``)."""
-    out = {}
-    for name in mdp.NavState.__dataclass_fields__:
-        a = getattr(like, name).copy()
-        a[idx] = getattr(rows, name)
-        out[name] = a
-    return mdp.NavState(**out)
 
 
 assert WINDOW == 20

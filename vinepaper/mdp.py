@@ -36,6 +36,8 @@ from . import robot as robot_model
 from .robot import RobotParams
 from .terrain import HITBOX, RESOLUTION, WINDOW, WINDOW_CENTER, MapStack, world_to_cell
 
+#: Cap of the observed goal-distance ratio d / d0 (reached only when d0 is tiny; keeps the space bounded).
+DISTANCE_RATIO_MAX = 1.0e4
 OBS_KIN = 7  # kinematic/navigation part of the observation (eq. 5)
 OBS_DIM = OBS_KIN + WINDOW * WINDOW  # 407 (eq. 6)
 ACTION_DIM = 4
@@ -138,6 +140,12 @@ def set_goal(state: NavState, goal, mask=None) -> NavState:
     return replace(state, goal=new_goal, d0=np.where(mask, d, state.d0), d_prev=np.where(mask, d, state.d_prev))
 
 
+def assign(state: NavState, idx, rows: NavState) -> None:
+    """Overwrite rows ``idx`` of ``state`` with ``rows`` in place (for shells that own ``state``)."""
+    for name in NavState.__dataclass_fields__:
+        getattr(state, name)[idx] = getattr(rows, name)
+
+
 def merge(old: NavState, new: NavState, mask) -> NavState:
     """Rows of ``new`` where ``mask`` (``(N,)`` bool), else rows of ``old`` (new arrays; inputs unchanged)."""
     mask = np.asarray(mask, bool)
@@ -166,7 +174,7 @@ def _observation(state: NavState, window: np.ndarray, distance: np.ndarray, e: n
     obs[:, 1] = np.cos(th)
     obs[:, 2] = np.sin(e)
     obs[:, 3] = np.cos(e)
-    obs[:, 4] = distance / np.maximum(state.d0, 1e-9)
+    obs[:, 4] = np.minimum(distance / np.maximum(state.d0, 1e-9), DISTANCE_RATIO_MAX)
     obs[:, 5] = state.robot[:, 3] / params.v_norm
     obs[:, 6] = state.robot[:, 4] / params.omega_norm
     obs[:, OBS_KIN:] = window.reshape(n, WINDOW * WINDOW)
@@ -221,12 +229,15 @@ def check_action(action, n: int) -> np.ndarray:
     return action
 
 
-def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPParams()) -> Transition:
+def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPParams(), *,
+               inplace: bool = False) -> Transition:
     """One control step of every robot: dynamics, observation, reward terms and episode end.
 
-    :param state: the current :class:`NavState` of N robots (not modified).
+    :param state: the current :class:`NavState` of N robots (not modified unless ``inplace``).
     :param action: ``(N, 4)`` torques [N m]; clipped to ``[-action_limit, action_limit]`` (eq. 7).
     :param maps: the segments the robots' ``map_id`` index.
+    :param inplace: update ``state.history`` in place instead of copying it (for shells that own their state
+        and never look back at it; the result is the same).
     :raises ValueError: on a non-finite action.
     """
     n = len(state)
@@ -247,16 +258,16 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     slot = t % params.entrapment_window
     rows = np.arange(n)
     past = state.history[rows, slot]
-    history = state.history.copy()
+    history = state.history if inplace else state.history.copy()
     history[rows, slot, 0] = x
     history[rows, slot, 1] = y
 
-    new = NavState(new_robot, state.map_id, state.goal, state.d0, state.d_prev, t, history)
-    row, col, window = _windows(new, maps, params)
+    row, col = world_to_cell(x, y, params.resolution)
+    window = maps.cell_windows(state.map_id, row, col)
     lo = WINDOW_CENTER - HITBOX // 2
     hit = window[:, lo : lo + HITBOX, lo : lo + HITBOX]
-    t_diff = hit.mean(axis=(1, 2), dtype=np.float64)
-    n_ones = np.count_nonzero(hit.reshape(n, HITBOX * HITBOX) >= 1.0, axis=1)
+    t_diff = hit.sum(axis=(1, 2), dtype=np.float64) / (HITBOX * HITBOX)
+    n_ones = (hit >= 1.0).sum(axis=(1, 2))
 
     dx, dy = state.goal[:, 0] - x, state.goal[:, 1] - y
     distance = np.hypot(dx, dy)
@@ -321,11 +332,16 @@ class Task:
         object.__setattr__(self, "maps", MapStack([s.map for s in self.segments]))
 
     def sample(self, rng: np.random.Generator, resolution: float = RESOLUTION):
-        """One reset draw from ``rng``: ``(map_id, start_xy, goal_xy, theta)``."""
-        k = int(rng.integers(len(self.segments)))
+        """One reset draw from ``rng``: ``(map_id, start_xy, goal_xy, theta)``.
+
+        One call ``rng.random(4)`` gives the segment, the route, the swap and the heading, so a reset costs
+        one generator call (resets of many robots stay cheap).
+        """
+        u = rng.random(4)
+        k = min(int(u[0] * len(self.segments)), len(self.segments) - 1)
         routes = self.segments[k].routes
-        a, b = routes[int(rng.integers(len(routes)))]
-        if rng.random() < 0.5:
+        a, b = routes[min(int(u[1] * len(routes)), len(routes) - 1)]
+        if u[2] < 0.5:
             a, b = b, a
-        theta = float(rng.uniform(-math.pi, math.pi))
+        theta = -math.pi + 2.0 * math.pi * float(u[3])
         return k, a * resolution, b * resolution, theta

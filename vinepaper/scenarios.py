@@ -146,13 +146,22 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
         free = np.argwhere(maximum_filter(grid, size=7, mode="constant", cval=1.0) < 0.6)
         if len(free) < 2:
             raise ScenarioError(f"synthetic segment {k}: no free cells for routes; change the seed")
+        from .planners import PlanningError, weighted_astar
+
         routes = []
         for _ in range(200 * n_routes):
             a, b = free[rng.integers(len(free), size=2)]
-            if np.hypot(*(a - b)) * seg_map.resolution >= min_length_m:
-                routes.append((a, b))
+            if np.hypot(*(a - b)) * seg_map.resolution < min_length_m:
+                continue
+            try:  # keep only routes that a path connects
+                weighted_astar(grid, a, b)
+            except PlanningError:
+                continue
+            routes.append((a, b))
             if len(routes) == n_routes:
                 break
+        if len(routes) < n_routes:
+            raise ScenarioError(f"synthetic segment {k}: found only {len(routes)} connected routes; change the seed")
         seg = Segment(f"syn{k}", seg_map, None, np.asarray(routes, dtype=np.int64).reshape(-1, 2, 2))
         out.append(seg)
     return out

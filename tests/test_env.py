@@ -1,0 +1,153 @@
+"""The gymnasium Env and the batched SB3 VecEnv: checkers, seeding, equivalence, spaces."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import vinepaper
+from vinepaper import mdp
+from vinepaper.env import VineyardNavEnv, VineyardVecEnv, make_task
+
+
+@pytest.fixture(scope="module")
+def syn_task():
+    return make_task("synthetic", seed=0)
+
+
+def test_registered_and_renders(syn_task):
+    env = gym.make(vinepaper.ENV_ID, map=syn_task, render_mode="rgb_array")
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (407,) and info["segment"].startswith("syn")
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == (121 * 4, 121 * 4, 3)
+    assert (frame == (220, 30, 30)).all(axis=-1).any()  # the robot is drawn
+
+
+def test_gymnasium_checker(syn_task):
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker's warnings are failures here, except one:
+        # the paper's action space is [-10, 10] N m (eq. 7), not the normalised [-1, 1] it recommends
+        warnings.filterwarnings("ignore", message=".*symmetric and normalized")
+        check_env(VineyardNavEnv(syn_task), skip_render_check=True)
+
+
+def test_sb3_checker(syn_task):
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*symmetric and normalized")
+        check_env(VineyardNavEnv(syn_task), warn=True)
+
+
+def test_aerial_task(aerial):
+    env = VineyardNavEnv("aerial")
+    assert [s.name for s in env.task.segments] == ["A", "B"]
+    obs, info = env.reset(seed=3)
+    assert info["segment"] in ("A", "B") and env.observation_space.contains(obs)
+
+
+def test_unknown_map_and_override():
+    with pytest.raises(ValueError, match="unknown map"):
+        VineyardNavEnv("aerail")
+    from vinepaper.config import ConfigError
+
+    with pytest.raises(ConfigError, match="max_step"):
+        VineyardNavEnv("synthetic", max_step=10)
+    assert VineyardNavEnv("synthetic", max_steps=10).params.max_steps == 10
+
+
+def rollout(env, seed, n, rng_seed=0):
+    rng = np.random.default_rng(rng_seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(rng.uniform(-10, 10, 4))
+        out.append(np.concatenate([obs, [r, term, trunc]]))
+        if term or trunc:
+            obs, _ = env.reset()
+            out.append(obs)
+    return out
+
+
+def test_same_seed_same_rollout(syn_task):
+    a = rollout(VineyardNavEnv(syn_task), 7, 400)
+    b = rollout(VineyardNavEnv(syn_task), 7, 400)
+    c = rollout(VineyardNavEnv(syn_task), 8, 400)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)) and len(a) == len(b)
+    assert not all(len(x) == len(y) and np.array_equal(x, y) for x, y in zip(a, c, strict=False))
+
+
+def test_vecenv_matches_single_envs(syn_task):
+    n, seed, steps = 6, 11, 300
+    vec = VineyardVecEnv(n, syn_task, seed=seed)
+    singles = [VineyardNavEnv(syn_task) for _ in range(n)]
+    obs_v = vec.reset()
+    obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)
+    rng = np.random.default_rng(0)
+    n_done = 0
+    for _ in range(steps):
+        a = rng.uniform(-12, 12, (n, 4))
+        obs_v, rew_v, done_v, infos = vec.step(a)
+        for i, e in enumerate(singles):
+            o, r, term, trunc, info = e.step(a[i])
+            assert rew_v[i] == np.float32(r)
+            assert done_v[i] == (term or trunc)
+            for k in mdp.REWARD_TERMS:
+                assert vec.last_terms[k][i] == info["rewards"][k]
+            if term or trunc:
+                n_done += 1
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                assert infos[i]["end_reason"] == info["end_reason"]
+                assert infos[i]["TimeLimit.truncated"] == (trunc and not term)
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs_v[i], o)
+    assert n_done > 10  # resets were exercised
+
+
+def test_vecenv_with_sb3():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env = VecMonitor(VineyardVecEnv(4, "synthetic", seed=0))
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    assert model.num_timesteps >= 64
+
+
+def test_vecenv_seed_api(syn_task):
+    vec = VineyardVecEnv(3, syn_task)
+    assert vec.seed(5) == [5, 6, 7]
+    a = vec.reset()
+    vec.seed(5)
+    np.testing.assert_array_equal(vec.reset(), a)
+    assert len(vec.get_images()) == 3
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**16), scale=st.floats(0.0, 50.0), steps=st.integers(1, 120))
+def test_observations_stay_in_space(syn_task, seed, scale, steps):
+    env = VineyardNavEnv(syn_task)
+    obs, _ = env.reset(seed=seed)
+    assert env.observation_space.contains(obs)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(rng.normal(0, scale, 4))
+        assert env.observation_space.contains(obs)
+        assert np.isfinite(r)
+        if term or trunc:
+            obs, _ = env.reset()
+
+
+def test_step_rejects_nan_action(syn_task):
+    env = VineyardNavEnv(syn_task)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="non-finite action"):
+        env.step(np.array([np.nan, 0, 0, 0]))

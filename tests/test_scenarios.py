@@ -1,0 +1,84 @@
+"""The stored training routes and test scenarios load, validate, and reject bad waypoints by name."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vinepaper import metrics, planners, scenarios
+from vinepaper.scenarios import ScenarioError
+
+
+def test_training_segments(aerial):
+    segs = scenarios.training_segments(aerial)
+    assert [s.name for s in segs] == ["A", "B"]
+    assert segs[0].map.shape == (121, 121) and segs[1].map.shape == (101, 101)
+    assert sum(len(s.routes) for s in segs) == 5  # the paper's "five training scenarios"
+    np.testing.assert_array_equal(segs[1].routes[0], [[85, 10], [69, 95]])
+    np.testing.assert_allclose(segs[1].routes_m[0], [[8.5, 1.0], [6.9, 9.5]])
+
+
+def test_test_scenarios_straight_lines_and_routes(aerial):
+    tests = scenarios.test_scenarios(aerial)
+    assert [t.name for t in tests] == ["1", "2"]
+    for t, ref in zip(tests, (23.33, 31.72), strict=True):
+        assert metrics.path_length(t.waypoints_m) == pytest.approx(ref, abs=0.005)
+        assert t.straight_line_m == ref
+        route = planners.plan_route(planners.weighted_astar, t.map.grid, t.waypoints)
+        assert route.cells[0].tolist() == t.waypoints[0].tolist()
+        assert route.cells[-1].tolist() == t.waypoints[-1].tolist()
+    assert tests[0].map.shape == (101, 101) and tests[1].map.shape == (121, 121)
+
+
+def _edited(tmp_path, edit):
+    spec = scenarios.load_spec()
+    edit(spec)
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(spec))
+    return path
+
+
+def test_waypoint_in_obstacle_is_named(tmp_path, aerial):
+    # (64, 26) on the crop the authors' scripts name is in collision (5 impassable hitbox cells)
+    def edit(spec):
+        spec["test_scenarios"]["1"]["corners"] = [[700, 500], [700, 600], [800, 600], [800, 500]]
+
+    with pytest.raises(ScenarioError, match=r"scenario 1 waypoint 4 cell \(64, 26\) is in collision"):
+        scenarios.test_scenarios(aerial, _edited(tmp_path, edit))
+
+
+def test_waypoint_off_map_is_named(tmp_path, aerial):
+    def edit(spec):
+        spec["test_scenarios"]["2"]["waypoints"][3] = [130, 20]
+
+    with pytest.raises(ScenarioError, match=r"scenario 2 waypoint 3 cell \(130, 20\) lies off"):
+        scenarios.test_scenarios(aerial, _edited(tmp_path, edit))
+
+
+def test_route_on_impassable_cell_is_named(tmp_path, aerial):
+    seg = scenarios.training_segments(aerial)[0]
+    r, c = np.argwhere(seg.map.grid == 1.0)[0]
+
+    def edit(spec):
+        spec["training_segments"]["A"]["routes"][1][1] = [int(r), int(c)]
+
+    with pytest.raises(ScenarioError, match=rf"segment A route 1 goal cell \({r}, {c}\) is impassable"):
+        scenarios.training_segments(aerial, _edited(tmp_path, edit))
+
+
+def test_bad_file(tmp_path):
+    (tmp_path / "x.json").write_text("{not json")
+    with pytest.raises(ScenarioError, match="cannot read"):
+        scenarios.load_spec(tmp_path / "x.json")
+
+
+def test_synthetic_segments_are_seeded_and_connected():
+    a = scenarios.synthetic_segments(seed=5)
+    b = scenarios.synthetic_segments(seed=5)
+    assert len(a) == 2
+    for sa, sb in zip(a, b, strict=True):
+        np.testing.assert_array_equal(sa.map.grid, sb.map.grid)
+        np.testing.assert_array_equal(sa.routes, sb.routes)
+        for start, goal in sa.routes:
+            scenarios.check_cell(sa.map.grid, start, "start")
+            planners.weighted_astar(sa.map.grid, start, goal)  # raises if not connected
