@@ -170,3 +170,13 @@ def test_random_states_and_torques_stay_finite(state, torque):
     assert np.isfinite(out).all()
     assert -P.v_max <= out[V] <= P.v_max
     assert -math.pi <= out[THETA] < math.pi
+
+
+def test_compare_integrators_on_a_steady_turn():
+    # steady state of torques (0.2, 0.3): v = 2.5 m/s, omega = 3.75 rad/s, no velocity transient at all
+    torque = np.array([0.2, 0.3, 0.2, 0.3])
+    state = robot.initial_state(v=2.5, omega=3.75)
+    out = robot.compare_integrators(state, np.tile(torque, (200, 1)), substeps=20)
+    np.testing.assert_allclose(out["arc"][:, V], 2.5)
+    assert out["err_arc"].max() < 1e-9  # the arc is exact when v and omega are constant
+    assert out["err_euler"].max() > 0.05  # Euler cuts every step's chord

@@ -298,3 +298,33 @@ class VineyardVecEnv(VecEnv):
 
 
 assert WINDOW == 20
+
+
+class World:
+    """What a notebook runs on, resolved once: the full map (if aerial), the training task, the test scenarios,
+    and a note saying which map it is (stamped on every figure).
+
+    :param map: ``"auto"`` (aerial if a local copy exists, else synthetic), ``"aerial"`` or ``"synthetic"``.
+    :param seed: seed of the synthetic segments.
+    """
+
+    def __init__(self, map: str = "auto", seed: int = 0) -> None:
+        from .scenarios import test_scenarios
+
+        if map not in MAP_CHOICES:
+            raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}")
+        local = paths.aerial_map_path()
+        self.is_aerial = map == "aerial" or (map == "auto" and local is not None and local.exists())
+        if self.is_aerial:
+            self.full_map: PassabilityMap | None = load_aerial_map()
+            self.task = make_task(self.full_map)
+            self.tests = test_scenarios(self.full_map)
+            self.note = "map: the paper's aerial passability map (test crops chosen by vinepaper, see data/README.md)"
+        else:
+            self.full_map = None
+            self.task = make_task("synthetic", seed=seed)
+            self.tests = []
+            self.note = f"map: SYNTHETIC vineyard (seed {seed}), the aerial map was not available"
+
+    def __repr__(self) -> str:
+        return f"World({self.task.name}, {len(self.tests)} test scenarios)"

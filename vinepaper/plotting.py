@@ -36,3 +36,139 @@ def render_frame(grid: np.ndarray, state: np.ndarray, goal: np.ndarray | None = 
         if 0 <= y < h and 0 <= x < w:
             img[max(y - 1, 0) : y + 1, max(x - 1, 0) : x + 1] = (255, 230, 0)
     return img
+
+
+# ------------------------------------------------------------------------------------------ figure files
+def save_figure(fig, name: str, figures_dir, *, note: str | None = None, dpi: int = 130):
+    """Save ``fig`` as ``figures_dir/name.png`` atomically (write, then rename), stamping ``note`` (the map,
+    profile, seeds behind it) in its lower-left corner. Returns the path."""
+    import os
+    from pathlib import Path
+
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    if note:
+        fig.text(0.005, 0.005, note, fontsize=6, color="0.35", ha="left", va="bottom")
+    path = figures_dir / f"{name}.png"
+    tmp = path.with_suffix(".png.tmp")
+    fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png")
+    os.replace(tmp, path)
+    return path
+
+
+def _ax(ax):
+    import matplotlib.pyplot as plt
+
+    return plt.gca() if ax is None else ax
+
+
+# ------------------------------------------------------------------------------------------- robot plots
+def plot_saturation(params=None, *, torque_max: float = 10.0, ax=None):
+    """Track force and forward acceleration (all four tracks equal) against motor torque (eqs. 1-3)."""
+    from .robot import RobotParams, track_forces
+
+    params = params or RobotParams()
+    ax = _ax(ax)
+    m = np.linspace(-torque_max, torque_max, 401)
+    f = track_forces(m, params)
+    ax.plot(m, params.eta_drive * m / params.r_s, ":", color="0.5", label="unsaturated (eq. 1)")
+    ax.plot(m, f, lw=2, label="track force, saturated at $\\pm F_{max}$ (eq. 2)")
+    ax.axhline(params.F_max, color="C3", lw=0.8, ls="--")
+    ax.axhline(-params.F_max, color="C3", lw=0.8, ls="--")
+    for s in (-1, 1):
+        ax.axvline(s * params.saturation_torque, color="C3", lw=0.8, ls=":")
+    ax.set_ylim(-2.2 * params.F_max, 2.2 * params.F_max)
+    ax.set_xlabel("motor torque M [N m]")
+    ax.set_ylabel("track force F [N]")
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def plot_series(t, series: dict, *, ylabel: str = "", ax=None, **kw):
+    """Several time series ``{label: (T,)}`` against ``t`` ``(T,)``."""
+    ax = _ax(ax)
+    for label, y in series.items():
+        ax.plot(t, y, label=label, **kw)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    if len(series) > 1:
+        ax.legend(fontsize=8)
+    return ax
+
+
+# --------------------------------------------------------------------------------------------- map plots
+def plot_map(grid, *, ax=None, extent_m: bool = False, resolution: float = RESOLUTION, **kw):
+    """A passability grid (white = impassable), rows down, columns across as in the image."""
+    ax = _ax(ax)
+    grid = np.asarray(getattr(grid, "grid", grid))
+    opts = {"cmap": "gray", "vmin": 0, "vmax": 1, "interpolation": "nearest"}
+    if extent_m:
+        opts["extent"] = (-0.5 * resolution, (grid.shape[1] - 0.5) * resolution,
+                          (grid.shape[0] - 0.5) * resolution, -0.5 * resolution)
+    ax.imshow(grid, **{**opts, **kw})
+    return ax
+
+
+def mark_segments(boxes: dict, *, ax=None, colors=None, lw: float = 1.5):
+    """Draw labelled rectangles ``{label: (row0, col0, rows, cols)}`` (0-based cells) on a map plot."""
+    from matplotlib.patches import Rectangle
+
+    ax = _ax(ax)
+    for k, (label, (r0, c0, h, w)) in enumerate(boxes.items()):
+        color = (colors or {}).get(label, f"C{k}")
+        ax.add_patch(Rectangle((c0 - 0.5, r0 - 0.5), w, h, fill=False, ec=color, lw=lw))
+        ax.text(c0, r0 - 6, label, color=color, fontsize=9, fontweight="bold", va="bottom")
+    return ax
+
+
+def plot_window(window: np.ndarray, *, ax=None, hitbox: bool = True):
+    """A 20 x 20 local window with the robot's cell and the dashed 5 x 5 hitbox (Fig. 2b)."""
+    from matplotlib.patches import Rectangle
+
+    from .terrain import HITBOX
+
+    ax = _ax(ax)
+    ax.imshow(window, cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+    if hitbox:
+        lo = WINDOW_CENTER - HITBOX // 2 - 0.5
+        ax.add_patch(Rectangle((lo, lo), HITBOX, HITBOX, fill=False, ec="C3", ls="--", lw=1.5))
+    ax.plot(WINDOW_CENTER, WINDOW_CENTER, "o", color="C3", ms=5)
+    ax.set_xticks([0, 10, 19])
+    ax.set_yticks([0, 10, 19])
+    ax.set_xlabel("j (along y, +0.1 m per cell)")
+    ax.set_ylabel("i (along x, +0.1 m per cell)")
+    return ax
+
+
+def plot_trajectory(states: np.ndarray, *, ax=None, resolution: float = RESOLUTION, **kw):
+    """A robot trajectory ``(T, >=2)`` in metres drawn over a map plot in cell coordinates."""
+    ax = _ax(ax)
+    states = np.asarray(states)
+    ax.plot(states[:, 1] / resolution, states[:, 0] / resolution, **kw)
+    return ax
+
+
+def plot_reward_terms(terms: dict, *, dt: float = 0.05, ax=None):
+    """Each named reward term along an episode (``{name: (T,)}``), with ``r_speed`` drawn as subtracted."""
+    ax = _ax(ax)
+    t = np.arange(1, len(next(iter(terms.values()))) + 1) * dt
+    for name in ("r_progress", "r_heading", "r_speed", "r_fin"):
+        if name in terms:
+            y = -np.asarray(terms[name]) if name == "r_speed" else np.asarray(terms[name])
+            ax.plot(t, y, label=("-" if name == "r_speed" else "") + name, lw=1.2)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("reward per step")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
+    """A bar chart of counts ``{label: n}`` (e.g. episode-end reasons)."""
+    ax = _ax(ax)
+    labels = list(order) if order else sorted(counts)
+    vals = [counts.get(k, 0) for k in labels]
+    ax.bar(labels, vals, color=color)
+    for i, v in enumerate(vals):
+        ax.text(i, v, str(v), ha="center", va="bottom", fontsize=8)
+    ax.set_ylabel("episodes")
+    return ax

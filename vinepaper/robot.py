@@ -216,3 +216,26 @@ def simulate(
         state = step(state, tau, params, dt, integrator=integrator)
         out.append(state)
     return np.stack(out)
+
+
+def compare_integrators(state: np.ndarray, torques: np.ndarray, params: RobotParams = DEFAULT_PARAMS,
+                        dt: float = DT, substeps: int = 100) -> dict[str, np.ndarray]:
+    """Position error of the arc and plain-Euler pose integration against a fine-step reference.
+
+    The torques are held constant over each control step (zero-order hold); the reference integrates the
+    same inputs with ``dt / substeps``. Both schemes share the semi-implicit velocity update, so their
+    difference is the pose integration alone.
+
+    :param state: ``(7,)`` initial state.
+    :param torques: ``(T, 4)`` torque per control step.
+    :return: ``t (T+1,)``, states ``arc``, ``euler``, ``reference`` ``(T+1, 7)`` and position errors
+        ``err_arc``, ``err_euler`` ``(T+1,)`` in metres.
+    """
+    torques = np.asarray(torques, dtype=np.float64)
+    arc = simulate(state, torques, params, dt, integrator="arc")
+    euler = simulate(state, torques, params, dt, integrator="euler")
+    fine = simulate(state, np.repeat(torques, substeps, axis=0), params, dt / substeps, integrator="arc")
+    ref = fine[::substeps]
+    err = lambda s: np.hypot(s[:, X] - ref[:, X], s[:, Y] - ref[:, Y])  # noqa: E731
+    return {"t": np.arange(len(arc)) * dt, "arc": arc, "euler": euler, "reference": ref,
+            "err_arc": err(arc), "err_euler": err(euler)}
