@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vinepaper import robot
-from vinepaper.robot import OMEGA, THETA, V, X, Y, Z, RobotParams
+from vinepaper.robot import OMEGA, THETA, RobotParams, V, X, Y, Z
 
 P = RobotParams()
 DT = 0.05

@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
+from . import _kernels
 from . import robot as robot_model
 from .robot import RobotParams
-from .terrain import HITBOX, RESOLUTION, WINDOW, WINDOW_CENTER, MapStack, world_to_cell
+from .terrain import RESOLUTION, WINDOW, MapStack
 
 #: Cap of the observed goal-distance ratio d / d0 (reached only when d0 is tiny; keeps the space bounded).
 DISTANCE_RATIO_MAX = 1.0e4
@@ -159,38 +161,17 @@ def merge(old: NavState, new: NavState, mask) -> NavState:
     return NavState(**out)
 
 
-def _heading_error(state: NavState) -> np.ndarray:
-    x, y, th = state.robot[:, 0], state.robot[:, 1], state.robot[:, 2]
-    e = np.arctan2(state.goal[:, 1] - y, state.goal[:, 0] - x) - th
-    return np.mod(e + np.pi, 2.0 * np.pi) - np.pi
-
-
-def _observation(state: NavState, window: np.ndarray, distance: np.ndarray, e: np.ndarray,
-                 params: MDPParams) -> np.ndarray:
-    n = len(state)
-    obs = np.empty((n, OBS_DIM), dtype=np.float32)
-    th = state.robot[:, 2]
-    obs[:, 0] = np.sin(th)
-    obs[:, 1] = np.cos(th)
-    obs[:, 2] = np.sin(e)
-    obs[:, 3] = np.cos(e)
-    obs[:, 4] = np.minimum(distance / np.maximum(state.d0, 1e-9), DISTANCE_RATIO_MAX)
-    obs[:, 5] = state.robot[:, 3] / params.v_norm
-    obs[:, 6] = state.robot[:, 4] / params.omega_norm
-    obs[:, OBS_KIN:] = window.reshape(n, WINDOW * WINDOW)
-    return obs
-
-
-def _windows(state: NavState, maps: MapStack, params: MDPParams):
-    row, col = world_to_cell(state.robot[:, 0], state.robot[:, 1], params.resolution)
-    return row, col, maps.cell_windows(state.map_id, row, col)
+@lru_cache(maxsize=64)
+def _vectors(params: MDPParams) -> tuple[np.ndarray, np.ndarray]:
+    return _kernels.robot_vector(params.robot), _kernels.mdp_vector(params, DISTANCE_RATIO_MAX)
 
 
 def observe(state: NavState, maps: MapStack, params: MDPParams = MDPParams()) -> np.ndarray:
     """``(N, 407)`` float32 observations of ``state`` (eqs. 4-6)."""
-    _, _, window = _windows(state, maps, params)
-    distance = np.hypot(state.goal[:, 0] - state.robot[:, 0], state.goal[:, 1] - state.robot[:, 1])
-    return _observation(state, window, distance, _heading_error(state), params)
+    obs = np.empty((len(state), OBS_DIM), dtype=np.float32)
+    _kernels.observe(state.robot, state.goal, state.d0, state.map_id, maps.stack, maps.shapes, maps.PAD,
+                     _vectors(params)[1], obs)
+    return obs
 
 
 @dataclass(frozen=True)
@@ -241,72 +222,24 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     :raises ValueError: on a non-finite action.
     """
     n = len(state)
-    rp = params.reward
-    lim = params.action_limit
-    torque = np.minimum(np.maximum(check_action(action, n), -lim), lim)
-    new_robot = robot_model.step(state.robot, torque, params.robot, params.dt)
-    t = state.t + 1
-    x, y = new_robot[:, 0], new_robot[:, 1]
-    v = new_robot[:, 3]
-
-    finite = np.isfinite(new_robot).all(axis=1)
-    if not finite.all():  # keep the arithmetic below finite; the episode ends with reason non_finite
-        new_robot = np.where(finite[:, None], new_robot, np.nan_to_num(new_robot, nan=0.0, posinf=0.0, neginf=0.0))
-        x, y, v = new_robot[:, 0], new_robot[:, 1], new_robot[:, 3]
-
-    # ring buffer of positions for the entrapment test: slot t % W holds the position W steps ago
-    slot = t % params.entrapment_window
-    rows = np.arange(n)
-    past = state.history[rows, slot]
+    action = np.ascontiguousarray(check_action(action, n))
     history = state.history if inplace else state.history.copy()
-    history[rows, slot, 0] = x
-    history[rows, slot, 1] = y
-
-    row, col = world_to_cell(x, y, params.resolution)
-    window = maps.cell_windows(state.map_id, row, col)
-    lo = WINDOW_CENTER - HITBOX // 2
-    hit = window[:, lo : lo + HITBOX, lo : lo + HITBOX]
-    t_diff = hit.sum(axis=(1, 2), dtype=np.float64) / (HITBOX * HITBOX)
-    n_ones = (hit >= 1.0).sum(axis=(1, 2))
-
-    dx, dy = state.goal[:, 0] - x, state.goal[:, 1] - y
-    distance = np.hypot(dx, dy)
-    e = np.arctan2(dy, dx) - new_robot[:, 2]
-    e = np.mod(e + np.pi, 2.0 * np.pi) - np.pi
-
-    r_progress = np.where(v < rp.progress_gate, rp.progress_weight * (state.d_prev - distance), 0.0)
-    e_h = e / np.pi
-    r_heading = rp.heading_bias - rp.heading_weight * e_h * e_h
-    v_safe = rp.v_safe_max * (1.0 - t_diff)
-    excess = np.maximum(np.abs(v) - v_safe, 0.0)
-    r_speed = rp.speed_weight * excess * excess
-
-    reason = np.zeros(n, dtype=np.int64)
-    at_limit = t >= params.max_steps
-    trapped = (t >= params.entrapment_after) & (np.hypot(x - past[:, 0], y - past[:, 1]) < params.entrapment_distance)
-    # assign in reverse priority so that the highest-priority reason wins
-    reason[at_limit] = STEP_LIMIT
-    reason[trapped] = ENTRAPMENT
-    reason[distance < rp.goal_radius] = GOAL
-    reason[n_ones >= params.collision_cells] = COLLISION
-    reason[~maps.on_map(state.map_id, row, col)] = OFF_MAP
-    reason[~finite] = NON_FINITE
-
-    truncated = (reason == STEP_LIMIT) & (not params.step_limit_is_failure)
-    failure = (reason != NONE) & (reason != GOAL) & ~truncated
-    r_fin = np.where(reason == GOAL, rp.goal_reward, 0.0) - np.where(failure, rp.failure_penalty, 0.0)
-    if not finite.all():
-        r_progress = np.where(finite, r_progress, 0.0)
-        r_heading = np.where(finite, r_heading, 0.0)
-        r_speed = np.where(finite, r_speed, 0.0)
-    reward = r_fin + r_progress + r_heading - r_speed
+    new_robot = np.empty((n, 7))
+    new_t = np.empty(n, dtype=np.int64)
+    distance = np.empty(n)
+    obs = np.empty((n, OBS_DIM), dtype=np.float32)
+    reward = np.empty(n)
+    reason = np.empty(n, dtype=np.int64)
+    terms = np.empty((n, 7))
+    p, q = _vectors(params)
+    _kernels.transition(state.robot, action, state.goal, state.d0, state.d_prev, state.t, history, state.map_id,
+                        maps.stack, maps.shapes, maps.PAD, p, q,
+                        new_robot, new_t, distance, obs, reward, reason, terms)
+    truncated = reason == STEP_LIMIT if not params.step_limit_is_failure else np.zeros(n, dtype=bool)
     terminated = (reason != NONE) & ~truncated
-
-    new = NavState(new_robot, state.map_id, state.goal, state.d0, distance, t, history)
-    obs = _observation(new, window, distance, e, params)
-    terms = {"r_fin": r_fin, "r_progress": r_progress, "r_heading": r_heading, "r_speed": r_speed,
-             "t_diff": t_diff, "v_safe": v_safe, "distance": distance}
-    return Transition(new, obs, reward, terminated, truncated, reason, terms)
+    new = NavState(new_robot, state.map_id, state.goal, state.d0, distance, new_t, history)
+    names = ("r_fin", "r_progress", "r_heading", "r_speed", "t_diff", "v_safe", "distance")
+    return Transition(new, obs, reward, terminated, truncated, reason, {k: terms[:, c] for c, k in enumerate(names)})
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -27,15 +27,19 @@ along the exact circular arc about the instantaneous centre of rotation, or alon
 ``|omega| < 1e-6``; finally ``z`` moves with the new ``z_dot`` and ``theta`` is wrapped to ``[-pi, pi)``. The
 vertical sub-model does not feed back into the planar motion.
 
-Everything is vectorised over the leading axes: one call steps any number of robots.
+Everything is vectorised over the leading axes: one call steps any number of robots. The arithmetic runs in
+a compiled loop (:mod:`vinepaper._kernels`, numba) shared with the MDP, so there is one implementation.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
+
+from . import _kernels
 
 #: Names of the seven state components, in order.
 STATE_FIELDS = ("x", "y", "theta", "v", "omega", "z", "z_dot")
@@ -101,25 +105,16 @@ class RobotParams:
 DEFAULT_PARAMS = RobotParams()
 
 
+@lru_cache(maxsize=64)
+def _param_vector(params: RobotParams) -> np.ndarray:
+    return _kernels.robot_vector(params)
+
+
 def track_forces(torque: np.ndarray, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
     """Tangential track forces [N], ``(..., 4)``, saturated by friction (eqs. 1-2)."""
     f_max = params.F_max
     force = np.asarray(torque, dtype=np.float64) * (params.eta_drive / params.r_s)
     return np.minimum(np.maximum(force, -f_max), f_max)
-
-
-def accelerations(state: np.ndarray, torque: np.ndarray, params: RobotParams = DEFAULT_PARAMS):
-    """``(a_long, a_yaw, z_ddot)`` for ``state (..., 7)`` and ``torque (..., 4)`` (eq. 3 and the vertical model)."""
-    state = np.asarray(state, dtype=np.float64)
-    force = track_forces(torque, params)
-    f_left = force[..., 0] + force[..., 2]
-    f_right = force[..., 1] + force[..., 3]
-    v, omega, z, z_dot = state[..., V], state[..., OMEGA], state[..., Z], state[..., Z_DOT]
-    p = params
-    a_long = (f_left + f_right - p.b_v * v) / p.m
-    a_yaw = ((f_right - f_left) * p.y_offset - p.b_omega * omega) / p.J_z
-    z_ddot = (-p.k_s * (z - p.z_eq) - p.c_s * z_dot + p.k_p * (p.z_cmd - z) - p.k_d * z_dot - p.m * p.g) / p.m
-    return a_long, a_yaw, z_ddot
 
 
 def wrap_angle(theta: np.ndarray) -> np.ndarray:
@@ -157,36 +152,14 @@ def step(
     :return: the new ``(..., 7)`` state, a new array.
     """
     state, torque = _check(state, torque)
-    a_long, a_yaw, z_ddot = accelerations(state, torque, params)
-    x, y, theta = state[..., X], state[..., Y], state[..., THETA]
-    v = np.minimum(np.maximum(state[..., V] + a_long * dt, -params.v_max), params.v_max)
-    omega = state[..., OMEGA] + a_yaw * dt
-    z_dot = state[..., Z_DOT] + z_ddot * dt
-    z = state[..., Z] + z_dot * dt
-
-    if integrator == "arc":
-        straight = np.abs(omega) < params.omega_eps
-        theta_arc = theta + omega * dt
-        radius = v / np.where(straight, 1.0, omega)  # [m] signed turning radius
-        x_new = np.where(straight, x + v * dt * np.cos(theta), x + radius * (np.sin(theta_arc) - np.sin(theta)))
-        y_new = np.where(straight, y + v * dt * np.sin(theta), y - radius * (np.cos(theta_arc) - np.cos(theta)))
-        theta_new = np.where(straight, theta, theta_arc)
-    elif integrator == "euler":
-        x_new = x + v * dt * np.cos(theta)
-        y_new = y + v * dt * np.sin(theta)
-        theta_new = theta + omega * dt
-    else:
+    if integrator not in ("arc", "euler"):
         raise ValueError(f"unknown integrator {integrator!r}: use 'arc' (the paper's) or 'euler'")
-
-    out = np.empty(np.broadcast_shapes(state.shape, torque.shape[:-1] + (7,)))
-    out[..., X] = x_new
-    out[..., Y] = y_new
-    out[..., THETA] = wrap_angle(theta_new)
-    out[..., V] = v
-    out[..., OMEGA] = omega
-    out[..., Z] = z
-    out[..., Z_DOT] = z_dot
-    return out
+    shape = np.broadcast_shapes(state.shape[:-1], torque.shape[:-1])
+    flat_state = np.ascontiguousarray(np.broadcast_to(state, shape + (7,))).reshape(-1, 7)
+    flat_torque = np.ascontiguousarray(np.broadcast_to(torque, shape + (4,))).reshape(-1, 4)
+    out = np.empty_like(flat_state)
+    _kernels.robot_step(flat_state, flat_torque, _param_vector(params), float(dt), integrator == "arc", out)
+    return out.reshape(shape + (7,))
 
 
 def initial_state(x=0.0, y=0.0, theta=0.0, v=0.0, omega=0.0, z=0.0, z_dot=0.0) -> np.ndarray:

@@ -1,0 +1,18 @@
+"""Benchmarks are not gates; this runs each at a tiny size so it keeps working."""
+
+import importlib.util
+
+from vinepaper import paths
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, paths.ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_env_runs_tiny(capsys):
+    _load("bench_env").main(["--seconds", "0.02", "--sizes", "1", "4", "--map", "synthetic"])
+    out = capsys.readouterr().out
+    assert "reference: per-robot Python loop" in out and "VineyardVecEnv, 4 robots" in out

@@ -1,0 +1,86 @@
+"""Notebooks: each jupytext script and its .ipynb hold the same cells, parameters come first, and every
+notebook executes under papermill at small parameters, writing its figures."""
+
+import ast
+from pathlib import Path
+
+import jupytext
+import nbformat
+import pytest
+
+from vinepaper import paths, pipeline
+
+NB_DIR = paths.NOTEBOOKS
+SCRIPTS = sorted(NB_DIR.glob("*.py"))
+SMALL = {
+    "01_robot_model": {"t_end": 2.0, "turn_seconds": 2.0, "reference_substeps": 10},
+    "02_mdp": {"n_random_episodes": 12, "n_robots": 4},
+}
+
+
+def _cells(nb):
+    return [(c.cell_type, c.source.strip(), tuple(c.metadata.get("tags", ()))) for c in nb.cells]
+
+
+def test_every_pipeline_notebook_has_a_script():
+    assert {p.stem for p in SCRIPTS} == set(pipeline.NOTEBOOKS)
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+def test_script_and_ipynb_in_sync(script):
+    ipynb = script.with_suffix(".ipynb")
+    assert ipynb.exists(), f"{ipynb.name} missing: run `jupytext --sync {script.name}`"
+    from_py = jupytext.read(script)
+    from_nb = nbformat.read(ipynb, as_version=4)
+    assert _cells(from_py) == _cells(from_nb), (
+        f"{script.name} and {ipynb.name} differ: run `jupytext --sync notebooks/{script.name}`"
+    )
+    assert from_nb.metadata.get("jupytext", {}).get("formats") == "ipynb,py:percent"
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+def test_parameters_cell_first_and_complete(script):
+    nb = jupytext.read(script)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert "parameters" in code[0].metadata.get("tags", []), "the first code cell must be tagged parameters"
+    tree = ast.parse(code[0].source)
+    assert all(isinstance(node, ast.Assign) for node in tree.body), "the parameters cell only assigns"
+    names = {t.id for node in tree.body for t in node.targets}
+    assert {"figures_dir"} <= names
+    # no later cell re-assigns a parameter (derived values get new names)
+    for cell in code[1:]:
+        for node in ast.walk(ast.parse(cell.source)):
+            if isinstance(node, ast.Assign):
+                for t in node.targets:
+                    assert not (isinstance(t, ast.Name) and t.id in names), f"{t.id} is re-assigned"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", pipeline.NOTEBOOKS)
+def test_notebook_executes(name, tmp_path):
+    figs = tmp_path / "figures"
+    [out] = pipeline.run_notebooks([name], parameters=SMALL[name], build_dir=tmp_path / "build",
+                                   figures_dir=figs, map="synthetic", download=False, log=lambda *a: None)
+    nb = nbformat.read(out, as_version=4)
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
+    pngs = sorted(p.name for p in figs.glob("*.png"))
+    assert pngs and all(p.startswith(("01_", "02_", "fig")) for p in pngs)
+    assert not list((tmp_path / "build").glob(".*partial*"))  # the partial copy was renamed
+
+
+@pytest.mark.slow
+def test_mdp_notebook_on_the_aerial_map(tmp_path, aerial_path):
+    figs = tmp_path / "figures"
+    pipeline.run_notebooks(["02_mdp"], parameters=SMALL["02_mdp"], build_dir=tmp_path, figures_dir=figs,
+                           map="aerial", download=False, log=lambda *a: None)
+    assert {"fig1_map.png", "fig2_window_hitbox.png", "02_reward_terms.png", "02_random_episodes.png"} <= {
+        p.name for p in figs.glob("*.png")}
+
+
+def test_resolve_map_without_the_aerial_map(monkeypatch, tmp_path):
+    monkeypatch.delenv("VINEPAPER_AERIAL_MAP", raising=False)
+    monkeypatch.setattr(paths, "AERIAL_MAP_CACHE", Path(tmp_path / "absent.jpg"))
+    said = []
+    assert pipeline.resolve_map("auto", download=False, log=said.append) == "synthetic"
+    assert pipeline.resolve_map("synthetic", log=said.append) == "synthetic"
