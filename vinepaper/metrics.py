@@ -54,26 +54,30 @@ def impassability_series(grid, points, *, window: int = 5, threshold: float | No
     return 100.0 * vals.mean(axis=(1, 2))
 
 
+def collision_series(grid, points, *, cells: int = 5, resolution: float = RESOLUTION) -> np.ndarray:
+    """Whether each point is in collision: at least ``cells`` of its 5 x 5 hitbox cells at 1.0 (the MDP's rule)."""
+    share = impassability_series(grid, points, window=5, threshold=1.0, resolution=resolution)
+    return np.rint(share * 25 / 100).astype(np.int64) >= cells
+
+
 @dataclass(frozen=True)
 class RouteMetrics:
-    """The paper's three metrics plus the step count."""
+    """The paper's three metrics plus the step count and the steps in collision."""
 
     path_length_m: float
     avg_impassability_pct: float
     max_impassability_pct: float
     n_steps: int
+    collision_steps: int = 0
 
     def as_dict(self) -> dict:
-        return {
-            "path_length_m": self.path_length_m,
-            "avg_impassability_pct": self.avg_impassability_pct,
-            "max_impassability_pct": self.max_impassability_pct,
-            "n_steps": self.n_steps,
-        }
+        return dict(self.__dict__)
 
 
 def route_metrics(grid, points, *, window: int = 5, threshold: float | None = None,
                   resolution: float = RESOLUTION) -> RouteMetrics:
-    """Path length, average and maximum impassability and step count of an ``(n, 2)`` trajectory in metres."""
+    """Path length, average and maximum impassability, step count and collision steps of an ``(n, 2)``
+    trajectory in metres."""
     series = impassability_series(grid, points, window=window, threshold=threshold, resolution=resolution)
-    return RouteMetrics(path_length(points), float(series.mean()), float(series.max()), len(points) - 1)
+    hits = int(collision_series(grid, points, resolution=resolution).sum())
+    return RouteMetrics(path_length(points), float(series.mean()), float(series.max()), len(points) - 1, hits)

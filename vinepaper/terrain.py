@@ -311,6 +311,16 @@ def default_map(prefer: str = "auto", seed: int = 0) -> PassabilityMap:
     return synthetic_vineyard(AERIAL_MAP_SHAPE, seed=seed)
 
 
+def surveyed_mask(grid, *, size: int = 25, nodata: float = 3 / 255, max_share: float = 0.5) -> np.ndarray:
+    """Cells inside the surveyed field: fewer than ``max_share`` of the ``size x size`` neighbourhood is
+    (near-)black no-data border, which would otherwise read as perfectly passable."""
+    from scipy.ndimage import uniform_filter
+
+    grid = np.asarray(getattr(grid, "grid", grid))
+    share = uniform_filter((grid <= nodata).astype(np.float64), size=size, mode="constant", cval=1.0)
+    return share < max_share
+
+
 # --------------------------------------------------------------------------------------------------------
 # Synthetic vineyards
 # --------------------------------------------------------------------------------------------------------

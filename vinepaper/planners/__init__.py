@@ -1,6 +1,28 @@
-"""Classical planners behind one interface: ``plan(grid, start, goal, ...) -> PlanResult``."""
+"""Classical planners behind one interface: ``plan(grid, start, goal, ...) -> PlanResult``.
+
+``PLANNERS`` maps a name to each planner, for loops and for :func:`plan_route`.
+"""
 
 from .astar import astar, weighted_astar
 from .base import PlanningError, PlanResult, plan_route
+from .trajopt import chomp, chomp_objective, stomp, stomp_cost, straight_line
 
-__all__ = ["PlanResult", "PlanningError", "astar", "plan_route", "weighted_astar"]
+PLANNERS = {
+    "astar": astar,
+    "weighted_astar": weighted_astar,
+    "chomp": chomp,
+    "stomp": stomp,
+    "straight_line": straight_line,
+}
+
+
+def get_planner(name: str):
+    """The planner called ``name``; an unknown name lists the known ones."""
+    try:
+        return PLANNERS[name]
+    except KeyError:
+        raise ValueError(f"unknown planner {name!r}: use one of {', '.join(PLANNERS)}") from None
+
+
+__all__ = ["PLANNERS", "PlanResult", "PlanningError", "astar", "chomp", "chomp_objective", "get_planner",
+           "plan_route", "stomp", "stomp_cost", "straight_line", "weighted_astar"]
