@@ -87,19 +87,21 @@ def length_sweep(grid, lengths_m=(5, 10, 20, 40, 80, 120), planners=("weighted_a
 def replanning_cost(grid, waypoints, planners=("weighted_astar", "chomp", "stomp"), *, patch_m: float = 1.0,
                     seed: int = 0) -> list[dict]:
     """Cost of re-planning after a local map change: an impassable ``patch_m`` square dropped on the first
-    planner's route, half-way along it. Per planner: the whole route re-solved, and only the legs whose
-    straight segment passes within ``patch_m`` of the change.
+    planner's path half-way along the middle leg. Per planner: the whole route re-solved, and only the legs
+    whose straight segment passes near the change.
     """
     grid = np.array(getattr(grid, "grid", grid), dtype=np.float32)
     waypoints = np.asarray(waypoints)
-    base = plan_route(get_planner(planners[0]), grid, waypoints)
-    mid = np.round(base.cells[len(base.cells) // 2]).astype(int)
+    k_mid = (len(waypoints) - 1) // 2
+    leg = get_planner(planners[0])(grid, waypoints[k_mid], waypoints[k_mid + 1])
+    mid = np.round(leg.cells[len(leg.cells) // 2]).astype(int)
     half = max(1, int(round(patch_m / RESOLUTION / 2)))
     changed = grid.copy()
     r0, c0 = max(mid[0] - half, 0), max(mid[1] - half, 0)
     changed[r0 : mid[0] + half + 1, c0 : mid[1] + half + 1] = 1.0
-    for w in waypoints:  # never block a waypoint itself
-        changed[w[0], w[1]] = grid[w[0], w[1]]
+    for w in waypoints:  # never block a waypoint or its hitbox
+        changed[max(w[0] - 2, 0) : w[0] + 3, max(w[1] - 2, 0) : w[1] + 3] = grid[
+            max(w[0] - 2, 0) : w[0] + 3, max(w[1] - 2, 0) : w[1] + 3]
     # legs near the change
     a, b = waypoints[:-1].astype(float), waypoints[1:].astype(float)
     ab = b - a
