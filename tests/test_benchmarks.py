@@ -16,3 +16,9 @@ def test_bench_env_runs_tiny(capsys):
     _load("bench_env").main(["--seconds", "0.02", "--sizes", "1", "4", "--map", "synthetic"])
     out = capsys.readouterr().out
     assert "reference: per-robot Python loop" in out and "VineyardVecEnv, 4 robots" in out
+
+
+def test_bench_planners_runs_tiny(capsys):
+    _load("bench_planners").main(["--tiny"])
+    out = capsys.readouterr().out
+    assert "weighted A*" in out and "CHOMP" in out and "STOMP" in out

@@ -15,6 +15,7 @@ SCRIPTS = sorted(NB_DIR.glob("*.py"))
 SMALL = {
     "01_robot_model": {"t_end": 2.0, "turn_seconds": 2.0, "reference_substeps": 10},
     "02_mdp": {"n_random_episodes": 12, "n_robots": 4},
+    "03_baselines": {"chomp_iterations": 20, "stomp_iterations": 5, "sweep_lengths_m": [5, 10]},
 }
 
 
@@ -65,7 +66,7 @@ def test_notebook_executes(name, tmp_path):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors
     pngs = sorted(p.name for p in figs.glob("*.png"))
-    assert pngs and all(p.startswith(("01_", "02_", "fig")) for p in pngs)
+    assert pngs and all(p.startswith(("01_", "02_", "03_", "fig")) for p in pngs)
     assert not list((tmp_path / "build").glob(".*partial*"))  # the partial copy was renamed
 
 

@@ -1,6 +1,7 @@
 """The batched MDP agrees with an independent per-robot scalar implementation (vinepaper.reference)."""
 
 import numpy as np
+import pytest
 
 from vinepaper import mdp
 from vinepaper.reference import reference_step
@@ -35,3 +36,30 @@ def test_batched_transition_matches_the_scalar_reference():
             seen.add(reason)
         state = tr.state
     assert {"none", "collision"} <= seen
+
+
+def test_array_scan_astar_agrees_with_the_heap():
+    from vinepaper.planners import weighted_astar
+    from vinepaper.reference import astar_array_scan
+
+    rng = np.random.default_rng(0)
+    grid = np.round(rng.uniform(0, 1, (25, 30)), 2)
+    grid[rng.uniform(size=grid.shape) < 0.15] = 1.0
+    grid[0, 0] = grid[-1, -1] = 0.0
+    cost, _ = astar_array_scan(grid, (0, 0), (24, 29))
+    # both use the Manhattan heuristic; ties may break differently, so compare with the admissible optimum
+    best = weighted_astar(grid, (0, 0), (24, 29), heuristic="zero").cost
+    assert cost >= best - 1e-9 and cost == pytest.approx(weighted_astar(grid, (0, 0), (24, 29)).cost, rel=0.05)
+
+
+def test_loop_references_match_the_vectorised_planners_in_spirit():
+    from vinepaper.planners import chomp, chomp_objective
+    from vinepaper.reference import chomp_loops
+
+    r, c = np.mgrid[0:40, 0:40]
+    grid = 0.9 * np.exp(-((r - 20) ** 2 + (c - 20) ** 2) / 50.0)
+    fast = chomp(grid, (20, 2), (21, 37), n_iter=50)
+    slow = np.array(chomp_loops(grid.tolist(), (20, 2), (21, 37), n_iter=50))
+    # no cell reaches 1.0 here, so there are no random kicks and both follow the same deterministic descent
+    np.testing.assert_allclose(fast.cells, slow, atol=1e-9)
+    assert chomp_objective(grid, slow) == pytest.approx(fast.cost)

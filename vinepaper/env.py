@@ -309,7 +309,7 @@ class World:
     """
 
     def __init__(self, map: str = "auto", seed: int = 0) -> None:
-        from .scenarios import test_scenarios
+        from .scenarios import synthetic_test_scenarios, test_scenarios
 
         if map not in MAP_CHOICES:
             raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}")
@@ -323,7 +323,7 @@ class World:
         else:
             self.full_map = None
             self.task = make_task("synthetic", seed=seed)
-            self.tests = []
+            self.tests = synthetic_test_scenarios(seed)
             self.note = f"map: SYNTHETIC vineyard (seed {seed}), the aerial map was not available"
 
     def __repr__(self) -> str:

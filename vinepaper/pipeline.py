@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import paths
 
-NOTEBOOKS = ("01_robot_model", "02_mdp")
+NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines")
 
 
 def notebook_parameters(path: Path) -> dict:

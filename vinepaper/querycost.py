@@ -61,6 +61,9 @@ def straight_routes(grid, lengths_m, *, leg_m: float = 10.0, seed: int = 0, trie
 
 def query_cost(grid, waypoints, planners=("weighted_astar", "chomp", "stomp"), **kwargs) -> list[dict]:
     """Run each planner over the route; one row per planner: runtime [s], cost evaluations, path length [m]."""
+    from .planners import warmup
+
+    warmup()
     rows = []
     for name in planners:
         try:

@@ -165,3 +165,40 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
         seg = Segment(f"syn{k}", seg_map, None, np.asarray(routes, dtype=np.int64).reshape(-1, 2, 2))
         out.append(seg)
     return out
+
+
+def synthetic_test_scenarios(seed: int = 0, shape=(121, 121), n_waypoints=(6, 10), leg_m: tuple = (3.0, 9.0)
+                             ) -> list[TestScenario]:
+    """Two held-out scenarios on synthetic vineyards (for running without the aerial map): waypoint chains
+    on free cells, each leg ``leg_m`` metres long and connected by weighted A*."""
+    from scipy.ndimage import maximum_filter
+
+    from .planners import PlanningError, weighted_astar
+    from .terrain import synthetic_vineyard
+
+    rng = np.random.default_rng(10_000 + seed)
+    out = []
+    for k, n in enumerate(n_waypoints):
+        seg_map = synthetic_vineyard(shape, seed=int(rng.integers(2**31)), angle_deg=90.0 * k)
+        grid = seg_map.grid
+        free = np.argwhere(maximum_filter(grid, size=7, mode="constant", cval=1.0) < 0.6)
+        wps = [free[rng.integers(len(free))]]
+        for _ in range(5000):
+            if len(wps) == n:
+                break
+            cand = free[rng.integers(len(free))]
+            dist = np.hypot(*(cand - wps[-1])) * seg_map.resolution
+            if not (leg_m[0] <= dist <= leg_m[1]):
+                continue
+            try:
+                weighted_astar(grid, wps[-1], cand)
+            except PlanningError:
+                continue
+            wps.append(cand)
+        if len(wps) < n:
+            raise ScenarioError(f"synthetic test scenario {k + 1}: could not place {n} waypoints; change the seed")
+        wps = np.asarray(wps, dtype=np.int64)
+        straight = float(np.hypot(*np.diff(wps, axis=0).T).sum() * seg_map.resolution)
+        out.append(TestScenario(str(k + 1), seg_map, None, wps, round(straight, 2),
+                                "synthetic stand-in for the paper's test scenario"))
+    return out

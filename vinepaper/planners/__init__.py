@@ -16,6 +16,13 @@ PLANNERS = {
 }
 
 
+def warmup() -> None:
+    """Load (or compile) the compiled search once, so that timings measure planning, not numba."""
+    import numpy as np
+
+    weighted_astar(np.zeros((3, 3)), (0, 0), (2, 2))
+
+
 def get_planner(name: str):
     """The planner called ``name``; an unknown name lists the known ones."""
     try:
@@ -25,4 +32,4 @@ def get_planner(name: str):
 
 
 __all__ = ["PLANNERS", "PlanResult", "PlanningError", "astar", "chomp", "chomp_objective", "get_planner",
-           "plan_route", "stomp", "stomp_cost", "straight_line", "weighted_astar"]
+           "plan_route", "stomp", "stomp_cost", "straight_line", "warmup", "weighted_astar"]

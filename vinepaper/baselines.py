@@ -1,0 +1,81 @@
+"""The classical baselines on the test scenarios: each planner's route, its geometric metrics, and the metrics
+of the trajectory the robot executes when a tracking controller drives it along the route."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import metrics, tracking
+from .planners import PlanningError, PlanResult, get_planner, plan_route
+from .scenarios import TestScenario
+
+
+@dataclass(frozen=True)
+class BaselineRun:
+    """One planner on one scenario: the plan, its metrics, and the executed trajectory with its metrics."""
+
+    scenario: str
+    planner: str
+    plan: PlanResult | None
+    geometric: metrics.RouteMetrics | None
+    executed: tracking.TrackResult | None
+    executed_metrics: metrics.RouteMetrics | None
+    error: str = ""
+
+    def row(self) -> dict:
+        """A flat table row."""
+        out = {"scenario": self.scenario, "planner": self.planner, "ok": self.plan is not None}
+        if self.plan is not None:
+            out.update({"runtime_s": self.plan.runtime_s, "evaluations": self.plan.n_expanded})
+        if self.geometric is not None:
+            out.update({f"geo_{k}": v for k, v in self.geometric.as_dict().items()})
+        if self.executed_metrics is not None:
+            out.update({f"exec_{k}": v for k, v in self.executed_metrics.as_dict().items()})
+            out["exec_reached"] = self.executed.reached
+        return out
+
+
+def run_baselines(scenario: TestScenario, planners=("weighted_astar", "astar", "chomp", "stomp", "straight_line"),
+                  *, execute=("weighted_astar", "chomp", "stomp"), planner_kwargs: dict | None = None,
+                  tracker: tracking.TrackerParams | None = None, seed: int = 0) -> list[BaselineRun]:
+    """Plan the scenario's waypoint route with each planner, measure it, and drive the ``execute`` ones.
+
+    Geometric metrics sample the path densely (every 0.05 m) so that straight segments are measured along
+    their length; executed metrics use the robot's states, one per control step, as the learned agents' do.
+    Execution starts at the first waypoint, at rest, heading pi/2 (the paper's test protocol).
+    """
+    from .planners import warmup
+
+    warmup()
+    grid = scenario.map.grid
+    runs = []
+    for name in planners:
+        kwargs = dict((planner_kwargs or {}).get(name, {}))
+        if name in ("chomp", "stomp"):
+            kwargs.setdefault("seed", seed)
+        try:
+            plan = plan_route(get_planner(name), grid, scenario.waypoints, **kwargs)
+        except PlanningError as exc:
+            runs.append(BaselineRun(scenario.name, name, None, None, None, None, str(exc)))
+            continue
+        geo = metrics.route_metrics(grid, densify(plan.points, 0.05))
+        geo = metrics.RouteMetrics(metrics.path_length(plan.points), geo.avg_impassability_pct,
+                                   geo.max_impassability_pct, len(plan.cells) - 1, geo.collision_steps)
+        ex = ex_m = None
+        if name in execute:
+            ex = tracking.track_path(plan.points, grid=grid, params=tracker)
+            ex_m = metrics.route_metrics(grid, ex.points)
+        runs.append(BaselineRun(scenario.name, name, plan, geo, ex, ex_m))
+    return runs
+
+
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along the polyline ``points`` ``(n, 2)`` at most ``spacing`` apart (vertices kept)."""
+    points = np.asarray(points, dtype=np.float64)
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        k = max(int(np.ceil(np.hypot(*(b - a)) / spacing)), 1)
+        out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
+    return np.concatenate(out)
