@@ -37,6 +37,7 @@ import pandas as pd
 from vinepaper import baselines, paper, querycost
 from vinepaper.env import World
 from vinepaper.plotting import plot_map, plot_trajectory, save_figure
+from vinepaper.tables import save_table
 
 world = World(map, seed=seed)
 print(world.note)
@@ -108,6 +109,7 @@ cols = ["scenario", "planner", "runtime_s", "evaluations", "geo_path_length_m", 
         "geo_max_impassability_pct", "geo_collision_steps", "exec_path_length_m", "exec_avg_impassability_pct",
         "exec_max_impassability_pct", "exec_n_steps", "exec_collision_steps", "exec_reached"]
 table = table[[c for c in cols if c in table]]
+save_table(table.round(4), "03_baselines_metrics", figures_dir, note=world.note)
 table.round(3)
 
 # %% [markdown]
@@ -134,6 +136,8 @@ for scen in world.tests:
                             "vinepaper": getattr(run.geometric, metric), "paper": ref})
 compare = pd.DataFrame(compare)
 compare["difference"] = compare["vinepaper"] - compare["paper"]
+save_table(compare.round(3), "03_table1_baselines_vs_paper", figures_dir,
+           note=world.note + "; the paper's test maps are not published, so the test crops differ")
 compare.round(2)
 
 # %% [markdown]
@@ -187,6 +191,7 @@ for ax in axes:
 axes[0].set_title("time before the robot can move (planners) vs. spread over the drive (policy)", fontsize=9)
 save_figure(fig, "03_query_cost", figures_dir, note=world.note + f"; sweep seed {seed}")
 plt.show()
+save_table(sweep.round(5), "03_query_cost", figures_dir, note=world.note + f"; sweep seed {seed}")
 sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(4)
 
 # %% [markdown]
@@ -199,6 +204,7 @@ sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(
 # %%
 scen = world.tests[-1]
 replan = pd.DataFrame(querycost.replanning_cost(scen.map.grid, scen.waypoints, seed=seed))
+save_table(replan.round(5), "03_replanning_cost", figures_dir, note=world.note + f"; scenario {scen.name}")
 replan.round(4)
 
 # %% [markdown]

@@ -203,3 +203,15 @@ def test_query_cost_study_on_a_small_map():
     rep = querycost.replanning_cost(grid, routes[8.0], planners=("weighted_astar",))
     assert rep[0]["ok"] and 1 <= rep[0]["legs_replanned"] <= 2
     assert querycost.policy_step_cost(repeats=20) > 0
+
+
+def test_save_table_writes_csv_and_markdown(tmp_path):
+    import pandas as pd
+
+    from vinepaper.tables import save_table
+
+    df = pd.DataFrame({"planner": ["a", "b"], "x": [1.234, float("nan")]})
+    csv, md = save_table(df, "t", tmp_path, note="note line")
+    assert pd.read_csv(csv)["x"].iloc[0] == 1.234
+    text = md.read_text()
+    assert text.startswith("note line") and "| a | 1.23 |" in text and "| b |  |" in text

@@ -1,0 +1,37 @@
+"""Writing result tables: CSV for machines, Markdown for people, both atomically, with a provenance note."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def to_markdown(df, *, floatfmt: str = ".2f") -> str:
+    """A GitHub-style Markdown table of a DataFrame (index dropped)."""
+    cols = [str(c) for c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for row in df.itertuples(index=False):
+        cells = []
+        for v in row:
+            if isinstance(v, float):
+                cells.append("" if v != v else format(v, floatfmt))
+            else:
+                cells.append(str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def save_table(df, name: str, figures_dir, *, note: str = "") -> tuple[Path, Path]:
+    """Write ``df`` as ``figures_dir/name.csv`` and ``name.md`` (with ``note`` above the table)."""
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    csv, md = figures_dir / f"{name}.csv", figures_dir / f"{name}.md"
+    _atomic_write(csv, df.to_csv(index=False))
+    _atomic_write(md, (f"{note}\n\n" if note else "") + to_markdown(df))
+    return csv, md
