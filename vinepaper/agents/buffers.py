@@ -1,0 +1,159 @@
+"""A sequence replay buffer for recurrent off-policy agents, stored compactly.
+
+Layout: one ring of ``capacity // n_envs`` steps per robot, so each robot's steps stay in order. Per step it keeps
+the observation once (7 float32 kinematic values and the 400-cell window as uint8: the map is 8-bit data), the
+action, reward, ``terminated`` (kept apart from time-outs, which bootstrap), ``last`` (the episode ended here,
+by termination or time-out) and an episode id. The observation that follows a step is the next step's
+observation in the same ring, except after the last step of an episode, whose terminal observation goes to a
+small side store.
+
+Sampling draws ``batch_size`` windows of ``seq_len`` steps. A window never crosses an episode boundary: steps
+after the episode's end are masked out, and the recurrent state starts at zero at the window's first step
+(see :mod:`vinepaper.agents.recurrent` for why). Each sample also carries the ``seq_len + 1`` observations
+``o_t .. o_{t+L}`` so the target networks can run over the next observations.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+KIN = 7
+WIN = 400
+
+
+class SequenceSamples(NamedTuple):
+    """A batch of sequences (tensors): ``observations (B, L + 1, 407)``, ``actions (B, L, 4)``, ``rewards (B, L)``,
+    ``terminated (B, L)``, ``mask (B, L)`` (1 where the step belongs to the window's episode)."""
+
+    observations: torch.Tensor
+    actions: torch.Tensor
+    rewards: torch.Tensor
+    terminated: torch.Tensor
+    mask: torch.Tensor
+
+
+def encode_window(window: np.ndarray) -> np.ndarray:
+    """Passability values ``k / 255`` as uint8 ``k`` (exact for 8-bit maps)."""
+    return np.rint(np.asarray(window) * 255.0).astype(np.uint8)
+
+
+class SequenceReplayBuffer:
+    """Replay of fixed-length sequences from ``n_envs`` parallel robots.
+
+    :param capacity: total transitions kept (split evenly over the robots).
+    :param n_envs: number of parallel robots adding one transition each per call of :meth:`add`.
+    :param seq_len: steps per sampled sequence (the paper's 10).
+    :param obs_dim: 407; the first 7 values are kept as float32, the rest as uint8.
+    """
+
+    def __init__(self, capacity: int, n_envs: int, seq_len: int = 10, obs_dim: int = KIN + WIN, act_dim: int = 4,
+                 device: str | torch.device = "cpu") -> None:
+        if capacity < n_envs * (seq_len + 1):
+            raise ValueError(f"capacity {capacity} is too small for {n_envs} robots and sequences of {seq_len}")
+        self.n_envs, self.seq_len, self.obs_dim = n_envs, seq_len, obs_dim
+        self.size_per_env = capacity // n_envs
+        c, n = self.size_per_env, n_envs
+        self.kin = np.zeros((n, c, KIN), np.float32)
+        self.win = np.zeros((n, c, obs_dim - KIN), np.uint8)
+        self.actions = np.zeros((n, c, act_dim), np.float32)
+        self.rewards = np.zeros((n, c), np.float32)
+        self.terminated = np.zeros((n, c), bool)
+        self.last = np.zeros((n, c), bool)
+        self.episode = np.zeros((n, c), np.int64)
+        self.final_slot = np.full((n, c), -1, np.int32)  # index into the terminal-observation store
+        n_final = max(64, c // 8)
+        self.final_kin = np.zeros((n, n_final, KIN), np.float32)
+        self.final_win = np.zeros((n, n_final, obs_dim - KIN), np.uint8)
+        self.final_owner = np.full((n, n_final), -1, np.int64)  # which step a stored terminal obs belongs to
+        self.final_pos = np.zeros(n, np.int64)
+        self.pos = 0
+        self.full = False
+        self._episode_counter = np.arange(n, dtype=np.int64)  # unique ids per robot: id * n + robot
+        self._ep_of_env = self._episode_counter.copy()
+        self.device = torch.device(device)
+
+    # ------------------------------------------------------------------------------------------------- size
+    def __len__(self) -> int:
+        return (self.size_per_env if self.full else self.pos) * self.n_envs
+
+    def nbytes(self) -> int:
+        """Bytes held by the buffer's arrays."""
+        return sum(a.nbytes for a in (self.kin, self.win, self.actions, self.rewards, self.terminated, self.last,
+                                      self.episode, self.final_slot, self.final_kin, self.final_win,
+                                      self.final_owner))
+
+    # -------------------------------------------------------------------------------------------------- add
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, terminated: np.ndarray,
+            truncated: np.ndarray, terminal_obs: dict[int, np.ndarray] | None = None) -> None:
+        """Store one step of every robot: ``obs (n, 407)`` observed before ``action (n, 4)``.
+
+        :param terminal_obs: ``{robot: observation}`` for robots whose episode ended at this step.
+        """
+        p = self.pos
+        self.kin[:, p] = obs[:, :KIN]
+        self.win[:, p] = encode_window(obs[:, KIN:])
+        self.actions[:, p] = action
+        self.rewards[:, p] = reward
+        self.terminated[:, p] = terminated
+        done = np.asarray(terminated, bool) | np.asarray(truncated, bool)
+        self.last[:, p] = done
+        self.episode[:, p] = self._ep_of_env
+        self.final_slot[:, p] = -1
+        for i, o in (terminal_obs or {}).items():
+            k = self.final_pos[i] % self.final_kin.shape[1]
+            old = self.final_owner[i, k]
+            if old >= 0 and self.final_slot[i, old] == k:
+                self.final_slot[i, old] = -2  # its terminal observation was overwritten; never sampled
+            self.final_kin[i, k] = o[:KIN]
+            self.final_win[i, k] = encode_window(o[KIN:])
+            self.final_owner[i, k] = p
+            self.final_slot[i, p] = k
+            self.final_pos[i] += 1
+        # new episode ids for robots that finished
+        if done.any():
+            self._ep_of_env[done] += self.n_envs
+        self.pos = (p + 1) % self.size_per_env
+        self.full = self.full or self.pos == 0
+
+    # ----------------------------------------------------------------------------------------------- sample
+    def _obs(self, env, idx):
+        return np.concatenate([self.kin[env, idx], self.win[env, idx].astype(np.float32) / 255.0], axis=-1)
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> SequenceSamples:
+        """``batch_size`` windows of ``seq_len`` steps, uniformly over valid window starts."""
+        L, c = self.seq_len, self.size_per_env
+        filled = c if self.full else self.pos
+        if filled <= L + 1:
+            raise ValueError("not enough transitions in the buffer to sample a sequence")
+        env = rng.integers(self.n_envs, size=batch_size)
+        # window starts: any stored step whose L + 1 following slots are stored (not crossing the write head)
+        if self.full:
+            offset = rng.integers(c - L - 1, size=batch_size)
+            start = (self.pos + offset) % c
+        else:
+            start = rng.integers(filled - L - 1, size=batch_size)
+        steps = (start[:, None] + np.arange(L + 1)[None]) % c  # (B, L + 1)
+        e = env[:, None]
+        same = self.episode[e, steps] == self.episode[env, start][:, None]
+        mask = same[:, :L].copy()
+        # a step is valid only if no earlier step of the window was the episode's last
+        last = self.last[e, steps[:, :L]]
+        ended_before = np.cumsum(last, axis=1) - last
+        mask &= ended_before == 0
+        obs = self._obs(e, steps)  # (B, L + 1, 407): next obs by default
+        # after the last step of an episode the next observation is the stored terminal observation
+        fin = self.final_slot[e, steps[:, :L]]
+        hit = last & mask & (fin >= 0)
+        if hit.any():
+            b, k = np.nonzero(hit)
+            slot = fin[b, k]
+            obs[b, k + 1, :KIN] = self.final_kin[env[b], slot]
+            obs[b, k + 1, KIN:] = self.final_win[env[b], slot].astype(np.float32) / 255.0
+        lost = last & mask & (fin < 0)  # terminal observation overwritten: drop that step
+        mask &= ~lost
+        t = lambda a, dtype=torch.float32: torch.as_tensor(a, dtype=dtype, device=self.device)  # noqa: E731
+        return SequenceSamples(t(obs), t(self.actions[e, steps[:, :L]]), t(self.rewards[e, steps[:, :L]]),
+                               t(self.terminated[e, steps[:, :L]]), t(mask))

@@ -1,0 +1,414 @@
+"""Recurrent SAC and TD3, built on Stable-Baselines3's building blocks.
+
+SB3 has no recurrent off-policy algorithm (sb3-contrib's request for a recurrent SAC is open), so these two
+classes add one in SB3's style: they step an SB3 ``VecEnv``, log through SB3's logger, run SB3 callbacks,
+update targets with ``polyak_update`` and save with SB3's zip format. Only the parts that recurrence changes
+are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and the losses over
+masked sequences.
+
+Recurrent state in training: every sampled window of ``seq_len`` steps starts from a **zero state**. Stored
+states would go stale as the networks change (Kapturowski et al., R2D2), and a burn-in prefix costs extra
+forward passes per update; with a 10-step window and an observation that already holds the local map and the
+goal direction, the memory the agents need is short, and zero starts keep the update exact for what it sees.
+At acting time the state is carried across steps and reset at episode starts, as sb3-contrib's RecurrentPPO
+does; :meth:`predict` takes and returns it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import Logger, configure
+from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
+from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
+
+from .buffers import SequenceReplayBuffer
+from .networks import ACT_DIM, SACActor, SACCritic, TD3Actor, TD3Critic
+
+
+@dataclass(frozen=True)
+class OffPolicyConfig:
+    """Hyperparameters shared by the recurrent off-policy agents (facts.md; the paper's values by default)."""
+
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005  # soft target update every gradient step
+    batch_size: int = 2048  # sequences per mini-batch
+    seq_len: int = 10  # steps per sequence
+    buffer_size: int = 1_000_000
+    learning_starts: int = 5000  # random-action warm-up steps (all robots together)
+    train_freq: int = 1  # vector-env steps between updates
+    gradient_steps: int = 1  # updates per train_freq
+    max_grad_norm: float = 1.0
+    action_scale: float = 10.0  # [N m] the env clips to +-action_scale
+    # SAC
+    target_entropy: float = -4.0
+    init_alpha: float = 1.0
+    # TD3
+    policy_delay: int = 2
+    noise_std: float = 0.5  # [N m] exploration noise, decays per step
+    noise_decay: float = 1e-5
+    noise_min: float = 0.05
+    target_noise: float = 0.2  # [N m] target policy smoothing
+    target_noise_clip: float = 0.5
+
+
+def _zero_where(state, starts: torch.Tensor):
+    """Zero the recurrent state of the robots that start an episode (``starts`` ``(n,)`` bool)."""
+    if state is None:
+        return None
+    keep = (~starts).float().view(1, -1, 1)
+    return tuple(_zero_tuple(s, keep) for s in state)
+
+
+def _zero_tuple(s, keep):
+    if s is None:
+        return None
+    if isinstance(s, tuple) and len(s) == 2 and isinstance(s[0], torch.Tensor):
+        return (s[0] * keep, s[1] * keep)
+    return tuple(_zero_tuple(x, keep) for x in s)
+
+
+class RecurrentOffPolicy:
+    """What recurrent SAC and TD3 share: acting with state, the sequence buffer, the learning loop, save/load.
+
+    :param env: an SB3 ``VecEnv`` (e.g. :class:`vinepaper.env.VineyardVecEnv`), or None to load for inference.
+    :param config: :class:`OffPolicyConfig`.
+    :param seed: seeds python, numpy and torch (and the env).
+    :param device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.
+    """
+
+    algo = "base"
+
+    def __init__(self, env=None, config: OffPolicyConfig | None = None, *, seed: int = 0, device: str = "auto",
+                 tensorboard_log: str | None = None) -> None:
+        self.config = config or OffPolicyConfig()
+        self.seed = seed
+        self.device = get_device(device)
+        self.env = env
+        self.num_timesteps = 0
+        self._n_updates = 0
+        self.tensorboard_log = tensorboard_log
+        set_random_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self._build()
+        self.buffer: SequenceReplayBuffer | None = None
+        self._logger: Logger | None = None
+        self._last_obs = None
+        self._state = None
+        self._starts = None
+
+    # ------------------------------------------------------------------------------------- SB3-like API
+    @property
+    def logger(self) -> Logger:
+        if self._logger is None:
+            self._logger = configure(None, [])
+        return self._logger
+
+    def set_logger(self, logger: Logger) -> None:
+        self._logger = logger
+
+    def get_env(self):
+        return self.env
+
+    def set_env(self, env) -> None:
+        self.env = env
+        self._last_obs = None
+
+    # -------------------------------------------------------------------------------------- to override
+    def _build(self) -> None:
+        raise NotImplementedError
+
+    def _policy(self, obs: torch.Tensor, state, deterministic: bool):
+        """``(action (n, 4) torques, new_state)`` for one step of ``obs (n, 407)``."""
+        raise NotImplementedError
+
+    def _update(self, batch) -> dict[str, float]:
+        raise NotImplementedError
+
+    def _modules(self) -> dict[str, torch.nn.Module]:
+        raise NotImplementedError
+
+    def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        raise NotImplementedError
+
+    # --------------------------------------------------------------------------------------------- acting
+    def predict(self, observation: np.ndarray, state=None, episode_start: np.ndarray | None = None,
+                deterministic: bool = False):
+        """Actions for ``observation`` ``(n, 407)`` or ``(407,)``, carrying the LSTM state like RecurrentPPO.
+
+        :param state: the state returned by the previous call, or None (zeros).
+        :param episode_start: ``(n,)`` bool, True where an episode starts (its state is reset).
+        :return: ``(actions (n, 4) or (4,), state)``.
+        """
+        single = np.asarray(observation).ndim == 1
+        obs = torch.as_tensor(np.atleast_2d(observation), dtype=torch.float32, device=self.device)
+        if episode_start is not None:
+            state = _zero_where(state, torch.as_tensor(np.atleast_1d(episode_start), device=self.device).bool())
+        with torch.no_grad():
+            action, state = self._policy(obs, state, deterministic)
+        action = action.cpu().numpy()
+        return (action[0] if single else action), state
+
+    # -------------------------------------------------------------------------------------------- learning
+    def learn(self, total_timesteps: int, callback: BaseCallback | list | None = None,
+              reset_num_timesteps: bool = False, progress_bar: bool = False):
+        """Collect ``total_timesteps`` environment steps (all robots together), updating as configured."""
+        if self.env is None:
+            raise ValueError("no environment: pass env= or call set_env() before learn()")
+        cfg = self.config
+        n = self.env.num_envs
+        if self.buffer is None:
+            self.buffer = SequenceReplayBuffer(cfg.buffer_size, n, cfg.seq_len, device=self.device)
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if progress_bar:
+            from stable_baselines3.common.callbacks import ProgressBarCallback
+
+            callback = CallbackList([c for c in (callback, ProgressBarCallback()) if c is not None])
+        if callback is not None:
+            callback.init_callback(self)
+        if self._last_obs is None:
+            self.env.seed(self.seed)
+            self._last_obs = self.env.reset()
+            self._starts = np.ones(n, dtype=bool)
+            self._state = None
+        if reset_num_timesteps:
+            self.num_timesteps = 0
+        end = self.num_timesteps + total_timesteps
+        if callback is not None:
+            callback.on_training_start(locals(), globals())
+        t0 = time.perf_counter()
+        step = 0
+        while self.num_timesteps < end:
+            obs = self._last_obs
+            if self.num_timesteps < cfg.learning_starts:
+                action = self.rng.uniform(-cfg.action_scale, cfg.action_scale, (n, ACT_DIM)).astype(np.float32)
+                self._state = None
+            else:
+                action, self._state = self._explore(obs, self._state, self._starts)
+            new_obs, rewards, dones, infos = self.env.step(action)
+            truncated = np.array([bool(info.get("TimeLimit.truncated", False)) for info in infos]) & dones
+            terminal = {i: infos[i]["terminal_observation"] for i in np.flatnonzero(dones)}
+            self.buffer.add(obs, action, rewards, dones & ~truncated, truncated, terminal)
+            self._last_obs, self._starts = new_obs, dones
+            self.num_timesteps += n
+            step += 1
+            if self.num_timesteps >= cfg.learning_starts and step % cfg.train_freq == 0:
+                for _ in range(cfg.gradient_steps):
+                    stats = self._update(self.buffer.sample(cfg.batch_size, self.rng))
+                    self._n_updates += 1
+                if self._n_updates % 100 == 0:
+                    for k, v in stats.items():
+                        self.logger.record(f"train/{k}", v)
+                    self.logger.record("train/n_updates", self._n_updates)
+            if callback is not None:
+                callback.update_locals(locals())
+                if not callback.on_step():
+                    break
+        if callback is not None:
+            callback.on_training_end()
+        self.logger.record("time/fps", int(step * n / max(time.perf_counter() - t0, 1e-9)))
+        return self
+
+    def _explore(self, obs, state, starts):
+        action, state = self.predict(obs, state, starts, deterministic=False)
+        return action.astype(np.float32), state
+
+    @staticmethod
+    def _clip_grad_step(opt, params, max_norm):
+        torch.nn.utils.clip_grad_norm_(params, max_norm)
+        opt.step()
+
+    # ------------------------------------------------------------------------------------------ save/load
+    def save(self, path) -> None:
+        """Save weights, optimiser states and settings as an SB3-style zip (no replay buffer)."""
+        params = {k: m.state_dict() for k, m in self._modules().items()}
+        params.update({f"opt_{k}": o.state_dict() for k, o in self._optimizers().items()})
+        data = {"algo": self.algo, "config": self.config.__dict__, "seed": self.seed,
+                "num_timesteps": self.num_timesteps, "n_updates": self._n_updates, **self._extra_data()}
+        save_to_zip_file(path, data=data, params=params)
+
+    def _extra_data(self) -> dict:
+        return {}
+
+    def _load_extra(self, data: dict) -> None:
+        pass
+
+    @classmethod
+    def load(cls, path, env=None, device: str = "auto", **_: Any):
+        data, params, _ = load_from_zip_file(path, device=device)
+        if data.get("algo") != cls.algo:
+            raise ValueError(f"{path} holds a {data.get('algo')!r} model, not {cls.algo!r}")
+        model = cls(env, OffPolicyConfig(**data["config"]), seed=data["seed"], device=device)
+        for k, m in model._modules().items():
+            m.load_state_dict(params[k])
+        for k, o in model._optimizers().items():
+            if f"opt_{k}" in params:
+                o.load_state_dict(params[f"opt_{k}"])
+        model.num_timesteps = data["num_timesteps"]
+        model._n_updates = data["n_updates"]
+        model._load_extra(data)
+        return model
+
+    # --------------------------------------------------------------------------------------------- helpers
+    def _masked_mean(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return (x * mask).sum() / mask.sum().clamp(min=1.0)
+
+
+class RecurrentSAC(RecurrentOffPolicy):
+    """Soft Actor-Critic with LSTM actor and twin LSTM critics and a learned entropy temperature (target -4)."""
+
+    algo = "sac"
+
+    def _build(self) -> None:
+        cfg, dev = self.config, self.device
+        self.actor = SACActor(scale=cfg.action_scale).to(dev)
+        self.critics = torch.nn.ModuleList([SACCritic(), SACCritic()]).to(dev)
+        self.critics_target = torch.nn.ModuleList([SACCritic(), SACCritic()]).to(dev)
+        self.critics_target.load_state_dict(self.critics.state_dict())
+        self.critics_target.requires_grad_(False)
+        self.log_alpha = torch.tensor([math.log(cfg.init_alpha)], device=dev, requires_grad=True)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.learning_rate)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.learning_rate)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.learning_rate)
+
+    def _modules(self):
+        return {"actor": self.actor, "critics": self.critics, "critics_target": self.critics_target}
+
+    def _optimizers(self):
+        return {"actor": self.actor_opt, "critic": self.critic_opt, "alpha": self.alpha_opt}
+
+    def _extra_data(self):
+        return {"log_alpha": float(self.log_alpha.item())}
+
+    def _load_extra(self, data):
+        with torch.no_grad():
+            self.log_alpha.fill_(data["log_alpha"])
+
+    def _sample(self, obs_seq, state=None, deterministic=False):
+        """Squashed Gaussian: ``x ~ N(mu, sigma)``, ``a = s tanh(x / s)``; log-density of ``a / s`` in [-1, 1]^4."""
+        s = self.config.action_scale
+        mean, std, state = self.actor(obs_seq, state)
+        x = mean if deterministic else mean + std * torch.randn_like(mean)
+        u = torch.tanh(x / s)
+        logp = torch.distributions.Normal(mean, std).log_prob(x).sum(-1)
+        logp = logp + ACT_DIM * math.log(s) - torch.log(1 - u.pow(2) + 1e-6).sum(-1)
+        return u * s, logp, state
+
+    def _policy(self, obs, state, deterministic):
+        a, _, state = self._sample(obs[:, None], state, deterministic)
+        return a[:, 0], state
+
+    def _update(self, b) -> dict[str, float]:
+        cfg = self.config
+        s = cfg.action_scale
+        obs, act = b.observations, b.actions.clamp(-s, s) / s
+        L = act.shape[1]
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            a_next, logp_next, _ = self._sample(obs)  # over o_t .. o_{t+L}; use positions 1..L
+            q_next = torch.min(*(qt(obs[:, 1:], a_next[:, 1:] / s)[0] for qt in self.critics_target))
+            target = b.rewards + cfg.gamma * (1 - b.terminated) * (q_next - alpha * logp_next[:, 1:])
+        qs = [q(obs[:, :L], act)[0] for q in self.critics]
+        critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
+        self.critic_opt.zero_grad()
+        critic_loss.backward()
+        self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
+
+        a_pi, logp, _ = self._sample(obs[:, :L])
+        self.critics.requires_grad_(False)
+        q_pi = torch.min(*(q(obs[:, :L], a_pi / s)[0] for q in self.critics))
+        self.critics.requires_grad_(True)
+        actor_loss = self._masked_mean(alpha * logp - q_pi, b.mask)
+        self.actor_opt.zero_grad()
+        actor_loss.backward()
+        self._clip_grad_step(self.actor_opt, self.actor.parameters(), cfg.max_grad_norm)
+
+        alpha_loss = -(self.log_alpha * self._masked_mean(logp.detach() + cfg.target_entropy, b.mask))
+        self.alpha_opt.zero_grad()
+        alpha_loss.backward()
+        self.alpha_opt.step()
+        polyak_update(self.critics.parameters(), self.critics_target.parameters(), cfg.tau)
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "alpha": alpha.item(),
+                "entropy": -self._masked_mean(logp.detach(), b.mask).item()}
+
+
+class RecurrentTD3(RecurrentOffPolicy):
+    """TD3 with LSTM actor (tanh x20) and twin LSTM critics, policy delay 2 and target policy smoothing."""
+
+    algo = "td3"
+
+    def _build(self) -> None:
+        cfg, dev = self.config, self.device
+        self.actor = TD3Actor().to(dev)
+        self.actor_target = TD3Actor().to(dev)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.actor_target.requires_grad_(False)
+        self.critics = torch.nn.ModuleList([TD3Critic(), TD3Critic()]).to(dev)
+        self.critics_target = torch.nn.ModuleList([TD3Critic(), TD3Critic()]).to(dev)
+        self.critics_target.load_state_dict(self.critics.state_dict())
+        self.critics_target.requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.learning_rate)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.learning_rate)
+
+    def _modules(self):
+        return {"actor": self.actor, "actor_target": self.actor_target, "critics": self.critics,
+                "critics_target": self.critics_target}
+
+    def _optimizers(self):
+        return {"actor": self.actor_opt, "critic": self.critic_opt}
+
+    @property
+    def noise_std(self) -> float:
+        """Current exploration noise [N m]: decays by ``noise_decay`` per environment step to ``noise_min``."""
+        cfg = self.config
+        steps = max(self.num_timesteps - cfg.learning_starts, 0)
+        return max(cfg.noise_std * (1 - cfg.noise_decay) ** steps, cfg.noise_min)
+
+    def _policy(self, obs, state, deterministic):
+        a, state = self.actor(obs[:, None], state)
+        return a[:, 0], state
+
+    def _explore(self, obs, state, starts):
+        action, state = self.predict(obs, state, starts, deterministic=True)
+        action = action + self.rng.normal(0.0, self.noise_std, action.shape)
+        return action.astype(np.float32), state
+
+    def _update(self, b) -> dict[str, float]:
+        cfg = self.config
+        s = cfg.action_scale
+        obs, act = b.observations, b.actions.clamp(-s, s) / s
+        L = act.shape[1]
+        with torch.no_grad():
+            a_next, _ = self.actor_target(obs)
+            noise = (torch.randn_like(a_next) * cfg.target_noise).clamp(-cfg.target_noise_clip, cfg.target_noise_clip)
+            a_next = (a_next + noise).clamp(-s, s) / s
+            q_next = torch.min(*(qt(obs[:, 1:], a_next[:, 1:])[0] for qt in self.critics_target))
+            target = b.rewards + cfg.gamma * (1 - b.terminated) * q_next
+        qs = [q(obs[:, :L], act)[0] for q in self.critics]
+        critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
+        self.critic_opt.zero_grad()
+        critic_loss.backward()
+        self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
+        stats = {"critic_loss": critic_loss.item()}
+        if self._n_updates % cfg.policy_delay == 0:
+            a_pi, _ = self.actor(obs[:, :L])
+            self.critics.requires_grad_(False)
+            actor_loss = -self._masked_mean(self.critics[0](obs[:, :L], a_pi.clamp(-s, s) / s)[0], b.mask)
+            self.critics.requires_grad_(True)
+            self.actor_opt.zero_grad()
+            actor_loss.backward()
+            self._clip_grad_step(self.actor_opt, self.actor.parameters(), cfg.max_grad_norm)
+            polyak_update(self.actor.parameters(), self.actor_target.parameters(), cfg.tau)
+            stats["actor_loss"] = actor_loss.item()
+        polyak_update(self.critics.parameters(), self.critics_target.parameters(), cfg.tau)
+        stats["noise_std"] = self.noise_std
+        return stats
+
