@@ -16,7 +16,24 @@ def main(argv=None) -> int:
     res.add_argument("--notebooks", nargs="*", default=None, help="notebook stems to run (default: all)")
     res.add_argument("--figures-dir", default=None)
     res.add_argument("--build-dir", default=None)
+    tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
+    from .training import TrainArgs
+
+    for name, default in TrainArgs().__dict__.items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(default, bool):
+            tr.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+        else:
+            kind = int if name in ("seed", "n_envs", "total_timesteps") else str
+            tr.add_argument(flag, type=kind, default=default)
     args = parser.parse_args(argv)
+
+    if args.command == "train":
+        from .training import train
+
+        fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
+        print(f"run directory: {train(TrainArgs(**fields))}")
+        return 0
 
     if args.command == "results":
         from .pipeline import NOTEBOOKS, run_notebooks

@@ -7,10 +7,13 @@ by termination or time-out) and an episode id. The observation that follows a st
 observation in the same ring, except after the last step of an episode, whose terminal observation goes to a
 small side store.
 
-Sampling draws ``batch_size`` windows of ``seq_len`` steps. A window never crosses an episode boundary: steps
-after the episode's end are masked out, and the recurrent state starts at zero at the window's first step
-(see :mod:`vinepaper.agents.recurrent` for why). Each sample also carries the ``seq_len + 1`` observations
-``o_t .. o_{t+L}`` so the target networks can run over the next observations.
+Sampling draws ``batch_size`` windows of ``seq_len`` steps. Each window ends its context at a uniformly drawn
+step ``t`` and starts at ``max(t - L + 1, start of t's episode)``: within the first ``L`` steps of an episode the
+window begins at the episode's start, where the zero initial state is exact; later, the window is the ``L``
+steps up to ``t``. A window never crosses an episode boundary: steps of another episode are masked out, and the
+recurrent state starts at zero at the window's first step (see :mod:`vinepaper.agents.recurrent` for why).
+Each sample also carries the ``seq_len + 1`` observations ``o_s .. o_{s+L}`` so the target networks can run
+over the next observations.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ class SequenceReplayBuffer:
         self.terminated = np.zeros((n, c), bool)
         self.last = np.zeros((n, c), bool)
         self.episode = np.zeros((n, c), np.int64)
+        self.episode_step = np.zeros((n, c), np.int64)  # steps since the episode began
         self.final_slot = np.full((n, c), -1, np.int32)  # index into the terminal-observation store
         n_final = max(64, c // 8)
         self.final_kin = np.zeros((n, n_final, KIN), np.float32)
@@ -73,6 +77,7 @@ class SequenceReplayBuffer:
         self.full = False
         self._episode_counter = np.arange(n, dtype=np.int64)  # unique ids per robot: id * n + robot
         self._ep_of_env = self._episode_counter.copy()
+        self._t_of_env = np.zeros(n, np.int64)
         self.device = torch.device(device)
 
     # ------------------------------------------------------------------------------------------------- size
@@ -82,8 +87,8 @@ class SequenceReplayBuffer:
     def nbytes(self) -> int:
         """Bytes held by the buffer's arrays."""
         return sum(a.nbytes for a in (self.kin, self.win, self.actions, self.rewards, self.terminated, self.last,
-                                      self.episode, self.final_slot, self.final_kin, self.final_win,
-                                      self.final_owner))
+                                      self.episode, self.episode_step, self.final_slot, self.final_kin,
+                                      self.final_win, self.final_owner))
 
     # -------------------------------------------------------------------------------------------------- add
     def add(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, terminated: np.ndarray,
@@ -101,6 +106,8 @@ class SequenceReplayBuffer:
         done = np.asarray(terminated, bool) | np.asarray(truncated, bool)
         self.last[:, p] = done
         self.episode[:, p] = self._ep_of_env
+        self.episode_step[:, p] = self._t_of_env
+        self._t_of_env += 1
         self.final_slot[:, p] = -1
         for i, o in (terminal_obs or {}).items():
             k = self.final_pos[i] % self.final_kin.shape[1]
@@ -115,6 +122,7 @@ class SequenceReplayBuffer:
         # new episode ids for robots that finished
         if done.any():
             self._ep_of_env[done] += self.n_envs
+            self._t_of_env[done] = 0
         self.pos = (p + 1) % self.size_per_env
         self.full = self.full or self.pos == 0
 
@@ -128,17 +136,20 @@ class SequenceReplayBuffer:
         filled = c if self.full else self.pos
         if filled <= L + 1:
             raise ValueError("not enough transitions in the buffer to sample a sequence")
+        oldest = self.pos if self.full else 0
         env = rng.integers(self.n_envs, size=batch_size)
-        # window starts: any stored step whose L + 1 following slots are stored (not crossing the write head)
-        if self.full:
-            offset = rng.integers(c - L - 1, size=batch_size)
-            start = (self.pos + offset) % c
-        else:
-            start = rng.integers(filled - L - 1, size=batch_size)
-        steps = (start[:, None] + np.arange(L + 1)[None]) % c  # (B, L + 1)
+        # offsets are counted from the oldest stored step; a step needs its successor stored (offset <= filled - 2)
+        o_t = rng.integers(filled - 1, size=batch_size)
+        idx_t = (oldest + o_t) % c
+        o_s = np.maximum(np.maximum(o_t - (L - 1), o_t - self.episode_step[env, idx_t]), 0)
+        o_s = np.minimum(o_s, filled - 2)
+        offs = o_s[:, None] + np.arange(L + 1)[None]  # (B, L + 1)
+        in_store = offs <= filled - 1
+        steps = (oldest + np.minimum(offs, filled - 1)) % c
+        start = steps[:, 0]
         e = env[:, None]
         same = self.episode[e, steps] == self.episode[env, start][:, None]
-        mask = same[:, :L].copy()
+        mask = same[:, :L] & in_store[:, 1:]  # the step's successor must be stored
         # a step is valid only if no earlier step of the window was the episode's last
         last = self.last[e, steps[:, :L]]
         ended_before = np.cumsum(last, axis=1) - last

@@ -401,7 +401,9 @@ class RecurrentTD3(RecurrentOffPolicy):
         if self._n_updates % cfg.policy_delay == 0:
             a_pi, _ = self.actor(obs[:, :L])
             self.critics.requires_grad_(False)
-            actor_loss = -self._masked_mean(self.critics[0](obs[:, :L], a_pi.clamp(-s, s) / s)[0], b.mask)
+            # the actor's raw output (up to +-20 N m) goes to the critic unclipped, as in the authors' TD3: clipping
+            # here would zero the gradient wherever the x20 tanh saturates past the +-10 N m the env applies
+            actor_loss = -self._masked_mean(self.critics[0](obs[:, :L], a_pi / s)[0], b.mask)
             self.critics.requires_grad_(True)
             self.actor_opt.zero_grad()
             actor_loss.backward()

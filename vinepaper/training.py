@@ -1,0 +1,324 @@
+"""Training one agent for one seed under a profile: the single function behind ``vinepaper train`` and
+notebook 04.
+
+A run directory ``runs/<profile>/<algo>-seed<seed>/`` holds:
+
+* ``config.json`` — the resolved configuration (profile, budgets, hyperparameters, map, robots, device);
+* ``versions.json`` — Python, torch, SB3, numpy, vinepaper and its git commit;
+* ``episodes.csv`` — one row per finished episode (return, length, success, end reason, timesteps);
+* ``eval.csv`` — the periodic deterministic evaluation on the training routes;
+* ``tb/`` — TensorBoard scalars; ``checkpoints/`` — the latest checkpoint; ``model.zip`` (last) and
+  ``best_model.zip`` (best evaluation).
+
+An interrupted run resumes from its last checkpoint: the episode log is cut back to the episodes the
+checkpoint had seen, so nothing is lost or written twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import subprocess
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import paths
+from .agents import ALGOS, RECURRENT, load_agent, make_agent
+
+PROFILES_FILE = paths.DATA / "profiles.json"
+EPISODE_FIELDS = ("episode", "timesteps", "robot", "return", "length", "success", "end_reason")
+
+
+@dataclass(frozen=True)
+class TrainArgs:
+    """Arguments of one training run (every field is also a papermill parameter of notebook 04)."""
+
+    algo: str = "ppo"  # ppo, sac, td3, sac_ff, td3_ff or recurrent_ppo
+    seed: int = 0  # fixes the whole run: networks, exploration, episode draws
+    profile: str = "quick"  # smoke, quick or paper (data/profiles.json)
+    map: str = "auto"  # auto, aerial or synthetic
+    n_envs: int | None = None  # parallel robots (None: the profile's)
+    device: str = "auto"  # auto (CUDA when present), cpu or cuda
+    runs_dir: str | None = None  # where run directories go (None: runs/)
+    total_timesteps: int | None = None  # override the profile's budget
+    resume: bool = True  # continue from the last checkpoint if there is one
+    progress_bar: bool = True  # a tqdm bar with rate and ETA
+
+
+def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
+    profiles = {k: v for k, v in json.loads(Path(path).read_text()).items() if not k.startswith("_")}
+    if name not in profiles:
+        raise ValueError(f"unknown profile {name!r}: use one of {', '.join(profiles)}")
+    return profiles[name]
+
+
+def run_dir(args: TrainArgs) -> Path:
+    return Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
+
+
+def versions() -> dict:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    from . import __version__
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=paths.ROOT, capture_output=True, text=True,
+                                timeout=5).stdout.strip() or "unknown"
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=paths.ROOT,
+                                    capture_output=True, text=True, timeout=5).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "unknown", False
+    return {"python": platform.python_version(), "torch": torch.__version__, "stable_baselines3":
+            stable_baselines3.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__,
+            "vinepaper": __version__, "git_commit": commit, "git_dirty": dirty, "machine": platform.machine()}
+
+
+def _atomic_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def _save_atomic(model, path: Path) -> None:
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------------------------------- callbacks
+def _callbacks():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeLog(BaseCallback):
+        """Append each finished episode to ``episodes.csv``; stop at an episode budget."""
+
+        def __init__(self, path: Path, start_episode: int, max_episodes: int | None) -> None:
+            super().__init__()
+            self.path, self.n_episodes, self.max_episodes = path, start_episode, max_episodes
+            self.fh = None
+
+        def _on_training_start(self) -> None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self.fh = open(self.path, "a", newline="")
+            self.writer = csv.writer(self.fh)
+            if new:
+                self.writer.writerow(EPISODE_FIELDS)
+            n = self.training_env.num_envs
+            self.ret, self.len = np.zeros(n), np.zeros(n, dtype=np.int64)
+
+        def _on_step(self) -> bool:
+            rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+            self.ret += rewards
+            self.len += 1
+            for i in np.flatnonzero(dones):
+                info = infos[i]
+                self.writer.writerow([self.n_episodes, self.num_timesteps, i, f"{self.ret[i]:.6g}", int(self.len[i]),
+                                      int(bool(info.get("is_success", False))), info.get("end_reason", "")])
+                self.n_episodes += 1
+                self.ret[i], self.len[i] = 0.0, 0
+                if self.max_episodes is not None and self.n_episodes >= self.max_episodes:
+                    self.fh.flush()
+                    return False
+            if dones.any():
+                self.fh.flush()
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.fh:
+                self.fh.close()
+
+    class Periodic(BaseCallback):
+        """Every ``every`` timesteps: evaluate (keep the best model) and checkpoint (with the episode count)."""
+
+        def __init__(self, every_eval, every_ckpt, run: Path, evaluate, episodes: EpisodeLog, state: dict):
+            super().__init__()
+            self.every_eval, self.every_ckpt, self.run, self.evaluate = every_eval, every_ckpt, run, evaluate
+            self.episodes, self.state = episodes, state
+            self.next_eval = state.get("next_eval", every_eval)
+            self.next_ckpt = state.get("next_ckpt", every_ckpt)
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += self.every_eval
+                self._eval()
+            if self.num_timesteps >= self.next_ckpt:
+                self.next_ckpt += self.every_ckpt
+                self.checkpoint()
+            return True
+
+        def _eval(self):
+            rate, mean_ret = self.evaluate(self.model)
+            self.logger.record("eval/success_rate", rate)
+            self.logger.record("eval/mean_return", mean_ret)
+            self.logger.dump(self.num_timesteps)
+            path = self.run / "eval.csv"
+            new = not path.exists()
+            with open(path, "a", newline="") as fh:
+                w = csv.writer(fh)
+                if new:
+                    w.writerow(["timesteps", "episodes", "success_rate", "mean_return"])
+                w.writerow([self.num_timesteps, self.episodes.n_episodes, rate, f"{mean_ret:.6g}"])
+            if rate >= self.state.get("best_success", -1.0):
+                self.state["best_success"] = rate
+                _save_atomic(self.model, self.run / "best_model.zip")
+
+        def checkpoint(self):
+            ck = self.run / "checkpoints"
+            ck.mkdir(exist_ok=True)
+            if self.episodes.fh and not self.episodes.fh.closed:
+                self.episodes.fh.flush()
+            _save_atomic(self.model, ck / "latest.zip")
+            self.state.update({"timesteps": self.num_timesteps, "episodes": self.episodes.n_episodes,
+                               "next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
+            _atomic_json(ck / "state.json", self.state)
+
+    return EpisodeLog, Periodic
+
+
+# ---------------------------------------------------------------------------------------------- evaluate
+def evaluate_on_routes(model, task, params, *, episodes_per_route: int = 1, seed: int = 12345,
+                       recurrent: bool = False) -> tuple[float, float]:
+    """Deterministic success rate and mean return on every training route in both directions, with
+    headings drawn from a fixed seed (the same for every evaluation)."""
+    from .env import VineyardNavEnv
+
+    env = VineyardNavEnv(task, params=params)
+    rng = np.random.default_rng(seed)
+    successes, returns = [], []
+    for k, seg in enumerate(task.segments):
+        for a, b in seg.routes_m:
+            for start, goal in ((a, b), (b, a)):
+                for _ in range(episodes_per_route):
+                    theta = float(rng.uniform(-np.pi, np.pi))
+                    obs, _ = env.reset(options={"map_id": k, "start": start, "goal": goal, "theta": theta})
+                    state, start_flag, ret = None, np.ones(1, bool), 0.0
+                    while True:
+                        if recurrent:
+                            act, state = model.predict(obs[None], state, start_flag, deterministic=True)
+                            act = act[0]
+                            start_flag = np.zeros(1, bool)
+                        else:
+                            act, _ = model.predict(obs, deterministic=True)
+                        obs, r, term, trunc, info = env.step(act)
+                        ret += r
+                        if term or trunc:
+                            break
+                    successes.append(info["is_success"])
+                    returns.append(ret)
+    return float(np.mean(successes)), float(np.mean(returns))
+
+
+# ------------------------------------------------------------------------------------------------- train
+def train(args: TrainArgs | None = None, **overrides) -> Path:
+    """Train ``args.algo`` with ``args.seed`` under ``args.profile``; return the run directory.
+
+    Resumes from ``checkpoints/latest.zip`` when ``args.resume`` and one exists.
+    """
+    import torch
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.utils import set_random_seed
+
+    from .env import VineyardVecEnv, make_task
+    from .mdp import MDPParams
+
+    args = args or TrainArgs()
+    if overrides:
+        from .config import from_dict
+
+        args = from_dict(TrainArgs, {**asdict(args), **overrides})
+    if args.algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {args.algo!r}: use one of {', '.join(ALGOS)}")
+    prof = load_profile(args.profile)
+    spec = prof["algos"][args.algo]
+    n_envs = args.n_envs or prof["n_envs"]
+    total = args.total_timesteps or spec.get("total_timesteps")
+    max_episodes = spec.get("total_episodes")
+    if total is None and max_episodes is None:
+        raise ValueError(f"profile {args.profile!r} gives {args.algo} no budget")
+    run = run_dir(args)
+    run.mkdir(parents=True, exist_ok=True)
+    params = MDPParams(max_steps=prof.get("max_steps", 1000))
+    task = make_task(args.map)
+    config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof, "n_envs": n_envs,
+              "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.get("hyper", {}),
+              "mdp": asdict(params), "task": task.name}
+    _atomic_json(run / "config.json", config)
+    _atomic_json(run / "versions.json", versions())
+
+    set_random_seed(args.seed)
+    torch.set_num_threads(max(1, min(torch.get_num_threads(), os.cpu_count() or 1)))
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
+    ck, state_file = run / "checkpoints" / "latest.zip", run / "checkpoints" / "state.json"
+    state: dict = {}
+    if args.resume and ck.exists() and state_file.exists():
+        state = json.loads(state_file.read_text())
+        model = load_agent(args.algo, ck, env=env, device=args.device)
+        _truncate_episode_log(run / "episodes.csv", state["episodes"])
+        _truncate_eval_log(run / "eval.csv", state["timesteps"])
+    else:
+        for stale in ("episodes.csv", "eval.csv"):
+            (run / stale).unlink(missing_ok=True)
+        model = make_agent(args.algo, env, spec.get("hyper"), seed=args.seed, device=args.device)
+    model.set_logger(configure(str(run / "tb"), ["tensorboard", "csv"]))
+
+    EpisodeLog, Periodic = _callbacks()
+    episodes = EpisodeLog(run / "episodes.csv", state.get("episodes", 0), max_episodes)
+
+    def evaluate(m):
+        return evaluate_on_routes(m, task, params, episodes_per_route=prof.get("eval_episodes_per_route", 1),
+                                  recurrent=args.algo in RECURRENT)
+
+    periodic = Periodic(prof["eval_every"], prof["checkpoint_every"], run, evaluate, episodes, state)
+    budget = (total - model.num_timesteps) if total else 10**12
+    t0 = time.perf_counter()
+    if budget > 0 and (max_episodes is None or episodes.n_episodes < max_episodes):
+        model.learn(budget, callback=[episodes, periodic], reset_num_timesteps=False,
+                    progress_bar=args.progress_bar)
+    periodic.checkpoint()
+    periodic._eval()
+    _save_atomic(model, run / "model.zip")
+    _atomic_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
+                                        "wall_s_this_session": time.perf_counter() - t0,
+                                        "best_success": state.get("best_success")})
+    env.close()
+    return run
+
+
+def _truncate_episode_log(path: Path, n_episodes: int) -> None:
+    """Keep the header and the first ``n_episodes`` rows (those the checkpoint had seen)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        csv.writer(fh).writerows(rows[: 1 + n_episodes])
+    os.replace(tmp, path)
+
+
+def _truncate_eval_log(path: Path, timesteps: int) -> None:
+    if not path.exists():
+        return
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    keep = rows[:1] + [r for r in rows[1:] if int(r[0]) <= timesteps]
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        csv.writer(fh).writerows(keep)
+    os.replace(tmp, path)
+
+
+def read_episodes(run: Path):
+    """The episode log of a run as a DataFrame."""
+    import pandas as pd
+
+    return pd.read_csv(Path(run) / "episodes.csv")
