@@ -175,6 +175,8 @@ def _callbacks():
             if self.episodes.fh and not self.episodes.fh.closed:
                 self.episodes.fh.flush()
             _save_atomic(self.model, ck / "latest.zip")
+            if hasattr(self.model, "save_replay_buffer") and getattr(self.model, "replay_buffer", True) is not None:
+                self.model.save_replay_buffer(ck / _buffer_name(self.model))
             self.state.update({"timesteps": self.num_timesteps, "episodes": self.episodes.n_episodes,
                                "next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
             _atomic_json(ck / "state.json", self.state)
@@ -262,6 +264,9 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     if args.resume and ck.exists() and state_file.exists():
         state = json.loads(state_file.read_text())
         model = load_agent(args.algo, ck, env=env, device=args.device)
+        buf = ck.parent / _buffer_name(model)
+        if hasattr(model, "load_replay_buffer") and buf.exists():
+            model.load_replay_buffer(buf)
         _truncate_episode_log(run / "episodes.csv", state["episodes"])
         _truncate_eval_log(run / "eval.csv", state["timesteps"])
     else:
@@ -291,6 +296,11 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
                                         "best_success": state.get("best_success")})
     env.close()
     return run
+
+
+def _buffer_name(model) -> str:
+    """SB3 saves its replay buffers as pickles, ours as .npz."""
+    return "replay_buffer.npz" if hasattr(model, "_ensure_buffer") else "replay_buffer.pkl"
 
 
 def _truncate_episode_log(path: Path, n_episodes: int) -> None:

@@ -68,7 +68,7 @@ class SequenceReplayBuffer:
         self.episode = np.zeros((n, c), np.int64)
         self.episode_step = np.zeros((n, c), np.int64)  # steps since the episode began
         self.final_slot = np.full((n, c), -1, np.int32)  # index into the terminal-observation store
-        n_final = max(64, c // 8)
+        n_final = max(64, c // 4)  # terminal observations: one per episode; older ones may be overwritten
         self.final_kin = np.zeros((n, n_final, KIN), np.float32)
         self.final_win = np.zeros((n, n_final, obs_dim - KIN), np.uint8)
         self.final_owner = np.full((n, n_final), -1, np.int64)  # which step a stored terminal obs belongs to
@@ -89,6 +89,28 @@ class SequenceReplayBuffer:
         return sum(a.nbytes for a in (self.kin, self.win, self.actions, self.rewards, self.terminated, self.last,
                                       self.episode, self.episode_step, self.final_slot, self.final_kin,
                                       self.final_win, self.final_owner))
+
+    _ARRAYS = ("kin", "win", "actions", "rewards", "terminated", "last", "episode", "episode_step", "final_slot",
+               "final_kin", "final_win", "final_owner", "final_pos", "_ep_of_env", "_t_of_env")
+
+    def save(self, path) -> None:
+        """Write the buffer to ``path`` (``.npz``, uncompressed) atomically."""
+        import os
+        from pathlib import Path
+
+        path = Path(path)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(tmp, pos=self.pos, full=self.full, **{k.lstrip("_"): getattr(self, k) for k in self._ARRAYS})
+        os.replace(tmp, path)
+
+    def load(self, path) -> None:
+        """Restore a buffer written by :meth:`save` (same capacity, robots and sequence length)."""
+        with np.load(path) as data:
+            if data["kin"].shape != self.kin.shape:
+                raise ValueError(f"{path}: buffer of shape {data['kin'].shape}, expected {self.kin.shape}")
+            for k in self._ARRAYS:
+                getattr(self, k)[...] = data[k.lstrip("_")]
+            self.pos, self.full = int(data["pos"]), bool(data["full"])
 
     # -------------------------------------------------------------------------------------------------- add
     def add(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, terminated: np.ndarray,

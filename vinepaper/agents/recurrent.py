@@ -164,8 +164,7 @@ class RecurrentOffPolicy:
             raise ValueError("no environment: pass env= or call set_env() before learn()")
         cfg = self.config
         n = self.env.num_envs
-        if self.buffer is None:
-            self.buffer = SequenceReplayBuffer(cfg.buffer_size, n, cfg.seq_len, device=self.device)
+        self._ensure_buffer()
         if isinstance(callback, list):
             callback = CallbackList(callback)
         if progress_bar:
@@ -200,7 +199,8 @@ class RecurrentOffPolicy:
             self._last_obs, self._starts = new_obs, dones
             self.num_timesteps += n
             step += 1
-            if self.num_timesteps >= cfg.learning_starts and step % cfg.train_freq == 0:
+            ready = len(self.buffer) >= n * (cfg.seq_len + 2)
+            if self.num_timesteps >= cfg.learning_starts and ready and step % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
                     stats = self._update(self.buffer.sample(cfg.batch_size, self.rng))
                     self._n_updates += 1
@@ -216,6 +216,20 @@ class RecurrentOffPolicy:
             callback.on_training_end()
         self.logger.record("time/fps", int(step * n / max(time.perf_counter() - t0, 1e-9)))
         return self
+
+    def _ensure_buffer(self) -> SequenceReplayBuffer:
+        if self.buffer is None:
+            cfg = self.config
+            self.buffer = SequenceReplayBuffer(cfg.buffer_size, self.env.num_envs, cfg.seq_len, device=self.device)
+        return self.buffer
+
+    def save_replay_buffer(self, path) -> None:
+        """Save the replay buffer (for resuming a run exactly where it stopped)."""
+        if self.buffer is not None:
+            self.buffer.save(path)
+
+    def load_replay_buffer(self, path) -> None:
+        self._ensure_buffer().load(path)
 
     def _explore(self, obs, state, starts):
         action, state = self.predict(obs, state, starts, deterministic=False)

@@ -1,0 +1,147 @@
+"""Agents: the paper's parameter counts, the sequence replay buffer, acting with state, save/load."""
+
+import numpy as np
+import pytest
+import torch
+
+from vinepaper.agents import ALGOS, SequenceReplayBuffer, load_agent, make_agent, parameter_count
+from vinepaper.agents.buffers import encode_window
+from vinepaper.env import VineyardVecEnv
+
+
+def test_parameter_counts_match_the_paper():
+    assert round(parameter_count("sac") / 1e6, 2) == 0.96
+    assert round(parameter_count("td3") / 1e6, 2) == 1.11
+    assert round(parameter_count("ppo") / 1e6, 2) == 0.34
+    for algo in ALGOS:
+        assert parameter_count(algo) > 100_000
+    with pytest.raises(ValueError, match="unknown algorithm 'dqn'"):
+        parameter_count("dqn")
+
+
+def _fill(buf, rng, steps, n, end_prob=0.15):
+    """Feed synthetic transitions whose observation encodes (robot, step, episode) for checking."""
+    ep = np.zeros(n, int)
+    t = np.zeros(n, int)
+    for k in range(steps):
+        obs = np.zeros((n, 407), np.float32)
+        obs[:, 0], obs[:, 1], obs[:, 2] = np.arange(n), k, ep
+        obs[:, 7:] = rng.integers(0, 256, (n, 400)) / 255.0
+        done = rng.random(n) < end_prob
+        trunc = done & (rng.random(n) < 0.3)
+        term_obs = {}
+        for i in np.flatnonzero(done):
+            o = obs[i].copy()
+            o[1], o[3] = -1, 1  # marks a terminal observation
+            term_obs[i] = o
+        buf.add(obs, rng.normal(size=(n, 4)), rng.normal(size=n), done & ~trunc, trunc, term_obs)
+        ep[done] += 1
+        t[done] = 0
+    return buf
+
+
+@pytest.mark.parametrize("capacity", [4000, 600])  # not full / wrapped around
+def test_sequences_never_cross_an_episode(capacity):
+    rng = np.random.default_rng(0)
+    buf = _fill(SequenceReplayBuffer(capacity, 4, seq_len=10), rng, 1000, 4)
+    b = buf.sample(512, rng)
+    obs, mask = b.observations.numpy(), b.mask.numpy().astype(bool)
+    assert obs.shape == (512, 11, 407) and mask.shape == (512, 10)
+    assert mask[:, 0].all()  # the first step always belongs to the window
+    for i in range(512):
+        valid = np.flatnonzero(mask[i])
+        assert (np.diff(valid) == 1).all()  # a contiguous run from the start
+        episode = obs[i, 0, 2]
+        assert (obs[i, valid, 2] == episode).all() and (obs[i, valid, 0] == obs[i, 0, 0]).all()
+        steps = obs[i, valid, 1]
+        assert (np.diff(steps) == 1).all()  # consecutive steps of one robot
+        k = valid[-1]
+        nxt = obs[i, k + 1]
+        if b.terminated[i, k]:
+            assert nxt[1] == -1 and nxt[3] == 1  # after an episode's last step: its terminal observation
+        else:  # the next step of the same episode, or after a time-out its terminal observation
+            assert (nxt[1] == steps[-1] + 1 and nxt[2] == episode) or (nxt[1] == -1 and nxt[3] == 1)
+
+
+def test_windows_start_at_the_episode_start_early_on():
+    rng = np.random.default_rng(1)
+    buf = _fill(SequenceReplayBuffer(5000, 2, seq_len=10), rng, 600, 2, end_prob=0.05)
+    b = buf.sample(2000, rng)
+    # a window starts at its episode's start, or else holds a full seq_len of that episode's steps
+    first = b.observations[:, 0, :3].numpy()
+    starts = buf.episode_step[first[:, 0].astype(int), first[:, 1].astype(int) % buf.size_per_env]
+    away_from_head = first[:, 1] < 600 - 12
+    full = b.mask.numpy().sum(1) == 10
+    assert (full | (starts == 0) | ~away_from_head).all()
+    assert (starts == 0).mean() > 0.15 and (starts > 0).mean() > 0.15
+
+
+def test_compact_storage_is_exact_and_small():
+    w = np.arange(256) / np.float32(255.0)
+    assert (encode_window(w) == np.arange(256)).all()
+    buf = SequenceReplayBuffer(1_000_000, 16)
+    assert buf.nbytes() < 0.6e9  # the paper's 10^6 transitions of 407 values: ~0.52 GB
+    rng = np.random.default_rng(0)
+    small = _fill(SequenceReplayBuffer(2000, 2), rng, 50, 2)
+    s = small.sample(8, rng)
+    raw = s.observations[:, :, 7:].numpy()
+    # windows come back as exactly the 8-bit values that went in
+    np.testing.assert_array_equal((np.rint(raw * 255) / np.float32(255)).astype(np.float32), raw)
+
+
+@pytest.fixture(scope="module")
+def vec():
+    return VineyardVecEnv(3, "synthetic", seed=0)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_recurrent_agents_carry_state_and_round_trip(algo, vec, tmp_path):
+    model = make_agent(algo, vec, {"batch_size": 4, "buffer_size": 3000, "learning_starts": 60}, seed=0,
+                       device="cpu")
+    model.learn(150)
+    assert model.num_timesteps >= 150 and model._n_updates > 0
+    obs = vec.reset()
+    a0, s0 = model.predict(obs, None, np.ones(3, bool), deterministic=True)
+    a1, s1 = model.predict(obs, s0, np.zeros(3, bool), deterministic=True)
+    a1_reset, _ = model.predict(obs, s0, np.ones(3, bool), deterministic=True)
+    assert a0.shape == (3, 4) and not np.allclose(a0, a1)  # the state matters
+    np.testing.assert_allclose(a0, a1_reset)  # an episode start resets it
+    model.save(tmp_path / "m.zip")
+    again = load_agent(algo, tmp_path / "m.zip", device="cpu")
+    b0, t0 = again.predict(obs, None, np.ones(3, bool), deterministic=True)
+    b1, _ = again.predict(obs, t0, np.zeros(3, bool), deterministic=True)
+    np.testing.assert_allclose(a0, b0)
+    np.testing.assert_allclose(a1, b1)
+    single, _ = again.predict(obs[0], None, None, deterministic=True)
+    assert single.shape == (4,)
+    with pytest.raises(ValueError, match="holds a"):
+        load_agent("td3" if algo == "sac" else "sac", tmp_path / "m.zip", device="cpu")
+
+
+def test_sac_actions_stay_within_the_torque_limit(vec):
+    model = make_agent("sac", vec, {"learning_starts": 0, "batch_size": 2, "buffer_size": 1000}, device="cpu")
+    obs = np.random.default_rng(0).normal(0, 5, (64, 407)).astype(np.float32)
+    a, _ = model.predict(obs, None, None, deterministic=False)
+    assert np.abs(a).max() <= 10.0
+
+
+def test_td3_scales_by_20_and_decays_its_noise(vec):
+    model = make_agent("td3", vec, {"learning_starts": 0}, device="cpu")
+    assert model.actor.scale == 20.0
+    assert model.noise_std == 0.5
+    model.num_timesteps = 10**6
+    assert model.noise_std == 0.05
+
+
+def test_unknown_hyperparameter_is_rejected(vec):
+    from vinepaper.config import ConfigError
+
+    with pytest.raises(ConfigError, match="batch_siz"):
+        make_agent("sac", vec, {"batch_siz": 3})
+    with pytest.raises(TypeError):
+        make_agent("ppo", vec, {"n_epoch": 3})
+
+
+def test_device_auto_picks_cpu_here(vec):
+    model = make_agent("sac", vec, {"buffer_size": 1000}, device="auto")
+    assert model.device == torch.device("cuda" if torch.cuda.is_available() else "cpu")

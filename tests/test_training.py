@@ -1,0 +1,85 @@
+"""Training runs: what a run writes, determinism, resuming, the command line."""
+
+import csv
+import json
+
+import pytest
+
+from vinepaper.agents import ALGOS
+from vinepaper.training import TrainArgs, train
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.reader(fh))
+
+
+def _args(tmp_path, algo, **kw):
+    return TrainArgs(algo=algo, seed=kw.pop("seed", 0), profile="smoke", map="synthetic",
+                     runs_dir=str(tmp_path), progress_bar=False, **kw)
+
+
+def test_a_run_writes_everything(tmp_path):
+    run = train(_args(tmp_path, "ppo"))
+    for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.zip", "best_model.zip",
+                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json"):
+        assert (run / name).exists(), name
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    config = json.loads((run / "config.json").read_text())
+    assert config["profile"] == "smoke" and config["args"]["algo"] == "ppo" and config["n_envs"] == 4
+    versions = json.loads((run / "versions.json").read_text())
+    assert {"python", "torch", "stable_baselines3", "vinepaper", "git_commit"} <= set(versions)
+    rows = _rows(run / "episodes.csv")
+    assert rows[0] == ["episode", "timesteps", "robot", "return", "length", "success", "end_reason"]
+    assert [int(r[0]) for r in rows[1:]] == list(range(len(rows) - 1)) and len(rows) > 5
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_same_seed_same_episode_log(tmp_path, algo):
+    a = train(_args(tmp_path / "a", algo))
+    b = train(_args(tmp_path / "b", algo))
+    c = train(_args(tmp_path / "c", algo, seed=1))
+    assert _rows(a / "episodes.csv") == _rows(b / "episodes.csv")
+    assert _rows(a / "episodes.csv") != _rows(c / "episodes.csv")
+
+
+def test_resume_loses_and_duplicates_nothing(tmp_path):
+    first = train(_args(tmp_path, "sac", total_timesteps=800))
+    state = json.loads((first / "checkpoints" / "state.json").read_text())
+    n_at_checkpoint = state["episodes"]
+    # an interruption after the checkpoint: episodes logged that the checkpoint never saw
+    with open(first / "episodes.csv", "a", newline="") as fh:
+        csv.writer(fh).writerows([[n_at_checkpoint + k, 999, 0, -1, 1, 0, "collision"] for k in range(3)])
+    again = train(_args(tmp_path, "sac", total_timesteps=1400))
+    assert again == first
+    rows = _rows(again / "episodes.csv")[1:]
+    assert [int(r[0]) for r in rows] == list(range(len(rows)))
+    assert all(r[1] != "999" for r in rows)  # the unseen rows were dropped, not duplicated
+    assert len(rows) > n_at_checkpoint
+    assert json.loads((again / "summary.json").read_text())["timesteps"] >= 1400
+
+
+@pytest.mark.parametrize("algo", [a for a in ALGOS if a not in ("ppo", "sac")])
+def test_every_algorithm_trains_at_smoke_size(tmp_path, algo):
+    run = train(_args(tmp_path, algo))
+    assert (run / "model.zip").exists() and len(_rows(run / "episodes.csv")) > 1
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'ddpg'"):
+        train(_args(tmp_path, "ddpg"))
+    with pytest.raises(ValueError, match="unknown profile 'huge'"):
+        train(TrainArgs(algo="ppo", profile="huge", runs_dir=str(tmp_path)))
+    from vinepaper.config import ConfigError
+
+    with pytest.raises(ConfigError, match="sed"):
+        train(_args(tmp_path, "ppo"), sed=3)
+
+
+def test_command_line(tmp_path, capsys):
+    from vinepaper.cli import main
+
+    assert main(["train", "--algo", "td3", "--seed", "2", "--profile", "smoke", "--map", "synthetic",
+                 "--runs-dir", str(tmp_path), "--no-progress-bar", "--total-timesteps", "600"]) == 0
+    assert "td3-seed2" in capsys.readouterr().out
+    assert (tmp_path / "smoke" / "td3-seed2" / "model.zip").exists()
