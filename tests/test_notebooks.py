@@ -16,7 +16,9 @@ SMALL = {
     "01_robot_model": {"t_end": 2.0, "turn_seconds": 2.0, "reference_substeps": 10},
     "02_mdp": {"n_random_episodes": 12, "n_robots": 4},
     "03_baselines": {"chomp_iterations": 20, "stomp_iterations": 5, "sweep_lengths_m": [5, 10]},
+    "04_train": {"profile": "smoke", "total_timesteps": 1024},
 }
+NOT_IN_RESULTS = {"04_train"}  # run per (algorithm, seed), not once by `run.py results`
 
 
 def _cells(nb):
@@ -24,7 +26,7 @@ def _cells(nb):
 
 
 def test_every_pipeline_notebook_has_a_script():
-    assert {p.stem for p in SCRIPTS} == set(pipeline.NOTEBOOKS)
+    assert {p.stem for p in SCRIPTS} == set(pipeline.NOTEBOOKS) | NOT_IN_RESULTS
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
@@ -57,16 +59,19 @@ def test_parameters_cell_first_and_complete(script):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", pipeline.NOTEBOOKS)
+@pytest.mark.parametrize("name", sorted(set(pipeline.NOTEBOOKS) | NOT_IN_RESULTS))
 def test_notebook_executes(name, tmp_path):
     figs = tmp_path / "figures"
-    [out] = pipeline.run_notebooks([name], parameters=SMALL[name], build_dir=tmp_path / "build",
+    params = dict(SMALL[name])
+    if name == "04_train":
+        params["runs_dir"] = str(tmp_path / "runs")
+    [out] = pipeline.run_notebooks([name], parameters=params, build_dir=tmp_path / "build",
                                    figures_dir=figs, map="synthetic", download=False, log=lambda *a: None)
     nb = nbformat.read(out, as_version=4)
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors
     pngs = sorted(p.name for p in figs.glob("*.png"))
-    assert pngs and all(p.startswith(("01_", "02_", "03_", "fig")) for p in pngs)
+    assert pngs and all(p.startswith(("01_", "02_", "03_", "04_", "fig")) for p in pngs)
     assert not list((tmp_path / "build").glob(".*partial*"))  # the partial copy was renamed
 
 

@@ -1,0 +1,81 @@
+"""The agents learn for real: an easy navigation task per algorithm, and a memory task that only an agent with
+working memory can solve. Budgets are small; thresholds are stated per test and were chosen well below what
+the same seed reaches, so a regression that stops learning fails them."""
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+from vinepaper.agents import make_agent
+from vinepaper.agents.toy_tasks import CueMemoryEnv, open_field_task
+from vinepaper.env import VineyardVecEnv
+from vinepaper.mdp import MDPParams
+from vinepaper.training import evaluate_on_routes
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+OFF_POLICY = {"batch_size": 32, "buffer_size": 50_000, "learning_starts": 1000, "learning_rate": 1e-3}
+OPEN_FIELD = {  # algo: (hyperparameters, environment steps, success rate it must exceed)
+    "ppo": ({"horizon": 1024, "batch_size": 256, "n_epochs": 5}, 400_000, 0.3),
+    "sac": (OFF_POLICY, 12_000, 0.4),
+    "td3": ({**OFF_POLICY, "noise_std": 2.0}, 20_000, 0.2),
+}
+
+
+@pytest.mark.parametrize("algo", sorted(OPEN_FIELD))
+def test_learns_the_open_field(algo):
+    """Short routes (2.5 m) on a free segment, random initial heading: turn, drive, stop at the goal."""
+    hyper, steps, threshold = OPEN_FIELD[algo]
+    task, params = open_field_task(), MDPParams(max_steps=150)
+    env = VecMonitor(VineyardVecEnv(8, task, params=params, seed=0))
+    model = make_agent(algo, env, hyper, seed=0, device="cpu")
+    before, _ = evaluate_on_routes(model, task, params, episodes_per_route=3, recurrent=algo != "ppo")
+    model.learn(steps)
+    after, _ = evaluate_on_routes(model, task, params, episodes_per_route=3, recurrent=algo != "ppo")
+    assert before < 0.1 and after > threshold, f"{algo}: success {before:.2f} -> {after:.2f}"
+
+
+def _final_reward(model, n=200):
+    env, rewards = CueMemoryEnv(), []
+    for ep in range(n):
+        obs, _ = env.reset(seed=1000 + ep)
+        state, start = None, np.ones(1, bool)
+        while True:
+            act, state = model.predict(obs[None], state, start, deterministic=True)
+            start = np.zeros(1, bool)
+            obs, r, done, _, _ = env.step(act[0])
+            if done:
+                rewards.append(r)
+                break
+    return float(np.mean(rewards))
+
+
+MEMORY = {  # recurrent algo: (its hyperparameters, the feed-forward counterpart's)
+    "sac": ({**OFF_POLICY, "learning_starts": 400, "gradient_steps": 2}, {"batch_size": 64, "learning_starts": 400}),
+    "td3": ({**OFF_POLICY, "learning_starts": 400, "gradient_steps": 2, "noise_std": 3.0},
+            {"batch_size": 64, "learning_starts": 400}),
+}
+
+
+@pytest.mark.parametrize("algo", sorted(MEMORY))
+def test_memory_recurrent_solves_what_feed_forward_cannot(algo):
+    """The cue is visible on the first of four steps only; the last action must match its sign."""
+    rec_hyper, ff_hyper = MEMORY[algo]
+    scores = {}
+    for name, hyper in ((algo, rec_hyper), (f"{algo}_ff", ff_hyper)):
+        env = DummyVecEnv([CueMemoryEnv for _ in range(8)])
+        model = make_agent(name, env, {**hyper, "buffer_size": 20_000}, seed=0, device="cpu")
+        model.learn(8000)
+        scores[name] = _final_reward(model)
+    assert scores[algo] > 0.8, scores  # remembers the cue (perfect is 1.0)
+    assert abs(scores[f"{algo}_ff"]) < 0.4, scores  # chance is 0: without memory it cannot know
