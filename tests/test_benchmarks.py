@@ -22,3 +22,9 @@ def test_bench_planners_runs_tiny(capsys):
     _load("bench_planners").main(["--tiny"])
     out = capsys.readouterr().out
     assert "weighted A*" in out and "CHOMP" in out and "STOMP" in out
+
+
+def test_bench_training_runs_tiny(capsys):
+    _load("bench_training").main(["--seconds", "0.5", "--algos", "ppo", "sac", "--n-envs", "4"])
+    out = capsys.readouterr().out
+    assert "ppo" in out and "sac" in out and "GFLOP" in out

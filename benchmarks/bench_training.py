@@ -1,0 +1,130 @@
+"""Training throughput per algorithm at the quick profile's settings, beside a FLOP estimate of what the
+networks allow on this machine, and policy inference cost per control step (batch 1 and 64).
+
+    python benchmarks/bench_training.py                 # ~20 s of training per algorithm
+    python benchmarks/bench_training.py --seconds 2 --algos ppo sac   # tiny (CI)
+
+"What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
+network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
+Prints a table; not a pass/fail gate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import torch
+
+
+def matmul_gflops(n: int = 1024, repeats: int = 10, device: str = "cpu") -> float:
+    a = torch.randn(n, n, device=device)
+    b = torch.randn(n, n, device=device)
+    a @ b
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    if device == "cuda":
+        torch.cuda.synchronize()
+    return 2 * n**3 * repeats / (time.perf_counter() - t0) / 1e9
+
+
+def flops_per_update(algo: str, hyper: dict) -> float:
+    """Forward+backward FLOPs of one gradient step (x3 a forward pass; 2 FLOPs per weight per sample-step)."""
+    from vinepaper.agents import parameter_count
+
+    p = parameter_count(algo)
+    if algo in ("sac", "td3"):
+        tokens = hyper.get("batch_size", 2048) * (hyper.get("seq_len", 10) + 1)
+        passes = 2.0  # current and target networks, roughly
+    elif algo in ("sac_ff", "td3_ff"):
+        tokens, passes = hyper.get("batch_size", 256), 2.0
+    else:  # PPO: one minibatch
+        tokens, passes = hyper.get("batch_size", 512), 1.0
+    return 3 * 2 * p * tokens * passes
+
+
+def bench_algo(algo: str, seconds: float, n_envs: int, device: str) -> dict:
+    from vinepaper.agents import make_agent
+    from vinepaper.env import VineyardVecEnv, make_task
+    from vinepaper.training import load_profile
+
+    hyper = dict(load_profile("quick")["algos"][algo].get("hyper", {}))
+    hyper.pop("buffer_size", None)
+    if algo in ("sac", "td3", "sac_ff", "td3_ff"):
+        hyper.update(buffer_size=200_000, learning_starts=2000)
+    env = VineyardVecEnv(n_envs, make_task("auto"), seed=0)
+    model = make_agent(algo, env, hyper, seed=0, device=device)
+    model.learn(2048 if algo in ("ppo", "recurrent_ppo") else 2000 + 16 * n_envs,  # warm-up past learning_starts
+                reset_num_timesteps=False)
+    t0, s0 = time.perf_counter(), model.num_timesteps
+    u0 = model._n_updates
+    chunk = 3000 if algo in ("ppo", "recurrent_ppo") else 160
+    while time.perf_counter() - t0 < seconds:
+        model.learn(chunk, reset_num_timesteps=False)
+    el = time.perf_counter() - t0
+    steps = model.num_timesteps - s0
+    updates = model._n_updates - u0
+    if algo in ("ppo", "recurrent_ppo"):  # SB3 counts epochs x minibatches in _n_updates as epochs only
+        n_batches = max(1, (model.n_steps * n_envs) // model.batch_size)
+        updates *= n_batches
+        hyper.setdefault("batch_size", model.batch_size)
+    return {"algo": algo, "env_steps_per_s": steps / el, "grad_steps_per_s": updates / el,
+            "flops_per_update": flops_per_update(algo, hyper)}
+
+
+def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> float:
+    from vinepaper.agents import make_agent
+    from vinepaper.env import VineyardVecEnv
+
+    env = VineyardVecEnv(batch, "synthetic", seed=0)
+    model = make_agent(algo, env, {"buffer_size": 1000} if algo in ("sac", "td3", "sac_ff", "td3_ff") else {},
+                       seed=0, device=device)
+    obs = env.reset()
+    state, start = None, np.ones(batch, bool)
+    for _ in range(20):
+        _, state = model.predict(obs, state, start, deterministic=True)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        _, state = model.predict(obs, state, np.zeros(batch, bool), deterministic=True)
+    return (time.perf_counter() - t0) / repeats * 1e6
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=20.0, help="training wall time per algorithm")
+    ap.add_argument("--algos", nargs="+", default=["ppo", "sac", "td3", "sac_ff", "td3_ff"])
+    ap.add_argument("--n-envs", type=int, default=16)
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    args = ap.parse_args(argv)
+    from stable_baselines3.common.utils import get_device
+
+    device = str(get_device(args.device))
+    peak = matmul_gflops(device=device)
+    print(f"vinepaper training benchmark: device {device}, torch {torch.__version__}, "
+          f"{torch.get_num_threads()} threads, dense matmul {peak:.1f} GFLOP/s")
+    rows = []
+    print(f"{'algo':8s} {'env steps/s':>12s} {'grad steps/s':>13s} {'GFLOP/update':>13s} {'achieved GFLOP/s':>17s} "
+          f"{'allowed grad/s':>15s} {'infer b1 [us]':>14s} {'infer b64 [us]':>15s}")
+    for algo in args.algos:
+        r = bench_algo(algo, args.seconds, args.n_envs, device)
+        r["inference_us_b1"] = inference_us(algo, 1, device)
+        r["inference_us_b64"] = inference_us(algo, 64, device)
+        r["allowed_grad_steps_per_s"] = peak * 1e9 / r["flops_per_update"]
+        rows.append(r)
+        print(f"{algo:8s} {r['env_steps_per_s']:12,.0f} {r['grad_steps_per_s']:13.2f} "
+              f"{r['flops_per_update'] / 1e9:13.3f} {r['grad_steps_per_s'] * r['flops_per_update'] / 1e9:17.2f} "
+              f"{r['allowed_grad_steps_per_s']:15.1f} {r['inference_us_b1']:14.0f} {r['inference_us_b64']:15.0f}")
+    if not torch.cuda.is_available():
+        print("no CUDA device here: the paper profile's GPU gradient-step rate needs a GPU machine "
+              "(python benchmarks/bench_training.py --device cuda)")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"device": device, "matmul_gflops": peak, "rows": rows}, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
