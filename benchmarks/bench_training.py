@@ -46,7 +46,7 @@ def flops_per_update(algo: str, hyper: dict) -> float:
     return 3 * 2 * p * tokens * passes
 
 
-def bench_algo(algo: str, seconds: float, n_envs: int, device: str) -> dict:
+def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_starts: int = 2000) -> dict:
     from vinepaper.agents import make_agent
     from vinepaper.env import VineyardVecEnv, make_task
     from vinepaper.training import load_profile
@@ -54,14 +54,14 @@ def bench_algo(algo: str, seconds: float, n_envs: int, device: str) -> dict:
     hyper = dict(load_profile("quick")["algos"][algo].get("hyper", {}))
     hyper.pop("buffer_size", None)
     if algo in ("sac", "td3", "sac_ff", "td3_ff"):
-        hyper.update(buffer_size=200_000, learning_starts=2000)
+        hyper.update(buffer_size=200_000, learning_starts=learning_starts)
     env = VineyardVecEnv(n_envs, make_task("auto"), seed=0)
     model = make_agent(algo, env, hyper, seed=0, device=device)
-    model.learn(2048 if algo in ("ppo", "recurrent_ppo") else 2000 + 16 * n_envs,  # warm-up past learning_starts
+    model.learn(2048 if algo in ("ppo", "recurrent_ppo") else learning_starts + 16 * n_envs,  # warm-up
                 reset_num_timesteps=False)
     t0, s0 = time.perf_counter(), model.num_timesteps
     u0 = model._n_updates
-    chunk = 3000 if algo in ("ppo", "recurrent_ppo") else 160
+    chunk = 3000 if algo in ("ppo", "recurrent_ppo") else 16 * n_envs
     while time.perf_counter() - t0 < seconds:
         model.learn(chunk, reset_num_timesteps=False)
     el = time.perf_counter() - t0
@@ -99,6 +99,8 @@ def main(argv=None) -> None:
     ap.add_argument("--n-envs", type=int, default=16)
     ap.add_argument("--device", default="auto")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    ap.add_argument("--learning-starts", type=int, default=2000, help="off-policy warm-up before timing")
+    ap.add_argument("--repeats", type=int, default=300, help="predict calls per inference figure")
     args = ap.parse_args(argv)
     from stable_baselines3.common.utils import get_device
 
@@ -110,9 +112,9 @@ def main(argv=None) -> None:
     print(f"{'algo':8s} {'env steps/s':>12s} {'grad steps/s':>13s} {'GFLOP/update':>13s} {'achieved GFLOP/s':>17s} "
           f"{'allowed grad/s':>15s} {'infer b1 [us]':>14s} {'infer b64 [us]':>15s}")
     for algo in args.algos:
-        r = bench_algo(algo, args.seconds, args.n_envs, device)
-        r["inference_us_b1"] = inference_us(algo, 1, device)
-        r["inference_us_b64"] = inference_us(algo, 64, device)
+        r = bench_algo(algo, args.seconds, args.n_envs, device, args.learning_starts)
+        r["inference_us_b1"] = inference_us(algo, 1, device, args.repeats)
+        r["inference_us_b64"] = inference_us(algo, 64, device, args.repeats)
         r["allowed_grad_steps_per_s"] = peak * 1e9 / r["flops_per_update"]
         rows.append(r)
         print(f"{algo:8s} {r['env_steps_per_s']:12,.0f} {r['grad_steps_per_s']:13.2f} "

@@ -25,6 +25,7 @@ def test_bench_planners_runs_tiny(capsys):
 
 
 def test_bench_training_runs_tiny(capsys):
-    _load("bench_training").main(["--seconds", "0.5", "--algos", "ppo", "sac", "--n-envs", "4"])
+    _load("bench_training").main(["--seconds", "0.1", "--algos", "ppo", "sac", "--n-envs", "4",
+                                  "--learning-starts", "100", "--repeats", "10"])
     out = capsys.readouterr().out
     assert "ppo" in out and "sac" in out and "GFLOP" in out

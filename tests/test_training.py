@@ -36,9 +36,10 @@ def test_a_run_writes_everything(tmp_path):
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_same_seed_same_episode_log(tmp_path, algo):
-    a = train(_args(tmp_path / "a", algo))
-    b = train(_args(tmp_path / "b", algo))
-    c = train(_args(tmp_path / "c", algo, seed=1))
+    steps = 1024 if algo == "ppo" else 700
+    a = train(_args(tmp_path / "a", algo, total_timesteps=steps))
+    b = train(_args(tmp_path / "b", algo, total_timesteps=steps))
+    c = train(_args(tmp_path / "c", algo, seed=1, total_timesteps=steps))
     assert _rows(a / "episodes.csv") == _rows(b / "episodes.csv")
     assert _rows(a / "episodes.csv") != _rows(c / "episodes.csv")
 
@@ -61,7 +62,7 @@ def test_resume_loses_and_duplicates_nothing(tmp_path):
 
 @pytest.mark.parametrize("algo", [a for a in ALGOS if a not in ("ppo", "sac")])
 def test_every_algorithm_trains_at_smoke_size(tmp_path, algo):
-    run = train(_args(tmp_path, algo))
+    run = train(_args(tmp_path, algo, total_timesteps=600))
     assert (run / "model.zip").exists() and len(_rows(run / "episodes.csv")) > 1
 
 
