@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from . import mdp, paths
 from .mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
-from .terrain import WINDOW, PassabilityMap, load_aerial_map
+from .terrain import PassabilityMap, load_aerial_map
 
 MAP_CHOICES = ("auto", "aerial", "synthetic")
 
@@ -296,8 +296,6 @@ class VineyardVecEnv(VecEnv):
         return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
                 for i in range(self.num_envs)]
 
-
-assert WINDOW == 20
 
 
 class World:

@@ -148,19 +148,6 @@ def assign(state: NavState, idx, rows: NavState) -> None:
         getattr(state, name)[idx] = getattr(rows, name)
 
 
-def merge(old: NavState, new: NavState, mask) -> NavState:
-    """Rows of ``new`` where ``mask`` (``(N,)`` bool), else rows of ``old`` (new arrays; inputs unchanged)."""
-    mask = np.asarray(mask, bool)
-    if not mask.any():
-        return old
-    out = {}
-    for name in NavState.__dataclass_fields__:
-        a, b = getattr(old, name), getattr(new, name)
-        m = mask.reshape((-1,) + (1,) * (a.ndim - 1))
-        out[name] = np.where(m, b, a)
-    return NavState(**out)
-
-
 @lru_cache(maxsize=64)
 def _vectors(params: MDPParams) -> tuple[np.ndarray, np.ndarray]:
     return _kernels.robot_vector(params.robot), _kernels.mdp_vector(params, DISTANCE_RATIO_MAX)

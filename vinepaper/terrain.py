@@ -384,7 +384,6 @@ def synthetic_vineyard(
     vine = np.clip(1.0 - (dist - row_width / 2) / 0.25, 0.0, 1.0)
     vine = np.where(dist <= row_width / 2, 1.0, vine * 0.8)
     keep = (w >= w_lo) & (w <= w_hi)
-    n_rows = int(row_index.max() - row_index.min()) + 1
     row_len = max(w_hi - w_lo, res)
     for k in range(int(row_index.min()), int(row_index.max()) + 1):
         n_gaps = rng.poisson(gap_fraction * row_len / max(gap_length, res))
@@ -393,7 +392,6 @@ def synthetic_vineyard(
             centre = rng.uniform(w_lo, w_hi)
             half = rng.uniform(0.5, 1.5) * gap_length / 2
             keep &= ~(on_row & (np.abs(w - centre) < half))
-    del n_rows
     grid = np.maximum(grid, np.where(keep, vine, 0.0))
 
     # trees and bushes
@@ -455,11 +453,6 @@ class MapStack:
     def __len__(self) -> int:
         return len(self.shapes)
 
-    def on_map(self, map_id: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
-        """Whether cell ``(row, col)`` lies on grid ``map_id``."""
-        shp = self.shapes[map_id]
-        return (row >= 0) & (col >= 0) & (row < shp[..., 0]) & (col < shp[..., 1])
-
     def cell_windows(self, map_id: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
         """``(N, 20, 20)`` windows centred (at index 10) on cells ``(row, col)`` of grids ``map_id`` ``(N,)``."""
         hi = self._hi[map_id]
@@ -475,14 +468,6 @@ class MapStack:
         shape = row.shape
         out = self.cell_windows(map_id.ravel(), row.ravel(), col.ravel())
         return out.reshape(shape + (WINDOW, WINDOW))
-
-    def values(self, map_id, row, col) -> np.ndarray:
-        """Grid values at cells (off-map = 1.0)."""
-        map_id, row, col = np.broadcast_arrays(np.asarray(map_id), np.asarray(row), np.asarray(col))
-        p = self.PAD
-        r = np.clip(row, -p, self.stack.shape[1] - p - 1) + p
-        c = np.clip(col, -p, self.stack.shape[2] - p - 1) + p
-        return self.stack[map_id, r, c]
 
 
 def local_window(grid, x, y, resolution: float = RESOLUTION) -> np.ndarray:
