@@ -208,6 +208,9 @@ class RecurrentOffPolicy:
                     for k, v in stats.items():
                         self.logger.record(f"train/{k}", v)
                     self.logger.record("train/n_updates", self._n_updates)
+                    self.logger.record("time/fps", int(step * n / max(time.perf_counter() - t0, 1e-9)))
+                if self._n_updates % 1000 == 0:
+                    self.logger.dump(self.num_timesteps)
             if callback is not None:
                 callback.update_locals(locals())
                 if not callback.on_step():
