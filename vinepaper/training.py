@@ -155,6 +155,7 @@ def _callbacks():
 
         def _eval(self):
             rate, mean_ret = self.evaluate(self.model)
+            self.state["last_eval"] = self.num_timesteps
             self.logger.record("eval/success_rate", rate)
             self.logger.record("eval/mean_return", mean_ret)
             self.logger.dump(self.num_timesteps)
@@ -289,7 +290,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
         model.learn(budget, callback=[episodes, periodic], reset_num_timesteps=False,
                     progress_bar=args.progress_bar)
     periodic.checkpoint()
-    periodic._eval()
+    if state.get("last_eval") != model.num_timesteps:  # the last periodic evaluation may already be this one
+        periodic._eval()
     _save_atomic(model, run / "model.zip")
     _atomic_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
                                         "wall_s_this_session": time.perf_counter() - t0,
