@@ -305,28 +305,26 @@ def _buffer_name(model) -> str:
     return "replay_buffer.npz" if hasattr(model, "_ensure_buffer") else "replay_buffer.pkl"
 
 
-def _truncate_episode_log(path: Path, n_episodes: int) -> None:
-    """Keep the header and the first ``n_episodes`` rows (those the checkpoint had seen)."""
+def _keep_rows(path: Path, keep) -> None:
+    """Rewrite a CSV log atomically with its header and the data rows for which ``keep(index, row)`` holds."""
     if not path.exists():
         return
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as fh:
-        csv.writer(fh).writerows(rows[: 1 + n_episodes])
+        csv.writer(fh).writerows(rows[:1] + [r for k, r in enumerate(rows[1:]) if keep(k, r)])
     os.replace(tmp, path)
+
+
+def _truncate_episode_log(path: Path, n_episodes: int) -> None:
+    """Keep the first ``n_episodes`` episodes (those the checkpoint had seen)."""
+    _keep_rows(path, lambda k, row: k < n_episodes)
 
 
 def _truncate_eval_log(path: Path, timesteps: int) -> None:
-    if not path.exists():
-        return
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    keep = rows[:1] + [r for r in rows[1:] if int(r[0]) <= timesteps]
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        csv.writer(fh).writerows(keep)
-    os.replace(tmp, path)
+    """Keep the evaluations made up to the checkpoint."""
+    _keep_rows(path, lambda k, row: int(row[0]) <= timesteps)
 
 
 def read_episodes(run: Path):

@@ -71,20 +71,18 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
         return cls(env, from_dict(OffPolicyConfig, hyper), seed=seed, device=device, tensorboard_log=tensorboard_log)
     act = _activation(hyper.pop("activation", "relu"))
     common = {"seed": seed, "device": device, "tensorboard_log": tensorboard_log, "verbose": 0}
-    if algo == "ppo":
-        from stable_baselines3 import PPO
-
+    if algo in ("ppo", "recurrent_ppo"):
+        # the paper's PPO settings; the horizon (3000 transitions) is split over the robots
         horizon = hyper.pop("horizon", 3000)
         kw = {"n_steps": max(horizon // env.num_envs, 2), "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
               "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.01, "max_grad_norm": 1.0, **hyper}
-        return PPO("MlpPolicy", env, policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]},
-                                                   "activation_fn": act}, **kw, **common)
-    if algo == "recurrent_ppo":
+        if algo == "ppo":
+            from stable_baselines3 import PPO
+
+            return PPO("MlpPolicy", env, policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]},
+                                                       "activation_fn": act}, **kw, **common)
         from sb3_contrib import RecurrentPPO
 
-        horizon = hyper.pop("horizon", 3000)
-        kw = {"n_steps": max(horizon // env.num_envs, 2), "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
-              "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.01, "max_grad_norm": 1.0, **hyper}
         return RecurrentPPO("MlpLstmPolicy", env, policy_kwargs={"net_arch": {"pi": [256], "vf": [256]},
                                                                 "lstm_hidden_size": 128, "activation_fn": act},
                             **kw, **common)
