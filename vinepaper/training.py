@@ -224,7 +224,6 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
 
     Resumes from ``checkpoints/latest.zip`` when ``args.resume`` and one exists.
     """
-    import torch
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
@@ -256,7 +255,6 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     _atomic_json(run / "versions.json", versions())
 
     set_random_seed(args.seed)
-    torch.set_num_threads(max(1, min(torch.get_num_threads(), os.cpu_count() or 1)))
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
