@@ -129,7 +129,10 @@ def test_td3_scales_by_20_and_decays_its_noise(vec):
     model = make_agent("td3", vec, {"learning_starts": 0}, device="cpu")
     assert model.actor.scale == 20.0
     assert model.noise_std == 0.5
-    model.num_timesteps = 10**6
+    n = vec.num_envs
+    model.num_timesteps = 69_315 * n  # ln 2 / 1e-5 steps of each robot: half the initial noise
+    assert model.noise_std == pytest.approx(0.25, rel=1e-4)
+    model.num_timesteps = 10**6 * n
     assert model.noise_std == 0.05
 
 

@@ -52,8 +52,8 @@ class OffPolicyConfig:
     init_alpha: float = 1.0
     # TD3
     policy_delay: int = 2
-    noise_std: float = 0.5  # [N m] exploration noise, decays per step
-    noise_decay: float = 1e-5
+    noise_std: float = 0.5  # [N m] exploration noise, decays per step of each robot
+    noise_decay: float = 1e-5  # per control step of one robot (MATLAB's parallel workers each decay their own)
     noise_min: float = 0.05
     target_noise: float = 0.2  # [N m] target policy smoothing
     target_noise_clip: float = 0.5
@@ -384,9 +384,15 @@ class RecurrentTD3(RecurrentOffPolicy):
 
     @property
     def noise_std(self) -> float:
-        """Current exploration noise [N m]: decays by ``noise_decay`` per environment step to ``noise_min``."""
+        """Current exploration noise [N m]: decays by ``noise_decay`` per control step of one robot to ``noise_min``.
+
+        Each robot counts its own steps, as each of MATLAB's parallel workers decays its own copy of the noise
+        model; counting all robots together would cut the noise to its floor 16x sooner (after 15 k of the
+        quick profile's vector steps), long before the critic has learnt anything worth exploiting.
+        """
         cfg = self.config
-        steps = max(self.num_timesteps - cfg.learning_starts, 0)
+        n = self.env.num_envs if self.env is not None else 1
+        steps = max(self.num_timesteps - cfg.learning_starts, 0) / n
         return max(cfg.noise_std * (1 - cfg.noise_decay) ** steps, cfg.noise_min)
 
     def _policy(self, obs, state, deterministic):
