@@ -295,7 +295,35 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
                                         "wall_s_this_session": time.perf_counter() - t0,
                                         "best_success": state.get("best_success")})
     env.close()
+    export_policy(run)
     return run
+
+
+POLICY_FILE = "policy.zip"
+
+
+def export_policy(run: Path, which: str = "best") -> Path:
+    """Write ``policy.zip`` in ``run``: the weights acting needs of its best model (by the periodic evaluation
+    on the training routes, never on the test scenarios) or, with ``which="last"``, of its final model.
+
+    This small file is what evaluation reads and what ``pretrained/`` keeps.
+    """
+    from .agents import save_policy
+
+    run = Path(run)
+    config = json.loads((run / "config.json").read_text())
+    algo = config["args"]["algo"]
+    src = run / ("best_model.zip" if which == "best" else "model.zip")
+    if which == "best" and not src.exists():
+        src = run / "model.zip"
+    if not src.exists():
+        raise FileNotFoundError(f"{run} has no {src.name}: has the run finished? (vinepaper train resumes it)")
+    model = load_agent(algo, src, device="cpu")
+    dst = run / POLICY_FILE
+    tmp = dst.with_name(f".{dst.name}.partial.zip")
+    save_policy(model, tmp)
+    os.replace(tmp, dst)
+    return dst
 
 
 def _buffer_name(model) -> str:

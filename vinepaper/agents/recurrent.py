@@ -252,6 +252,12 @@ class RecurrentOffPolicy:
                 "num_timesteps": self.num_timesteps, "n_updates": self._n_updates, **self._extra_data()}
         save_to_zip_file(path, data=data, params=params)
 
+    def save_policy(self, path) -> None:
+        """Save only what acting needs (the actor's weights and the settings): a small file for sharing."""
+        data = {"algo": self.algo, "config": self.config.__dict__, "seed": self.seed, "weights_only": True,
+                "num_timesteps": self.num_timesteps, "n_updates": self._n_updates}
+        save_to_zip_file(path, data=data, params={"actor": self.actor.state_dict()})
+
     def _extra_data(self) -> dict:
         return {}
 
@@ -264,6 +270,13 @@ class RecurrentOffPolicy:
         if data.get("algo") != cls.algo:
             raise ValueError(f"{path} holds a {data.get('algo')!r} model, not {cls.algo!r}")
         model = cls(env, OffPolicyConfig(**data["config"]), seed=data["seed"], device=device)
+        if data.get("weights_only"):
+            if env is not None:
+                raise ValueError(f"{path} holds only a policy's weights (save_policy), which cannot train on: "
+                                 "load it without env= to act, or resume from a full save or checkpoint")
+            model.actor.load_state_dict(params["actor"])
+            model.num_timesteps = data["num_timesteps"]
+            return model
         for k, m in model._modules().items():
             m.load_state_dict(params[k])
         for k, o in model._optimizers().items():

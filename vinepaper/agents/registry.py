@@ -99,6 +99,47 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
     return agent_class(algo).load(path, env=env, device=device)
 
 
+def save_policy(model, path) -> None:
+    """Save only the weights acting needs (no optimiser state, replay buffer or target networks).
+
+    Recurrent SAC/TD3 keep their actor; the SB3 agents their ``policy`` (for PPO actor and critic, 0.34 M) with
+    its constructor arguments (SB3's own ``policy.save`` forgets RecurrentPPO's LSTM size).
+    """
+    if hasattr(model, "save_policy"):
+        model.save_policy(path)
+        return
+    from stable_baselines3.common.save_util import save_to_zip_file
+
+    policy = model.policy
+    data = policy._get_constructor_parameters()
+    if hasattr(policy, "lstm_actor"):
+        data["lstm_hidden_size"] = policy.lstm_actor.hidden_size
+        data["n_lstm_layers"] = policy.lstm_actor.num_layers
+    save_to_zip_file(path, data={"policy_data": data, "weights_only": True}, params={"policy": policy.state_dict()})
+
+
+def load_policy(algo: str, path, device: str = "auto"):
+    """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``."""
+    cls = agent_class(algo)
+    if algo in ("sac", "td3"):
+        return cls.load(path, device=device)
+    from stable_baselines3.common.save_util import load_from_zip_file
+    from stable_baselines3.common.utils import get_device
+
+    data, params, _ = load_from_zip_file(path, device=device)
+    if not data or "policy_data" not in data:
+        raise ValueError(f"{path} is not a policy written by vinepaper.agents.save_policy (algo {algo!r})")
+    policy_cls = cls.policy_aliases["MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"]
+    policy = policy_cls(**data["policy_data"])
+    try:
+        policy.load_state_dict(params["policy"])
+    except RuntimeError as exc:
+        raise ValueError(f"{path} does not hold a {algo} policy: {str(exc).splitlines()[0]}") from None
+    policy.to(get_device(device))
+    policy.set_training_mode(False)
+    return policy
+
+
 def parameter_count(algo: str) -> int:
     """Trainable parameters of the agent as the paper counts them: actor plus critics, without target copies
     (and without SAC's entropy temperature). ``sac`` 0.96 M, ``td3`` 1.11 M, ``ppo`` 0.34 M."""

@@ -1,0 +1,54 @@
+"""Statistics against values worked out by hand."""
+
+import numpy as np
+import pytest
+
+from vinepaper import stats
+
+
+def test_median_and_quartiles_by_hand():
+    # sorted 1 2 3 4: median 2.5; q25 at position 0.75 -> 1.75; q75 at 2.25 -> 3.25
+    assert stats.median_iqr([4, 1, 3, 2]) == (2.5, 1.75, 3.25)
+    assert stats.median_iqr([7.0]) == (7.0, 7.0, 7.0)
+    assert np.isnan(stats.median_iqr([np.nan])[0])
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    # 8 values: drop the lowest two and highest two -> mean(3, 4, 5, 6) = 4.5, whatever the outliers are
+    assert stats.iqm(np.array([[1], [2], [3], [4], [5], [6], [7], [1000]])) == pytest.approx(4.5)
+    assert stats.iqm(np.array([[-1e6, 3], [4, 5], [6, 1e6]])) == pytest.approx(4.5)
+
+
+def test_probability_of_improvement_by_hand():
+    x = np.array([[1.0], [2.0]])  # lower is better: x beats y in every pairing
+    y = np.array([[3.0], [4.0]])
+    assert stats.probability_of_improvement(x, y) == 1.0
+    assert stats.probability_of_improvement(y, x) == 0.0
+    assert stats.probability_of_improvement(x, y, lower_is_better=False) == 0.0
+    # pairs (1,1) tie -> 1/2, (1,3) win, (2,1) loss, (2,3) win: (0.5 + 1 + 0 + 1) / 4 = 0.625
+    assert stats.probability_of_improvement([[1.0], [2.0]], [[1.0], [3.0]]) == pytest.approx(0.625)
+    # averaged over tasks: task 0 gives 1, task 1 gives 0
+    assert stats.probability_of_improvement([[1.0, 9.0]], [[2.0, 8.0]]) == pytest.approx(0.5)
+
+
+def test_bootstrap_intervals_bracket_the_point_and_are_seeded():
+    rng = np.random.default_rng(0)
+    scores = {"a": rng.normal(10, 1, (5, 2)), "b": rng.normal(12, 1, (5, 2))}
+    out = stats.iqm_with_ci(scores, reps=300, seed=1)
+    for k, (p, lo, hi) in out.items():
+        assert lo <= p <= hi
+        assert p == pytest.approx(stats.iqm(scores[k]))
+    assert out == stats.iqm_with_ci(scores, reps=300, seed=1)
+    rows = stats.improvement_matrix(scores, reps=300, seed=1)
+    ab = next(r for r in rows if (r["x"], r["y"]) == ("a", "b"))
+    ba = next(r for r in rows if (r["x"], r["y"]) == ("b", "a"))
+    assert ab["p"] == pytest.approx(stats.probability_of_improvement(scores["a"], scores["b"]))
+    assert ab["p"] + ba["p"] == pytest.approx(1.0)
+    assert ab["lo"] <= ab["p"] <= ab["hi"]
+
+
+def test_bad_scores_are_named():
+    with pytest.raises(ValueError, match="num_runs, num_tasks"):
+        stats.iqm_with_ci({"sac": np.zeros(3)})
+    with pytest.raises(ValueError, match="non-finite"):
+        stats.iqm_with_ci({"sac": np.array([[1.0, np.nan]])})

@@ -1,0 +1,109 @@
+"""Statistics over seeds: the paper's medians and interquartile ranges, and what it says it did not do —
+interquartile means with stratified bootstrap confidence intervals and probabilities of improvement
+(Agarwal et al. 2021, via `rliable <https://github.com/google-research/rliable>`_).
+
+Scores follow rliable's layout: for each algorithm a ``(num_runs, num_tasks)`` array, one row per seed and one
+column per task (here a task is a test scenario). The paper's metrics are better when *lower* (path length,
+impassability); functions that rank take ``lower_is_better`` and flip the sign for rliable, which assumes
+higher is better.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from contextlib import contextmanager
+
+import numpy as np
+
+#: The metrics of Table 1; all of them are better when lower.
+METRICS = ("path_length_m", "avg_impassability_pct", "max_impassability_pct")
+
+
+def median_iqr(values) -> tuple[float, float, float]:
+    """``(median, q25, q75)`` of ``values`` (linear interpolation between order statistics, numpy's default)."""
+    x = np.asarray(values, dtype=np.float64).ravel()
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return (np.nan, np.nan, np.nan)
+    q25, med, q75 = np.percentile(x, [25, 50, 75])
+    return float(med), float(q25), float(q75)
+
+
+def iqm(scores) -> float:
+    """Interquartile mean of all ``scores`` pooled (the mean of the middle 50 %, rliable's ``aggregate_iqm``)."""
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(scores, dtype=np.float64)))
+
+
+@contextmanager
+def _seeded(seed: int):
+    """rliable's stratified bootstrap draws its indices from numpy's *global* generator (whatever
+    ``random_state`` says), so seed that for the call and put its state back afterwards."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
+
+
+def _check(scores: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    out = {}
+    for name, s in scores.items():
+        s = np.asarray(s, dtype=np.float64)
+        if s.ndim != 2 or s.shape[0] < 1:
+            raise ValueError(f"scores[{name!r}] must be (num_runs, num_tasks), got shape {s.shape}")
+        if not np.isfinite(s).all():
+            raise ValueError(f"scores[{name!r}] has non-finite entries (a failed run?): drop or fill them first")
+        out[name] = s
+    return out
+
+
+def iqm_with_ci(scores: Mapping[str, np.ndarray], *, reps: int = 2000, seed: int = 0,
+                confidence: float = 0.95) -> dict[str, tuple[float, float, float]]:
+    """IQM over runs and tasks per algorithm with a stratified bootstrap CI (runs resampled within each task).
+
+    :return: ``{algo: (iqm, lo, hi)}``.
+    """
+    from rliable import library, metrics
+
+    scores = _check(scores)
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(scores, lambda s: np.array([metrics.aggregate_iqm(s)]),
+                                                   reps=reps, confidence_interval_size=confidence)
+    return {k: (float(point[k][0]), float(ci[k][0, 0]), float(ci[k][1, 0])) for k in scores}
+
+
+def probability_of_improvement(x, y, *, lower_is_better: bool = True) -> float:
+    """P(a run of X beats a run of Y on a task), averaged over tasks (Mann-Whitney U / (n_x n_y); ties 1/2)."""
+    from rliable import metrics
+
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    sign = -1.0 if lower_is_better else 1.0
+    return float(metrics.probability_of_improvement(sign * x, sign * y))
+
+
+def improvement_matrix(scores: Mapping[str, np.ndarray], *, lower_is_better: bool = True, reps: int = 2000,
+                       seed: int = 0, confidence: float = 0.95) -> list[dict]:
+    """P(X beats Y) for every ordered pair of algorithms with a stratified bootstrap CI.
+
+    :return: rows ``{"x", "y", "p", "lo", "hi"}``.
+    """
+    from rliable import library, metrics
+
+    scores = _check(scores)
+    sign = -1.0 if lower_is_better else 1.0
+    names = list(scores)
+    pairs = {f"{a},{b}": (sign * scores[a], sign * scores[b]) for a in names for b in names if a != b}
+    if not pairs:
+        return []
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps,
+                                                   confidence_interval_size=confidence)
+    rows = []
+    for key in pairs:
+        a, b = key.split(",")
+        rows.append({"x": a, "y": b, "p": float(np.squeeze(point[key])), "lo": float(np.ravel(ci[key])[0]),
+                     "hi": float(np.ravel(ci[key])[1])})
+    return rows
