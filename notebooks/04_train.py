@@ -32,6 +32,8 @@ device = "auto"  # auto (CUDA when present), cpu or cuda
 runs_dir = None  # where runs go (None: runs/)
 total_timesteps = None  # override the profile's budget (None: the profile's)
 figures_dir = "../figures"  # where the figures are written
+use_pretrained = False  # True: install the committed pretrained/<profile>/ policy where one exists, else train
+progress_bar = True  # a progress bar with rate and ETA
 
 # %%
 import json
@@ -41,19 +43,21 @@ import pandas as pd
 
 from vinepaper.agents import parameter_count
 from vinepaper.plotting import plot_counts, save_figure
-from vinepaper.training import TrainArgs, read_episodes, train
+from vinepaper.training import TrainArgs, read_episodes, train_or_install
 
 args = TrainArgs(algo=algo, seed=seed, profile=profile, map=map, n_envs=n_envs, device=device, runs_dir=runs_dir,
-                 total_timesteps=total_timesteps, progress_bar=True)
+                 total_timesteps=total_timesteps, progress_bar=progress_bar)
 print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics)")
 
 # %% [markdown]
 # ## Train
 #
 # The progress bar shows the rate and the time left. Everything the run produces goes to its run directory.
+# With `use_pretrained`, the committed policy and logs of this (profile, algorithm, seed) are installed instead
+# (weights only: a run resumed from them starts over; `vinepaper results --retrain` trains every run).
 
 # %%
-run = train(args)
+run = train_or_install(args, use_pretrained=use_pretrained)
 config = json.loads((run / "config.json").read_text())
 print(run)
 print({k: config[k] for k in ("task", "n_envs", "total_timesteps", "total_episodes", "hyper")})

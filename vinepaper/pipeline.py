@@ -1,20 +1,27 @@
-"""Regenerate every result: execute the notebooks with papermill, writing figures to ``figures/``.
+"""Regenerate every result: a Snakemake workflow (``workflow/Snakefile``) whose every step is a papermill
+execution of one notebook with its parameters, keeping the executed copy.
 
-Each notebook receives the parameters it declares in its ``parameters`` cell (others are not passed). The
-executed copy is written to ``build/notebooks/`` atomically, so an interrupted run never leaves a half-written
-notebook where a finished one was.
+The DAG: ``robot_model`` (01), ``mdp`` (02), ``baselines`` (03), ``train[algo, seed]`` (04) ->
+``evaluate[algo, seed]`` (05) -> ``results`` (06). Snakemake reruns only what is missing or out of date, so an
+interrupted regeneration continues where it stopped; training steps also resume from their checkpoints.
+
+Each executed notebook is written to a temporary name and renamed when it finished, so an interrupted step
+never leaves a half-written notebook where a finished one was.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 from . import paths
 
-NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines")
+NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results")
+SNAKEFILE = paths.ROOT / "workflow" / "Snakefile"
 
 
 def notebook_parameters(path: Path) -> dict:
@@ -45,35 +52,83 @@ def resolve_map(prefer: str = "auto", *, download: bool = True, log=print) -> st
     return "synthetic"
 
 
-def run_notebooks(names=NOTEBOOKS, *, parameters: dict | None = None, build_dir: Path | None = None,
-                  figures_dir: Path | None = None, map: str = "auto", download: bool = True,
-                  log=print) -> list[Path]:
-    """Execute ``names`` (notebook stems in ``notebooks/``) in order; return the executed copies' paths.
+def execute(src, dst, parameters: dict | None = None, *, log=print) -> Path:
+    """Execute notebook ``src`` with papermill into ``dst`` (atomically) with ``parameters``.
 
-    :param parameters: extra papermill parameters, passed to each notebook that declares them.
-    :param map: ``"auto"``, ``"aerial"`` or ``"synthetic"``; resolved once for all notebooks.
+    :raises ValueError: naming a parameter the notebook does not declare, and those it does.
     """
     import papermill as pm
 
-    build_dir = Path(build_dir or paths.BUILD / "notebooks")
-    figures_dir = Path(figures_dir or paths.FIGURES).resolve()
-    build_dir.mkdir(parents=True, exist_ok=True)
-    resolved = resolve_map(map, download=download, log=log)
-    common = {"figures_dir": str(figures_dir), "map": resolved, **(parameters or {})}
-    out = []
-    for k, name in enumerate(names, 1):
-        src = paths.NOTEBOOKS / f"{name}.ipynb"
-        if not src.exists():
-            raise FileNotFoundError(f"no notebook {src}; known: {', '.join(NOTEBOOKS)}")
-        declared = notebook_parameters(src)
-        params = {key: value for key, value in common.items() if key in declared}
-        dst = build_dir / f"{name}.ipynb"
-        tmp = build_dir / f".{name}.partial.ipynb"
-        log(f"[{k}/{len(names)}] {name} {params}")
-        t0 = time.perf_counter()
-        pm.execute_notebook(str(src), str(tmp), parameters=params, cwd=str(paths.NOTEBOOKS),
-                            progress_bar=sys.stderr.isatty(), kernel_name="python3")
-        os.replace(tmp, dst)
-        log(f"    done in {time.perf_counter() - t0:.1f} s -> {dst}")
-        out.append(dst)
-    return out
+    src, dst = Path(src), Path(dst)
+    if not src.exists():
+        raise FileNotFoundError(f"no notebook {src}; known: {', '.join(NOTEBOOKS)}")
+    declared = notebook_parameters(src)
+    unknown = sorted(set(parameters or {}) - set(declared))
+    if unknown:
+        raise ValueError(f"{src.name} has no parameter(s) {', '.join(unknown)}; it declares {', '.join(declared)}")
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.stem}.partial.ipynb")
+    log(f"{src.stem} {parameters or {}}")
+    t0 = time.perf_counter()
+    pm.execute_notebook(str(src), str(tmp), parameters=parameters or {}, cwd=str(src.parent),
+                        progress_bar=False, kernel_name="python3")
+    os.replace(tmp, dst)
+    log(f"    done in {time.perf_counter() - t0:.1f} s -> {dst}")
+    return dst
+
+
+def _value(text: str):
+    """A ``-p`` value from the command line: JSON where it parses (numbers, true/false/null, lists), else text."""
+    import json
+
+    low = text.strip()
+    if low in ("True", "False", "None"):
+        return {"True": True, "False": False, "None": None}[low]
+    try:
+        return json.loads(low)
+    except ValueError:
+        return text
+
+
+def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: bool = False, cores: int = 2,
+                      out: Path | None = None, figures: Path | None = None, runs: Path | None = None,
+                      seeds=None, algos=None, extra=()) -> list[str]:
+    """The ``snakemake`` command line that regenerates ``profile``'s results (see workflow/Snakefile)."""
+    config = [f"profile={profile}", f"map={map}", f"retrain={bool(retrain)}"]
+    for key, value in (("out", out), ("figures", figures), ("runs", runs)):
+        if value is not None:
+            config.append(f"{key}={Path(value).resolve()}")
+    if seeds is not None:
+        config.append("seeds=" + ",".join(str(s) for s in seeds))
+    if algos is not None:
+        config.append("algos=" + ",".join(algos))
+    exe = Path(sys.executable).with_name("snakemake")
+    cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE), "--directory",
+           str(paths.ROOT), "--cores", str(cores), "--config", *config, "--rerun-triggers", "mtime", "input",
+           "--printshellcmds", "--show-failed-logs"]
+    return cmd + list(extra)
+
+
+def run_pipeline(*, log=print, **kwargs) -> int:
+    """Run :func:`snakemake_command`; returns its exit status."""
+    cmd = snakemake_command(**kwargs)
+    log("$ " + " ".join(cmd))
+    env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND="Agg")
+    return subprocess.run(cmd, cwd=paths.ROOT, env=env).returncode
+
+
+def main(argv=None) -> int:
+    """``python -m vinepaper.pipeline run SRC DST -p name value ...``: what each Snakemake step calls."""
+    parser = argparse.ArgumentParser(prog="python -m vinepaper.pipeline")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="execute one notebook with papermill")
+    run.add_argument("src")
+    run.add_argument("dst")
+    run.add_argument("-p", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"))
+    args = parser.parse_args(argv)
+    execute(args.src, args.dst, {k: _value(v) for k, v in args.p})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

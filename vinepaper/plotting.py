@@ -172,3 +172,83 @@ def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
         ax.text(i, v, str(v), ha="center", va="bottom", fontsize=8)
     ax.set_ylabel("episodes")
     return ax
+
+
+# ------------------------------------------------------------------------------------------ results plots
+AGENT_COLORS = {"sac": "C0", "td3": "C1", "ppo": "C2"}  # the paper's: SAC blue, TD3 orange, PPO green
+
+
+def plot_waypoints(waypoints_cells, *, ax=None, **kw):
+    """Numbered waypoints (0-based cells) over a map plot."""
+    ax = _ax(ax)
+    w = np.asarray(waypoints_cells)
+    ax.plot(w[:, 1], w[:, 0], "o", **{"color": "C3", "ms": 5, "mfc": "none", **kw})
+    for k, (r, c) in enumerate(w, 1):
+        ax.annotate(str(k), (c, r), xytext=(3, 3), textcoords="offset points", fontsize=7, color="C3")
+    return ax
+
+
+def plot_box_seeds(df, metric: str, *, order=None, ax=None, reference: dict | None = None, ylabel: str = ""):
+    """Fig. 5: the distribution of ``metric`` over seeds per agent, a box with every seed as a point, and
+    horizontal reference lines ``{label: value}`` (W-A*, straight line)."""
+    import seaborn as sns
+
+    ax = _ax(ax)
+    order = list(order or dict.fromkeys(df["algo"]))
+    palette = {a: AGENT_COLORS.get(a, "0.5") for a in order}
+    sns.boxplot(data=df, x="algo", y=metric, hue="algo", order=order, palette=palette, ax=ax, width=0.5,
+                showfliers=False, legend=False, boxprops={"alpha": 0.45})
+    sns.stripplot(data=df, x="algo", y=metric, hue="algo", order=order, palette=palette, ax=ax, size=5,
+                  jitter=0.12, edgecolor="k", linewidth=0.5, legend=False)
+    for k, (label, value) in enumerate((reference or {}).items()):
+        if value == value:
+            ax.axhline(value, color=f"C{k + 3}", ls="--", lw=1, label=label)
+    if reference:
+        ax.legend(fontsize=7)
+    ax.set_xlabel("")
+    ax.set_ylabel(ylabel or metric)
+    return ax
+
+
+def plot_training_curves(agg, *, ax=None, xlim=None, ylim=None):
+    """Fig. 6: mean training return over seeds (line) and its range (band) against % of the episode budget.
+
+    :param agg: the second frame of :func:`vinepaper.results.training_curves`.
+    """
+    ax = _ax(ax)
+    for algo, sub in agg.groupby("algo", sort=False):
+        c = AGENT_COLORS.get(algo)
+        ax.plot(sub["pct"], sub["mean"], color=c, label=algo.upper())
+        ax.fill_between(sub["pct"], sub["lo"], sub["hi"], color=c, alpha=0.15, lw=0)
+    ax.set_xlabel("% of the episode budget")
+    ax.set_ylabel("mean training return")
+    if xlim:
+        ax.set_xlim(*xlim)
+    if ylim:
+        ax.set_ylim(*ylim)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def animate(grid, states, goals, path, *, every: int = 4, fps: int = 20, scale: int = 4):
+    """Write a GIF of a rollout: the robot on the map with its local window and active goal, one frame per
+    ``every`` control steps (from :func:`render_frame`, the env's ``rgb_array`` rendering). Atomic.
+
+    :param states: ``(T + 1, 7)``; :param goals: ``(T + 1, 2)`` [m] the goal active at each state.
+    """
+    import os
+    from pathlib import Path
+
+    from PIL import Image
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    idx = list(range(0, len(states), every))
+    if idx[-1] != len(states) - 1:
+        idx.append(len(states) - 1)
+    frames = [Image.fromarray(render_frame(grid, states[i], goals[i], scale=scale)) for i in idx]
+    tmp = path.with_name(f".{path.name}.partial.gif")
+    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0,
+                   optimize=True)
+    os.replace(tmp, path)
+    return path

@@ -40,12 +40,12 @@ def iqm(scores) -> float:
 def _seeded(seed: int):
     """rliable's stratified bootstrap draws its indices from numpy's *global* generator (whatever
     ``random_state`` says), so seed that for the call and put its state back afterwards."""
-    saved = np.random.get_state()
-    np.random.seed(seed)
+    saved = np.random.get_state()  # noqa: NPY002 (rliable uses the legacy global generator)
+    np.random.seed(seed)  # noqa: NPY002
     try:
         yield
     finally:
-        np.random.set_state(saved)
+        np.random.set_state(saved)  # noqa: NPY002
 
 
 def _check(scores: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -302,6 +302,17 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
 POLICY_FILE = "policy.zip"
 
 
+def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretrained_root=None) -> Path:
+    """The run directory of ``args``: installed from ``pretrained/`` when ``use_pretrained`` and a pretrained
+    policy of this (profile, algo, seed) exists, else trained (resuming an interrupted run)."""
+    from . import pretrained
+
+    if use_pretrained and pretrained.available(args.profile, args.algo, args.seed, pretrained_root):
+        return pretrained.install(pretrained.pretrained_dir(args.profile, args.algo, args.seed, pretrained_root),
+                                  run_dir(args))
+    return train(args)
+
+
 def export_policy(run: Path, which: str = "best") -> Path:
     """Write ``policy.zip`` in ``run``: the weights acting needs of its best model (by the periodic evaluation
     on the training routes, never on the test scenarios) or, with ``which="last"``, of its final model.

@@ -1,0 +1,221 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 06 — Results: Table 1, Figs. 3–6, and the statistics the paper did not run
+#
+# Sec. 5 of the paper, from every run of one profile: each agent's evaluation on the two test scenarios
+# (notebook 05), its training log (notebook 04) and the classical baselines (notebook 03). The test crops are
+# vinepaper's own choice (the paper's test maps are unpublished; see `data/README.md`), so the numbers beside the
+# paper's compare behaviour, not values.
+
+# %% tags=["parameters"]
+profile = "smoke"  # the profile whose runs are summarised
+map = "auto"  # auto, aerial or synthetic: the map the runs were trained and evaluated on
+runs_dir = None  # where runs are (None: runs/)
+figures_dir = "../figures"  # where the figures and tables are written
+baselines_table = "../figures/03_table1_baselines_vs_paper.csv"  # notebook 03's Table 1 rows (W-A*, straight)
+algos = ["sac", "td3", "ppo"]  # the agents, in the paper's order
+seeds = None  # None: the profile's seeds
+bootstrap_reps = 2000  # stratified bootstrap resamples (rliable)
+max_lag = 60  # [steps] of the lagged speed/impassability correlation
+animate = True  # write and show one GIF per agent (first seed, scenario 1)
+
+# %%
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from IPython.display import Image, Markdown, display
+
+from vinepaper import evaluation, results, stats
+from vinepaper.env import World
+from vinepaper.plotting import (AGENT_COLORS, animate as write_gif, plot_box_seeds, plot_map, plot_series,
+                                plot_training_curves, plot_trajectory, plot_waypoints, save_figure)
+from vinepaper.tables import save_table, to_markdown
+from vinepaper.training import load_profile
+
+prof = load_profile(profile)
+seed_list = list(seeds if seeds is not None else prof["seeds"])
+root = Path(runs_dir or "../runs") / profile
+world = World(map)
+note = results.provenance(profile, seed_list, world.note)
+df = results.collect(root, algos, seed_list)
+print(note)
+print(f"{len(df)} evaluations: {len(algos)} agents x {len(seed_list)} seeds x {df['scenario'].nunique()} scenarios")
+
+# %% [markdown]
+# ## Table 1
+#
+# Medians over seeds with the interquartile range in brackets; W-A* and the straight line from notebook 03; the
+# paper's values beside each.
+
+# %%
+t1 = results.table1(df, results.baseline_values(baselines_table), algos)
+shown = results.table1_display(t1, algos)
+save_table(t1, "table1_numbers", figures_dir, note=note)
+save_table(shown, "table1", figures_dir, note=note)
+display(Markdown(to_markdown(shown)))
+
+# %%
+completed = results.success_table(df, algos)
+save_table(completed, "table1_completion", figures_dir, note=note)
+completed
+
+# %% [markdown]
+# ## Fig. 3 — executed trajectories
+#
+# Randomised-start single-leg rollouts (every seed, thin lines), shown for route shape, as in the paper.
+
+# %%
+for sc in world.tests:
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    plot_map(sc.map, ax=ax)
+    for algo in algos:
+        for s in seed_list:
+            for f in evaluation.segment_paths(root / results.run_name(algo, s), sc.name):
+                tr = evaluation.load_trace(f)
+                plot_trajectory(tr.states, ax=ax, color=AGENT_COLORS.get(algo), lw=0.9, alpha=0.7)
+        ax.plot([], [], color=AGENT_COLORS.get(algo), label=algo.upper())
+    plot_waypoints(sc.waypoints, ax=ax)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(f"Fig. 3: single-leg rollouts, scenario {sc.name}")
+    save_figure(fig, f"fig3_trajectories_scenario{sc.name}", figures_dir, note=note)
+    plt.show()
+
+# %% [markdown]
+# ## Fig. 4 — forward speed and impassability
+#
+# Along each agent's test-protocol rollout (first seed). Section 5.2 asks whether speed drops on difficult ground:
+# the zero-lag correlation and the most negative correlation at a positive lag (speed following terrain).
+
+# %%
+first = seed_list[0]
+traces = {(a, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, first), sc.name))
+          for a in algos for sc in world.tests}
+fig, axes = plt.subplots(2, len(world.tests), figsize=(7 * len(world.tests), 6), squeeze=False, sharex="col")
+for k, sc in enumerate(world.tests):
+    for algo in algos:
+        tr = traces[(algo, sc.name)]
+        t = np.arange(1, len(tr) + 1)
+        plot_series(t, {algo.upper(): tr.states[1:, 3]}, ylabel="forward speed [m/s]", ax=axes[0, k],
+                    color=AGENT_COLORS.get(algo), lw=1)
+        plot_series(t, {algo.upper(): tr.impassability[1:]}, ylabel="impassability [%]", ax=axes[1, k],
+                    color=AGENT_COLORS.get(algo), lw=1)
+    axes[0, k].legend(fontsize=8)
+    axes[0, k].set_title(f"scenario {sc.name} (seed {first})")
+    axes[1, k].set_xlabel("control step")
+save_figure(fig, "fig4_speed_impassability", figures_dir, note=note)
+plt.show()
+speed = results.speed_terrain_summary(traces, max_lag)
+save_table(speed, "fig4_speed_terrain_correlation", figures_dir, note=note)
+speed
+
+# %% [markdown]
+# ## Fig. 5 — each metric over seeds
+
+# %%
+base = results.baseline_values(baselines_table)
+labels = results.METRIC_LABELS
+scen = sorted(df["scenario"].astype(str).unique())
+fig, axes = plt.subplots(len(scen), 3, figsize=(13, 3.8 * len(scen)), squeeze=False)
+for i, s in enumerate(scen):
+    sub = df[df["scenario"].astype(str) == s]
+    for j, metric in enumerate(stats.METRICS):
+        ref = {"W-A*": base.get((s, metric), {}).get("weighted_astar", np.nan)}
+        if metric == "path_length_m":
+            ref["straight"] = base.get((s, metric), {}).get("straight_line", np.nan)
+        plot_box_seeds(sub, metric, order=algos, ax=axes[i, j], reference=ref, ylabel=labels[metric])
+        axes[i, j].set_title(f"scenario {s}", fontsize=10)
+fig.tight_layout()
+save_figure(fig, "fig5_metrics_over_seeds", figures_dir, note=note)
+plt.show()
+
+# %% [markdown]
+# ## Fig. 6 — training reward against the episode budget
+#
+# Mean training return over seeds (band: min to max over seeds) against percent of each algorithm's episode
+# budget (the profile's where it sets one in episodes, else each run's own episode count).
+
+# %%
+budgets = {a: prof["algos"][a].get("total_episodes") for a in algos}
+per_seed, curves = results.training_curves(root, algos, seed_list, budgets=budgets)
+fig, axes = plt.subplots(1, 2, figsize=(13, 4))
+plot_training_curves(curves, ax=axes[0])
+axes[0].set_title("full range")
+plot_training_curves(curves, ax=axes[1], ylim=(-800, 1100))
+axes[1].set_title("detail")
+save_figure(fig, "fig6_training_curves", figures_dir, note=note)
+plt.show()
+
+# %% [markdown]
+# ## What the paper did not do: IQM, bootstrap intervals, probability of improvement
+#
+# rliable's estimators over the `(seeds, scenarios)` score matrix of each metric (lower is better for all of
+# them): the interquartile mean with a 95 % stratified bootstrap interval, and the probability that a run of
+# one agent beats a run of another on a scenario. The full per-seed score matrix is saved as `scores.csv`.
+
+# %%
+results.save_scores(Path(figures_dir) / "scores.csv", df)
+iqm_rows, poi_rows = [], []
+for metric in stats.METRICS:
+    scores = results.score_matrix(df, metric, algos)
+    for algo, (p, lo, hi) in stats.iqm_with_ci(scores, reps=bootstrap_reps).items():
+        iqm_rows.append({"metric": metric, "algo": algo, "iqm": p, "ci_lo": lo, "ci_hi": hi})
+    for r in stats.improvement_matrix(scores, reps=bootstrap_reps):
+        poi_rows.append({"metric": metric, **r})
+iqm_table, poi_table = pd.DataFrame(iqm_rows), pd.DataFrame(poi_rows)
+save_table(iqm_table, "stats_iqm", figures_dir, note=note)
+save_table(poi_table, "stats_probability_of_improvement", figures_dir, note=note)
+
+fig, axes = plt.subplots(1, 3, figsize=(14, 3.2))
+for ax, metric in zip(axes, stats.METRICS, strict=True):
+    sub = iqm_table[iqm_table["metric"] == metric].reset_index(drop=True)
+    for k, r in sub.iterrows():
+        ax.errorbar(r["iqm"], k, xerr=[[r["iqm"] - r["ci_lo"]], [r["ci_hi"] - r["iqm"]]], fmt="o",
+                    color=AGENT_COLORS.get(r["algo"]), capsize=4)
+    ax.set_yticks(range(len(sub)), [a.upper() for a in sub["algo"]])
+    ax.set_xlabel(f"IQM of {labels[metric]} (95 % CI)")
+fig.tight_layout()
+save_figure(fig, "stats_iqm", figures_dir, note=note)
+plt.show()
+poi_table.pivot_table(index=["metric", "x"], columns="y", values="p")
+
+# %% [markdown]
+# ## Animations
+#
+# One rollout per agent (first seed, scenario 1, test protocol): the robot on the map with its local window
+# and the active waypoint, from the env's `rgb_array` renderer.
+
+# %%
+if animate:
+    sc = world.tests[0]
+    wps = sc.waypoints_m
+    for algo in algos:
+        tr = traces[(algo, sc.name)]
+        goals = wps[np.concatenate([[1], tr.waypoint])]
+        gif = write_gif(sc.map.grid, tr.states, goals, Path(figures_dir) / f"anim_{algo}_scenario{sc.name}.gif",
+                        every=4)
+        print(algo.upper(), gif)
+        display(Image(filename=str(gif)))
+
+# %% [markdown]
+# ## The paper's findings, checked here
+#
+# Each of Sec. 5's claims, tested on this reproduction's medians (`holds` is empty where a value is missing).
+
+# %%
+claims = pd.DataFrame(results.findings(t1, completed, speed, algos))
+save_table(claims, "findings", figures_dir, note=note)
+display(Markdown(to_markdown(claims)))

@@ -1,0 +1,94 @@
+"""The test protocol (vinepaper.evaluation): waypoints, recurrent resets, stops, metrics and storage."""
+
+import numpy as np
+import pytest
+
+from vinepaper import evaluation, metrics
+from vinepaper.policies import ScriptedAgent
+from vinepaper.scenarios import TestScenario as Scenario
+from vinepaper.terrain import PassabilityMap
+
+FREE = np.zeros((80, 80))
+
+
+def scenario(grid=FREE, cells=((20, 20), (20, 50), (50, 50))):
+    pm = PassabilityMap(np.asarray(grid, dtype=np.float64))
+    return Scenario("open", pm, None, np.array(cells), 0.0)
+
+
+class Zero:
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((1, 4)), state
+
+
+class Straight:
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full((1, 4), 10.0), state
+
+
+def test_controller_visits_every_waypoint_with_a_reset_at_each():
+    agent = ScriptedAgent()
+    sc = scenario()
+    ev = evaluation.evaluate_scenario(agent, sc)
+    tr = ev.trace
+    assert tr.success and tr.end_reason == "goal"
+    assert (np.diff(tr.reached) > 0).all() and tr.reached[-1] == len(tr)
+    # the recurrent state starts fresh at the start and again at each of the two intermediate switches
+    assert agent.resets == 1 + (len(sc.waypoints) - 2)
+    # the waypoint index steps up exactly where a waypoint was reached
+    assert list(np.unique(tr.waypoint)) == [1, 2]
+    assert (tr.waypoint[: tr.reached[1]] == 1).all() and (tr.waypoint[tr.reached[1]:] == 2).all()
+    # the metrics are the planners' functions on the executed positions
+    assert ev.metrics == metrics.route_metrics(sc.map.grid, tr.points)
+    straight = 3.0 + 3.0
+    assert straight - 0.6 <= ev.metrics.path_length_m <= straight * 1.5
+    assert ev.metrics.max_impassability_pct == 0.0
+    row = ev.row()
+    assert row["waypoints_reached"] == 3 and row["success"]
+
+
+def test_starts_at_rest_heading_pi_over_2_and_stops_at_the_step_limit():
+    tr = evaluation.rollout(Zero(), FREE, scenario().waypoints_m, max_steps=40)
+    assert tr.end_reason == "step_limit" and len(tr) == 40 and not tr.success
+    assert tr.states[0, 2] == pytest.approx(np.pi / 2) and tr.states[0, 3] == 0.0
+    assert (tr.reached[1:] == -1).all()
+
+
+def test_collisions_are_recorded_but_do_not_stop_the_run_and_off_map_does():
+    grid = FREE.copy()
+    grid[:, 40:] = 1.0  # a wall the straight-driving robot runs into and then leaves the map through
+    tr = evaluation.rollout(Straight(), grid, np.array([[2.0, 2.0], [2.0, 7.0]]), theta0=np.pi / 2, max_steps=400)
+    assert tr.first_failure[0] == "collision" and tr.first_failure[1] > 0
+    assert tr.end_reason == "off_map"
+    assert len(tr) > tr.first_failure[1]
+
+
+def test_policy_without_predict_is_refused():
+    with pytest.raises(TypeError, match="predict"):
+        evaluation.rollout(lambda obs: obs, FREE, scenario().waypoints_m)
+
+
+def test_segment_rollouts_draw_seeded_headings_per_leg():
+    sc = scenario()
+    a = evaluation.segment_rollouts(ScriptedAgent(), sc, n_per_leg=2, seed=3, max_steps=300)
+    b = evaluation.segment_rollouts(ScriptedAgent(), sc, n_per_leg=2, seed=3, max_steps=300)
+    assert len(a) == 4
+    assert [t.states[0, 2] for t in a] == [t.states[0, 2] for t in b]
+    assert len({round(t.states[0, 2], 6) for t in a}) == 4
+    assert all(t.success for t in a)
+
+
+def test_saved_evaluation_round_trips(tmp_path):
+    sc = scenario()
+    res = evaluation.evaluate_agent(ScriptedAgent(), [sc], n_per_leg=1, seed=0)
+    path = evaluation.save_evaluation(tmp_path, res, algo="scripted", seed=0)
+    data = evaluation.load_results(path)
+    assert data["algo"] == "scripted" and data["rows"][0]["path_length_m"] == res["evaluations"][0].metrics.path_length_m
+    assert len(data["segments"]) == 2
+    back = evaluation.load_trace(evaluation.trace_path(tmp_path, "open"))
+    tr = res["evaluations"][0].trace
+    np.testing.assert_array_equal(back.states, tr.states)
+    assert back.end_reason == tr.end_reason and back.first_failure == tr.first_failure
+    assert len(evaluation.segment_paths(tmp_path, "open")) == 2
+    table = tr.table()
+    assert set(table) == set(evaluation.TRACE_FIELDS) and all(len(v) == len(tr) for v in table.values())

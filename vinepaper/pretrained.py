@@ -1,0 +1,74 @@
+"""Pretrained agents kept in the repository (``pretrained/<profile>/<algo>-seed<seed>/``).
+
+Each holds what a reader needs to evaluate and plot without training: the weights acting needs
+(``policy.zip``, :func:`vinepaper.agents.save_policy`), the episode log (``episodes.csv.gz``), the periodic
+evaluation on the training routes (``eval.csv``), the resolved configuration, the versions that produced it, the
+run summary, and the test-scenario evaluation (``evaluation.json`` and its traces). No optimiser states,
+replay buffers or checkpoints: retraining is a choice (``vinepaper results --retrain``), not a requirement.
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+import shutil
+from pathlib import Path
+
+from . import paths
+
+PRETRAINED = paths.ROOT / "pretrained"
+KEEP = ("policy.zip", "eval.csv", "config.json", "versions.json", "summary.json")
+EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz")
+
+
+def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:
+    return Path(root or PRETRAINED) / profile / f"{algo}-seed{seed}"
+
+
+def available(profile: str, algo: str, seed: int, root: Path | None = None) -> bool:
+    return (pretrained_dir(profile, algo, seed, root) / "policy.zip").exists()
+
+
+def _copy(src: Path, dst: Path) -> None:
+    tmp = dst.with_name(f".{dst.name}.partial")
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+
+
+def install(src: Path, run: Path) -> Path:
+    """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed)."""
+    src, run = Path(src), Path(run)
+    if not (src / "policy.zip").exists():
+        raise FileNotFoundError(f"no pretrained policy in {src}: train it (vinepaper results --retrain, or "
+                                f"vinepaper train ...)")
+    run.mkdir(parents=True, exist_ok=True)
+    for name in KEEP[1:]:
+        if (src / name).exists():
+            _copy(src / name, run / name)
+    if (src / "episodes.csv.gz").exists():
+        tmp = run / ".episodes.csv.partial"
+        with gzip.open(src / "episodes.csv.gz", "rb") as fin, open(tmp, "wb") as fout:
+            shutil.copyfileobj(fin, fout)
+        os.replace(tmp, run / "episodes.csv")
+    _copy(src / "policy.zip", run / "policy.zip")  # last: its presence marks the run complete
+    return run
+
+
+def publish(run: Path, dst: Path) -> Path:
+    """Copy a finished run's shareable files (see the module docstring) into ``dst``."""
+    run, dst = Path(run), Path(dst)
+    if not (run / "policy.zip").exists():
+        raise FileNotFoundError(f"{run} has no policy.zip (vinepaper.training.export_policy writes it)")
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in KEEP:
+        if (run / name).exists():
+            _copy(run / name, dst / name)
+    if (run / "episodes.csv").exists():
+        tmp = dst / ".episodes.csv.gz.partial"
+        with open(run / "episodes.csv", "rb") as fin, gzip.GzipFile(tmp, "wb", mtime=0) as fout:
+            shutil.copyfileobj(fin, fout)
+        os.replace(tmp, dst / "episodes.csv.gz")
+    for pattern in EVALUATION:
+        for f in run.glob(pattern):
+            _copy(f, dst / f.name)
+    return dst

@@ -1,0 +1,291 @@
+"""From all runs of a profile to the paper's Table 1, its figures' data and the score matrix (notebook 06).
+
+Everything here is a function of files the pipeline wrote: each run's ``evaluation.json`` and traces
+(:mod:`vinepaper.evaluation`), its ``episodes.csv`` (:mod:`vinepaper.training`), and the baselines table of
+notebook 03. Plots live in :mod:`vinepaper.plotting`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import stats
+from .evaluation import load_results
+from .paper import TABLE1
+
+AGENTS = ("sac", "td3", "ppo")  # the paper's order
+METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impass. (%)",
+                 "max_impassability_pct": "max impass. (%)", "n_steps": "steps"}
+
+
+def run_name(algo: str, seed: int) -> str:
+    return f"{algo}-seed{seed}"
+
+
+def collect(runs_root, algos, seeds):
+    """One row per (algo, seed, scenario) from ``runs_root/<algo>-seed<seed>/evaluation.json``.
+
+    :raises FileNotFoundError: naming every missing evaluation (run the pipeline, or evaluate them).
+    """
+    import pandas as pd
+
+    runs_root = Path(runs_root)
+    rows, missing = [], []
+    for algo in algos:
+        for seed in seeds:
+            path = runs_root / run_name(algo, seed) / "evaluation.json"
+            if not path.exists():
+                missing.append(str(path))
+                continue
+            for row in load_results(path)["rows"]:
+                rows.append({"algo": algo, "seed": int(seed), **row})
+    if missing:
+        raise FileNotFoundError("no evaluation for: " + ", ".join(missing) +
+                                " (vinepaper results runs the missing steps)")
+    return pd.DataFrame(rows)
+
+
+def score_matrix(df, metric: str, algos=None) -> dict[str, np.ndarray]:
+    """``{algo: (num_seeds, num_scenarios)}`` of ``metric`` (rliable's layout; scenarios in sorted order)."""
+    algos = list(algos or dict.fromkeys(df["algo"]))
+    out = {}
+    for algo in algos:
+        sub = df[df["algo"] == algo].pivot(index="seed", columns="scenario", values=metric).sort_index(axis=1)
+        out[algo] = sub.to_numpy(dtype=np.float64)
+    return out
+
+
+def baseline_values(baselines_csv) -> dict:
+    """``{(scenario, metric): {"weighted_astar": x, "straight_line": y}}`` from notebook 03's Table 1 file."""
+    import pandas as pd
+
+    b = pd.read_csv(baselines_csv, dtype={"scenario": str})
+    out: dict = {}
+    for r in b.itertuples(index=False):
+        out.setdefault((r.scenario, r.metric), {})[r.method] = float(r.vinepaper)
+    return out
+
+
+def table1(df, baselines: dict | None = None, algos=AGENTS):
+    """Table 1: per scenario and metric, each agent's median and interquartile range over seeds, beside W-A*
+    and the straight line, and the paper's values.
+
+    Numeric columns ``<algo>_median``, ``<algo>_q25``, ``<algo>_q75``, ``<algo>_n`` (seeds), ``weighted_astar``,
+    ``straight_line``; ``paper_<method>`` (the paper's median); and a formatted ``<algo>`` column
+    ``"median [q25-q75]"``.
+    """
+    import pandas as pd
+
+    baselines = baselines or {}
+    rows = []
+    for scenario in sorted(df["scenario"].astype(str).unique()):
+        for metric in stats.METRICS:
+            row = {"scenario": scenario, "metric": metric}
+            for algo in algos:
+                vals = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)][metric]
+                med, q25, q75 = stats.median_iqr(vals)
+                row.update({f"{algo}_median": med, f"{algo}_q25": q25, f"{algo}_q75": q75, f"{algo}_n": len(vals),
+                            algo: "-" if np.isnan(med) else f"{med:.2f} [{q25:.2f}-{q75:.2f}]"})
+            for method in ("weighted_astar", "straight_line"):
+                row[method] = baselines.get((scenario, metric), {}).get(method, np.nan)
+            paper = TABLE1.get((scenario, metric), {})
+            for method in (*algos, "weighted_astar", "straight_line"):
+                v = paper.get(method)
+                row[f"paper_{method}"] = np.nan if v is None else (v[0] if isinstance(v, tuple) else v)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table1_display(t1, algos=AGENTS):
+    """The printed form: formatted medians [IQR] beside the paper's, one row per scenario and metric."""
+    import pandas as pd
+
+    rows = []
+    for r in t1.to_dict("records"):
+        out = {"scen.": r["scenario"], "metric": METRIC_LABELS.get(r["metric"], r["metric"])}
+        for algo in algos:
+            paper = TABLE1.get((r["scenario"], r["metric"]), {}).get(algo)
+            out[algo.upper()] = r[algo]
+            out[f"{algo.upper()} paper"] = "" if paper is None else f"{paper[0]:.2f} [{paper[1]:.2f}-{paper[2]:.2f}]"
+        for method, label in (("weighted_astar", "W-A*"), ("straight_line", "straight")):
+            v, p = r[method], r[f"paper_{method}"]
+            out[label] = "-" if np.isnan(v) else f"{v:.2f}"
+            out[f"{label} paper"] = "-" if np.isnan(p) else f"{p:.2f}"
+        rows.append(out)
+    return pd.DataFrame(rows)
+
+
+def success_table(df, algos=AGENTS):
+    """Per agent and scenario: seeds, seeds that reached every waypoint, median steps."""
+    import pandas as pd
+
+    rows = []
+    for algo in algos:
+        for scenario, sub in df[df["algo"] == algo].groupby("scenario"):
+            rows.append({"algo": algo, "scenario": str(scenario), "seeds": len(sub),
+                         "completed": int(sub["success"].sum()),
+                         "median_steps": float(np.median(sub["n_steps"])),
+                         "median_collision_steps": float(np.median(sub["collision_steps"]))})
+    return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------------------- training curves
+def training_curves(runs_root, algos, seeds, *, budgets: dict | None = None, n_bins: int = 100):
+    """Fig. 6's data: each run's training return against percent of its algorithm's episode budget, binned
+    into ``n_bins`` equal shares; then the mean and spread over seeds.
+
+    :param budgets: ``{algo: episodes}``; a run's own episode count where absent (so 100 % is where it stopped).
+    :return: DataFrame ``algo, seed, pct, return`` (bin centres) and ``algo, pct, mean, lo, hi`` (min/max).
+    """
+    import pandas as pd
+
+    from .training import read_episodes
+
+    per, agg = [], []
+    for algo in algos:
+        curves = []
+        for seed in seeds:
+            ep = read_episodes(Path(runs_root) / run_name(algo, seed))
+            n = (budgets or {}).get(algo) or len(ep)
+            pct = 100.0 * (ep["episode"].to_numpy() + 1) / n
+            bins = np.clip(np.ceil(pct / (100.0 / n_bins)).astype(int) - 1, 0, n_bins - 1)
+            sums = np.bincount(bins, weights=ep["return"].to_numpy(), minlength=n_bins)
+            counts = np.bincount(bins, minlength=n_bins)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                curve = np.where(counts > 0, sums / counts, np.nan)
+            centres = (np.arange(n_bins) + 0.5) * 100.0 / n_bins
+            curves.append(curve)
+            per += [{"algo": algo, "seed": seed, "pct": c, "return": v} for c, v in zip(centres, curve, strict=True)]
+        arr = np.array(curves)
+        with np.errstate(all="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, lo, hi = np.nanmean(arr, 0), np.nanmin(arr, 0), np.nanmax(arr, 0)
+        agg += [{"algo": algo, "pct": c, "mean": m, "lo": a, "hi": b}
+                for c, m, a, b in zip(centres, mean, lo, hi, strict=True)]
+    return pd.DataFrame(per), pd.DataFrame(agg)
+
+
+# ------------------------------------------------------------------------------------- speed vs terrain
+def lagged_correlation(x, y, max_lag: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Pearson correlation of ``x[t + lag]`` with ``y[t]`` for ``lag`` in ``[-max_lag, max_lag]``.
+
+    A peak at a positive lag means ``x`` follows ``y`` by that many steps (for Sec. 5.2: a speed drop some
+    steps after an impassability rise shows as a negative peak at a positive lag).
+    """
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"x and y must be 1-D of one length, got {x.shape} and {y.shape}")
+    lags = np.arange(-max_lag, max_lag + 1)
+    r = np.full(len(lags), np.nan)
+    for k, lag in enumerate(lags):
+        a, b = (x[lag:], y[: len(y) - lag]) if lag >= 0 else (x[:lag], y[-lag:])
+        if len(a) > 2 and a.std() > 0 and b.std() > 0:
+            r[k] = np.corrcoef(a, b)[0, 1]
+    return lags, r
+
+
+def speed_terrain_summary(traces: dict, max_lag: int = 60):
+    """Per (agent, scenario) trace: zero-lag correlation of forward speed and impassability, and the lag and
+    value of the most negative lagged correlation (speed following terrain)."""
+    import pandas as pd
+
+    rows = []
+    for (algo, scenario), tr in traces.items():
+        v, imp = tr.states[1:, 3], tr.impassability[1:]
+        lags, r = lagged_correlation(v, imp, max_lag)
+        pos = lags >= 0
+        k = int(np.nanargmin(np.where(pos, r, np.nan))) if np.isfinite(r[pos]).any() else None
+        rows.append({"algo": algo, "scenario": scenario, "r_zero_lag": float(r[lags == 0][0]),
+                     "most_negative_lag": None if k is None else int(lags[k]),
+                     "most_negative_r": None if k is None else float(r[k]), "peak_speed": float(np.abs(v).max()),
+                     "steps": len(v)})
+    return pd.DataFrame(rows)
+
+
+def save_scores(path, df) -> Path:
+    """The full per-seed score matrix (every metric of every run on every scenario) as CSV, atomically."""
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols = ["algo", "seed", "scenario", "success", *stats.METRICS, "n_steps", "collision_steps"]
+    tmp = path.with_name(path.name + ".tmp")
+    df[[c for c in cols if c in df]].sort_values(["algo", "seed", "scenario"]).to_csv(tmp, index=False)
+    os.replace(tmp, path)
+    return path
+
+
+def provenance(profile: str, seeds, note: str) -> str:
+    return f"profile {profile}, seeds {list(seeds)}; {note}"
+
+
+def read_json(path) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+# ------------------------------------------------------------------------------------------------ findings
+def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
+    """The paper's qualitative claims (Sec. 5), each checked on this reproduction's Table 1.
+
+    :param t1: :func:`table1`; :param steps: :func:`success_table` (for the step counts); :param speed:
+        :func:`speed_terrain_summary`.
+    :return: rows ``{"claim", "paper", "holds" (bool or None where it cannot be checked), "detail"}``.
+    """
+    def med(scenario, metric, algo):
+        r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
+        return float(r[f"{algo}_median"].iloc[0]) if len(r) else np.nan
+
+    def base(scenario, metric):
+        r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
+        return float(r["weighted_astar"].iloc[0]) if len(r) else np.nan
+
+    scen = sorted(t1["scenario"].unique())
+    out = []
+
+    def add(claim, paper, values, holds, detail):
+        ok = None if any(np.isnan(v) for v in values) else bool(holds)
+        out.append({"claim": claim, "paper": paper, "holds": ok, "detail": detail})
+
+    vals = [(s, a, med(s, "path_length_m", a), base(s, "path_length_m")) for s in scen for a in algos]
+    add("every agent's median path is shorter than weighted A*'s", "holds in both scenarios",
+        [v for _, _, m, b in vals for v in (m, b)], all(m < b for *_, m, b in vals),
+        "; ".join(f"S{s} {a.upper()} {m:.2f} vs {b:.2f} m" for s, a, m, b in vals))
+    vals = [(s, a, med(s, "max_impassability_pct", a), base(s, "max_impassability_pct")) for s in scen for a in algos]
+    add("every agent's median peak impassability is above weighted A*'s", "holds in both scenarios",
+        [v for _, _, m, b in vals for v in (m, b)], all(m > b for *_, m, b in vals),
+        "; ".join(f"S{s} {a.upper()} {m:.1f} vs {b:.1f} %" for s, a, m, b in vals))
+    if {"sac", "td3"} <= set(algos) and len(scen) >= 2:
+        s1, s2 = scen[0], scen[1]
+        m = {(s, a): med(s, "avg_impassability_pct", a) for s in (s1, s2) for a in ("sac", "td3")}
+        add("the SAC/TD3 safety reversal: SAC safer than TD3 on scenario 1, less safe on scenario 2",
+            "SAC 11.40 vs TD3 18.35 % (S1); 19.88 vs 13.80 % (S2)", list(m.values()),
+            m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
+            f"S1 SAC {m[(s1, 'sac')]:.1f} vs TD3 {m[(s1, 'td3')]:.1f} %; "
+            f"S2 SAC {m[(s2, 'sac')]:.1f} vs TD3 {m[(s2, 'td3')]:.1f} %")
+    if len(algos) == 3 and "ppo" in algos:
+        cells, middle = [], []
+        for s in scen:
+            for metric in stats.METRICS:
+                v = {a: med(s, metric, a) for a in algos}
+                cells += list(v.values())
+                ranked = sorted(algos, key=lambda a: v[a])
+                middle.append(ranked[1] == "ppo")
+        add("PPO is second of the three on every metric (never best, never worst)", "holds: 6 of 6",
+            cells, all(middle), f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
+    if steps is not None and {"ppo", "sac", "td3"} <= set(algos):
+        st = {(r["algo"], r["scenario"]): r["median_steps"] for r in steps.to_dict("records")}
+        vals = [(s, st.get(("ppo", s), np.nan), st.get(("sac", s), np.nan), st.get(("td3", s), np.nan)) for s in scen]
+        add("PPO finishes in fewer control steps than SAC and TD3", "291 vs 345 / 346 (S1); 281 vs 431 / 390 (S2)",
+            [x for v in vals for x in v[1:]], all(p < min(a, b) for _, p, a, b in vals),
+            "; ".join(f"S{s} PPO {p:.0f}, SAC {a:.0f}, TD3 {b:.0f}" for s, p, a, b in vals))
+    if speed is not None and len(speed):
+        pos = int((speed["r_zero_lag"] > 0).sum())
+        add("forward speed and impassability are positively associated at zero lag in most rollouts",
+            "5 of 6 rollouts", [float(pos)], pos > len(speed) / 2, f"{pos} of {len(speed)} rollouts")
+    return out
