@@ -83,7 +83,8 @@ def test_saved_evaluation_round_trips(tmp_path):
     res = evaluation.evaluate_agent(ScriptedAgent(), [sc], n_per_leg=1, seed=0)
     path = evaluation.save_evaluation(tmp_path, res, algo="scripted", seed=0)
     data = evaluation.load_results(path)
-    assert data["algo"] == "scripted" and data["rows"][0]["path_length_m"] == res["evaluations"][0].metrics.path_length_m
+    assert data["algo"] == "scripted"
+    assert data["rows"][0]["path_length_m"] == res["evaluations"][0].metrics.path_length_m
     assert len(data["segments"]) == 2
     back = evaluation.load_trace(evaluation.trace_path(tmp_path, "open"))
     tr = res["evaluations"][0].trace

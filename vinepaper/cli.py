@@ -1,21 +1,35 @@
-"""Command line: ``vinepaper results`` regenerates every notebook, figure and table."""
+"""Command line: ``vinepaper results`` regenerates every notebook, figure and table (the Snakemake pipeline);
+``vinepaper train`` trains one agent for one seed."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="vinepaper", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    res = sub.add_parser("results", help="execute every notebook with papermill; figures go to figures/")
+    res = sub.add_parser("results", help="regenerate every notebook, figure and table (the Snakemake pipeline)",
+                         description="Run workflow/Snakefile: baselines, train[algo, seed] (or install the "
+                         "committed pretrained policies), evaluate[algo, seed], results. Only missing or "
+                         "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
+                         "slurm, -- --dry-run).")
+    res.add_argument("--profile", default="quick", help="smoke, quick (default) or paper (data/profiles.json)")
     res.add_argument("--map", choices=("auto", "aerial", "synthetic"), default="auto",
                      help="auto: the aerial map if it is available or can be downloaded, else synthetic")
     res.add_argument("--no-download", action="store_true", help="never try to download the aerial map")
-    res.add_argument("--notebooks", nargs="*", default=None, help="notebook stems to run (default: all)")
-    res.add_argument("--figures-dir", default=None)
-    res.add_argument("--build-dir", default=None)
+    res.add_argument("--retrain", action="store_true",
+                     help="train every agent instead of installing the committed pretrained policies")
+    res.add_argument("--cores", type=int, default=os.cpu_count() or 1)
+    res.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=None,
+                     help="comma-separated subset of the profile's seeds")
+    res.add_argument("--algos", type=lambda v: v.split(","), default=None, help="comma-separated, default sac,td3,ppo")
+    res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")
+    res.add_argument("--build-dir", default=None, help="executed notebooks (default build/<profile>)")
+    res.add_argument("--runs-dir", default=None, help="run directories go under <runs-dir>/<profile>/ (default runs/)")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
     from .training import TrainArgs
 
@@ -26,6 +40,9 @@ def main(argv=None) -> int:
         else:
             kind = int if name in ("seed", "n_envs", "total_timesteps") else str
             tr.add_argument(flag, type=kind, default=default)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra = argv[argv.index("--") + 1 :] if "--" in argv else []
+    argv = argv[: argv.index("--")] if "--" in argv else argv
     args = parser.parse_args(argv)
 
     if args.command == "train":
@@ -36,11 +53,18 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "results":
-        from .pipeline import NOTEBOOKS, run_notebooks
+        from .pipeline import resolve_map, run_pipeline
 
         t0 = time.perf_counter()
-        run_notebooks(args.notebooks or NOTEBOOKS, map=args.map, download=not args.no_download,
-                      figures_dir=args.figures_dir, build_dir=args.build_dir)
+        resolved = resolve_map(args.map, download=not args.no_download)
+        how = "retraining every agent" if args.retrain else "pretrained policies where committed"
+        print(f"profile {args.profile}, map {resolved}, {how}")
+        rc = run_pipeline(profile=args.profile, map=resolved, retrain=args.retrain, cores=args.cores,
+                          out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
+                          algos=args.algos, extra=extra)
+        if rc:
+            print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
+            return rc
         print(f"all results regenerated in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -92,8 +92,12 @@ def _value(text: str):
 
 def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: bool = False, cores: int = 2,
                       out: Path | None = None, figures: Path | None = None, runs: Path | None = None,
-                      seeds=None, algos=None, extra=()) -> list[str]:
-    """The ``snakemake`` command line that regenerates ``profile``'s results (see workflow/Snakefile)."""
+                      seeds=None, algos=None, workdir: Path | None = None, extra=()) -> list[str]:
+    """The ``snakemake`` command line that regenerates ``profile``'s results (see workflow/Snakefile).
+
+    :param workdir: where Snakemake keeps its bookkeeping (``.snakemake/``); every path the workflow writes
+        is absolute, so this only separates concurrent pipelines (default: the repository).
+    """
     config = [f"profile={profile}", f"map={map}", f"retrain={bool(retrain)}"]
     for key, value in (("out", out), ("figures", figures), ("runs", runs)):
         if value is not None:
@@ -104,17 +108,20 @@ def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: b
         config.append("algos=" + ",".join(algos))
     exe = Path(sys.executable).with_name("snakemake")
     cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE), "--directory",
-           str(paths.ROOT), "--cores", str(cores), "--config", *config, "--rerun-triggers", "mtime", "input",
+           str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores), "--config", *config, "--rerun-triggers", "mtime", "input",
            "--printshellcmds", "--show-failed-logs"]
     return cmd + list(extra)
 
 
-def run_pipeline(*, log=print, **kwargs) -> int:
-    """Run :func:`snakemake_command`; returns its exit status."""
+def run_pipeline(*, log=print, capture: bool = False, **kwargs):
+    """Run :func:`snakemake_command`; returns its exit status (or the CompletedProcess when ``capture``)."""
     cmd = snakemake_command(**kwargs)
     log("$ " + " ".join(cmd))
     env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND="Agg")
-    return subprocess.run(cmd, cwd=paths.ROOT, env=env).returncode
+    cwd = Path(kwargs.get("workdir") or paths.ROOT)
+    cwd.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=capture, text=True)
+    return done if capture else done.returncode
 
 
 def main(argv=None) -> int:

@@ -20,8 +20,8 @@ def heading_controller(obs: np.ndarray, *, k_turn: float = 6.0, forward: float =
     """Turn toward the goal and drive forward, slower when facing away: a proportional controller.
 
     Reads only the observation: the heading error ``e`` from ``(sin e, cos e)`` (indices 2, 3) and ``v / 5``
-    (index 5), and with ``k_omega > 0`` the yaw rate ``omega / 5`` (index 6) to damp the turn. It is blind to the map, so it drives straight through obstacles; it shows what the learned
-    agents must improve on.
+    (index 5), and with ``k_omega > 0`` the yaw rate ``omega / 5`` (index 6) to damp the turn. It is blind to
+    the map, so it drives straight through obstacles; it shows what the learned agents must improve on.
 
     :param obs: ``(..., 407)`` observations.
     :return: ``(..., 4)`` torques ``[FL, FR, RL, RR]`` in N m.

@@ -1,0 +1,112 @@
+"""The results pipeline (workflow/Snakefile) end to end at the smoke profile: every notebook executed, every
+figure and table produced, nothing rerun when nothing changed, only the affected steps after one input
+changes, the same DAG through a cluster executor, and the figures' data against the results table."""
+
+import os
+import re
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vinepaper import pipeline, stats
+
+pytestmark = pytest.mark.slow
+
+NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "04_train-td3-seed0",
+             "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0", "05_evaluate-ppo-seed0",
+             "06_results"]
+FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario1.png",
+           "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig5_metrics_over_seeds.png",
+           "fig6_training_curves.png", "stats_iqm.png", "anim_sac_scenario1.gif", "anim_td3_scenario1.gif",
+           "anim_ppo_scenario1.gif", "table1.csv", "table1.md", "table1_numbers.csv", "scores.csv",
+           "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "03_baselines_metrics.csv"]
+
+
+def _dirs(root):
+    return {"out": root / "build", "runs": root / "runs", "figures": root / "figures", "workdir": root / "work"}
+
+
+def _run(root, *extra, **kw):
+    done = pipeline.run_pipeline(profile="smoke", map="synthetic", cores=2, capture=True, log=lambda *_: None,
+                                 extra=extra, **{**_dirs(root), **kw})
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return done.stdout + done.stderr
+
+
+def _planned(root, **kw) -> dict[str, int]:
+    """The jobs a dry run would execute, by rule."""
+    text = _run(root, "--dry-run", **kw)
+    if "Nothing to be done" in text:
+        return {}
+    table = text[text.index("Job stats:"):]
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M)
+            if m.group(1) not in ("total", "job")}
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pipeline")
+    t0 = time.perf_counter()
+    _run(root)
+    return root, time.perf_counter() - t0
+
+
+def test_smoke_pipeline_executes_every_notebook_and_writes_every_figure(smoke):
+    root, wall = smoke
+    d = _dirs(root)
+    for name in NOTEBOOKS:
+        assert (d["out"] / "notebooks" / f"{name}.ipynb").exists(), name
+    for name in FIGURES:
+        f = d["figures"] / name
+        assert f.exists() and f.stat().st_size > 0, name
+    assert "SYNTHETIC" in (d["figures"] / "table1.md").read_text()  # every table says which map it used
+    assert wall < 600
+
+
+def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a_change(smoke):
+    root, _ = smoke
+    assert _planned(root) == {}
+    policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / "policy.zip"
+    later = time.time() + 5
+    os.utime(policy, (later, later))
+    assert _planned(root) == {"evaluate": 1, "results": 1, "all": 1}
+    nb = pipeline.paths.NOTEBOOKS / "06_results.ipynb"
+    out = _dirs(root)["out"] / "notebooks" / "06_results.ipynb"
+    assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
+
+
+def test_figures_data_match_the_results_table(smoke):
+    root, _ = smoke
+    fig = _dirs(root)["figures"]
+    scores = pd.read_csv(fig / "scores.csv", dtype={"scenario": str})
+    t1 = pd.read_csv(fig / "table1_numbers.csv", dtype={"scenario": str}, comment=None, skiprows=0)
+    for r in t1.to_dict("records"):
+        for algo in ("sac", "td3", "ppo"):
+            vals = scores[(scores["algo"] == algo) & (scores["scenario"] == r["scenario"])][r["metric"]]
+            med, q25, q75 = stats.median_iqr(vals)
+            assert np.isclose(med, r[f"{algo}_median"]) and np.isclose(q25, r[f"{algo}_q25"])
+            assert np.isclose(q75, r[f"{algo}_q75"])
+    base = pd.read_csv(fig / "03_table1_baselines_vs_paper.csv", dtype={"scenario": str})
+    wa = base[(base["method"] == "weighted_astar")].set_index(["scenario", "metric"])["vinepaper"]
+    for r in t1.to_dict("records"):
+        assert np.isclose(r["weighted_astar"], wa[(r["scenario"], r["metric"])])
+
+
+def test_the_same_pipeline_runs_through_a_cluster_executor(smoke, tmp_path):
+    root, _ = smoke
+    queue = tmp_path / "queue"
+    os.environ["VINEPAPER_QUEUE_DIR"] = str(queue)
+    try:
+        target = str(tmp_path / "runs" / "smoke" / "ppo-seed0" / "evaluation.json")
+        _run(tmp_path, "--executor", "cluster-generic",
+             "--cluster-generic-submit-cmd", str(pipeline.paths.ROOT / "workflow/local-queue/submit.sh"),
+             "--cluster-generic-status-cmd", str(pipeline.paths.ROOT / "workflow/local-queue/status.sh"),
+             "--jobs", "2", "--latency-wait", "10", "--", target,
+             algos=["ppo"])
+    finally:
+        os.environ.pop("VINEPAPER_QUEUE_DIR", None)
+    assert (tmp_path / "runs" / "smoke" / "ppo-seed0" / "evaluation.json").exists()
+    jobs = sorted(queue.glob("*.rc"))
+    assert len(jobs) == 2 and all(f.read_text().strip() == "0" for f in jobs)  # train and evaluate, queued
