@@ -12,13 +12,7 @@ from vinepaper import paths, pipeline
 
 NB_DIR = paths.NOTEBOOKS
 SCRIPTS = sorted(NB_DIR.glob("*.py"))
-SMALL = {
-    "01_robot_model": {"t_end": 2.0, "turn_seconds": 2.0, "reference_substeps": 10},
-    "02_mdp": {"n_random_episodes": 12, "n_robots": 4},
-    "03_baselines": {"chomp_iterations": 20, "stomp_iterations": 5, "sweep_lengths_m": [5, 10]},
-    "04_train": {"profile": "smoke", "total_timesteps": 1024},
-}
-NOT_IN_RESULTS = {"04_train"}  # run per (algorithm, seed), not once by `run.py results`
+SMALL = {"02_mdp": {"n_random_episodes": 12, "n_robots": 4}}
 
 
 def _cells(nb):
@@ -26,7 +20,7 @@ def _cells(nb):
 
 
 def test_every_pipeline_notebook_has_a_script():
-    assert {p.stem for p in SCRIPTS} == set(pipeline.NOTEBOOKS) | NOT_IN_RESULTS
+    assert {p.stem for p in SCRIPTS} == set(pipeline.NOTEBOOKS)
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
@@ -58,30 +52,32 @@ def test_parameters_cell_first_and_complete(script):
                     assert not (isinstance(t, ast.Name) and t.id in names), f"{t.id} is re-assigned"
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(set(pipeline.NOTEBOOKS) | NOT_IN_RESULTS))
-def test_notebook_executes(name, tmp_path):
-    figs = tmp_path / "figures"
-    params = dict(SMALL[name])
-    if name == "04_train":
-        params["runs_dir"] = str(tmp_path / "runs")
-    [out] = pipeline.run_notebooks([name], parameters=params, build_dir=tmp_path / "build",
-                                   figures_dir=figs, map="synthetic", download=False, log=lambda *a: None)
-    nb = nbformat.read(out, as_version=4)
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
-    assert not errors
-    pngs = sorted(p.name for p in figs.glob("*.png"))
-    assert pngs and all(p.startswith(("01_", "02_", "03_", "04_", "fig")) for p in pngs)
-    assert not list((tmp_path / "build").glob(".*partial*"))  # the partial copy was renamed
+# Every notebook is executed by the smoke pipeline (tests/test_pipeline.py) with the smoke profile's small
+# parameters (data/profiles.json "notebooks"); here: the aerial map, and what a bad parameter gets.
 
 
 @pytest.mark.slow
 def test_mdp_notebook_on_the_aerial_map(tmp_path, aerial_path):
     figs = tmp_path / "figures"
-    pipeline.run_notebooks(["02_mdp"], parameters=SMALL["02_mdp"], build_dir=tmp_path, figures_dir=figs,
-                           map="aerial", download=False, log=lambda *a: None)
+    out = pipeline.execute(NB_DIR / "02_mdp.ipynb", tmp_path / "02_mdp.ipynb",
+                           {**SMALL["02_mdp"], "map": "aerial", "figures_dir": str(figs)}, log=lambda *a: None)
+    nb = nbformat.read(out, as_version=4)
+    assert not [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert {"fig1_map.png", "fig2_window_hitbox.png", "02_reward_terms.png", "02_random_episodes.png"} <= {
         p.name for p in figs.glob("*.png")}
+    assert not list(tmp_path.glob(".*partial*"))  # the partial copy was renamed
+
+
+def test_unknown_notebook_parameter_is_named(tmp_path):
+    with pytest.raises(ValueError, match="no parameter.*n_robtos.*declares"):
+        pipeline.execute(NB_DIR / "02_mdp.ipynb", tmp_path / "x.ipynb", {"n_robtos": 3})
+
+
+def test_smoke_profile_parameters_exist_in_their_notebooks():
+    from vinepaper.training import load_profile
+
+    for name, params in load_profile("smoke")["notebooks"].items():
+        assert set(params) <= set(pipeline.notebook_parameters(NB_DIR / f"{name}.ipynb")), name
 
 
 def test_resolve_map_without_the_aerial_map(monkeypatch, tmp_path):

@@ -22,7 +22,7 @@ def _args(tmp_path, algo, **kw):
 def test_a_run_writes_everything(tmp_path):
     run = train(_args(tmp_path, "ppo"))
     for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.zip", "best_model.zip",
-                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json"):
+                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json", "policy.zip"):
         assert (run / name).exists(), name
     assert list((run / "tb").glob("events.out.tfevents.*"))
     config = json.loads((run / "config.json").read_text())
@@ -84,3 +84,31 @@ def test_command_line(tmp_path, capsys):
                  "--runs-dir", str(tmp_path), "--no-progress-bar", "--total-timesteps", "600"]) == 0
     assert "td3-seed2" in capsys.readouterr().out
     assert (tmp_path / "smoke" / "td3-seed2" / "model.zip").exists()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path, algo):
+    import numpy as np
+
+    from vinepaper import pretrained
+    from vinepaper.agents import load_agent, load_policy
+    from vinepaper.training import read_episodes, train_or_install
+
+    run = train(_args(tmp_path / "a", algo, total_timesteps=1024 if algo == "ppo" else 700))
+    best = load_agent(algo, run / "best_model.zip", device="cpu")
+    pol = load_policy(algo, run / "policy.zip", device="cpu")
+    obs = np.random.default_rng(0).normal(0, 1, (5, 407)).astype(np.float32)
+    starts = np.ones(5, bool)
+    np.testing.assert_array_equal(best.predict(obs, None, starts, deterministic=True)[0],
+                                  pol.predict(obs, None, starts, deterministic=True)[0])
+    assert (run / "policy.zip").stat().st_size < (run / "model.zip").stat().st_size
+    dst = pretrained.publish(run, tmp_path / "pre" / "smoke" / f"{algo}-seed0")
+    assert (dst / "episodes.csv.gz").exists() and not (dst / "checkpoints").exists()
+    args = _args(tmp_path / "b", algo)
+    got = train_or_install(args, use_pretrained=True, pretrained_root=tmp_path / "pre")
+    assert read_episodes(got).equals(read_episodes(run))
+    assert (got / "policy.zip").read_bytes() == (run / "policy.zip").read_bytes()
+    assert not (got / "checkpoints").exists()  # installed, not trained
+    if algo == "sac":  # weights only cannot go on training
+        with pytest.raises(ValueError, match="only a policy's weights"):
+            load_agent(algo, got / "policy.zip", env=object())
