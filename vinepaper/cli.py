@@ -65,7 +65,10 @@ def main(argv=None) -> int:
         if rc:
             print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
             return rc
-        print(f"all results regenerated in {time.perf_counter() - t0:.0f} s")
+        if {"-n", "--dry-run", "--dryrun"} & set(extra):
+            print("dry run: nothing was executed")
+        else:
+            print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
     return 0
 
 
