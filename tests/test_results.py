@@ -1,0 +1,73 @@
+"""Results: Table 1 from per-seed rows, the lagged correlation, training curves and the findings' logic."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vinepaper import results
+
+
+def _df():
+    rows = []
+    for algo, base in (("sac", 25.0), ("td3", 23.0), ("ppo", 24.0)):
+        for seed, dv in enumerate((0.0, 1.0, 2.0, 3.0)):
+            for scenario, off in (("1", 0.0), ("2", 10.0)):
+                rows.append({"algo": algo, "seed": seed, "scenario": scenario, "success": True,
+                             "path_length_m": base + off + dv, "avg_impassability_pct": 10 + dv,
+                             "max_impassability_pct": 40 + dv, "n_steps": 300 + 10 * dv, "collision_steps": 0})
+    return pd.DataFrame(rows)
+
+
+def test_table1_medians_and_quartiles_by_hand():
+    base = {("1", "path_length_m"): {"weighted_astar": 27.0, "straight_line": 23.3}}
+    t1 = results.table1(_df(), base)
+    r = t1[(t1["scenario"] == "1") & (t1["metric"] == "path_length_m")].iloc[0]
+    # SAC seeds: 25, 26, 27, 28 -> median 26.5, q25 25.75, q75 27.25
+    assert (r["sac_median"], r["sac_q25"], r["sac_q75"], r["sac_n"]) == (26.5, 25.75, 27.25, 4)
+    assert r["sac"] == "26.50 [25.75-27.25]"
+    assert r["weighted_astar"] == 27.0 and r["paper_sac"] == 24.62 and r["paper_weighted_astar"] == 26.91
+    assert np.isnan(t1[t1["metric"] == "avg_impassability_pct"].iloc[0]["weighted_astar"])
+    shown = results.table1_display(t1)
+    assert shown.iloc[0]["SAC paper"] == "24.62 [24.22-25.09]"
+    scores = results.score_matrix(_df(), "path_length_m")
+    assert scores["td3"].shape == (4, 2) and scores["td3"][0].tolist() == [23.0, 33.0]
+
+
+def test_lagged_correlation_finds_the_lag():
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=400)
+    x = np.roll(y, 7) * -1.0  # x follows y by 7 steps, inverted
+    lags, r = results.lagged_correlation(x, y, max_lag=20)
+    assert lags[np.nanargmin(r)] == 7 and r[np.nanargmin(r)] < -0.95
+    assert abs(r[lags == 0][0]) < 0.2
+    with pytest.raises(ValueError, match="one length"):
+        results.lagged_correlation(x, y[:-1])
+
+
+def test_training_curves_bin_by_percent_of_the_budget(tmp_path):
+    for seed in (0, 1):
+        run = tmp_path / f"ppo-seed{seed}"
+        run.mkdir()
+        ep = pd.DataFrame({"episode": range(10), "return": np.arange(10.0) + 100 * seed})
+        ep.to_csv(run / "episodes.csv", index=False)
+    per, agg = results.training_curves(tmp_path, ["ppo"], [0, 1], budgets={"ppo": 20}, n_bins=4)
+    # budget 20 episodes, 4 bins of 5: the 10 logged episodes fill the first two bins
+    s0 = per[per["seed"] == 0]["return"].to_numpy()
+    assert s0[0] == pytest.approx(np.mean([0, 1, 2, 3, 4])) and s0[1] == pytest.approx(np.mean([5, 6, 7, 8, 9]))
+    assert np.isnan(s0[2:]).all()
+    assert agg["mean"].iloc[0] == pytest.approx((2.0 + 102.0) / 2) and agg["lo"].iloc[0] == pytest.approx(2.0)
+
+
+def test_findings_read_the_table():
+    df = _df()
+    base = {(s, m): {"weighted_astar": w} for s in ("1", "2")
+            for m, w in (("path_length_m", 100.0), ("max_impassability_pct", 30.0), ("avg_impassability_pct", 5))}
+    t1 = results.table1(df, base)
+    found = results.findings(t1, results.success_table(df))
+    by = lambda text: next(f for f in found if text in f["claim"])  # noqa: E731
+    assert by("median path is shorter")["holds"] is True  # paths 23-35 m < 100 m
+    assert by("peak impassability is above")["holds"] is True  # 40+ % > 30 %
+    # PPO is in the middle on path length (SAC 25, PPO 24, TD3 23 + seed offsets) but ties on impassability
+    assert by("PPO is second")["holds"] is False and "2 of 6" in by("PPO is second")["detail"]
+    assert by("fewer control steps")["holds"] is False  # every agent takes the same steps here
+    assert by("safety reversal")["holds"] is False
