@@ -107,9 +107,9 @@ def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: b
     if algos is not None:
         config.append("algos=" + ",".join(algos))
     exe = Path(sys.executable).with_name("snakemake")
-    cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE), "--directory",
-           str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores), "--config", *config, "--rerun-triggers", "mtime", "input",
-           "--printshellcmds", "--show-failed-logs"]
+    cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE),
+           "--directory", str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores),
+           "--config", *config, "--rerun-triggers", "mtime", "input", "--printshellcmds", "--show-failed-logs"]
     return cmd + list(extra)
 
 
