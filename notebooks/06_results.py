@@ -41,8 +41,8 @@ from IPython.display import Image, Markdown, display
 
 from vinepaper import evaluation, results, stats
 from vinepaper.env import World
-from vinepaper.plotting import (AGENT_COLORS, animate as write_gif, plot_box_seeds, plot_map, plot_series,
-                                plot_training_curves, plot_trajectory, plot_waypoints, save_figure)
+from vinepaper.plotting import (AGENT_COLORS, animate as write_gif, plot_box_seeds, plot_eval_success, plot_map,
+                                plot_series, plot_training_curves, plot_trajectory, plot_waypoints, save_figure)
 from vinepaper.tables import save_table, to_markdown
 from vinepaper.training import load_profile
 
@@ -158,6 +158,22 @@ plot_training_curves(curves, ax=axes[1], ylim=(-800, 1100))
 axes[1].set_title("detail")
 save_figure(fig, "fig6_training_curves", figures_dir, note=note)
 plt.show()
+
+# %% [markdown]
+# ## Learning on the training routes
+#
+# The periodic deterministic evaluation every run makes on the five training routes (both directions). The
+# policy each run keeps for the test scenarios is its best one here (selected on training routes only).
+
+# %%
+evals = results.eval_curves(root, algos, seed_list)
+fig, ax = plt.subplots(figsize=(8, 4))
+plot_eval_success(evals, ax=ax)
+save_figure(fig, "learning_success_training_routes", figures_dir, note=note)
+plt.show()
+learned = results.training_success_table(evals)
+save_table(learned, "learning_success_training_routes", figures_dir, note=note)
+learned
 
 # %% [markdown]
 # ## What the paper did not do: IQM, bootstrap intervals, probability of improvement

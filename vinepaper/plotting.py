@@ -7,29 +7,52 @@ import numpy as np
 from .terrain import RESOLUTION, WINDOW, WINDOW_CENTER
 
 
-def render_frame(grid: np.ndarray, state: np.ndarray, goal: np.ndarray | None = None, *, scale: int = 4,
-                 resolution: float = RESOLUTION) -> np.ndarray:
-    """An RGB frame ``(H*scale, W*scale, 3)`` uint8: the map (white = impassable), the local window (cyan
-    outline), the robot (red disc with a heading tick) and the goal (green disc)."""
-    grid = np.asarray(grid)
-    g = (np.clip(grid, 0, 1) * 255).astype(np.uint8)
-    img = np.repeat(np.repeat(np.stack([g, g, g], axis=-1), scale, axis=0), scale, axis=1)
+def _disc(img: np.ndarray, cy: float, cx: float, radius: float, color) -> None:
+    """Paint a filled disc in place, touching only its bounding box."""
     h, w = img.shape[:2]
-    yy, xx = np.mgrid[0:h, 0:w]
+    y0, y1 = max(int(cy - radius) - 1, 0), min(int(cy + radius) + 2, h)
+    x0, x1 = max(int(cx - radius) - 1, 0), min(int(cx + radius) + 2, w)
+    if y0 >= y1 or x0 >= x1:
+        return
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    img[y0:y1, x0:x1][np.hypot(yy - cy, xx - cx) <= radius] = color
+
+
+def map_image(grid: np.ndarray, scale: int = 4) -> np.ndarray:
+    """The map as an RGB image ``(H*scale, W*scale, 3)`` uint8 (white = impassable)."""
+    g = (np.clip(np.asarray(grid), 0, 1) * 255).astype(np.uint8)
+    return np.repeat(np.repeat(np.stack([g, g, g], axis=-1), scale, axis=0), scale, axis=1)
+
+
+def render_frame(grid: np.ndarray, state: np.ndarray, goal: np.ndarray | None = None, *, scale: int = 4,
+                 resolution: float = RESOLUTION, background: np.ndarray | None = None) -> np.ndarray:
+    """An RGB frame ``(H*scale, W*scale, 3)`` uint8: the map (white = impassable), the local window (cyan
+    outline), the robot (red disc with a heading tick) and the goal (green disc).
+
+    :param background: :func:`map_image` of ``grid`` at ``scale``, to reuse across the frames of a rollout.
+    """
+    img = (map_image(grid, scale) if background is None else background).copy()
+    h, w = img.shape[:2]
     px = lambda v: v / resolution * scale + scale / 2  # noqa: E731  world -> pixel centre
 
     r0, c0 = state[0], state[1]
     # local window outline
     rc, cc = np.floor(r0 / resolution + 0.5), np.floor(c0 / resolution + 0.5)
-    top, left = (rc - WINDOW_CENTER) * scale, (cc - WINDOW_CENTER) * scale
+    top, left = int((rc - WINDOW_CENTER) * scale), int((cc - WINDOW_CENTER) * scale)
     bottom, right = top + WINDOW * scale - 1, left + WINDOW * scale - 1
-    edge = ((np.abs(yy - top) < 1) | (np.abs(yy - bottom) < 1)) & (xx >= left) & (xx <= right)
-    edge |= ((np.abs(xx - left) < 1) | (np.abs(xx - right) < 1)) & (yy >= top) & (yy <= bottom)
-    img[edge] = (0, 200, 255)
+    cyan = (0, 200, 255)
+    cl, cr = max(left, 0), min(right + 1, w)
+    rt, rb = max(top, 0), min(bottom + 1, h)
+    for y in (top, bottom):
+        if 0 <= y < h and cl < cr:
+            img[y, cl:cr] = cyan
+    for x in (left, right):
+        if 0 <= x < w and rt < rb:
+            img[rt:rb, x] = cyan
     if goal is not None:
-        img[np.hypot(yy - px(goal[0]), xx - px(goal[1])) <= 1.5 * scale] = (40, 200, 40)
+        _disc(img, px(goal[0]), px(goal[1]), 1.5 * scale, (40, 200, 40))
     ry, rx = px(r0), px(c0)
-    img[np.hypot(yy - ry, xx - rx) <= 2.5 * scale] = (220, 30, 30)
+    _disc(img, ry, rx, 2.5 * scale, (220, 30, 30))
     th = state[2]
     for s in np.linspace(0, 4.5 * scale, 4 * scale):
         y, x = int(round(ry + s * np.cos(th))), int(round(rx + s * np.sin(th)))
@@ -246,9 +269,25 @@ def animate(grid, states, goals, path, *, every: int = 4, fps: int = 20, scale: 
     idx = list(range(0, len(states), every))
     if idx[-1] != len(states) - 1:
         idx.append(len(states) - 1)
-    frames = [Image.fromarray(render_frame(grid, states[i], goals[i], scale=scale)) for i in idx]
+    bg = map_image(grid, scale)
+    frames = [Image.fromarray(render_frame(grid, states[i], goals[i], scale=scale, background=bg))
+              .quantize(colors=64, method=Image.Quantize.FASTOCTREE) for i in idx]
     tmp = path.with_name(f".{path.name}.partial.gif")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0,
-                   optimize=True)
+    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     os.replace(tmp, path)
     return path
+
+
+def plot_eval_success(curves, *, ax=None):
+    """Training-route success rate (deterministic evaluation) against environment steps, one line per seed,
+    coloured by agent. :param curves: :func:`vinepaper.results.eval_curves`."""
+    ax = _ax(ax)
+    for (algo, seed), sub in curves.groupby(["algo", "seed"], sort=False):
+        first = seed == curves[curves["algo"] == algo]["seed"].iloc[0]
+        ax.plot(sub["timesteps"] / 1e6, sub["success_rate"], "o-", ms=3, lw=1, color=AGENT_COLORS.get(algo),
+                alpha=0.8, label=algo.upper() if first else None)
+    ax.set_xlabel("environment steps [M] (all robots)")
+    ax.set_ylabel("success on the training routes")
+    ax.set_ylim(-0.03, 1.03)
+    ax.legend(fontsize=8)
+    return ax

@@ -289,3 +289,30 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         add("forward speed and impassability are positively associated at zero lag in most rollouts",
             "5 of 6 rollouts", [float(pos)], pos > len(speed) / 2, f"{pos} of {len(speed)} rollouts")
     return out
+
+
+def eval_curves(runs_root, algos, seeds):
+    """Every periodic deterministic evaluation on the training routes: ``algo, seed, timesteps, episodes,
+    success_rate, mean_return`` (from each run's ``eval.csv``)."""
+    import pandas as pd
+
+    frames = []
+    for algo in algos:
+        for seed in seeds:
+            ev = pd.read_csv(Path(runs_root) / run_name(algo, seed) / "eval.csv").drop_duplicates("timesteps")
+            frames.append(ev.assign(algo=algo, seed=seed))
+    return pd.concat(frames, ignore_index=True)
+
+
+def training_success_table(curves):
+    """Per agent and seed: the last and best training-route success rate and when the best was first reached."""
+    import pandas as pd
+
+    rows = []
+    for (algo, seed), sub in curves.groupby(["algo", "seed"], sort=False):
+        sub = sub.sort_values("timesteps")
+        best = sub.loc[sub["success_rate"].idxmax()]
+        rows.append({"algo": algo, "seed": int(seed), "timesteps": int(sub["timesteps"].iloc[-1]),
+                     "episodes": int(sub["episodes"].iloc[-1]), "final_success": float(sub["success_rate"].iloc[-1]),
+                     "best_success": float(best["success_rate"]), "best_at_timesteps": int(best["timesteps"])})
+    return pd.DataFrame(rows)
