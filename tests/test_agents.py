@@ -136,6 +136,13 @@ def test_td3_scales_by_20_and_decays_its_noise(vec):
     assert model.noise_std == 0.05
 
 
+def test_td3_actor_scale_is_a_setting(vec):
+    model = make_agent("td3", vec, {"learning_starts": 0, "actor_scale": 10.0}, device="cpu")
+    obs = np.random.default_rng(0).normal(0, 50, (64, 407)).astype(np.float32)
+    a, _ = model.predict(obs, None, None, deterministic=True)
+    assert model.actor.scale == 10.0 and np.abs(a).max() <= 10.0
+
+
 def test_unknown_hyperparameter_is_rejected(vec):
     from vinepaper.config import ConfigError
 

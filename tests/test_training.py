@@ -112,3 +112,20 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     if algo == "sac":  # weights only cannot go on training
         with pytest.raises(ValueError, match="only a policy's weights"):
             load_agent(algo, got / "policy.zip", env=object())
+
+
+def test_every_profile_loads_and_a_typo_is_named(tmp_path):
+    import json as _json
+
+    from vinepaper.training import PROFILES_FILE, load_profile
+
+    for name in _json.loads(PROFILES_FILE.read_text()):
+        if not name.startswith("_"):
+            load_profile(name)
+    bad = tmp_path / "p.json"
+    bad.write_text(_json.dumps({"x": {"seeds": [0], "algos": {"ppo": {"total_timestep": 5}}}}))
+    with pytest.raises(ValueError, match="total_timestep"):
+        load_profile("x", bad)
+    bad.write_text(_json.dumps({"x": {"seed": [0]}}))
+    with pytest.raises(ValueError, match="unknown key.*seed"):
+        load_profile("x", bad)

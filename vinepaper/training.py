@@ -50,11 +50,29 @@ class TrainArgs:
     progress_bar: bool = True  # a tqdm bar with rate and ETA
 
 
+PROFILE_KEYS = {"seeds", "n_envs", "eval_every", "eval_episodes_per_route", "checkpoint_every", "max_steps", "algos",
+                "bootstrap_reps", "notebooks", "_comment"}
+BUDGET_KEYS = {"total_timesteps", "total_episodes", "hyper"}
+
+
 def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
+    """One profile of ``data/profiles.json``, checked: unknown keys (a typo) and unknown algorithms are errors."""
     profiles = {k: v for k, v in json.loads(Path(path).read_text()).items() if not k.startswith("_")}
     if name not in profiles:
         raise ValueError(f"unknown profile {name!r}: use one of {', '.join(profiles)}")
-    return profiles[name]
+    prof = profiles[name]
+    bad = sorted(set(prof) - PROFILE_KEYS)
+    if bad:
+        raise ValueError(f"profile {name!r} in {path} has unknown key(s) {', '.join(bad)}; "
+                         f"known: {', '.join(sorted(PROFILE_KEYS))}")
+    for algo, spec in prof.get("algos", {}).items():
+        if algo not in ALGOS:
+            raise ValueError(f"profile {name!r}: unknown algorithm {algo!r}; use one of {', '.join(ALGOS)}")
+        bad = sorted(set(spec) - BUDGET_KEYS)
+        if bad:
+            raise ValueError(f"profile {name!r}, {algo}: unknown key(s) {', '.join(bad)}; "
+                             f"known: {', '.join(sorted(BUDGET_KEYS))}")
+    return prof
 
 
 def run_dir(args: TrainArgs) -> Path:

@@ -51,6 +51,7 @@ class OffPolicyConfig:
     target_entropy: float = -4.0
     init_alpha: float = 1.0
     # TD3
+    actor_scale: float = 20.0  # [N m] the actor's tanh output times this (the paper's x20; the env clips to +-10)
     policy_delay: int = 2
     noise_std: float = 0.5  # [N m] exploration noise, decays per step of each robot
     noise_decay: float = 1e-5  # per control step of one robot (MATLAB's parallel workers each decay their own)
@@ -377,8 +378,8 @@ class RecurrentTD3(RecurrentOffPolicy):
 
     def _build(self) -> None:
         cfg, dev = self.config, self.device
-        self.actor = TD3Actor().to(dev)
-        self.actor_target = TD3Actor().to(dev)
+        self.actor = TD3Actor(scale=cfg.actor_scale).to(dev)
+        self.actor_target = TD3Actor(scale=cfg.actor_scale).to(dev)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.requires_grad_(False)
         self.critics = torch.nn.ModuleList([TD3Critic(), TD3Critic()]).to(dev)
