@@ -120,6 +120,21 @@ save_figure(fig, "fig4_speed_impassability", figures_dir, note=note)
 plt.show()
 speed = results.speed_terrain_summary(traces, max_lag)
 save_table(speed, "fig4_speed_terrain_correlation", figures_dir, note=note)
+
+fig, axes = plt.subplots(1, len(world.tests), figsize=(6 * len(world.tests), 3.2), squeeze=False)
+for k, sc in enumerate(world.tests):
+    for algo in algos:
+        tr = traces[(algo, sc.name)]
+        lags, r = results.lagged_correlation(tr.states[1:, 3], tr.impassability[1:], max_lag)
+        axes[0, k].plot(lags, r, color=AGENT_COLORS.get(algo), label=algo.upper())
+    axes[0, k].axhline(0, color="0.5", lw=0.7)
+    axes[0, k].axvline(0, color="0.5", lw=0.7, ls=":")
+    axes[0, k].set_xlabel("lag [steps] (> 0: speed follows impassability)")
+    axes[0, k].set_ylabel("correlation")
+    axes[0, k].set_title(f"scenario {sc.name}")
+    axes[0, k].legend(fontsize=8)
+save_figure(fig, "fig4_lagged_correlation", figures_dir, note=note)
+plt.show()
 speed
 
 # %% [markdown]
