@@ -18,7 +18,8 @@ NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "
              "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0", "05_evaluate-ppo-seed0",
              "06_results"]
 FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario1.png",
-           "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig4_lagged_correlation.png", "fig5_metrics_over_seeds.png",
+           "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig4_lagged_correlation.png",
+           "fig5_metrics_over_seeds.png",
            "fig6_training_curves.png", "stats_iqm.png", "anim_sac_scenario1.gif", "anim_td3_scenario1.gif",
            "anim_ppo_scenario1.gif", "table1.csv", "table1.md", "table1_numbers.csv", "scores.csv",
            "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "03_baselines_metrics.csv"]

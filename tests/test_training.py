@@ -90,7 +90,6 @@ def test_command_line(tmp_path, capsys):
 def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path, algo):
     import numpy as np
 
-    from vinepaper import pretrained
     from vinepaper.agents import load_agent, load_policy
     from vinepaper.training import read_episodes, train_or_install
 
@@ -102,7 +101,11 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     np.testing.assert_array_equal(best.predict(obs, None, starts, deterministic=True)[0],
                                   pol.predict(obs, None, starts, deterministic=True)[0])
     assert (run / "policy.zip").stat().st_size < (run / "model.zip").stat().st_size
-    dst = pretrained.publish(run, tmp_path / "pre" / "smoke" / f"{algo}-seed0")
+    from vinepaper.cli import main
+
+    pre = str(tmp_path / "pre")
+    assert main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "a"), "--to", pre]) == 0
+    dst = tmp_path / "pre" / "smoke" / f"{algo}-seed0"
     assert (dst / "episodes.csv.gz").exists() and not (dst / "checkpoints").exists()
     args = _args(tmp_path / "b", algo)
     got = train_or_install(args, use_pretrained=True, pretrained_root=tmp_path / "pre")

@@ -7,6 +7,7 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 
 def main(argv=None) -> int:
@@ -30,6 +31,10 @@ def main(argv=None) -> int:
     res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")
     res.add_argument("--build-dir", default=None, help="executed notebooks (default build/<profile>)")
     res.add_argument("--runs-dir", default=None, help="run directories go under <runs-dir>/<profile>/ (default runs/)")
+    pub = sub.add_parser("publish", help="copy finished runs' weights, logs and evaluations into pretrained/")
+    pub.add_argument("--profile", default="quick")
+    pub.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+    pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
     from .training import TrainArgs
 
@@ -50,6 +55,20 @@ def main(argv=None) -> int:
 
         fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
         print(f"run directory: {train(TrainArgs(**fields))}")
+        return 0
+
+    if args.command == "publish":
+        from . import paths
+        from .pretrained import pretrained_dir, publish
+
+        root = Path(args.runs_dir or paths.RUNS) / args.profile
+        done = sorted(p.parent for p in root.glob("*-seed*/policy.zip"))
+        if not done:
+            print(f"no finished runs (with policy.zip) under {root}")
+            return 1
+        for run in done:
+            algo, seed = run.name.rsplit("-seed", 1)
+            print(f"{run} -> {publish(run, pretrained_dir(args.profile, algo, int(seed), args.to))}")
         return 0
 
     if args.command == "results":
