@@ -86,6 +86,7 @@ for k, ev in enumerate(result["evaluations"]):
     plot_series(t, {"impassability": ev.trace.impassability[1:]}, ylabel="impassability [%]", ax=axes[1, k],
                 color="0.3")
     axes[1, k].set_xlabel("control step")
+    axes[0, k].set_xlabel("")
     axes[0, k].set_title(f"scenario {ev.scenario}")
 save_figure(fig, "evaluation_speed", run, note=f"{algo}, seed {seed}, profile {profile}; {world.note}")
 plt.show()

@@ -114,6 +114,7 @@ for k, sc in enumerate(world.tests):
         plot_series(t, {algo.upper(): tr.impassability[1:]}, ylabel="impassability [%]", ax=axes[1, k],
                     color=AGENT_COLORS.get(algo), lw=1)
     axes[0, k].legend(fontsize=8)
+    axes[0, k].set_xlabel("")
     axes[0, k].set_title(f"scenario {sc.name} (seed {first})")
     axes[1, k].set_xlabel("control step")
 save_figure(fig, "fig4_speed_impassability", figures_dir, note=note)
