@@ -144,11 +144,14 @@ def training_curves(runs_root, algos, seeds, *, budgets: dict | None = None, n_b
 
     from .training import read_episodes
 
+    logs = {(a, s): read_episodes(Path(runs_root) / run_name(a, s)) for a in algos for s in seeds}
+    # never more bins than the shortest run has episodes (else a curve is mostly empty bins)
+    n_bins = max(1, min([n_bins, *(len(ep) for ep in logs.values())]))
     per, agg = [], []
     for algo in algos:
         curves = []
         for seed in seeds:
-            ep = read_episodes(Path(runs_root) / run_name(algo, seed))
+            ep = logs[(algo, seed)]
             n = (budgets or {}).get(algo) or len(ep)
             pct = 100.0 * (ep["episode"].to_numpy() + 1) / n
             bins = np.clip(np.ceil(pct / (100.0 / n_bins)).astype(int) - 1, 0, n_bins - 1)
