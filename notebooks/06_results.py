@@ -59,7 +59,8 @@ print(f"{len(df)} evaluations: {len(algos)} agents x {len(seed_list)} seeds x {d
 # ## Table 1
 #
 # Medians over seeds with the interquartile range in brackets; W-A* and the straight line from notebook 03; the
-# paper's values beside each.
+# paper's values beside each. A rollout that did not reach every waypoint within 2000 steps still has a path
+# length and an impassability, over what it drove; the completion table below says which ones finished.
 
 # %%
 t1 = results.table1(df, results.baseline_values(baselines_table), algos)
