@@ -26,7 +26,7 @@ runs_dir = None  # where runs are (None: runs/)
 figures_dir = "../figures"  # where the figures and tables are written
 baselines_table = "../figures/03_table1_baselines_vs_paper.csv"  # notebook 03's Table 1 rows (W-A*, straight)
 algos = ["sac", "td3", "ppo"]  # the agents, in the paper's order
-seeds = None  # None: the profile's seeds
+seeds = None  # None: the profile's seeds; a list for every agent, or {"sac": [0, 1], ...} per agent
 bootstrap_reps = 2000  # stratified bootstrap resamples (rliable)
 max_lag = 60  # [steps] of the lagged speed/impassability correlation
 animate = True  # write and show one GIF per agent (first seed, scenario 1)
@@ -47,13 +47,14 @@ from vinepaper.tables import save_table, to_markdown
 from vinepaper.training import load_profile
 
 prof = load_profile(profile)
-seed_list = list(seeds if seeds is not None else prof["seeds"])
+seed_map = results.seed_sets(algos, seeds if seeds is not None else prof["seeds"])
 root = Path(runs_dir or "../runs") / profile
 world = World(map)
-note = results.provenance(profile, seed_list, world.note)
-df = results.collect(root, algos, seed_list)
+note = results.provenance(profile, seed_map, world.note)
+df = results.collect(root, algos, seed_map)
 print(note)
-print(f"{len(df)} evaluations: {len(algos)} agents x {len(seed_list)} seeds x {df['scenario'].nunique()} scenarios")
+print(f"{len(df)} evaluations: " + ", ".join(f"{a.upper()} {len(v)} seeds" for a, v in seed_map.items())
+      + f" x {df['scenario'].nunique()} scenarios")
 
 # %% [markdown]
 # ## Table 1
@@ -84,7 +85,7 @@ for sc in world.tests:
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     plot_map(sc.map, ax=ax)
     for algo in algos:
-        for s in seed_list:
+        for s in seed_map[algo]:
             for f in evaluation.segment_paths(root / results.run_name(algo, s), sc.name):
                 tr = evaluation.load_trace(f)
                 plot_trajectory(tr.states, ax=ax, color=AGENT_COLORS.get(algo), lw=0.9, alpha=0.7)
@@ -102,8 +103,8 @@ for sc in world.tests:
 # the zero-lag correlation and the most negative correlation at a positive lag (speed following terrain).
 
 # %%
-first = seed_list[0]
-traces = {(a, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, first), sc.name))
+first = {a: seed_map[a][0] for a in algos}
+traces = {(a, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, first[a]), sc.name))
           for a in algos for sc in world.tests}
 fig, axes = plt.subplots(2, len(world.tests), figsize=(7 * len(world.tests), 6), squeeze=False, sharex="col")
 for k, sc in enumerate(world.tests):
@@ -116,7 +117,7 @@ for k, sc in enumerate(world.tests):
                     color=AGENT_COLORS.get(algo), lw=1)
     axes[0, k].legend(fontsize=8)
     axes[0, k].set_xlabel("")
-    axes[0, k].set_title(f"scenario {sc.name} (seed {first})")
+    axes[0, k].set_title(f"scenario {sc.name} (first seed of each agent)")
     axes[1, k].set_xlabel("control step")
 save_figure(fig, "fig4_speed_impassability", figures_dir, note=note)
 plt.show()
@@ -167,7 +168,7 @@ plt.show()
 
 # %%
 budgets = {a: prof["algos"][a].get("total_episodes") for a in algos}
-per_seed, curves = results.training_curves(root, algos, seed_list, budgets=budgets)
+per_seed, curves = results.training_curves(root, algos, seed_map, budgets=budgets)
 fig, axes = plt.subplots(1, 2, figsize=(13, 4))
 plot_training_curves(curves, ax=axes[0])
 axes[0].set_title("full range")
@@ -183,7 +184,7 @@ plt.show()
 # policy each run keeps for the test scenarios is its best one here (selected on training routes only).
 
 # %%
-evals = results.eval_curves(root, algos, seed_list)
+evals = results.eval_curves(root, algos, seed_map)
 fig, ax = plt.subplots(figsize=(8, 4))
 plot_eval_success(evals, ax=ax)
 save_figure(fig, "learning_success_training_routes", figures_dir, note=note)

@@ -71,3 +71,12 @@ def test_findings_read_the_table():
     assert by("PPO is second")["holds"] is False and "2 of 6" in by("PPO is second")["detail"]
     assert by("fewer control steps")["holds"] is False  # every agent takes the same steps here
     assert by("safety reversal")["holds"] is False
+
+
+def test_seeds_per_agent():
+    assert results.seed_sets(["sac", "td3"], [0, 1]) == {"sac": [0, 1], "td3": [0, 1]}
+    assert results.seed_sets(["sac", "td3"], {"sac": [0, 1, 2], "td3": [0]})["td3"] == [0]
+    with pytest.raises(ValueError, match="no seeds given for td3"):
+        results.seed_sets(["sac", "td3"], {"sac": [0]})
+    assert "seeds [0, 1];" in results.provenance("quick", {"sac": [0, 1], "ppo": [0, 1]}, "map")
+    assert "SAC [0, 1, 2], TD3 [0, 1]" in results.provenance("quick", {"sac": [0, 1, 2], "td3": [0, 1]}, "map")

@@ -25,8 +25,25 @@ def run_name(algo: str, seed: int) -> str:
     return f"{algo}-seed{seed}"
 
 
+def seed_sets(algos, seeds) -> dict[str, list[int]]:
+    """``{algo: [seeds]}`` from one list for every agent or a dict per agent (missing agents: error)."""
+    if isinstance(seeds, dict):
+        missing = [a for a in algos if a not in seeds]
+        if missing:
+            raise ValueError(f"no seeds given for {', '.join(missing)}")
+        return {a: [int(s) for s in seeds[a]] for a in algos}
+    return {a: [int(s) for s in seeds] for a in algos}
+
+
+def _pairs(algos, seeds):
+    sets = seed_sets(algos, seeds)
+    return [(a, s) for a in algos for s in sets[a]]
+
+
 def collect(runs_root, algos, seeds):
     """One row per (algo, seed, scenario) from ``runs_root/<algo>-seed<seed>/evaluation.json``.
+
+    :param seeds: one list for every agent, or ``{algo: [seeds]}``.
 
     :raises FileNotFoundError: naming every missing evaluation (run the pipeline, or evaluate them).
     """
@@ -34,14 +51,13 @@ def collect(runs_root, algos, seeds):
 
     runs_root = Path(runs_root)
     rows, missing = [], []
-    for algo in algos:
-        for seed in seeds:
-            path = runs_root / run_name(algo, seed) / "evaluation.json"
-            if not path.exists():
-                missing.append(str(path))
-                continue
-            for row in load_results(path)["rows"]:
-                rows.append({"algo": algo, "seed": int(seed), **row})
+    for algo, seed in _pairs(algos, seeds):
+        path = runs_root / run_name(algo, seed) / "evaluation.json"
+        if not path.exists():
+            missing.append(str(path))
+            continue
+        for row in load_results(path)["rows"]:
+            rows.append({"algo": algo, "seed": int(seed), **row})
     if missing:
         raise FileNotFoundError("no evaluation for: " + ", ".join(missing) +
                                 " (vinepaper results runs the missing steps)")
@@ -144,13 +160,13 @@ def training_curves(runs_root, algos, seeds, *, budgets: dict | None = None, n_b
 
     from .training import read_episodes
 
-    logs = {(a, s): read_episodes(Path(runs_root) / run_name(a, s)) for a in algos for s in seeds}
+    logs = {(a, s): read_episodes(Path(runs_root) / run_name(a, s)) for a, s in _pairs(algos, seeds)}
     # never more bins than the shortest run has episodes (else a curve is mostly empty bins)
     n_bins = max(1, min([n_bins, *(len(ep) for ep in logs.values())]))
     per, agg = [], []
     for algo in algos:
         curves = []
-        for seed in seeds:
+        for seed in seed_sets(algos, seeds)[algo]:
             ep = logs[(algo, seed)]
             n = (budgets or {}).get(algo) or len(ep)
             pct = 100.0 * (ep["episode"].to_numpy() + 1) / n
@@ -225,6 +241,12 @@ def save_scores(path, df) -> Path:
 
 
 def provenance(profile: str, seeds, note: str) -> str:
+    """The line stamped on every results figure and table: profile, seeds (per agent where they differ), map."""
+    if isinstance(seeds, dict) and len({tuple(v) for v in seeds.values()}) == 1:
+        seeds = next(iter(seeds.values()))
+    if isinstance(seeds, dict):
+        per = ", ".join(f"{a.upper()} {list(v)}" for a, v in seeds.items())
+        return f"profile {profile}, seeds {per}; {note}"
     return f"profile {profile}, seeds {list(seeds)}; {note}"
 
 
@@ -300,10 +322,9 @@ def eval_curves(runs_root, algos, seeds):
     import pandas as pd
 
     frames = []
-    for algo in algos:
-        for seed in seeds:
-            ev = pd.read_csv(Path(runs_root) / run_name(algo, seed) / "eval.csv").drop_duplicates("timesteps")
-            frames.append(ev.assign(algo=algo, seed=seed))
+    for algo, seed in _pairs(algos, seeds):
+        ev = pd.read_csv(Path(runs_root) / run_name(algo, seed) / "eval.csv").drop_duplicates("timesteps")
+        frames.append(ev.assign(algo=algo, seed=seed))
     return pd.concat(frames, ignore_index=True)
 
 
