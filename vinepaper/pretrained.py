@@ -30,8 +30,10 @@ def available(profile: str, algo: str, seed: int, root: Path | None = None) -> b
 
 
 def _copy(src: Path, dst: Path) -> None:
+    """Copy atomically, keeping the modification time: the pipeline compares times, and a republished or
+    reinstalled but unchanged policy must not look new."""
     tmp = dst.with_name(f".{dst.name}.partial")
-    shutil.copyfile(src, tmp)
+    shutil.copy2(src, tmp)
     os.replace(tmp, dst)
 
 
