@@ -71,7 +71,7 @@ def save_figure(fig, name: str, figures_dir, *, note: str | None = None, dpi: in
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     if note:
-        fig.text(0.005, 0.005, note, fontsize=6, color="0.35", ha="left", va="bottom")
+        fig.text(0.005, -0.01, note, fontsize=6, color="0.35", ha="left", va="top")  # below the axes
     path = figures_dir / f"{name}.png"
     tmp = path.with_suffix(".png.tmp")
     fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png")
