@@ -28,6 +28,8 @@ def main(argv=None) -> int:
     res.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=None,
                      help="comma-separated subset of the profile's seeds")
     res.add_argument("--algos", type=lambda v: v.split(","), default=None, help="comma-separated, default sac,td3,ppo")
+    res.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="more workflow config, e.g. --set seeds_td3=0,1 (see workflow/Snakefile)")
     res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")
     res.add_argument("--build-dir", default=None, help="executed notebooks (default build/<profile>)")
     res.add_argument("--runs-dir", default=None, help="run directories go under <runs-dir>/<profile>/ (default runs/)")
@@ -80,7 +82,7 @@ def main(argv=None) -> int:
         print(f"profile {args.profile}, map {resolved}, {how}")
         rc = run_pipeline(profile=args.profile, map=resolved, retrain=args.retrain, cores=args.cores,
                           out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
-                          algos=args.algos, extra=extra)
+                          algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
         if rc:
             print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
             return rc

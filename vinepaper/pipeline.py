@@ -92,9 +92,11 @@ def _value(text: str):
 
 def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: bool = False, cores: int = 2,
                       out: Path | None = None, figures: Path | None = None, runs: Path | None = None,
-                      seeds=None, algos=None, workdir: Path | None = None, extra=()) -> list[str]:
+                      seeds=None, algos=None, workdir: Path | None = None, settings: dict | None = None,
+                      extra=()) -> list[str]:
     """The ``snakemake`` command line that regenerates ``profile``'s results (see workflow/Snakefile).
 
+    :param settings: more workflow config, e.g. ``{"seeds_td3": "0,1"}`` (see workflow/Snakefile).
     :param workdir: where Snakemake keeps its bookkeeping (``.snakemake/``); every path the workflow writes
         is absolute, so this only separates concurrent pipelines (default: the repository).
     """
@@ -106,6 +108,10 @@ def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: b
         config.append("seeds=" + ",".join(str(s) for s in seeds))
     if algos is not None:
         config.append("algos=" + ",".join(algos))
+    config += [f"{k}={v}" for k, v in (settings or {}).items()]
+    if "--config" in extra or "-C" in extra:
+        raise ValueError("pass workflow settings as settings={...} (vinepaper results --set KEY=VALUE): a second "
+                         "--config would replace vinepaper's own")
     exe = Path(sys.executable).with_name("snakemake")
     cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE),
            "--directory", str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores),
