@@ -168,7 +168,7 @@ plt.show()
 
 # %%
 budgets = {a: prof["algos"][a].get("total_episodes") for a in algos}
-per_seed, curves = results.training_curves(root, algos, seed_map, budgets=budgets)
+_, curves = results.training_curves(root, algos, seed_map, budgets=budgets)
 fig, axes = plt.subplots(1, 2, figsize=(13, 4))
 plot_training_curves(curves, ax=axes[0])
 axes[0].set_title("full range")

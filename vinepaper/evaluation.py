@@ -193,7 +193,8 @@ def segment_rollouts(policy, scenario: TestScenario, *, n_per_leg: int = 1, seed
 
 
 # ------------------------------------------------------------------------------------------------ storage
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it to ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(fd)
@@ -215,7 +216,7 @@ def save_trace(trace: Trace, path) -> None:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, meta=meta, **arrays)
 
-    _atomic_write(Path(path), write)
+    atomic_write(Path(path), write)
 
 
 def load_trace(path) -> Trace:
@@ -228,7 +229,7 @@ def load_trace(path) -> Trace:
 def save_results(path, rows: list[dict], **info) -> None:
     """``{"rows": [...], **info}`` as JSON, atomically."""
     text = json.dumps({"rows": rows, **info}, indent=1, default=_jsonable)
-    _atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text))
+    atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text))
 
 
 def load_results(path) -> dict:

@@ -7,7 +7,6 @@ notebook 03. Plots live in :mod:`vinepaper.plotting`.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -229,14 +228,12 @@ def speed_terrain_summary(traces: dict, max_lag: int = 60):
 
 def save_scores(path, df) -> Path:
     """The full per-seed score matrix (every metric of every run on every scenario) as CSV, atomically."""
-    import os
+    from .evaluation import atomic_write
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     cols = ["algo", "seed", "scenario", "success", *stats.METRICS, "n_steps", "collision_steps"]
-    tmp = path.with_name(path.name + ".tmp")
-    df[[c for c in cols if c in df]].sort_values(["algo", "seed", "scenario"]).to_csv(tmp, index=False)
-    os.replace(tmp, path)
+    table = df[[c for c in cols if c in df]].sort_values(["algo", "seed", "scenario"])
+    atomic_write(path, lambda tmp: table.to_csv(tmp, index=False))
     return path
 
 
@@ -249,9 +246,6 @@ def provenance(profile: str, seeds, note: str) -> str:
         return f"profile {profile}, seeds {per}; {note}"
     return f"profile {profile}, seeds {list(seeds)}; {note}"
 
-
-def read_json(path) -> dict:
-    return json.loads(Path(path).read_text())
 
 
 # ------------------------------------------------------------------------------------------------ findings
