@@ -3,6 +3,7 @@ networks allow on this machine, and policy inference cost per control step (batc
 
     python benchmarks/bench_training.py                 # ~20 s of training per algorithm
     python benchmarks/bench_training.py --seconds 2 --algos ppo sac   # tiny (CI)
+    python benchmarks/bench_training.py --profile paper --algos td3  # the paper's batch of 2048 sequences
 
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
@@ -46,12 +47,13 @@ def flops_per_update(algo: str, hyper: dict) -> float:
     return 3 * 2 * p * tokens * passes
 
 
-def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_starts: int = 2000) -> dict:
+def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_starts: int = 2000,
+               profile: str = "quick") -> dict:
     from vinepaper.agents import make_agent
     from vinepaper.env import VineyardVecEnv, make_task
     from vinepaper.training import load_profile
 
-    hyper = dict(load_profile("quick")["algos"][algo].get("hyper", {}))
+    hyper = dict(load_profile(profile)["algos"][algo].get("hyper", {}))
     hyper.pop("buffer_size", None)
     if algo in ("sac", "td3", "sac_ff", "td3_ff"):
         hyper.update(buffer_size=200_000, learning_starts=learning_starts)
@@ -97,6 +99,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="training wall time per algorithm")
     ap.add_argument("--algos", nargs="+", default=["ppo", "sac", "td3", "sac_ff", "td3_ff"])
     ap.add_argument("--n-envs", type=int, default=16)
+    ap.add_argument("--profile", default="quick", help="whose hyperparameters (batch size, update rate) to time")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     ap.add_argument("--learning-starts", type=int, default=2000, help="off-policy warm-up before timing")
@@ -106,13 +109,13 @@ def main(argv=None) -> None:
 
     device = str(get_device(args.device))
     peak = matmul_gflops(device=device)
-    print(f"vinepaper training benchmark: device {device}, torch {torch.__version__}, "
+    print(f"vinepaper training benchmark: profile {args.profile}, device {device}, torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads, dense matmul {peak:.1f} GFLOP/s")
     rows = []
     print(f"{'algo':8s} {'env steps/s':>12s} {'grad steps/s':>13s} {'GFLOP/update':>13s} {'achieved GFLOP/s':>17s} "
           f"{'allowed grad/s':>15s} {'infer b1 [us]':>14s} {'infer b64 [us]':>15s}")
     for algo in args.algos:
-        r = bench_algo(algo, args.seconds, args.n_envs, device, args.learning_starts)
+        r = bench_algo(algo, args.seconds, args.n_envs, device, args.learning_starts, args.profile)
         r["inference_us_b1"] = inference_us(algo, 1, device, args.repeats)
         r["inference_us_b64"] = inference_us(algo, 64, device, args.repeats)
         r["allowed_grad_steps_per_s"] = peak * 1e9 / r["flops_per_update"]

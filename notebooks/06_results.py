@@ -141,6 +141,22 @@ plt.show()
 speed
 
 # %% [markdown]
+# ## Torques: how each agent drives
+#
+# Not in the paper; it explains what Table 1 cannot. Per test rollout (every seed): the share of control steps
+# with at least one track torque at the env's ±10 N m clip, the mean |torque|, and the signed mean per track
+# (front-left, front-right, rear-left, rear-right). A policy that has saturated drives at the clip on nearly
+# every step; opposite left and right means are a spin in place.
+
+# %%
+all_traces = {(a, s, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, s), sc.name))
+              for a in algos for s in seed_map[a] for sc in world.tests}
+torques = results.torque_summary(all_traces)
+save_table(torques, "torques", figures_dir, note=note)
+torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_torque_fl", "mean_torque_fr",
+                                       "mean_torque_rl", "mean_torque_rr"]].median().round(2)
+
+# %% [markdown]
 # ## Fig. 5 — each metric over seeds
 
 # %%

@@ -22,7 +22,8 @@ FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario
            "fig5_metrics_over_seeds.png",
            "fig6_training_curves.png", "stats_iqm.png", "anim_sac_scenario1.gif", "anim_td3_scenario1.gif",
            "anim_ppo_scenario1.gif", "table1.csv", "table1.md", "table1_numbers.csv", "scores.csv",
-           "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "03_baselines_metrics.csv"]
+           "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "03_baselines_metrics.csv",
+           "torques.csv"]
 
 
 def _dirs(root):

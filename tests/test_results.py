@@ -80,3 +80,19 @@ def test_seeds_per_agent():
         results.seed_sets(["sac", "td3"], {"sac": [0]})
     assert "seeds [0, 1];" in results.provenance("quick", {"sac": [0, 1], "ppo": [0, 1]}, "map")
     assert "SAC [0, 1, 2], TD3 [0, 1]" in results.provenance("quick", {"sac": [0, 1, 2], "td3": [0, 1]}, "map")
+
+
+def test_torque_summary_counts_steps_at_the_clip():
+    from types import SimpleNamespace
+
+    spin = np.tile([-10.0, 10.0, -10.0, 10.0], (8, 1))
+    mixed = np.zeros((4, 4))
+    mixed[1] = [0.0, 9.5, 0.0, 0.0]
+    mixed[2] = [0.0, 0.0, -10.0, 0.0]
+    t = results.torque_summary({("td3", 0, "1"): SimpleNamespace(actions=spin),
+                                ("ppo", 0, "1"): SimpleNamespace(actions=mixed)})
+    td3, ppo = t.set_index("algo").loc["td3"], t.set_index("algo").loc["ppo"]
+    assert td3["at_limit_pct"] == 100.0 and td3["mean_abs_torque"] == 10.0
+    assert td3["mean_torque_fl"] == -10.0 and td3["mean_torque_fr"] == 10.0
+    assert ppo["at_limit_pct"] == 25.0  # one of four steps has a torque at -10; 9.5 N m is not at the clip
+    assert ppo["steps"] == 4 and list(t["seed"]) == [0, 0]

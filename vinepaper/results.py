@@ -14,6 +14,7 @@ import numpy as np
 from . import stats
 from .evaluation import load_results
 from .paper import TABLE1
+from .robot import TORQUE_FIELDS
 
 AGENTS = ("sac", "td3", "ppo")  # the paper's order
 METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impass. (%)",
@@ -223,6 +224,33 @@ def speed_terrain_summary(traces: dict, max_lag: int = 60):
                      "most_negative_lag": None if k is None else int(lags[k]),
                      "most_negative_r": None if k is None else float(r[k]), "peak_speed": float(np.abs(v).max()),
                      "steps": len(v)})
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------------------ torques
+def torque_summary(traces: dict, limit: float = 10.0):
+    """Per (agent, seed, scenario) trace: how the four track torques were used along the rollout.
+
+    ``at_limit_pct`` is the share of control steps in which at least one torque sits at the env's clip
+    (``|tau| >= limit`` up to 1e-6 N m): a policy whose output has saturated shows it here whatever its
+    network computes. ``mean_abs_torque`` [N m] and ``mean_torque_*`` (signed, per track) show how it drives;
+    a spin in place has large opposite left and right means.
+
+    :param traces: ``{(algo, seed, scenario): Trace}`` (or ``{(algo, scenario): Trace}``).
+    """
+    import pandas as pd
+
+    rows = []
+    for key, tr in traces.items():
+        a = np.asarray(tr.actions, dtype=np.float64).reshape(-1, 4)
+        if len(a) == 0:
+            continue
+        at = np.abs(a) >= limit - 1e-6
+        row = dict(zip(("algo", "seed", "scenario") if len(key) == 3 else ("algo", "scenario"), key, strict=True))
+        row.update({"steps": len(a), "at_limit_pct": 100.0 * float(at.any(axis=1).mean()),
+                    "mean_abs_torque": float(np.abs(a).mean())})
+        row.update({f"mean_torque_{n.lower()}": float(m) for n, m in zip(TORQUE_FIELDS, a.mean(0), strict=True)})
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
