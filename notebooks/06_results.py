@@ -60,8 +60,10 @@ print(f"{len(df)} evaluations: " + ", ".join(f"{a.upper()} {len(v)} seeds" for a
 # ## Table 1
 #
 # Medians over seeds with the interquartile range in brackets; W-A* and the straight line from notebook 03; the
-# paper's values beside each. A rollout that did not reach every waypoint within 2000 steps still has a path
-# length and an impassability, over what it drove; the completion table below says which ones finished.
+# paper's values beside each. Only the seeds that reached every waypoint within 2000 steps count: a rollout that
+# stalls or spins has a path length and an impassability over what it drove, but that is not a route. A cell
+# says `(k/n finished)` when some seeds did not finish and `not finished` when none did; the completion table
+# below has every seed.
 
 # %%
 t1 = results.table1(df, results.baseline_values(baselines_table), algos)
@@ -158,6 +160,9 @@ torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_
 
 # %% [markdown]
 # ## Fig. 5 — each metric over seeds
+#
+# Box plots over the seeds that finished the scenario (as Table 1), every finished seed a point; the tick label
+# says how many of the agent's seeds finished.
 
 # %%
 base = results.baseline_values(baselines_table)
@@ -166,11 +171,14 @@ scen = sorted(df["scenario"].astype(str).unique())
 fig, axes = plt.subplots(len(scen), 3, figsize=(13, 3.8 * len(scen)), squeeze=False)
 for i, s in enumerate(scen):
     sub = df[df["scenario"].astype(str) == s]
+    finished = sub[sub["success"].astype(bool)]
+    ticks = [f"{a.upper()}\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in algos]
     for j, metric in enumerate(stats.METRICS):
         ref = {"W-A*": base.get((s, metric), {}).get("weighted_astar", np.nan)}
         if metric == "path_length_m":
             ref["straight"] = base.get((s, metric), {}).get("straight_line", np.nan)
-        plot_box_seeds(sub, metric, order=algos, ax=axes[i, j], reference=ref, ylabel=labels[metric])
+        plot_box_seeds(finished, metric, order=algos, ax=axes[i, j], reference=ref, ylabel=labels[metric])
+        axes[i, j].set_xticks(range(len(algos)), ticks, fontsize=8)
         axes[i, j].set_title(f"scenario {s}", fontsize=10)
 fig.tight_layout()
 save_figure(fig, "fig5_metrics_over_seeds", figures_dir, note=note)
@@ -215,6 +223,8 @@ learned
 # rliable's estimators over the `(seeds, scenarios)` score matrix of each metric (lower is better for all of
 # them): the interquartile mean with a 95 % stratified bootstrap interval, and the probability that a run of
 # one agent beats a run of another on a scenario. The full per-seed score matrix is saved as `scores.csv`.
+# Unlike Table 1 every run counts here, finished or not (the estimators need the full matrix), so an agent that
+# does not finish is scored on what it drove: read these beside the completion table.
 
 # %%
 results.save_scores(Path(figures_dir) / "scores.csv", df)
@@ -263,7 +273,9 @@ if animate:
 # %% [markdown]
 # ## The paper's findings, checked here
 #
-# Each of Sec. 5's claims, tested on this reproduction's medians (`holds` is empty where a value is missing).
+# Each of Sec. 5's claims, tested on this reproduction's Table 1 medians (finished runs only). A claim about
+# every agent is judged on the agents that finished and names the others; `holds` is empty where a value the
+# claim needs is missing (for example a ranking that includes an agent with no finished run).
 
 # %%
 claims = pd.DataFrame(results.findings(t1, completed, speed, algos))

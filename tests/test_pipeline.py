@@ -79,6 +79,25 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
     assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
 
 
+def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke):
+    root, _ = smoke
+    _run(root)  # bring the previous test's change up to date
+    for module, expected in (("stats.py", {"results": 1, "all": 1}),
+                             ("metrics.py", {"evaluate": 3, "results": 1, "all": 1})):
+        # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
+        # file back byte for byte and with its old modification time
+        path = pipeline.paths.PACKAGE / module
+        text, before = path.read_bytes(), path.stat()
+        try:
+            path.write_bytes(text + b"# an edit\n")
+            later = time.time() + 5
+            os.utime(path, (later, later))
+            assert _planned(root) == expected, module
+        finally:
+            path.write_bytes(text)
+            os.utime(path, ns=(before.st_atime_ns, before.st_mtime_ns))
+
+
 def test_figures_data_match_the_results_table(smoke):
     root, _ = smoke
     fig = _dirs(root)["figures"]
@@ -86,10 +105,11 @@ def test_figures_data_match_the_results_table(smoke):
     t1 = pd.read_csv(fig / "table1_numbers.csv", dtype={"scenario": str}, comment=None, skiprows=0)
     for r in t1.to_dict("records"):
         for algo in ("sac", "td3", "ppo"):
-            vals = scores[(scores["algo"] == algo) & (scores["scenario"] == r["scenario"])][r["metric"]]
-            med, q25, q75 = stats.median_iqr(vals)
-            assert np.isclose(med, r[f"{algo}_median"]) and np.isclose(q25, r[f"{algo}_q25"])
-            assert np.isclose(q75, r[f"{algo}_q75"])
+            sub = scores[(scores["algo"] == algo) & (scores["scenario"] == r["scenario"])]
+            med, q25, q75 = stats.median_iqr(sub[sub["success"]][r["metric"]])  # Table 1 counts finished runs
+            assert r[f"{algo}_n"] == sub["success"].sum() and r[f"{algo}_seeds"] == len(sub)
+            assert np.allclose([med, q25, q75], [r[f"{algo}_median"], r[f"{algo}_q25"], r[f"{algo}_q75"]],
+                               equal_nan=True)
     base = pd.read_csv(fig / "03_table1_baselines_vs_paper.csv", dtype={"scenario": str})
     wa = base[(base["method"] == "weighted_astar")].set_index(["scenario", "metric"])["vinepaper"]
     for r in t1.to_dict("records"):

@@ -73,6 +73,35 @@ def test_findings_read_the_table():
     assert by("safety reversal")["holds"] is False
 
 
+def test_table1_and_findings_count_only_finished_runs():
+    df = _df()
+    td3 = df["algo"] == "td3"
+    df.loc[td3, "success"] = False  # TD3 never finishes: its short "paths" are not routes
+    df.loc[td3, "path_length_m"] = 5.0
+    df.loc[(df["algo"] == "sac") & (df["seed"] == 3), "success"] = False
+    t1 = results.table1(df, {})
+    r = t1[(t1["scenario"] == "1") & (t1["metric"] == "path_length_m")].iloc[0]
+    assert np.isnan(r["td3_median"]) and r["td3"] == "not finished (0/4)" and r["td3_seeds"] == 4
+    # SAC seeds 0-2 only: 25, 26, 27 -> median 26
+    assert r["sac_median"] == 26.0 and r["sac_n"] == 3 and r["sac"].endswith("(3/4 finished)")
+    assert r["ppo"] == "25.50 [24.75-26.25]"  # 24, 25, 26, 27
+    assert results.table1(df, {}, finished_only=False).iloc[0]["td3_median"] == 5.0
+    base = {(s, m): {"weighted_astar": w} for s in ("1", "2")
+            for m, w in (("path_length_m", 30.0), ("max_impassability_pct", 30.0), ("avg_impassability_pct", 5))}
+    found = results.findings(results.table1(df, base), results.success_table(df))
+    by = lambda text: next(f for f in found if text in f["claim"])  # noqa: E731
+    path = by("median path is shorter")
+    assert path["holds"] is False  # SAC/PPO on scenario 2 (35 m) are longer than 30 m; TD3 is not judged
+    assert "not judged: S1 TD3, S2 TD3" in path["detail"] and "TD3 5.00" not in path["detail"]
+    assert by("safety reversal")["holds"] is None and by("PPO is second")["holds"] is None
+    assert "TD3 finished no run" in by("PPO is second")["detail"]
+    steps = by("fewer control steps")  # judged against SAC alone: PPO 315 (4 seeds) vs SAC 310 (seeds 0-2)
+    assert steps["holds"] is False and "S1 PPO 315, SAC 310" in steps["detail"] and "S2 TD3" in steps["detail"]
+    df["success"] = False  # nobody finishes (a smoke run): every claim is open, none raises
+    found = results.findings(results.table1(df, base), results.success_table(df))
+    assert all(f["holds"] is None for f in found if "speed" not in f["claim"])
+
+
 def test_seeds_per_agent():
     assert results.seed_sets(["sac", "td3"], [0, 1]) == {"sac": [0, 1], "td3": [0, 1]}
     assert results.seed_sets(["sac", "td3"], {"sac": [0, 1, 2], "td3": [0]})["td3"] == [0]

@@ -85,13 +85,17 @@ def baseline_values(baselines_csv) -> dict:
     return out
 
 
-def table1(df, baselines: dict | None = None, algos=AGENTS):
+def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool = True):
     """Table 1: per scenario and metric, each agent's median and interquartile range over seeds, beside W-A*
     and the straight line, and the paper's values.
 
-    Numeric columns ``<algo>_median``, ``<algo>_q25``, ``<algo>_q75``, ``<algo>_n`` (seeds), ``weighted_astar``,
-    ``straight_line``; ``paper_<method>`` (the paper's median); and a formatted ``<algo>`` column
-    ``"median [q25-q75]"``.
+    Path length and impassability describe a route, so by default only the seeds that reached every waypoint
+    count (``finished_only``): a run that stalls or spins has a short "path" that is no route at all.
+
+    Numeric columns ``<algo>_median``, ``<algo>_q25``, ``<algo>_q75``, ``<algo>_n`` (seeds counted),
+    ``<algo>_seeds`` (seeds evaluated), ``weighted_astar``, ``straight_line``; ``paper_<method>`` (the paper's
+    median); and a formatted ``<algo>`` column ``"median [q25-q75]"``, followed by ``(k/n finished)`` when some
+    seeds did not finish and ``"not finished (0/n)"`` when none did.
     """
     import pandas as pd
 
@@ -101,10 +105,17 @@ def table1(df, baselines: dict | None = None, algos=AGENTS):
         for metric in stats.METRICS:
             row = {"scenario": scenario, "metric": metric}
             for algo in algos:
-                vals = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)][metric]
-                med, q25, q75 = stats.median_iqr(vals)
-                row.update({f"{algo}_median": med, f"{algo}_q25": q25, f"{algo}_q75": q75, f"{algo}_n": len(vals),
-                            algo: "-" if np.isnan(med) else f"{med:.2f} [{q25:.2f}-{q75:.2f}]"})
+                sub = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)]
+                counted = sub[sub["success"].astype(bool)] if finished_only else sub
+                med, q25, q75 = stats.median_iqr(counted[metric])
+                k, n = len(counted), len(sub)
+                text = "-" if np.isnan(med) else f"{med:.2f} [{q25:.2f}-{q75:.2f}]"
+                if finished_only and k == 0 and n:
+                    text = f"not finished (0/{n})"
+                elif finished_only and k < n:
+                    text += f" ({k}/{n} finished)"
+                row.update({f"{algo}_median": med, f"{algo}_q25": q25, f"{algo}_q75": q75, f"{algo}_n": k,
+                            f"{algo}_seeds": n, algo: text})
             for method in ("weighted_astar", "straight_line"):
                 row[method] = baselines.get((scenario, metric), {}).get(method, np.nan)
             paper = TABLE1.get((scenario, metric), {})
@@ -135,15 +146,18 @@ def table1_display(t1, algos=AGENTS):
 
 
 def success_table(df, algos=AGENTS):
-    """Per agent and scenario: seeds, seeds that reached every waypoint, median steps."""
+    """Per agent and scenario: seeds, seeds that reached every waypoint, median steps (all seeds; and the
+    finished seeds only, NaN where none finished), median steps in collision."""
     import pandas as pd
 
     rows = []
     for algo in algos:
         for scenario, sub in df[df["algo"] == algo].groupby("scenario"):
+            done = sub[sub["success"].astype(bool)]["n_steps"]
             rows.append({"algo": algo, "scenario": str(scenario), "seeds": len(sub),
                          "completed": int(sub["success"].sum()),
                          "median_steps": float(np.median(sub["n_steps"])),
+                         "median_steps_finished": float(np.median(done)) if len(done) else np.nan,
                          "median_collision_steps": float(np.median(sub["collision_steps"]))})
     return pd.DataFrame(rows)
 
@@ -280,6 +294,9 @@ def provenance(profile: str, seeds, note: str) -> str:
 def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
     """The paper's qualitative claims (Sec. 5), each checked on this reproduction's Table 1.
 
+    Claims about every agent against W-A* are judged on the agents with a finished run (a median in ``t1``)
+    and name the others in ``detail``; rankings and pairwise claims that need a missing median are ``None``.
+
     :param t1: :func:`table1`; :param steps: :func:`success_table` (for the step counts); :param speed:
         :func:`speed_terrain_summary`.
     :return: rows ``{"claim", "paper", "holds" (bool or None where it cannot be checked), "detail"}``.
@@ -299,14 +316,21 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         ok = None if any(np.isnan(v) for v in values) else bool(holds)
         out.append({"claim": claim, "paper": paper, "holds": ok, "detail": detail})
 
-    vals = [(s, a, med(s, "path_length_m", a), base(s, "path_length_m")) for s in scen for a in algos]
-    add("every agent's median path is shorter than weighted A*'s", "holds in both scenarios",
-        [v for _, _, m, b in vals for v in (m, b)], all(m < b for *_, m, b in vals),
-        "; ".join(f"S{s} {a.upper()} {m:.2f} vs {b:.2f} m" for s, a, m, b in vals))
-    vals = [(s, a, med(s, "max_impassability_pct", a), base(s, "max_impassability_pct")) for s in scen for a in algos]
-    add("every agent's median peak impassability is above weighted A*'s", "holds in both scenarios",
-        [v for _, _, m, b in vals for v in (m, b)], all(m > b for *_, m, b in vals),
-        "; ".join(f"S{s} {a.upper()} {m:.1f} vs {b:.1f} %" for s, a, m, b in vals))
+    def versus(metric, better, claim, unit, fmt):
+        """A claim "every agent vs W-A*", judged on the agents that finished; the others are named."""
+        vals = [(s, a, med(s, metric, a), base(s, metric)) for s in scen for a in algos]
+        judged = [v for v in vals if np.isfinite(v[2])]
+        missing = sorted({f"S{s} {a.upper()}" for s, a, m, _ in vals if not np.isfinite(m)})
+        detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
+        if missing:
+            detail += f" (no finished run, not judged: {', '.join(missing)})"
+        add(claim, "holds in both scenarios", [v for _, _, m, b in judged for v in (m, b)] or [np.nan],
+            all(better(m, b) for *_, m, b in judged), detail)
+
+    versus("path_length_m", lambda m, b: m < b, "every agent's median path is shorter than weighted A*'s", "m",
+           ".2f")
+    versus("max_impassability_pct", lambda m, b: m > b,
+           "every agent's median peak impassability is above weighted A*'s", "%", ".1f")
     if {"sac", "td3"} <= set(algos) and len(scen) >= 2:
         s1, s2 = scen[0], scen[1]
         m = {(s, a): med(s, "avg_impassability_pct", a) for s in (s1, s2) for a in ("sac", "td3")}
@@ -323,14 +347,23 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
                 cells += list(v.values())
                 ranked = sorted(algos, key=lambda a: v[a])
                 middle.append(ranked[1] == "ppo")
+        lacking = sorted({a.upper() for s in scen for a in algos if not np.isfinite(med(s, "path_length_m", a))})
         add("PPO is second of the three on every metric (never best, never worst)", "holds: 6 of 6",
-            cells, all(middle), f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
+            cells, all(middle), f"{', '.join(lacking)} finished no run: no ranking" if lacking else
+            f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
     if steps is not None and {"ppo", "sac", "td3"} <= set(algos):
-        st = {(r["algo"], r["scenario"]): r["median_steps"] for r in steps.to_dict("records")}
-        vals = [(s, st.get(("ppo", s), np.nan), st.get(("sac", s), np.nan), st.get(("td3", s), np.nan)) for s in scen]
+        col = "median_steps_finished" if "median_steps_finished" in steps else "median_steps"
+        st = {(r["algo"], r["scenario"]): r[col] for r in steps.to_dict("records")}
+        vals = [(s, a, st.get((a, s), np.nan)) for s in scen for a in ("ppo", "sac", "td3")]
+        missing = [f"S{s} {a.upper()}" for s, a, v in vals if not np.isfinite(v)]
+        judged = [(s, {a: v for s_, a, v in vals if s_ == s and np.isfinite(v)}) for s in scen]
+        detail = "; ".join(f"S{s} " + ", ".join(f"{a.upper()} {v:.0f}" for a, v in d.items()) for s, d in judged)
+        if missing:
+            detail += f" (no finished run, not judged: {', '.join(missing)})"
+        ppo_ok = [("ppo" in d and len(d) > 1) for _, d in judged]
         add("PPO finishes in fewer control steps than SAC and TD3", "291 vs 345 / 346 (S1); 281 vs 431 / 390 (S2)",
-            [x for v in vals for x in v[1:]], all(p < min(a, b) for _, p, a, b in vals),
-            "; ".join(f"S{s} PPO {p:.0f}, SAC {a:.0f}, TD3 {b:.0f}" for s, p, a, b in vals))
+            [0.0] if all(ppo_ok) else [np.nan],
+            all(ppo_ok) and all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged), detail)
     if speed is not None and len(speed):
         pos = int((speed["r_zero_lag"] > 0).sum())
         add("forward speed and impassability are positively associated at zero lag in most rollouts",
