@@ -250,7 +250,7 @@ for ax, metric in zip(axes, stats.METRICS, strict=True):
 fig.tight_layout()
 save_figure(fig, "stats_iqm", figures_dir, note=note)
 plt.show()
-poi_table.pivot_table(index=["metric", "x"], columns="y", values="p")
+poi_table.pivot_table(index=["metric", "x"], columns="y", values="p") if len(poi_table) else poi_table  # one agent: none
 
 # %% [markdown]
 # ## Animations

@@ -125,3 +125,27 @@ def test_torque_summary_counts_steps_at_the_clip():
     assert td3["mean_torque_fl"] == -10.0 and td3["mean_torque_fr"] == 10.0
     assert ppo["at_limit_pct"] == 25.0  # one of four steps has a torque at -10; 9.5 N m is not at the clip
     assert ppo["steps"] == 4 and list(t["seed"]) == [0, 0]
+
+
+def test_fig5_box_plot_is_the_same_figure_for_the_same_data():
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vinepaper.plotting import plot_box_seeds
+
+    def render():
+        fig, ax = plt.subplots()
+        plot_box_seeds(_df(), "path_length_m", order=["sac", "td3", "ppo"], ax=ax, reference={"W-A*": 27.0})
+        points = [c.get_offsets() for c in ax.collections if len(c.get_offsets())]
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", metadata={"Software": None})
+        plt.close(fig)
+        return points, buf.getvalue()
+
+    (p1, png1), (p2, png2) = render(), render()
+    assert png1 == png2
+    assert sum(len(p) for p in p1) == len(_df()) and all((a == b).all() for a, b in zip(p1, p2, strict=True))

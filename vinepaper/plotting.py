@@ -221,8 +221,11 @@ def plot_box_seeds(df, metric: str, *, order=None, ax=None, reference: dict | No
     palette = {a: AGENT_COLORS.get(a, "0.5") for a in order}
     sns.boxplot(data=df, x="algo", y=metric, hue="algo", order=order, palette=palette, ax=ax, width=0.5,
                 showfliers=False, legend=False, boxprops={"alpha": 0.45})
-    sns.stripplot(data=df, x="algo", y=metric, hue="algo", order=order, palette=palette, ax=ax, size=5,
-                  jitter=0.12, edgecolor="k", linewidth=0.5, legend=False)
+    rng = np.random.default_rng(0)  # seaborn's stripplot jitters from an unseeded generator: same data, same figure
+    for k, algo in enumerate(order):
+        y = df.loc[df["algo"] == algo, metric].to_numpy(dtype=float)
+        ax.scatter(k + rng.uniform(-0.12, 0.12, len(y)), y, s=25, color=palette[algo], edgecolor="k",
+                   linewidth=0.5, zorder=3)
     for k, (label, value) in enumerate((reference or {}).items()):
         if value == value:
             ax.axhline(value, color=f"C{k + 3}", ls="--", lw=1, label=label)
