@@ -132,3 +132,18 @@ def test_the_same_pipeline_runs_through_a_cluster_executor(smoke, tmp_path):
     assert (tmp_path / "runs" / "smoke" / "ppo-seed0" / "evaluation.json").exists()
     jobs = sorted(queue.glob("*.rc"))
     assert len(jobs) == 2 and all(f.read_text().strip() == "0" for f in jobs)  # train and evaluate, queued
+
+
+def test_results_notebook_summarises_a_single_agent(smoke, tmp_path):
+    # an ablation profile may train one agent only: no pairwise statistics, everything else as usual
+    root, _ = smoke
+    d = _dirs(root)
+    out = tmp_path / "figures"
+    pipeline.execute(pipeline.paths.NOTEBOOKS / "06_results.ipynb", tmp_path / "06.ipynb",
+                     {"profile": "smoke", "map": "synthetic", "runs_dir": str(d["runs"]), "figures_dir": str(out),
+                      "baselines_table": str(d["figures"] / "03_table1_baselines_vs_paper.csv"),
+                      "algos": ["ppo"], "animate": False, "bootstrap_reps": 50}, log=lambda *_: None)
+    t1 = pd.read_csv(out / "table1_numbers.csv", comment=None)
+    assert {"ppo_median", "ppo_n"} <= set(t1.columns) and "sac_median" not in t1.columns
+    assert (out / "fig5_metrics_over_seeds.png").exists() and (out / "torques.csv").exists()
+    assert len((out / "stats_probability_of_improvement.csv").read_text().strip().splitlines()) <= 1  # no pairs
