@@ -94,6 +94,7 @@ def test_table1_and_findings_count_only_finished_runs():
     assert path["holds"] is False  # SAC/PPO on scenario 2 (35 m) are longer than 30 m; TD3 is not judged
     assert "not judged: S1 TD3, S2 TD3" in path["detail"] and "TD3 5.00" not in path["detail"]
     assert by("safety reversal")["holds"] is None and by("PPO is second")["holds"] is None
+    assert "vs TD3 no finished run" in by("safety reversal")["detail"]
     assert "TD3 finished no run" in by("PPO is second")["detail"]
     steps = by("fewer control steps")  # judged against SAC alone: PPO 315 (4 seeds) vs SAC 310 (seeds 0-2)
     assert steps["holds"] is False and "S1 PPO 315, SAC 310" in steps["detail"] and "S2 TD3" in steps["detail"]

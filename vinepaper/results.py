@@ -312,6 +312,9 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
     scen = sorted(t1["scenario"].unique())
     out = []
 
+    def pct(v):
+        return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
+
     def add(claim, paper, values, holds, detail):
         ok = None if any(np.isnan(v) for v in values) else bool(holds)
         out.append({"claim": claim, "paper": paper, "holds": ok, "detail": detail})
@@ -337,8 +340,7 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         add("the SAC/TD3 safety reversal: SAC safer than TD3 on scenario 1, less safe on scenario 2",
             "SAC 11.40 vs TD3 18.35 % (S1); 19.88 vs 13.80 % (S2)", list(m.values()),
             m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
-            f"S1 SAC {m[(s1, 'sac')]:.1f} vs TD3 {m[(s1, 'td3')]:.1f} %; "
-            f"S2 SAC {m[(s2, 'sac')]:.1f} vs TD3 {m[(s2, 'td3')]:.1f} %")
+            "; ".join(f"S{s} SAC {pct(m[(s, 'sac')])} vs TD3 {pct(m[(s, 'td3')])}" for s in (s1, s2)))
     if len(algos) == 3 and "ppo" in algos:
         cells, middle = [], []
         for s in scen:
