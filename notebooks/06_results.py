@@ -105,9 +105,10 @@ for sc in world.tests:
 # the zero-lag correlation and the most negative correlation at a positive lag (speed following terrain).
 
 # %%
+all_traces = {(a, s, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, s), sc.name))
+              for a in algos for s in seed_map[a] for sc in world.tests}
 first = {a: seed_map[a][0] for a in algos}
-traces = {(a, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, first[a]), sc.name))
-          for a in algos for sc in world.tests}
+traces = {(a, sc.name): all_traces[(a, first[a], sc.name)] for a in algos for sc in world.tests}
 fig, axes = plt.subplots(2, len(world.tests), figsize=(7 * len(world.tests), 6), squeeze=False, sharex="col")
 for k, sc in enumerate(world.tests):
     for algo in algos:
@@ -151,9 +152,7 @@ speed
 # every step; opposite left and right means are a spin in place.
 
 # %%
-all_traces = {(a, s, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, s), sc.name))
-              for a in algos for s in seed_map[a] for sc in world.tests}
-torques = results.torque_summary(all_traces)
+torques = results.torque_summary(all_traces)  # every seed's test rollouts, loaded for Fig. 4 above
 save_table(torques, "torques", figures_dir, note=note)
 torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_torque_fl", "mean_torque_fr",
                                        "mean_torque_rl", "mean_torque_rr"]].median().round(2)

@@ -256,7 +256,7 @@ def torque_summary(traces: dict, limit: float = 10.0):
 
     rows = []
     for key, tr in traces.items():
-        a = np.asarray(tr.actions, dtype=np.float64).reshape(-1, 4)
+        a = np.asarray(tr.actions, dtype=np.float64).reshape(-1, len(TORQUE_FIELDS))
         if len(a) == 0:
             continue
         at = np.abs(a) >= limit - 1e-6
@@ -316,7 +316,8 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
 
     def add(claim, paper, values, holds, detail):
-        ok = None if any(np.isnan(v) for v in values) else bool(holds)
+        """``holds`` is None (cannot be checked) when it is None or any of the ``values`` it rests on is NaN."""
+        ok = None if holds is None or any(np.isnan(v) for v in values) else bool(holds)
         out.append({"claim": claim, "paper": paper, "holds": ok, "detail": detail})
 
     def versus(metric, better, claim, unit, fmt):
@@ -327,8 +328,8 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
         if missing:
             detail += f" (no finished run, not judged: {', '.join(missing)})"
-        add(claim, "holds in both scenarios", [v for _, _, m, b in judged for v in (m, b)] or [np.nan],
-            all(better(m, b) for *_, m, b in judged), detail)
+        add(claim, "holds in both scenarios", [v for _, _, m, b in judged for v in (m, b)],
+            all(better(m, b) for *_, m, b in judged) if judged else None, detail)
 
     versus("path_length_m", lambda m, b: m < b, "every agent's median path is shorter than weighted A*'s", "m",
            ".2f")
@@ -362,10 +363,10 @@ def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
         detail = "; ".join(f"S{s} " + ", ".join(f"{a.upper()} {v:.0f}" for a, v in d.items()) for s, d in judged)
         if missing:
             detail += f" (no finished run, not judged: {', '.join(missing)})"
-        ppo_ok = [("ppo" in d and len(d) > 1) for _, d in judged]
+        comparable = all("ppo" in d and len(d) > 1 for _, d in judged)
         add("PPO finishes in fewer control steps than SAC and TD3", "291 vs 345 / 346 (S1); 281 vs 431 / 390 (S2)",
-            [0.0] if all(ppo_ok) else [np.nan],
-            all(ppo_ok) and all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged), detail)
+            [], all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged) if comparable else None,
+            detail)
     if speed is not None and len(speed):
         pos = int((speed["r_zero_lag"] > 0).sum())
         add("forward speed and impassability are positively associated at zero lag in most rollouts",
