@@ -242,7 +242,7 @@ def speed_terrain_summary(traces: dict, max_lag: int = 60):
 
 
 # ------------------------------------------------------------------------------------------ torques
-def torque_summary(traces: dict, limit: float = 10.0):
+def torque_summary(traces: dict, limit: float | None = None):
     """Per (agent, seed, scenario) trace: how the four track torques were used along the rollout.
 
     ``at_limit_pct`` is the share of control steps in which at least one torque sits at the env's clip
@@ -251,8 +251,13 @@ def torque_summary(traces: dict, limit: float = 10.0):
     a spin in place has large opposite left and right means.
 
     :param traces: ``{(algo, seed, scenario): Trace}`` (or ``{(algo, scenario): Trace}``).
+    :param limit: [N m] the clip; default the MDP's ``action_limit`` (eq. 7).
     """
     import pandas as pd
+
+    from .mdp import MDPParams
+
+    limit = MDPParams().action_limit if limit is None else limit
 
     rows = []
     for key, tr in traces.items():
