@@ -56,7 +56,7 @@ def main(argv: list[str]) -> int:
     if cmd == "test":
         args = [str(PY), "-m", "pytest", "-n", "2", *rest]
     else:
-        args = [str(PY), "-m", "vinepaper.cli", "results", *rest]
+        args = [str(PY), "-m", "vinepaper.experiments.cli", "results", *rest]
     return subprocess.run(args, cwd=ROOT, env=env).returncode
 
 

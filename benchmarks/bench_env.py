@@ -1,5 +1,5 @@
 """Environment throughput: robot-steps per second of the batched VecEnv at several batch sizes and of the
-gymnasium env, against a plain per-robot Python loop that reads the window cell by cell (vinepaper.reference,
+gymnasium env, against a plain per-robot Python loop that reads the window cell by cell (vinepaper.sim.reference,
 the authors' MATLAB style), all in the same run on the same map.
 
     python benchmarks/bench_env.py                      # full sizes (1, 64, 1024 robots), ~2 s per figure
@@ -30,7 +30,7 @@ def _timeit(fn, seconds: float) -> tuple[int, float]:
 
 
 def bench_vec(task, n_robots: int, seconds: float) -> float:
-    from vinepaper.env import VineyardVecEnv
+    from vinepaper.sim.env import VineyardVecEnv
 
     vec = VineyardVecEnv(n_robots, task, seed=0)
     vec.reset()
@@ -48,8 +48,8 @@ def bench_vec(task, n_robots: int, seconds: float) -> float:
 
 def bench_transition_only(task, n_robots: int, seconds: float) -> float:
     """The pure ``mdp.transition`` without resets or SB3 bookkeeping (robots that end keep stepping)."""
-    from vinepaper import mdp
-    from vinepaper.env import VineyardVecEnv
+    from vinepaper.sim import mdp
+    from vinepaper.sim.env import VineyardVecEnv
 
     vec = VineyardVecEnv(n_robots, task, seed=0)
     vec.reset()
@@ -68,7 +68,7 @@ def bench_gym(task, seconds: float, wrapped: bool) -> float:
 
     import vinepaper
 
-    env = gym.make(vinepaper.ENV_ID, map=task) if wrapped else vinepaper.env.VineyardNavEnv(task)
+    env = gym.make(vinepaper.ENV_ID, map=task) if wrapped else vinepaper.sim.env.VineyardNavEnv(task)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-10, 10, (16, 4))
@@ -85,9 +85,9 @@ def bench_gym(task, seconds: float, wrapped: bool) -> float:
 
 
 def bench_reference(task, n_robots: int, seconds: float) -> float:
-    from vinepaper.env import VineyardVecEnv
-    from vinepaper.mdp import MDPParams
-    from vinepaper.reference import reference_step
+    from vinepaper.sim.env import VineyardVecEnv
+    from vinepaper.sim.mdp import MDPParams
+    from vinepaper.sim.reference import reference_step
 
     params = MDPParams()
     vec = VineyardVecEnv(n_robots, task, seed=0)
@@ -115,7 +115,7 @@ def main(argv=None) -> None:
     ap.add_argument("--map", default="auto", choices=("auto", "aerial", "synthetic"))
     args = ap.parse_args(argv)
 
-    from vinepaper.env import make_task
+    from vinepaper.sim.env import make_task
 
     task = make_task(args.map)
     print(f"vinepaper env benchmark on {task.name}; {platform.processor() or platform.machine()}, "

@@ -25,8 +25,10 @@ def main(argv=None) -> None:
     ap.add_argument("--tiny", action="store_true", help="a small synthetic map and few iterations (CI)")
     args = ap.parse_args(argv)
 
-    from vinepaper import planners, reference, terrain
-    from vinepaper.env import World
+    from vinepaper import planners
+    from vinepaper.planners import reference
+    from vinepaper.sim import terrain
+    from vinepaper.sim.world import World
 
     planners.warmup()
     if args.tiny:

@@ -18,7 +18,7 @@
 # from its equations, shows how the friction limit shapes the response to torque, and measures the claim
 # that integrating the pose along a circular arc "keeps the numerical trajectory error small".
 #
-# Everything computed here comes from `vinepaper.robot`; the notebook only sets up experiments and plots.
+# Everything computed here comes from `vinepaper.sim.robot`; the notebook only sets up experiments and plots.
 
 # %% tags=["parameters"]
 figures_dir = "../figures"  # where the figures are written
@@ -31,8 +31,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from vinepaper import robot
-from vinepaper.plotting import plot_saturation, plot_series, save_figure
+from vinepaper.analysis.plotting import plot_saturation, plot_series, save_figure
+from vinepaper.sim import robot
 
 P = robot.RobotParams()
 DT = robot.DT
@@ -66,7 +66,7 @@ pd.DataFrame(rows + derived, columns=["parameter", "value"]).set_index("paramete
 fig, ax = plt.subplots(figsize=(6, 3.5))
 plot_saturation(P, ax=ax)
 ax.set_title("Track force saturates at $F_{max}$ = %.2f N (|M| = %.2f N m)" % (P.F_max, P.saturation_torque))
-save_figure(fig, "01_traction_saturation", figures_dir, note="vinepaper notebook 01; robot constants of facts.md")
+save_figure(fig, "01_traction_saturation", figures_dir, note="vinepaper notebook 01; robot constants of docs/model.md")
 plt.show()
 
 # %% [markdown]
@@ -142,7 +142,7 @@ plt.show()
 #
 # $\ddot z = (-k_s (z - z_{eq}) - c_s \dot z + k_p (z_{cmd} - z) - k_d \dot z - m g) / m$: a suspension with an
 # active height controller. It does not feed back into the planar motion. Its static equilibrium is
-# $z^* = (k_s z_{eq} + k_p z_{cmd} - m g) / (k_s + k_p)$; facts.md quotes 0.1867 m, the formula gives
+# $z^* = (k_s z_{eq} + k_p z_{cmd} - m g) / (k_s + k_p)$; the authors' notes quote 0.1867 m (docs/model.md#vertical-model), the formula gives
 # 0.1871 m. Episodes start at $z = 0$, as in the authors' code, so every episode opens with the chassis
 # rising to that height in about half a second.
 

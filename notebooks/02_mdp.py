@@ -19,7 +19,7 @@
 # and the segments cut from it (Fig. 1), the local window and hitbox (Fig. 2), the reward's terms along a
 # trajectory, and how random policies end their episodes.
 #
-# The MDP lives in `vinepaper.mdp` as batched pure functions; `vinepaper.env` wraps them as a gymnasium
+# The MDP lives in `vinepaper.sim.mdp` as batched pure functions; `vinepaper.sim.env` wraps them as a gymnasium
 # environment (`vinepaper/VineyardNav-v0`) and an SB3 `VecEnv`.
 
 # %% tags=["parameters"]
@@ -35,10 +35,21 @@ from collections import Counter
 import matplotlib.pyplot as plt
 import numpy as np
 
-from vinepaper import mdp, policies, rollout, terrain
-from vinepaper.env import VineyardNavEnv, VineyardVecEnv, World
-from vinepaper.plotting import (mark_segments, plot_counts, plot_map, plot_reward_terms, plot_trajectory,
-                                plot_window, save_figure)
+from vinepaper.agents import scripted
+from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.analysis.plotting import (
+    mark_segments,
+    plot_counts,
+    plot_map,
+    plot_reward_terms,
+    plot_trajectory,
+    plot_window,
+    save_figure,
+)
+from vinepaper.experiments.evaluation import batch_episodes, task_episode
+from vinepaper.sim import mdp, terrain
+from vinepaper.sim.env import VineyardVecEnv
+from vinepaper.sim.world import World
 
 world = World(map, seed=seed)
 print(world)
@@ -130,20 +141,21 @@ plt.show()
 # ($d < 0.3$ m) or $-500$ on collision, leaving the map, entrapment or the step limit. Every term is reported
 # in `info["rewards"]`.
 #
-# A sample trajectory: a map-blind proportional controller (`vinepaper.policies.heading_controller`) turns
+# A sample trajectory: a map-blind proportional controller (`vinepaper.agents.scripted.heading_controller`) turns
 # towards the goal and drives. It shows the terms at work — and why a controller must read the map.
 
 # %%
-env = VineyardNavEnv(world.task)
-episodes = [rollout.run_episode(env, policies.heading_controller, seed=seed + k) for k in range(20)]
-ep = max(episodes, key=len)  # the longest of 20 episodes: the most to look at
-print(f"segment {ep.segment}: {len(ep)} steps, return {ep.ret:.1f}, ended by {ep.end_reason}")
+controller = ScriptedAgent(scripted.heading_controller)
+# 20 episodes, each drawn as the env's reset draws them (seeds seed, seed + 1, ...)
+episodes = [task_episode(controller, world.task, np.random.default_rng(seed + k)) for k in range(20)]
+ep, (seg_id, _, goal, _) = max(episodes, key=lambda e: len(e[0]))  # the longest: the most to look at
+segment = world.task.segments[seg_id]
+print(f"segment {segment.name}: {len(ep)} steps, return {ep.ret:.1f}, ended by {ep.end_reason}")
 fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [1, 1.6]})
-seg_map = next(s.map for s in world.task.segments if s.name == ep.segment)
-plot_map(seg_map, ax=axes[0])
+plot_map(segment.map, ax=axes[0])
 plot_trajectory(ep.states, ax=axes[0], color="C1", lw=2)
-axes[0].plot(ep.goal[1] / 0.1, ep.goal[0] / 0.1, "*", color="C2", ms=14)
-axes[0].set_title(f"heading controller on segment {ep.segment}: {ep.end_reason}")
+axes[0].plot(goal[1] / segment.map.resolution, goal[0] / segment.map.resolution, "*", color="C2", ms=14)
+axes[0].set_title(f"heading controller on segment {segment.name}: {ep.end_reason}")
 plot_reward_terms(ep.terms, ax=axes[1])
 axes[1].set_title("reward terms per step (eqs. 9-12)")
 save_figure(fig, "02_reward_terms", figures_dir, note=world.note + "; policy: heading controller")
@@ -160,10 +172,10 @@ plt.show()
 # %%
 order = [r for r in mdp.REASONS if r != "none"]
 results = {}
-for name, policy in [("random torques", policies.random_policy(np.random.default_rng(seed))),
-                     ("heading controller", policies.heading_controller)]:
+for name, policy in [("random torques", scripted.random_policy(np.random.default_rng(seed))),
+                     ("heading controller", scripted.heading_controller)]:
     vec = VineyardVecEnv(n_robots, world.task, seed=seed)
-    results[name] = rollout.batch_episodes(vec, policy, n_random_episodes)
+    results[name] = batch_episodes(vec, policy, n_random_episodes)
 fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
 for k, (name, res) in enumerate(results.items()):
     plot_counts(res["counts"], ax=axes[k], order=order, color=f"C{k}")

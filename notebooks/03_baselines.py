@@ -34,10 +34,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from vinepaper import baselines, paper, querycost
-from vinepaper.env import World
-from vinepaper.plotting import plot_map, plot_trajectory, save_figure
-from vinepaper.tables import save_table
+from vinepaper.agents import networks
+from vinepaper.analysis import paper
+from vinepaper.analysis.plotting import plot_map, plot_trajectory, save_figure
+from vinepaper.analysis.tables import save_table
+from vinepaper.planners import baselines, querycost
+from vinepaper.sim.world import World
 
 world = World(map, seed=seed)
 print(world.note)
@@ -75,7 +77,7 @@ plt.show()
 # %% [markdown]
 # ## Executing the plans on the robot
 #
-# The tracker (`vinepaper.tracking`) is pure pursuit with a 0.6 m lookahead and a speed profile capped by
+# The tracker (`vinepaper.planners.tracking`) is pure pursuit with a 0.6 m lookahead and a speed profile capped by
 # curvature ($\sqrt{a_{lat}/|\kappa|}$, 1.5 m/s²), by the MDP's safe speed $v_{safe} = 2(1 - T_{diff})$ and by a
 # braking ramp; it turns on the spot when the path lies more than 1.2 rad off the heading, and inverts eq. (3)
 # to command the four torques through the same `robot.step` the agents drive. Every run starts at the first
@@ -117,7 +119,7 @@ table.round(3)
 #
 # The paper's W-A* row is 26.91 m / 9.79 % / 33.62 % on Scenario 1 and 38.52 m / 15.81 % / 46.64 % on Scenario 2;
 # the straight lines are 23.33 m and 31.72 m. **The test maps differ:** the paper's are hand-edited crops that
-# were never published, and no crop of the aerial map reproduces its W-A* row (facts.md). Ours are documented in
+# were never published, and no crop of the aerial map reproduces its W-A* row (docs/model.md#test-crops). Ours are documented in
 # `data/README.md`: Scenario 2's crop was *chosen* for being closest to the paper's W-A* row, so its agreement
 # there is by construction; Scenario 1's crop is the one the authors' scripts name (one cell shifted), and its
 # denser rows give W-A* a longer, more exposed route than the paper reports.
@@ -148,8 +150,8 @@ compare.round(2)
 # optimum of eq. (14).
 
 # %%
-from vinepaper.metrics import path_length  # noqa: E402
 from vinepaper.planners import plan_route, weighted_astar  # noqa: E402
+from vinepaper.sim.metrics import path_length  # noqa: E402
 
 rows = []
 for scen in world.tests:
@@ -173,7 +175,7 @@ pd.DataFrame(rows).round(3)
 grid = world.full_map.grid if world.is_aerial else world.tests[-1].map.grid
 lengths = [L for L in sweep_lengths_m if world.is_aerial or L <= 10]
 sweep = pd.DataFrame(querycost.length_sweep(grid, lengths, seed=seed))
-step_cost = querycost.policy_step_cost()
+step_cost = networks.policy_step_cost()
 policy = pd.DataFrame({"route_m": sweep["route_m"].unique()})
 policy["steps"] = np.ceil(policy["route_m"] / (1.5 * 0.05))
 policy["runtime_s"] = policy["steps"] * step_cost

@@ -42,8 +42,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from vinepaper.agents import parameter_count
-from vinepaper.plotting import plot_counts, save_figure
-from vinepaper.training import TrainArgs, read_episodes, train_or_install
+from vinepaper.analysis.plotting import plot_counts, save_figure
+from vinepaper.analysis.results import read_episodes
+from vinepaper.experiments.training import TrainArgs, train_or_install
 
 args = TrainArgs(algo=algo, seed=seed, profile=profile, map=map, n_envs=n_envs, device=device, runs_dir=runs_dir,
                  total_timesteps=total_timesteps, progress_bar=progress_bar)

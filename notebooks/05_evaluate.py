@@ -18,7 +18,7 @@
 # scenarios by the protocol of the authors' code: start at the first waypoint facing pi/2 at rest, act greedily,
 # switch to the next waypoint within 0.3 m (resetting the LSTM state), stop at the last waypoint or after 2000
 # steps. Collisions are counted, not stopped at. The metrics are the functions the planners are measured with
-# (`vinepaper.metrics`). Then Fig. 3's rollouts: each leg on its own from a random heading.
+# (`vinepaper.sim.metrics`). Then Fig. 3's rollouts: each leg on its own from a random heading.
 #
 # Everything is written beside the run (`evaluation.json`, one `.npz` trace per rollout) for notebook 06.
 
@@ -38,10 +38,17 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from vinepaper.agents import load_policy
-from vinepaper.env import World
-from vinepaper.evaluation import evaluate_agent, save_evaluation
-from vinepaper.plotting import AGENT_COLORS, plot_map, plot_series, plot_trajectory, plot_waypoints, save_figure
-from vinepaper.training import TrainArgs, run_dir
+from vinepaper.analysis.plotting import (
+    AGENT_COLORS,
+    plot_map,
+    plot_series,
+    plot_trajectory,
+    plot_waypoints,
+    save_figure,
+)
+from vinepaper.experiments.evaluation import evaluate_agent, save_evaluation
+from vinepaper.experiments.training import TrainArgs, run_dir
+from vinepaper.sim.world import World
 
 run = run_dir(TrainArgs(algo=algo, seed=seed, profile=profile, runs_dir=runs_dir))
 world = World(map)

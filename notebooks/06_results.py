@@ -39,15 +39,26 @@ import numpy as np
 import pandas as pd
 from IPython.display import Image, Markdown, display
 
-from vinepaper import evaluation, results, stats
-from vinepaper.env import World
-from vinepaper.plotting import (AGENT_COLORS, animate as write_gif, plot_box_seeds, plot_eval_success, plot_map,
-                                plot_series, plot_training_curves, plot_trajectory, plot_waypoints, save_figure)
-from vinepaper.tables import save_table, to_markdown
-from vinepaper.training import load_profile
+from vinepaper.analysis import results, stats
+from vinepaper.analysis.plotting import (
+    AGENT_COLORS,
+    plot_box_seeds,
+    plot_eval_success,
+    plot_map,
+    plot_series,
+    plot_training_curves,
+    plot_trajectory,
+    plot_waypoints,
+    save_figure,
+)
+from vinepaper.analysis.plotting import animate as write_gif
+from vinepaper.analysis.tables import save_table, to_markdown
+from vinepaper.profiles import load_profile
+from vinepaper.sim import trace
+from vinepaper.sim.world import World
 
 prof = load_profile(profile)
-seed_map = results.seed_sets(algos, seeds if seeds is not None else prof["seeds"])
+seed_map = results.seed_sets(algos, seeds if seeds is not None else list(prof.seeds))
 root = Path(runs_dir or "../runs") / profile
 world = World(map)
 note = results.provenance(profile, seed_map, world.note)
@@ -88,8 +99,8 @@ for sc in world.tests:
     plot_map(sc.map, ax=ax)
     for algo in algos:
         for s in seed_map[algo]:
-            for f in evaluation.segment_paths(root / results.run_name(algo, s), sc.name):
-                tr = evaluation.load_trace(f)
+            for f in trace.segment_paths(root / results.run_name(algo, s), sc.name):
+                tr = trace.load_trace(f)
                 plot_trajectory(tr.states, ax=ax, color=AGENT_COLORS.get(algo), lw=0.9, alpha=0.7)
         ax.plot([], [], color=AGENT_COLORS.get(algo), label=algo.upper())
     plot_waypoints(sc.waypoints, ax=ax)
@@ -105,7 +116,7 @@ for sc in world.tests:
 # the zero-lag correlation and the most negative correlation at a positive lag (speed following terrain).
 
 # %%
-all_traces = {(a, s, sc.name): evaluation.load_trace(evaluation.trace_path(root / results.run_name(a, s), sc.name))
+all_traces = {(a, s, sc.name): trace.load_trace(trace.trace_path(root / results.run_name(a, s), sc.name))
               for a in algos for s in seed_map[a] for sc in world.tests}
 first = {a: seed_map[a][0] for a in algos}
 traces = {(a, sc.name): all_traces[(a, first[a], sc.name)] for a in algos for sc in world.tests}
@@ -190,7 +201,7 @@ plt.show()
 # budget (the profile's where it sets one in episodes, else each run's own episode count).
 
 # %%
-budgets = {a: prof["algos"][a].get("total_episodes") for a in algos}
+budgets = {a: prof.budget(a).total_episodes for a in algos}
 _, curves = results.training_curves(root, algos, seed_map, budgets=budgets)
 fig, axes = plt.subplots(1, 2, figsize=(13, 4))
 plot_training_curves(curves, ax=axes[0])

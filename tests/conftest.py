@@ -31,7 +31,7 @@ def aerial_path() -> Path:
 
 @pytest.fixture(scope="session")
 def aerial(aerial_path):
-    from vinepaper.terrain import load_passability
+    from vinepaper.sim.terrain import load_passability
 
     return load_passability(aerial_path)
 

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vinepaper
-from vinepaper import mdp
-from vinepaper.env import VineyardNavEnv, VineyardVecEnv, make_task
+from vinepaper.sim import mdp
+from vinepaper.sim.env import VineyardNavEnv, VineyardVecEnv, make_task
 
 
 @pytest.fixture(scope="module")

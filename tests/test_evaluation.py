@@ -1,12 +1,13 @@
-"""The test protocol (vinepaper.evaluation): waypoints, recurrent resets, stops, metrics and storage."""
+"""The test protocol (vinepaper.experiments.evaluation): waypoints, recurrent resets, stops, metrics and storage."""
 
 import numpy as np
 import pytest
 
-from vinepaper import evaluation, metrics
-from vinepaper.policies import ScriptedAgent
-from vinepaper.scenarios import TestScenario as Scenario
-from vinepaper.terrain import PassabilityMap
+from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.experiments import evaluation
+from vinepaper.sim import metrics, trace
+from vinepaper.sim.scenarios import Scenario
+from vinepaper.sim.terrain import PassabilityMap
 
 FREE = np.zeros((80, 80))
 
@@ -82,14 +83,14 @@ def test_saved_evaluation_round_trips(tmp_path):
     sc = scenario()
     res = evaluation.evaluate_agent(ScriptedAgent(), [sc], n_per_leg=1, seed=0)
     path = evaluation.save_evaluation(tmp_path, res, algo="scripted", seed=0)
-    data = evaluation.load_results(path)
+    data = trace.load_results(path)
     assert data["algo"] == "scripted"
     assert data["rows"][0]["path_length_m"] == res["evaluations"][0].metrics.path_length_m
     assert len(data["segments"]) == 2
-    back = evaluation.load_trace(evaluation.trace_path(tmp_path, "open"))
+    back = trace.load_trace(trace.trace_path(tmp_path, "open"))
     tr = res["evaluations"][0].trace
     np.testing.assert_array_equal(back.states, tr.states)
     assert back.end_reason == tr.end_reason and back.first_failure == tr.first_failure
-    assert len(evaluation.segment_paths(tmp_path, "open")) == 2
+    assert len(trace.segment_paths(tmp_path, "open")) == 2
     table = tr.table()
-    assert set(table) == set(evaluation.TRACE_FIELDS) and all(len(v) == len(tr) for v in table.values())
+    assert set(table) == set(trace.TRACE_FIELDS) and all(len(v) == len(tr) for v in table.values())

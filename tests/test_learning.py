@@ -9,9 +9,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from vinepaper.agents import make_agent
 from vinepaper.agents.toy_tasks import CueMemoryEnv, open_field_task
-from vinepaper.env import VineyardVecEnv
-from vinepaper.mdp import MDPParams
-from vinepaper.training import evaluate_on_routes
+from vinepaper.experiments.evaluation import evaluate_on_routes
+from vinepaper.sim.env import VineyardVecEnv
+from vinepaper.sim.mdp import MDPParams
 
 pytestmark = pytest.mark.slow
 
@@ -42,9 +42,9 @@ def test_learns_the_open_field(algo):
     task, params = open_field_task(), MDPParams(max_steps=150)
     env = VecMonitor(VineyardVecEnv(8, task, params=params, seed=0))
     model = make_agent(algo, env, hyper, seed=0, device="cpu")
-    before, _ = evaluate_on_routes(model, task, params, episodes_per_route=3, recurrent=algo != "ppo")
+    before, _ = evaluate_on_routes(model, task, params, episodes_per_route=3)
     model.learn(steps)
-    after, _ = evaluate_on_routes(model, task, params, episodes_per_route=3, recurrent=algo != "ppo")
+    after, _ = evaluate_on_routes(model, task, params, episodes_per_route=3)
     assert before < 0.1 and after > threshold, f"{algo}: success {before:.2f} -> {after:.2f}"
 
 

@@ -6,9 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from vinepaper import mdp, robot, terrain
-from vinepaper.mdp import MDPParams, RewardParams
-from vinepaper.terrain import MapStack
+from vinepaper.sim import mdp, robot, terrain
+from vinepaper.sim.mdp import MDPParams, RewardParams
+from vinepaper.sim.terrain import MapStack
 
 P = MDPParams()
 

@@ -8,7 +8,8 @@ import jupytext
 import nbformat
 import pytest
 
-from vinepaper import paths, pipeline
+from vinepaper import paths
+from vinepaper.experiments import pipeline
 
 NB_DIR = paths.NOTEBOOKS
 SCRIPTS = sorted(NB_DIR.glob("*.py"))
@@ -74,9 +75,9 @@ def test_unknown_notebook_parameter_is_named(tmp_path):
 
 
 def test_smoke_profile_parameters_exist_in_their_notebooks():
-    from vinepaper.training import load_profile
+    from vinepaper.profiles import load_profile
 
-    for name, params in load_profile("smoke")["notebooks"].items():
+    for name, params in load_profile("smoke").notebooks.items():
         assert set(params) <= set(pipeline.notebook_parameters(NB_DIR / f"{name}.ipynb")), name
 
 

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vinepaper import pipeline, stats
+from vinepaper.analysis import stats
+from vinepaper.experiments import pipeline
 
 pytestmark = pytest.mark.slow
 
@@ -82,8 +83,8 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
 def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke):
     root, _ = smoke
     _run(root)  # bring the previous test's change up to date
-    for module, expected in (("stats.py", {"results": 1, "all": 1}),
-                             ("metrics.py", {"evaluate": 3, "results": 1, "all": 1})):
+    for module, expected in (("analysis/stats.py", {"results": 1, "all": 1}),
+                             ("sim/metrics.py", {"evaluate": 3, "results": 1, "all": 1})):
         # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
         # file back byte for byte and with its old modification time
         path = pipeline.paths.PACKAGE / module

@@ -7,8 +7,10 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from vinepaper import metrics, planners, querycost, tracking
-from vinepaper.planners import PlanningError
+from vinepaper import planners
+from vinepaper.agents import networks
+from vinepaper.planners import PlanningError, querycost, tracking
+from vinepaper.sim import metrics
 
 
 def brute_force(grid, start, goal, alpha=40.0):
@@ -128,7 +130,7 @@ def test_stomp_lowers_its_cost_and_pins_endpoints():
 
 
 def test_straight_line_lengths_of_the_test_scenarios():
-    from vinepaper import scenarios
+    from vinepaper.sim import scenarios
 
     spec = scenarios.load_spec()["test_scenarios"]
     grid = np.zeros((121, 121))
@@ -202,13 +204,13 @@ def test_query_cost_study_on_a_small_map():
     assert rows[1]["evaluations"] == 2 * 500 * 20 and all(r["ok"] for r in rows)
     rep = querycost.replanning_cost(grid, routes[8.0], planners=("weighted_astar",))
     assert rep[0]["ok"] and 1 <= rep[0]["legs_replanned"] <= 2
-    assert querycost.policy_step_cost(repeats=20) > 0
+    assert networks.policy_step_cost(repeats=20) > 0
 
 
 def test_save_table_writes_csv_and_markdown(tmp_path):
     import pandas as pd
 
-    from vinepaper.tables import save_table
+    from vinepaper.analysis.tables import save_table
 
     df = pd.DataFrame({"planner": ["a", "b"], "x": [1.234, float("nan")]})
     csv, md = save_table(df, "t", tmp_path, note="note line")

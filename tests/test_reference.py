@@ -1,11 +1,11 @@
-"""The batched MDP agrees with an independent per-robot scalar implementation (vinepaper.reference)."""
+"""The batched MDP agrees with an independent per-robot scalar implementation (vinepaper.sim.reference)."""
 
 import numpy as np
 import pytest
 
-from vinepaper import mdp
-from vinepaper.reference import reference_step
-from vinepaper.terrain import MapStack
+from vinepaper.sim import mdp
+from vinepaper.sim.reference import reference_step
+from vinepaper.sim.terrain import MapStack
 
 
 def test_batched_transition_matches_the_scalar_reference():
@@ -40,7 +40,7 @@ def test_batched_transition_matches_the_scalar_reference():
 
 def test_array_scan_astar_agrees_with_the_heap():
     from vinepaper.planners import weighted_astar
-    from vinepaper.reference import astar_array_scan
+    from vinepaper.planners.reference import astar_array_scan
 
     rng = np.random.default_rng(0)
     grid = np.round(rng.uniform(0, 1, (25, 30)), 2)
@@ -54,7 +54,7 @@ def test_array_scan_astar_agrees_with_the_heap():
 
 def test_loop_references_match_the_vectorised_planners_in_spirit():
     from vinepaper.planners import chomp, chomp_objective
-    from vinepaper.reference import chomp_loops
+    from vinepaper.planners.reference import chomp_loops
 
     r, c = np.mgrid[0:40, 0:40]
     grid = 0.9 * np.exp(-((r - 20) ** 2 + (c - 20) ** 2) / 50.0)

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vinepaper import results
+from vinepaper.analysis import results
 
 
 def _df():
@@ -136,7 +136,7 @@ def test_fig5_box_plot_is_the_same_figure_for_the_same_data():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from vinepaper.plotting import plot_box_seeds
+    from vinepaper.analysis.plotting import plot_box_seeds
 
     def render():
         fig, ax = plt.subplots()

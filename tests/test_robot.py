@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vinepaper import robot
-from vinepaper.robot import OMEGA, THETA, RobotParams, V, X, Y, Z
+from vinepaper.sim import robot
+from vinepaper.sim.robot import OMEGA, THETA, RobotParams, V, X, Y, Z
 
 P = RobotParams()
 DT = 0.05
@@ -25,7 +25,7 @@ def test_derived_constants():
     assert P.F_max == pytest.approx(68.65, abs=0.01)
     assert P.saturation_torque == pytest.approx(4.58, abs=0.01)
     assert P.terminal_speed == pytest.approx(45.8, abs=0.05)
-    # static equilibrium of the vertical model (facts.md rounds it to 0.1867)
+    # static equilibrium of the vertical model (docs/model.md#vertical-model: quoted as 0.1867)
     assert P.z_static == pytest.approx((10000 * 0.2 + 8000 * 0.22 - 40 * 9.80665) / 18000)
     assert P.z_static == pytest.approx(0.187, abs=5e-4)
     # derived values follow their inputs (properties, not stored fields)

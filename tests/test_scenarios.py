@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from vinepaper import metrics, planners, scenarios
-from vinepaper.scenarios import ScenarioError
+from vinepaper import planners
+from vinepaper.sim import metrics, scenarios
+from vinepaper.sim.scenarios import ScenarioError
 
 
 def test_training_segments(aerial):
@@ -19,7 +20,7 @@ def test_training_segments(aerial):
 
 
 def test_test_scenarios_straight_lines_and_routes(aerial):
-    tests = scenarios.test_scenarios(aerial)
+    tests = scenarios.held_out_scenarios(aerial)
     assert [t.name for t in tests] == ["1", "2"]
     for t, ref in zip(tests, (23.33, 31.72), strict=True):
         assert metrics.path_length(t.waypoints_m) == pytest.approx(ref, abs=0.005)
@@ -44,7 +45,7 @@ def test_waypoint_in_obstacle_is_named(tmp_path, aerial):
         spec["test_scenarios"]["1"]["corners"] = [[700, 500], [700, 600], [800, 600], [800, 500]]
 
     with pytest.raises(ScenarioError, match=r"scenario 1 waypoint 4 cell \(64, 26\) is in collision"):
-        scenarios.test_scenarios(aerial, _edited(tmp_path, edit))
+        scenarios.held_out_scenarios(aerial, _edited(tmp_path, edit))
 
 
 def test_waypoint_off_map_is_named(tmp_path, aerial):
@@ -52,7 +53,7 @@ def test_waypoint_off_map_is_named(tmp_path, aerial):
         spec["test_scenarios"]["2"]["waypoints"][3] = [130, 20]
 
     with pytest.raises(ScenarioError, match=r"scenario 2 waypoint 3 cell \(130, 20\) lies off"):
-        scenarios.test_scenarios(aerial, _edited(tmp_path, edit))
+        scenarios.held_out_scenarios(aerial, _edited(tmp_path, edit))
 
 
 def test_route_on_impassable_cell_is_named(tmp_path, aerial):

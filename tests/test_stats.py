@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vinepaper import stats
+from vinepaper.analysis import stats
 
 
 def test_median_and_quartiles_by_hand():

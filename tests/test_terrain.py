@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vinepaper import terrain
-from vinepaper.terrain import AerialMapUnavailable, MapError
+from vinepaper.sim import terrain
+from vinepaper.sim.terrain import AerialMapUnavailable, MapError
 
 
 # ---------------------------------------------------------------------------------------------- loading

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from vinepaper.agents import ALGOS
-from vinepaper.training import TrainArgs, train
+from vinepaper.experiments.training import TrainArgs, train
 
 
 def _rows(path):
@@ -78,7 +78,7 @@ def test_bad_arguments(tmp_path):
 
 
 def test_command_line(tmp_path, capsys):
-    from vinepaper.cli import main
+    from vinepaper.experiments.cli import main
 
     assert main(["train", "--algo", "td3", "--seed", "2", "--profile", "smoke", "--map", "synthetic",
                  "--runs-dir", str(tmp_path), "--no-progress-bar", "--total-timesteps", "600"]) == 0
@@ -91,7 +91,8 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     import numpy as np
 
     from vinepaper.agents import load_agent, load_policy
-    from vinepaper.training import read_episodes, train_or_install
+    from vinepaper.analysis.results import read_episodes
+    from vinepaper.experiments.training import train_or_install
 
     run = train(_args(tmp_path / "a", algo, total_timesteps=1024 if algo == "ppo" else 700))
     best = load_agent(algo, run / "best_model.zip", device="cpu")
@@ -101,7 +102,7 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     np.testing.assert_array_equal(best.predict(obs, None, starts, deterministic=True)[0],
                                   pol.predict(obs, None, starts, deterministic=True)[0])
     assert (run / "policy.zip").stat().st_size < (run / "model.zip").stat().st_size
-    from vinepaper.cli import main
+    from vinepaper.experiments.cli import main
 
     pre = str(tmp_path / "pre")
     assert main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "a"), "--to", pre]) == 0
@@ -120,15 +121,30 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
 def test_every_profile_loads_and_a_typo_is_named(tmp_path):
     import json as _json
 
-    from vinepaper.training import PROFILES_FILE, load_profile
+    from vinepaper.config import ConfigError
+    from vinepaper.profiles import Profile, load_profile, profile_names
 
-    for name in _json.loads(PROFILES_FILE.read_text()):
-        if not name.startswith("_"):
-            load_profile(name)
+    for name in profile_names():
+        prof = load_profile(name)
+        assert isinstance(prof, Profile) and prof.name == name and prof.algos
+    quick = load_profile("quick")
+    assert quick.seeds == (0, 1, 2) and quick.budget("sac").total_timesteps == 800_000
+    assert quick.budget("sac").hyper["batch_size"] == 32
+    with pytest.raises(ConfigError, match="gives 'td3_ff' no budget; it trains td3"):
+        load_profile("quick-td3-x10").budget("td3_ff")
+    base = {"seeds": [0], "eval_every": 10, "checkpoint_every": 10}
     bad = tmp_path / "p.json"
-    bad.write_text(_json.dumps({"x": {"seeds": [0], "algos": {"ppo": {"total_timestep": 5}}}}))
-    with pytest.raises(ValueError, match="total_timestep"):
+    bad.write_text(_json.dumps({"x": {**base, "algos": {"ppo": {"total_timestep": 5}}}}))
+    with pytest.raises(ConfigError, match="unknown setting 'total_timestep'. Did you mean 'total_timesteps'"):
         load_profile("x", bad)
-    bad.write_text(_json.dumps({"x": {"seed": [0]}}))
-    with pytest.raises(ValueError, match="unknown key.*seed"):
+    bad.write_text(_json.dumps({"x": {**base, "seed": [0], "algos": {"ppo": {"total_timesteps": 5}}}}))
+    with pytest.raises(ConfigError, match="unknown setting 'seed'. Did you mean 'seeds'"):
         load_profile("x", bad)
+    bad.write_text(_json.dumps({"x": {**base, "algos": {"pp0": {"total_timesteps": 5}}}}))
+    with pytest.raises(ConfigError, match="unknown algorithm 'pp0'"):
+        load_profile("x", bad)
+    bad.write_text(_json.dumps({"x": {**base, "algos": {"ppo": {"total_timesteps": 0}}}}))
+    with pytest.raises(ConfigError, match="total_timesteps must be a positive integer"):
+        load_profile("x", bad)
+    with pytest.raises(ConfigError, match="unknown profile 'quik'. Did you mean 'quick'"):
+        load_profile("quik")

@@ -10,4 +10,4 @@ __version__ = "0.1.0"
 
 ENV_ID = "vinepaper/VineyardNav-v0"
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="vinepaper.env:VineyardNavEnv", disable_env_checker=False)
+    register(id=ENV_ID, entry_point="vinepaper.sim.env:VineyardNavEnv", disable_env_checker=False)

@@ -1,9 +1,25 @@
-"""The learned agents: PPO (feed-forward), recurrent SAC and TD3, and ablations, behind one interface."""
+"""The learned agents: PPO (feed-forward), recurrent SAC and TD3, and ablations, behind one interface
+(:mod:`vinepaper.agents.registry`).
 
-from .buffers import SequenceReplayBuffer
-from .recurrent import OffPolicyConfig, RecurrentSAC, RecurrentTD3
-from .registry import ALGOS, RECURRENT, agent_class, load_agent, load_policy, make_agent, parameter_count, save_policy
+Names load lazily: ``import vinepaper.agents`` costs nothing, and torch is imported only when an agent, a
+network or the sequence buffer is used (reading a profile or checking an algorithm's name does not need it).
+"""
 
-__all__ = ["ALGOS", "RECURRENT", "OffPolicyConfig", "RecurrentSAC", "RecurrentTD3", "SequenceReplayBuffer",
-           "agent_class", "load_agent", "load_policy", "make_agent",
-           "parameter_count", "save_policy"]
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "ALGOS": "registry", "AGENTS": "registry", "AgentSpec": "registry", "RECURRENT": "registry",
+    "OffPolicyConfig": "registry", "agent_class": "registry", "agent_spec": "registry", "load_agent": "registry",
+    "load_policy": "registry", "make_agent": "registry", "parameter_count": "registry", "save_policy": "registry",
+    "RecurrentSAC": "recurrent", "RecurrentTD3": "recurrent", "RecurrentState": "recurrent",
+    "SequenceReplayBuffer": "buffers",
+}
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"vinepaper.agents.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'vinepaper.agents' has no attribute {name!r}")

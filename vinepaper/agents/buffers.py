@@ -95,13 +95,10 @@ class SequenceReplayBuffer:
 
     def save(self, path) -> None:
         """Write the buffer to ``path`` (``.npz``, uncompressed) atomically."""
-        import os
-        from pathlib import Path
+        from vinepaper.io import atomic_write
 
-        path = Path(path)
-        tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez(tmp, pos=self.pos, full=self.full, **{k.lstrip("_"): getattr(self, k) for k in self._ARRAYS})
-        os.replace(tmp, path)
+        arrays = {k.lstrip("_"): getattr(self, k) for k in self._ARRAYS}
+        atomic_write(path, lambda tmp: np.savez(tmp, pos=self.pos, full=self.full, **arrays))
 
     def load(self, path) -> None:
         """Restore a buffer written by :meth:`save` (same capacity, robots and sequence length)."""

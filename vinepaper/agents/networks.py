@@ -1,4 +1,4 @@
-"""The agents' networks, with exactly the shapes of facts.md (the paper's parameter counts).
+"""The agents' networks, with exactly the shapes that give the paper's parameter counts (docs/model.md#agents).
 
 Recurrent modules take ``(batch, seq, features)`` tensors and an optional state and return
 ``(output, state)``; a state is a tuple of ``(h, c)`` pairs, one per LSTM layer, each ``(1, batch, hidden)``.
@@ -10,8 +10,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-OBS_DIM = 407
-ACT_DIM = 4
+from vinepaper.sim.layout import ACTION_DIM as ACT_DIM
+from vinepaper.sim.layout import ACTION_LIMIT, OBS_DIM
 
 
 def _mlp(sizes, act=nn.ReLU, last_act=True):
@@ -42,7 +42,6 @@ class RecurrentBlock(nn.Module):
             self.kinds.append(kind)
             d = size
         self.out_dim = d
-        self.n_lstm = self.kinds.count("lstm")
 
     def forward(self, x: torch.Tensor, state=None):
         new_state = []
@@ -64,7 +63,7 @@ class SACActor(nn.Module):
     ``tanh`` and scaled by 10 (SAC's usual change of variables), so actions stay inside [-10, 10]^4.
     """
 
-    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, scale: float = 10.0) -> None:
+    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, scale: float = ACTION_LIMIT) -> None:
         super().__init__()
         self.body = RecurrentBlock(obs_dim, ["fc256", "lstm128", "fc128"])
         self.mean = nn.Linear(128, act_dim)
@@ -131,3 +130,28 @@ class TD3Critic(nn.Module):
 def count(module: nn.Module) -> int:
     """Trainable parameters of a module."""
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
+
+
+def policy_step_cost(obs_dim: int = OBS_DIM, hidden=(256, 256), act_dim: int = 4, *, batch: int = 1,
+                     repeats: int = 2000, seed: int = 0) -> float:
+    """[s] one forward pass of an MLP policy of the given shape (PPO's: 407-256-256-4) on the CPU, batch 1.
+
+    The weights do not change the cost, so an untrained network of the agent's shape measures it.
+    """
+    import time
+
+    torch.manual_seed(seed)
+    layers, d = [], obs_dim
+    for h in hidden:
+        layers += [torch.nn.Linear(d, h), torch.nn.Tanh()]
+        d = h
+    layers.append(torch.nn.Linear(d, act_dim))
+    net = torch.nn.Sequential(*layers).eval()
+    x = torch.zeros(batch, obs_dim)
+    with torch.inference_mode():
+        for _ in range(50):
+            net(x)
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            net(x)
+    return (time.perf_counter() - t0) / repeats

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,36 +27,10 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
 
-from .buffers import SequenceReplayBuffer
-from .networks import ACT_DIM, SACActor, SACCritic, TD3Actor, TD3Critic
-
-
-@dataclass(frozen=True)
-class OffPolicyConfig:
-    """Hyperparameters shared by the recurrent off-policy agents (facts.md; the paper's values by default)."""
-
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005  # soft target update every gradient step
-    batch_size: int = 2048  # sequences per mini-batch
-    seq_len: int = 10  # steps per sequence
-    buffer_size: int = 1_000_000
-    learning_starts: int = 5000  # random-action warm-up steps (all robots together)
-    train_freq: int = 1  # vector-env steps between updates
-    gradient_steps: int = 1  # updates per train_freq
-    max_grad_norm: float = 1.0
-    action_scale: float = 10.0  # [N m] the env clips to +-action_scale
-    # SAC
-    target_entropy: float = -4.0
-    init_alpha: float = 1.0
-    # TD3
-    actor_scale: float = 20.0  # [N m] the actor's tanh output times this (the paper's x20; the env clips to +-10)
-    policy_delay: int = 2
-    noise_std: float = 0.5  # [N m] exploration noise, decays per step of each robot
-    noise_decay: float = 1e-5  # per control step of one robot (MATLAB's parallel workers each decay their own)
-    noise_min: float = 0.05
-    target_noise: float = 0.2  # [N m] target policy smoothing
-    target_noise_clip: float = 0.5
+from vinepaper.agents.buffers import SequenceReplayBuffer
+from vinepaper.agents.networks import SACActor, SACCritic, TD3Actor, TD3Critic
+from vinepaper.agents.registry import OffPolicyConfig
+from vinepaper.sim.layout import ACTION_DIM as ACT_DIM
 
 
 def _zero_where(state, starts: torch.Tensor):
@@ -79,7 +52,7 @@ def _zero_tuple(s, keep):
 class RecurrentOffPolicy:
     """What recurrent SAC and TD3 share: acting with state, the sequence buffer, the learning loop, save/load.
 
-    :param env: an SB3 ``VecEnv`` (e.g. :class:`vinepaper.env.VineyardVecEnv`), or None to load for inference.
+    :param env: an SB3 ``VecEnv`` (e.g. :class:`vinepaper.sim.env.VineyardVecEnv`), or None to load for inference.
     :param config: :class:`OffPolicyConfig`.
     :param seed: seeds python, numpy and torch (and the env).
     :param device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.

@@ -1,4 +1,4 @@
-"""One way to make, load and size every agent, by name.
+"""One table of every agent (:data:`AGENTS`) and one way to make, load and size each, by name.
 
 | name | algorithm | memory |
 |---|---|---|
@@ -12,44 +12,138 @@
 Every agent has ``learn(total_timesteps, callback=..., progress_bar=...)``,
 ``predict(obs, state=None, episode_start=None, deterministic=False) -> (action, state)``, ``save(path)`` and
 ``Class.load(path, env=...)``.
+
+This module imports neither torch nor SB3 until an agent is made or loaded, so reading a profile or checking
+an algorithm's name stays cheap.
 """
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
-import torch
+from vinepaper.sim.layout import ACTION_LIMIT
 
-from .networks import SACActor, SACCritic, TD3Actor, TD3Critic, count
-from .recurrent import OffPolicyConfig, RecurrentSAC, RecurrentTD3
 
-ALGOS = ("ppo", "sac", "td3", "sac_ff", "td3_ff", "recurrent_ppo")
-RECURRENT = {"sac", "td3", "recurrent_ppo"}
+@dataclass(frozen=True)
+class OffPolicyConfig:
+    """Hyperparameters shared by the recurrent off-policy agents (the paper's values by default;
+    docs/model.md#agents)."""
+
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005  # soft target update every gradient step
+    batch_size: int = 2048  # sequences per mini-batch
+    seq_len: int = 10  # steps per sequence
+    buffer_size: int = 1_000_000
+    learning_starts: int = 5000  # random-action warm-up steps (all robots together)
+    train_freq: int = 1  # vector-env steps between updates
+    gradient_steps: int = 1  # updates per train_freq
+    max_grad_norm: float = 1.0
+    action_scale: float = ACTION_LIMIT  # [N m] the env clips to +-action_scale (eq. 7)
+    # SAC
+    target_entropy: float = -4.0
+    init_alpha: float = 1.0
+    # TD3
+    actor_scale: float = 20.0  # [N m] the actor's tanh output times this (the paper's x20; the env clips to +-10)
+    policy_delay: int = 2
+    noise_std: float = 0.5  # [N m] exploration noise, decays per step of each robot
+    noise_decay: float = 1e-5  # per control step of one robot (MATLAB's parallel workers each decay their own)
+    noise_min: float = 0.05
+    target_noise: float = 0.2  # [N m] target policy smoothing
+    target_noise_clip: float = 0.5
+
+
+#: The paper's PPO settings (docs/model.md#agents); ``horizon`` (3000 transitions) is split over the robots.
+_PPO = {"horizon": 3000, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95,
+        "clip_range": 0.2, "ent_coef": 0.01, "max_grad_norm": 1.0}
+#: SB3's feed-forward SAC and TD3 (ablations) with the paper's shared settings.
+_OFF = {"learning_rate": 3e-4, "gamma": 0.99, "tau": 0.005, "batch_size": 256, "buffer_size": 1_000_000,
+        "learning_starts": 5000}
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One algorithm: its class, memory, default hyperparameters and network shapes.
+
+    :param cls: ``"module:Class"``, imported on first use.
+    :param recurrent: whether ``predict`` carries a recurrent state.
+    :param defaults: default hyperparameters (for ``sac``/``td3``: those of :class:`OffPolicyConfig`).
+    :param policy: the SB3 policy alias (SB3 agents only).
+    :param policy_kwargs: the SB3 policy's network shapes (SB3 agents only).
+    :param networks: ``(actor, critic)`` classes of :mod:`vinepaper.agents.networks` (recurrent SAC/TD3 only):
+        the agent has one actor and two critics.
+    """
+
+    name: str
+    summary: str
+    cls: str
+    recurrent: bool
+    defaults: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    policy: str | None = None
+    policy_kwargs: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    networks: tuple[str, str] | None = None
+
+    def load_class(self):
+        module, name = self.cls.split(":")
+        return getattr(importlib.import_module(module), name)
+
+
+def _spec(name, summary, cls, recurrent, defaults=None, **kw) -> AgentSpec:
+    kw = {k: MappingProxyType(v) if isinstance(v, dict) else v for k, v in kw.items()}
+    return AgentSpec(name, summary, cls, recurrent, MappingProxyType(dict(defaults or {})), **kw)
+
+
+def _offpolicy_defaults() -> dict:
+    import dataclasses
+
+    return {f.name: f.default for f in dataclasses.fields(OffPolicyConfig)}
+
+
+AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
+    _spec("ppo", "PPO, feed-forward (the paper's)", "stable_baselines3:PPO", False, _PPO, policy="MlpPolicy",
+          policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]}}),
+    _spec("sac", "recurrent SAC (the paper's)", "vinepaper.agents.recurrent:RecurrentSAC", True,
+          _offpolicy_defaults(), networks=("SACActor", "SACCritic")),
+    _spec("td3", "recurrent TD3 (the paper's)", "vinepaper.agents.recurrent:RecurrentTD3", True,
+          _offpolicy_defaults(), networks=("TD3Actor", "TD3Critic")),
+    _spec("sac_ff", "SAC, feed-forward (ablation)", "stable_baselines3:SAC", False, _OFF, policy="MlpPolicy",
+          policy_kwargs={"net_arch": [256, 256]}),
+    _spec("td3_ff", "TD3, feed-forward (ablation)", "stable_baselines3:TD3", False, _OFF, policy="MlpPolicy",
+          policy_kwargs={"net_arch": [256, 256]}),
+    _spec("recurrent_ppo", "PPO with an LSTM (ablation)", "sb3_contrib:RecurrentPPO", True, _PPO,
+          policy="MlpLstmPolicy", policy_kwargs={"net_arch": {"pi": [256], "vf": [256]}, "lstm_hidden_size": 128}),
+)}
+ALGOS = tuple(AGENTS)
+RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
+
+
+def agent_spec(algo: str) -> AgentSpec:
+    """The :class:`AgentSpec` of ``algo``; an unknown name lists the known ones."""
+    try:
+        return AGENTS[algo]
+    except (KeyError, TypeError):
+        import difflib
+
+        close = difflib.get_close_matches(str(algo), ALGOS, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown algorithm {algo!r}.{hint} Use one of {', '.join(ALGOS)}") from None
 
 
 def check_algo(algo: str) -> str:
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algorithm {algo!r}: use one of {', '.join(ALGOS)}")
-    return algo
+    return agent_spec(algo).name
 
 
 def agent_class(algo: str):
     """The class whose ``load`` restores a saved agent of ``algo``."""
-    check_algo(algo)
-    if algo == "sac":
-        return RecurrentSAC
-    if algo == "td3":
-        return RecurrentTD3
-    if algo == "recurrent_ppo":
-        from sb3_contrib import RecurrentPPO
-
-        return RecurrentPPO
-    from stable_baselines3 import PPO, SAC, TD3
-
-    return {"ppo": PPO, "sac_ff": SAC, "td3_ff": TD3}[algo]
+    return agent_spec(algo).load_class()
 
 
 def _activation(name: str):
+    import torch
+
     try:
         return {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[name]
     except KeyError:
@@ -58,40 +152,31 @@ def _activation(name: str):
 
 def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int = 0, device: str = "auto",
                tensorboard_log: str | None = None):
-    """A new agent of ``algo`` on ``env`` (an SB3 VecEnv) with ``hyper`` overriding the paper's settings.
+    """A new agent of ``algo`` on ``env`` (an SB3 VecEnv) with ``hyper`` overriding its defaults.
 
     Unknown hyperparameter names are rejected (by the dataclass config or by SB3's constructor).
     """
-    check_algo(algo)
+    spec = agent_spec(algo)
+    cls = spec.load_class()
     hyper = dict(hyper or {})
-    if algo in ("sac", "td3"):
-        from ..config import from_dict
+    if spec.networks is not None:
+        from vinepaper.config import from_dict
 
-        cls = RecurrentSAC if algo == "sac" else RecurrentTD3
         return cls(env, from_dict(OffPolicyConfig, hyper), seed=seed, device=device, tensorboard_log=tensorboard_log)
     act = _activation(hyper.pop("activation", "relu"))
-    common = {"seed": seed, "device": device, "tensorboard_log": tensorboard_log, "verbose": 0}
-    if algo in ("ppo", "recurrent_ppo"):
-        # the paper's PPO settings; the horizon (3000 transitions) is split over the robots
-        horizon = hyper.pop("horizon", 3000)
-        kw = {"n_steps": max(horizon // env.num_envs, 2), "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
-              "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.01, "max_grad_norm": 1.0, **hyper}
-        if algo == "ppo":
-            from stable_baselines3 import PPO
+    kw = {**spec.defaults, **hyper}
+    if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
+        kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
+    policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
+    return cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
+               tensorboard_log=tensorboard_log, verbose=0, **kw)
 
-            return PPO("MlpPolicy", env, policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]},
-                                                       "activation_fn": act}, **kw, **common)
-        from sb3_contrib import RecurrentPPO
 
-        return RecurrentPPO("MlpLstmPolicy", env, policy_kwargs={"net_arch": {"pi": [256], "vf": [256]},
-                                                                "lstm_hidden_size": 128, "activation_fn": act},
-                            **kw, **common)
-    from stable_baselines3 import SAC, TD3
+def _plain(mapping) -> dict:
+    """A deep copy of a spec's read-only mapping as plain dicts and lists (what SB3's constructors expect)."""
+    import copy
 
-    kw = {"learning_rate": 3e-4, "gamma": 0.99, "tau": 0.005, "batch_size": 256, "buffer_size": 1_000_000,
-          "learning_starts": 5000, **hyper}
-    cls = SAC if algo == "sac_ff" else TD3
-    return cls("MlpPolicy", env, policy_kwargs={"net_arch": [256, 256], "activation_fn": act}, **kw, **common)
+    return copy.deepcopy({k: dict(v) if isinstance(v, MappingProxyType) else v for k, v in mapping.items()})
 
 
 def load_agent(algo: str, path, env=None, device: str = "auto"):
@@ -120,8 +205,9 @@ def save_policy(model, path) -> None:
 
 def load_policy(algo: str, path, device: str = "auto"):
     """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``."""
-    cls = agent_class(algo)
-    if algo in ("sac", "td3"):
+    spec = agent_spec(algo)
+    cls = spec.load_class()
+    if spec.networks is not None:
         return cls.load(path, device=device)
     from stable_baselines3.common.save_util import load_from_zip_file
     from stable_baselines3.common.utils import get_device
@@ -129,8 +215,7 @@ def load_policy(algo: str, path, device: str = "auto"):
     data, params, _ = load_from_zip_file(path, device=device)
     if not data or "policy_data" not in data:
         raise ValueError(f"{path} is not a policy written by vinepaper.agents.save_policy (algo {algo!r})")
-    policy_cls = cls.policy_aliases["MlpLstmPolicy" if algo == "recurrent_ppo" else "MlpPolicy"]
-    policy = policy_cls(**data["policy_data"])
+    policy = cls.policy_aliases[spec.policy](**data["policy_data"])
     try:
         policy.load_state_dict(params["policy"])
     except RuntimeError as exc:
@@ -143,30 +228,20 @@ def load_policy(algo: str, path, device: str = "auto"):
 def parameter_count(algo: str) -> int:
     """Trainable parameters of the agent as the paper counts them: actor plus critics, without target copies
     (and without SAC's entropy temperature). ``sac`` 0.96 M, ``td3`` 1.11 M, ``ppo`` 0.34 M."""
-    check_algo(algo)
-    if algo == "sac":
-        return count(SACActor()) + 2 * count(SACCritic())
-    if algo == "td3":
-        return count(TD3Actor()) + 2 * count(TD3Critic())
-    from ..env import action_space, observation_space
-    from ..mdp import MDPParams
+    import torch
 
-    obs_space, act_space = observation_space(), action_space(MDPParams())
-    if algo == "ppo":
-        from stable_baselines3.common.policies import ActorCriticPolicy
+    from vinepaper.agents import networks
 
-        policy = ActorCriticPolicy(obs_space, act_space, lambda _: 3e-4,
-                                   net_arch={"pi": [256, 256], "vf": [256, 256]}, activation_fn=torch.nn.ReLU)
-        return count(policy)
-    if algo == "recurrent_ppo":
-        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+    spec = agent_spec(algo)
+    if spec.networks is not None:
+        actor, critic = (getattr(networks, n) for n in spec.networks)
+        return networks.count(actor()) + 2 * networks.count(critic())
+    from vinepaper.sim.env import action_space, observation_space
+    from vinepaper.sim.mdp import MDPParams
 
-        policy = RecurrentActorCriticPolicy(obs_space, act_space, lambda _: 3e-4, net_arch={"pi": [256], "vf": [256]},
-                                            lstm_hidden_size=128)
-        return count(policy)
-    from stable_baselines3.sac.policies import SACPolicy
-    from stable_baselines3.td3.policies import TD3Policy
-
-    cls = SACPolicy if algo == "sac_ff" else TD3Policy
-    policy = cls(obs_space, act_space, lambda _: 3e-4, net_arch=[256, 256])
-    return count(policy.actor) + count(policy.critic)
+    cls = spec.load_class()
+    policy = cls.policy_aliases[spec.policy](observation_space(), action_space(MDPParams()), lambda _: 3e-4,
+                                             **{**_plain(spec.policy_kwargs), "activation_fn": torch.nn.ReLU})
+    if hasattr(policy, "actor") and hasattr(policy, "critic"):  # SB3's SAC and TD3 keep target copies too
+        return networks.count(policy.actor) + networks.count(policy.critic)
+    return networks.count(policy)

@@ -10,6 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vinepaper.sim.layout import ACTION_DIM, ACTION_LIMIT, OBS_DIM
+
 
 class CueMemoryEnv(gym.Env):
     """A cue (+1 or -1) is shown in ``obs[0]`` on the first step only; ``obs[1]`` is the time ``t / T``. At the
@@ -24,13 +26,13 @@ class CueMemoryEnv(gym.Env):
     def __init__(self, horizon: int = 4, always_show: bool = False) -> None:
         self.horizon = horizon
         self.always_show = always_show  # a control: with the cue always visible no memory is needed
-        self.observation_space = spaces.Box(-1.0, 1.0, (407,), np.float32)
-        self.action_space = spaces.Box(-10.0, 10.0, (4,), np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, (OBS_DIM,), np.float32)
+        self.action_space = spaces.Box(-ACTION_LIMIT, ACTION_LIMIT, (ACTION_DIM,), np.float32)
         self.t = 0
         self.cue = 1.0
 
     def _obs(self) -> np.ndarray:
-        o = np.zeros(407, np.float32)
+        o = np.zeros(OBS_DIM, np.float32)
         o[0] = self.cue if (self.t == 0 or self.always_show) else 0.0
         o[1] = self.t / self.horizon
         return o
@@ -51,11 +53,11 @@ class CueMemoryEnv(gym.Env):
 def open_field_task(size: int = 60, route_m: float = 2.5, n_routes: int = 4, seed: int = 0):
     """An easy navigation task: an open (all-free) square segment with short routes from its centre.
 
-    :return: a :class:`vinepaper.mdp.Task`.
+    :return: a :class:`vinepaper.sim.mdp.Task`.
     """
-    from ..mdp import Task
-    from ..scenarios import Segment
-    from ..terrain import PassabilityMap
+    from vinepaper.sim.mdp import Task
+    from vinepaper.sim.scenarios import Segment
+    from vinepaper.sim.terrain import PassabilityMap
 
     rng = np.random.default_rng(seed)
     grid = np.zeros((size, size), np.float32)

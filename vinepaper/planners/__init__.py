@@ -3,9 +3,9 @@
 ``PLANNERS`` maps a name to each planner, for loops and for :func:`plan_route`.
 """
 
-from .astar import astar, weighted_astar
-from .base import PlanningError, PlanResult, plan_route
-from .trajopt import chomp, chomp_objective, stomp, stomp_cost, straight_line
+from vinepaper.planners.astar import astar, weighted_astar
+from vinepaper.planners.base import PlanningError, PlanResult, plan_route
+from vinepaper.planners.trajopt import chomp, chomp_objective, stomp, stomp_cost, straight_line
 
 PLANNERS = {
     "astar": astar,

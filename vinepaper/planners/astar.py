@@ -18,8 +18,8 @@ import time
 import numpy as np
 from numba import njit
 
-from ..terrain import RESOLUTION
-from .base import PlanningError, PlanResult, check_endpoint
+from vinepaper.planners.base import PlanningError, PlanResult, check_endpoint
+from vinepaper.sim.terrain import RESOLUTION
 
 HEURISTICS = ("manhattan", "octile", "euclidean", "zero")
 _SQRT2 = math.sqrt(2.0)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..terrain import RESOLUTION
+from vinepaper.sim.terrain import RESOLUTION
 
 
 class PlanningError(ValueError):

@@ -1,4 +1,4 @@
-r"""CHOMP and STOMP with the settings of the authors' code (facts.md), vectorised with numpy and seeded.
+r"""CHOMP and STOMP with the settings of the authors' code (docs/model.md#trajopt), vectorised with numpy and seeded.
 
 Both optimise a path of N points (in cells, ``(row, col)``) starting from the straight line, with the
 endpoints pinned and the points clipped to the map. ``H(p)`` reads the nearest cell.
@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from ..terrain import RESOLUTION
-from .base import PlanResult, check_endpoint
+from vinepaper.planners.base import PlanResult, check_endpoint
+from vinepaper.sim.terrain import RESOLUTION
 
 
 def _prepare(grid, start, goal):

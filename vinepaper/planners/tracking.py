@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import robot, terrain
-from .robot import RobotParams
+from vinepaper.sim import robot, terrain
+from vinepaper.sim.robot import RobotParams
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import platform
 import subprocess
 import time
@@ -27,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paths
-from .agents import ALGOS, RECURRENT, load_agent, make_agent
+from vinepaper import paths
+from vinepaper.agents.registry import check_algo, load_agent, make_agent
+from vinepaper.io import atomic_write, write_json
+from vinepaper.profiles import load_profile
 
-PROFILES_FILE = paths.DATA / "profiles.json"
 EPISODE_FIELDS = ("episode", "timesteps", "robot", "return", "length", "success", "end_reason")
 
 
@@ -50,31 +50,6 @@ class TrainArgs:
     progress_bar: bool = True  # a tqdm bar with rate and ETA
 
 
-PROFILE_KEYS = {"seeds", "n_envs", "eval_every", "eval_episodes_per_route", "checkpoint_every", "max_steps", "algos",
-                "bootstrap_reps", "notebooks", "_comment"}
-BUDGET_KEYS = {"total_timesteps", "total_episodes", "hyper"}
-
-
-def load_profile(name: str, path: Path = PROFILES_FILE) -> dict:
-    """One profile of ``data/profiles.json``, checked: unknown keys (a typo) and unknown algorithms are errors."""
-    profiles = {k: v for k, v in json.loads(Path(path).read_text()).items() if not k.startswith("_")}
-    if name not in profiles:
-        raise ValueError(f"unknown profile {name!r}: use one of {', '.join(profiles)}")
-    prof = profiles[name]
-    bad = sorted(set(prof) - PROFILE_KEYS)
-    if bad:
-        raise ValueError(f"profile {name!r} in {path} has unknown key(s) {', '.join(bad)}; "
-                         f"known: {', '.join(sorted(PROFILE_KEYS))}")
-    for algo, spec in prof.get("algos", {}).items():
-        if algo not in ALGOS:
-            raise ValueError(f"profile {name!r}: unknown algorithm {algo!r}; use one of {', '.join(ALGOS)}")
-        bad = sorted(set(spec) - BUDGET_KEYS)
-        if bad:
-            raise ValueError(f"profile {name!r}, {algo}: unknown key(s) {', '.join(bad)}; "
-                             f"known: {', '.join(sorted(BUDGET_KEYS))}")
-    return prof
-
-
 def run_dir(args: TrainArgs) -> Path:
     return Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
 
@@ -84,7 +59,7 @@ def versions() -> dict:
     import stable_baselines3
     import torch
 
-    from . import __version__
+    from vinepaper import __version__
 
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=paths.ROOT, capture_output=True, text=True,
@@ -98,16 +73,8 @@ def versions() -> dict:
             "vinepaper": __version__, "git_commit": commit, "git_dirty": dirty, "machine": platform.machine()}
 
 
-def _atomic_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=str))
-    os.replace(tmp, path)
-
-
 def _save_atomic(model, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+    atomic_write(path, model.save)
 
 
 # ------------------------------------------------------------------------------------------- callbacks
@@ -198,42 +165,9 @@ def _callbacks():
                 self.model.save_replay_buffer(ck / _buffer_name(self.model))
             self.state.update({"timesteps": self.num_timesteps, "episodes": self.episodes.n_episodes,
                                "next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
-            _atomic_json(ck / "state.json", self.state)
+            write_json(ck / "state.json", self.state)
 
     return EpisodeLog, Periodic
-
-
-# ---------------------------------------------------------------------------------------------- evaluate
-def evaluate_on_routes(model, task, params, *, episodes_per_route: int = 1, seed: int = 12345,
-                       recurrent: bool = False) -> tuple[float, float]:
-    """Deterministic success rate and mean return on every training route in both directions, with
-    headings drawn from a fixed seed (the same for every evaluation)."""
-    from .env import VineyardNavEnv
-
-    env = VineyardNavEnv(task, params=params)
-    rng = np.random.default_rng(seed)
-    successes, returns = [], []
-    for k, seg in enumerate(task.segments):
-        for a, b in seg.routes_m:
-            for start, goal in ((a, b), (b, a)):
-                for _ in range(episodes_per_route):
-                    theta = float(rng.uniform(-np.pi, np.pi))
-                    obs, _ = env.reset(options={"map_id": k, "start": start, "goal": goal, "theta": theta})
-                    state, start_flag, ret = None, np.ones(1, bool), 0.0
-                    while True:
-                        if recurrent:
-                            act, state = model.predict(obs[None], state, start_flag, deterministic=True)
-                            act = act[0]
-                            start_flag = np.zeros(1, bool)
-                        else:
-                            act, _ = model.predict(obs, deterministic=True)
-                        obs, r, term, trunc, info = env.step(act)
-                        ret += r
-                        if term or trunc:
-                            break
-                    successes.append(info["is_success"])
-                    returns.append(ret)
-    return float(np.mean(successes)), float(np.mean(returns))
 
 
 # ------------------------------------------------------------------------------------------------- train
@@ -245,32 +179,30 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
-    from .env import VineyardVecEnv, make_task
-    from .mdp import MDPParams
+    from vinepaper.experiments.evaluation import evaluate_on_routes
+    from vinepaper.sim.env import VineyardVecEnv, make_task
+    from vinepaper.sim.mdp import MDPParams
 
     args = args or TrainArgs()
     if overrides:
-        from .config import from_dict
+        from vinepaper.config import from_dict
 
         args = from_dict(TrainArgs, {**asdict(args), **overrides})
-    if args.algo not in ALGOS:
-        raise ValueError(f"unknown algorithm {args.algo!r}: use one of {', '.join(ALGOS)}")
+    check_algo(args.algo)
     prof = load_profile(args.profile)
-    spec = prof["algos"][args.algo]
-    n_envs = args.n_envs or prof["n_envs"]
-    total = args.total_timesteps or spec.get("total_timesteps")
-    max_episodes = spec.get("total_episodes")
-    if total is None and max_episodes is None:
-        raise ValueError(f"profile {args.profile!r} gives {args.algo} no budget")
+    spec = prof.budget(args.algo)
+    n_envs = args.n_envs or prof.n_envs
+    total = args.total_timesteps or spec.total_timesteps
+    max_episodes = spec.total_episodes
     run = run_dir(args)
     run.mkdir(parents=True, exist_ok=True)
-    params = MDPParams(max_steps=prof.get("max_steps", 1000))
+    params = MDPParams(max_steps=prof.max_steps)
     task = make_task(args.map)
-    config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof, "n_envs": n_envs,
-              "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.get("hyper", {}),
+    config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
+              "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.hyper,
               "mdp": asdict(params), "task": task.name}
-    _atomic_json(run / "config.json", config)
-    _atomic_json(run / "versions.json", versions())
+    write_json(run / "config.json", config)
+    write_json(run / "versions.json", versions())
 
     set_random_seed(args.seed)
     from stable_baselines3.common.vec_env import VecMonitor
@@ -289,17 +221,16 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     else:
         for stale in ("episodes.csv", "eval.csv"):
             (run / stale).unlink(missing_ok=True)
-        model = make_agent(args.algo, env, spec.get("hyper"), seed=args.seed, device=args.device)
+        model = make_agent(args.algo, env, spec.hyper, seed=args.seed, device=args.device)
     model.set_logger(configure(str(run / "tb"), ["tensorboard", "csv"]))
 
     EpisodeLog, Periodic = _callbacks()
     episodes = EpisodeLog(run / "episodes.csv", state.get("episodes", 0), max_episodes)
 
     def evaluate(m):
-        return evaluate_on_routes(m, task, params, episodes_per_route=prof.get("eval_episodes_per_route", 1),
-                                  recurrent=args.algo in RECURRENT)
+        return evaluate_on_routes(m, task, params, episodes_per_route=prof.eval_episodes_per_route)
 
-    periodic = Periodic(prof["eval_every"], prof["checkpoint_every"], run, evaluate, episodes, state)
+    periodic = Periodic(prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state)
     budget = (total - model.num_timesteps) if total else 10**12
     t0 = time.perf_counter()
     if budget > 0 and (max_episodes is None or episodes.n_episodes < max_episodes):
@@ -309,7 +240,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     if state.get("last_eval") != model.num_timesteps:  # the last periodic evaluation may already be this one
         periodic._eval()
     _save_atomic(model, run / "model.zip")
-    _atomic_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
+    write_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
                                         "wall_s_this_session": time.perf_counter() - t0,
                                         "best_success": state.get("best_success")})
     env.close()
@@ -323,7 +254,7 @@ POLICY_FILE = "policy.zip"
 def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretrained_root=None) -> Path:
     """The run directory of ``args``: installed from ``pretrained/`` when ``use_pretrained`` and a pretrained
     policy of this (profile, algo, seed) exists, else trained (resuming an interrupted run)."""
-    from . import pretrained
+    from vinepaper.experiments import pretrained
 
     if use_pretrained and pretrained.available(args.profile, args.algo, args.seed, pretrained_root):
         return pretrained.install(pretrained.pretrained_dir(args.profile, args.algo, args.seed, pretrained_root),
@@ -337,7 +268,7 @@ def export_policy(run: Path, which: str = "best") -> Path:
 
     This small file is what evaluation reads and what ``pretrained/`` keeps.
     """
-    from .agents import save_policy
+    from vinepaper.agents import save_policy
 
     run = Path(run)
     config = json.loads((run / "config.json").read_text())
@@ -349,9 +280,7 @@ def export_policy(run: Path, which: str = "best") -> Path:
         raise FileNotFoundError(f"{run} has no {src.name}: has the run finished? (vinepaper train resumes it)")
     model = load_agent(algo, src, device="cpu")
     dst = run / POLICY_FILE
-    tmp = dst.with_name(f".{dst.name}.partial.zip")
-    save_policy(model, tmp)
-    os.replace(tmp, dst)
+    atomic_write(dst, lambda tmp: save_policy(model, tmp))
     return dst
 
 
@@ -366,10 +295,11 @@ def _keep_rows(path: Path, keep) -> None:
         return
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        csv.writer(fh).writerows(rows[:1] + [r for k, r in enumerate(rows[1:]) if keep(k, r)])
-    os.replace(tmp, path)
+    def write(tmp):
+        with open(tmp, "w", newline="") as fh:
+            csv.writer(fh).writerows(rows[:1] + [r for k, r in enumerate(rows[1:]) if keep(k, r)])
+
+    atomic_write(path, write)
 
 
 def _truncate_episode_log(path: Path, n_episodes: int) -> None:
@@ -380,10 +310,3 @@ def _truncate_episode_log(path: Path, n_episodes: int) -> None:
 def _truncate_eval_log(path: Path, timesteps: int) -> None:
     """Keep the evaluations made up to the checkpoint."""
     _keep_rows(path, lambda k, row: int(row[0]) <= timesteps)
-
-
-def read_episodes(run: Path):
-    """The episode log of a run as a DataFrame."""
-    import pandas as pd
-
-    return pd.read_csv(Path(run) / "episodes.csv")

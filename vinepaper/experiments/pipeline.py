@@ -18,7 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import paths
+from vinepaper import paths
+from vinepaper.io import atomic_write
 
 NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results")
 SNAKEFILE = paths.ROOT / "workflow" / "Snakefile"
@@ -33,7 +34,7 @@ def notebook_parameters(path: Path) -> dict:
 
 def resolve_map(prefer: str = "auto", *, download: bool = True, log=print) -> str:
     """``"aerial"`` when the aerial map is (or can be made) available, else ``"synthetic"``, saying why."""
-    from .terrain import AerialMapUnavailable, MapError, fetch_aerial_map
+    from vinepaper.sim.terrain import AerialMapUnavailable, MapError, fetch_aerial_map
 
     if prefer == "synthetic":
         return "synthetic"
@@ -67,12 +68,11 @@ def execute(src, dst, parameters: dict | None = None, *, log=print) -> Path:
     if unknown:
         raise ValueError(f"{src.name} has no parameter(s) {', '.join(unknown)}; it declares {', '.join(declared)}")
     dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_name(f".{dst.stem}.partial.ipynb")
     log(f"{src.stem} {parameters or {}}")
     t0 = time.perf_counter()
-    pm.execute_notebook(str(src), str(tmp), parameters=parameters or {}, cwd=str(src.parent),
-                        progress_bar=False, kernel_name="python3")
-    os.replace(tmp, dst)
+    atomic_write(dst, lambda tmp: pm.execute_notebook(str(src), str(tmp), parameters=parameters or {},
+                                                      cwd=str(src.parent), progress_bar=False,
+                                                      kernel_name="python3"))
     log(f"    done in {time.perf_counter() - t0:.1f} s -> {dst}")
     return dst
 
@@ -131,8 +131,8 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
 
 
 def main(argv=None) -> int:
-    """``python -m vinepaper.pipeline run SRC DST -p name value ...``: what each Snakemake step calls."""
-    parser = argparse.ArgumentParser(prog="python -m vinepaper.pipeline")
+    """``python -m vinepaper.experiments.pipeline run SRC DST -p name value ...``: what each Snakemake step calls."""
+    parser = argparse.ArgumentParser(prog="python -m vinepaper.experiments.pipeline")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="execute one notebook with papermill")
     run.add_argument("src")

@@ -1,7 +1,7 @@
-"""Compiled (numba) kernels behind :func:`vinepaper.robot.step` and :func:`vinepaper.mdp.transition`.
+"""Compiled (numba) kernels behind :func:`vinepaper.sim.robot.step` and :func:`vinepaper.sim.mdp.transition`.
 
 These loops over robots are the one implementation of the dynamics, observation, reward and episode end; the
-public functions in :mod:`vinepaper.robot` and :mod:`vinepaper.mdp` validate inputs, allocate outputs and call
+public functions in :mod:`vinepaper.sim.robot` and :mod:`vinepaper.sim.mdp` validate inputs, allocate outputs and call
 them. Compiled code keeps one robot's step at a few microseconds (numpy's per-call overhead would cost ~100)
 and 1024 robots well past a million steps per second. ``cache=True`` stores the machine code under
 ``__pycache__`` so only the first process compiles.
@@ -14,15 +14,44 @@ import math
 import numpy as np
 from numba import njit
 
-# robot parameter vector layout (vinepaper.robot.RobotParams)
-M, JZ, YOFF, RS, MU, ETA, BV, BW, G, KS, CS, ZEQ, ZCMD, KP, KD, VMAX, WEPS = range(17)
-# MDP parameter vector layout (vinepaper.mdp.MDPParams and RewardParams)
-(DT, LIM, MAXSTEPS, STEPFAIL, TRAP_AFTER, TRAP_WIN, TRAP_DIST, NCOLL, VNORM, WNORM, RES,
- GOALR, FAILP, GOALRAD, PROGW, PROGGATE, HEADB, HEADW, SPEEDW, VSAFE, DRATIO) = range(21)
+from vinepaper.sim.layout import (
+    COLLISION,
+    ENTRAPMENT,
+    GOAL,
+    HITBOX,
+    NON_FINITE,
+    NONE,
+    OBS_KIN,
+    OFF_MAP,
+    STEP_LIMIT,
+    WINDOW,
+    WINDOW_CENTER,
+)
 
-# episode-end reasons, as vinepaper.mdp.REASONS
-NONE, GOAL, COLLISION, OFF_MAP, ENTRAPMENT, STEP_LIMIT, NON_FINITE = range(7)
+#: The parameter vectors' layouts, declared once: (index name in the kernels, attribute of the parameters).
+#: :func:`robot_vector` and :func:`mdp_vector` pack by these; the kernels read ``p[M]``, ``q[DT]``, ...
+ROBOT_LAYOUT = (("M", "m"), ("JZ", "J_z"), ("YOFF", "y_offset"), ("RS", "r_s"), ("MU", "mu"), ("ETA", "eta_drive"),
+                ("BV", "b_v"), ("BW", "b_omega"), ("G", "g"), ("KS", "k_s"), ("CS", "c_s"), ("ZEQ", "z_eq"),
+                ("ZCMD", "z_cmd"), ("KP", "k_p"), ("KD", "k_d"), ("VMAX", "v_max"), ("WEPS", "omega_eps"))
+MDP_LAYOUT = (("DT", "dt"), ("LIM", "action_limit"), ("MAXSTEPS", "max_steps"), ("STEPFAIL", "step_limit_is_failure"),
+              ("TRAP_AFTER", "entrapment_after"), ("TRAP_WIN", "entrapment_window"),
+              ("TRAP_DIST", "entrapment_distance"), ("NCOLL", "collision_cells"), ("VNORM", "v_norm"),
+              ("WNORM", "omega_norm"), ("RES", "resolution"), ("GOALR", "reward.goal_reward"),
+              ("FAILP", "reward.failure_penalty"), ("GOALRAD", "reward.goal_radius"),
+              ("PROGW", "reward.progress_weight"), ("PROGGATE", "reward.progress_gate"),
+              ("HEADB", "reward.heading_bias"), ("HEADW", "reward.heading_weight"),
+              ("SPEEDW", "reward.speed_weight"), ("VSAFE", "reward.v_safe_max"), ("DRATIO", None))
+# numba reads these module globals as compile-time constants
+M, JZ, YOFF, RS, MU, ETA, BV, BW, G, KS, CS, ZEQ, ZCMD, KP, KD, VMAX, WEPS = range(len(ROBOT_LAYOUT))
+(DT, LIM, MAXSTEPS, STEPFAIL, TRAP_AFTER, TRAP_WIN, TRAP_DIST, NCOLL, VNORM, WNORM, RES,
+ GOALR, FAILP, GOALRAD, PROGW, PROGGATE, HEADB, HEADW, SPEEDW, VSAFE, DRATIO) = range(len(MDP_LAYOUT))
+assert all(globals()[k] == i for i, (k, _) in enumerate(ROBOT_LAYOUT))
+assert all(globals()[k] == i for i, (k, _) in enumerate(MDP_LAYOUT))
+
 TWO_PI = 2.0 * math.pi
+HB_LO = WINDOW_CENTER - HITBOX // 2  # first window row/column of the hitbox
+HB_HI = HB_LO + HITBOX
+HB_CELLS = float(HITBOX * HITBOX)
 
 
 @njit(cache=True, inline="always")
@@ -82,20 +111,40 @@ def _fill_window(obs, i, stack, shapes, pad, m, row, col):
     5 x 5 hitbox and whether the cell is on the map."""
     h = shapes[m, 0]
     w = shapes[m, 1]
-    r = min(max(row, -10), h + 10) - 10 + pad
-    c = min(max(col, -10), w + 10) - 10 + pad
+    r = min(max(row, -WINDOW_CENTER), h + WINDOW_CENTER) - WINDOW_CENTER + pad
+    c = min(max(col, -WINDOW_CENTER), w + WINDOW_CENTER) - WINDOW_CENTER + pad
     hit_sum = 0.0
     n_ones = 0
-    for a in range(20):
-        for b in range(20):
+    for a in range(WINDOW):
+        for b in range(WINDOW):
             val = stack[m, r + a, c + b]
-            obs[i, 7 + a * 20 + b] = val
-            if 8 <= a < 13 and 8 <= b < 13:
+            obs[i, OBS_KIN + a * WINDOW + b] = val
+            if HB_LO <= a < HB_HI and HB_LO <= b < HB_HI:
                 hit_sum += val
                 if val >= 1.0:
                     n_ones += 1
     on_map = 0 <= row < h and 0 <= col < w
     return hit_sum, n_ones, on_map
+
+
+@njit(cache=True, inline="always")
+def _goal_geometry(x, y, th, gx, gy):
+    """Distance and wrapped heading error from (x, y, th) to the goal."""
+    dx = gx - x
+    dy = gy - y
+    return math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - th)
+
+
+@njit(cache=True, inline="always")
+def _fill_kinematics(obs, i, th, e, d, d0, v, w, q):
+    """Write the kinematic/navigation part (eq. 5) into obs[i, :7]: the one place the observation is laid out."""
+    obs[i, 0] = math.sin(th)
+    obs[i, 1] = math.cos(th)
+    obs[i, 2] = math.sin(e)
+    obs[i, 3] = math.cos(e)
+    obs[i, 4] = min(d / max(d0, 1e-9), q[DRATIO])
+    obs[i, 5] = v / q[VNORM]
+    obs[i, 6] = w / q[WNORM]
 
 
 @njit(cache=True)
@@ -106,17 +155,8 @@ def observe(robot, goal, d0, map_id, stack, shapes, pad, q, obs):
         row = int(math.floor(x / q[RES] + 0.5))
         col = int(math.floor(y / q[RES] + 0.5))
         _fill_window(obs, i, stack, shapes, pad, map_id[i], row, col)
-        dx = goal[i, 0] - x
-        dy = goal[i, 1] - y
-        d = math.hypot(dx, dy)
-        e = _wrap(math.atan2(dy, dx) - th)
-        obs[i, 0] = math.sin(th)
-        obs[i, 1] = math.cos(th)
-        obs[i, 2] = math.sin(e)
-        obs[i, 3] = math.cos(e)
-        obs[i, 4] = min(d / max(d0[i], 1e-9), q[DRATIO])
-        obs[i, 5] = robot[i, 3] / q[VNORM]
-        obs[i, 6] = robot[i, 4] / q[WNORM]
+        d, e = _goal_geometry(x, y, th, goal[i, 0], goal[i, 1])
+        _fill_kinematics(obs, i, th, e, d, d0[i], robot[i, 3], robot[i, 4], q)
 
 
 @njit(cache=True)
@@ -152,12 +192,9 @@ def transition(robot, action, goal, d0, d_prev, t, history, map_id, stack, shape
         row = int(math.floor(x / q[RES] + 0.5))
         col = int(math.floor(y / q[RES] + 0.5))
         hit_sum, n_ones, on_map = _fill_window(obs, i, stack, shapes, pad, map_id[i], row, col)
-        t_diff = hit_sum / 25.0
+        t_diff = hit_sum / HB_CELLS
 
-        dx = goal[i, 0] - x
-        dy = goal[i, 1] - y
-        d = math.hypot(dx, dy)
-        e = _wrap(math.atan2(dy, dx) - th)
+        d, e = _goal_geometry(x, y, th, goal[i, 0], goal[i, 1])
         r_progress = q[PROGW] * (d_prev[i] - d) if v < q[PROGGATE] else 0.0
         e_h = e / math.pi
         r_heading = q[HEADB] - q[HEADW] * e_h * e_h
@@ -198,30 +235,22 @@ def transition(robot, action, goal, d0, d_prev, t, history, map_id, stack, shape
         terms[i, 4] = t_diff
         terms[i, 5] = v_safe
         terms[i, 6] = d
+        _fill_kinematics(obs, i, th, e, d, d0[i], v, new_robot[i, 4], q)
 
-        obs[i, 0] = math.sin(th)
-        obs[i, 1] = math.cos(th)
-        obs[i, 2] = math.sin(e)
-        obs[i, 3] = math.cos(e)
-        obs[i, 4] = min(d / max(d0[i], 1e-9), q[DRATIO])
-        obs[i, 5] = v / q[VNORM]
-        obs[i, 6] = new_robot[i, 4] / q[WNORM]
+
+def _get(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def robot_vector(params) -> np.ndarray:
-    """Pack :class:`~vinepaper.robot.RobotParams` in the kernels' layout."""
-    names = ("m", "J_z", "y_offset", "r_s", "mu", "eta_drive", "b_v", "b_omega", "g", "k_s", "c_s", "z_eq",
-             "z_cmd", "k_p", "k_d", "v_max", "omega_eps")
-    return np.array([getattr(params, n) for n in names], dtype=np.float64)
+    """Pack :class:`~vinepaper.sim.robot.RobotParams` in the kernels' layout (:data:`ROBOT_LAYOUT`)."""
+    return np.array([float(_get(params, name)) for _, name in ROBOT_LAYOUT], dtype=np.float64)
 
 
 def mdp_vector(params, distance_ratio_max: float) -> np.ndarray:
-    """Pack :class:`~vinepaper.mdp.MDPParams` (with its RewardParams) in the kernels' layout."""
-    rp = params.reward
-    return np.array([
-        params.dt, params.action_limit, params.max_steps, float(params.step_limit_is_failure),
-        params.entrapment_after, params.entrapment_window, params.entrapment_distance, params.collision_cells,
-        params.v_norm, params.omega_norm, params.resolution,
-        rp.goal_reward, rp.failure_penalty, rp.goal_radius, rp.progress_weight, rp.progress_gate,
-        rp.heading_bias, rp.heading_weight, rp.speed_weight, rp.v_safe_max, distance_ratio_max,
-    ], dtype=np.float64)
+    """Pack :class:`~vinepaper.sim.mdp.MDPParams` (with its RewardParams) in the kernels' layout
+    (:data:`MDP_LAYOUT`); the last slot is the cap of the observed distance ratio."""
+    return np.array([float(_get(params, name)) if name else float(distance_ratio_max) for _, name in MDP_LAYOUT],
+                    dtype=np.float64)

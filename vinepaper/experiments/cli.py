@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     pub.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
-    from .training import TrainArgs
+    from vinepaper.experiments.training import TrainArgs
 
     for name, default in TrainArgs().__dict__.items():
         flag = "--" + name.replace("_", "-")
@@ -53,15 +53,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "train":
-        from .training import train
+        from vinepaper.experiments.training import train
 
         fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
         print(f"run directory: {train(TrainArgs(**fields))}")
         return 0
 
     if args.command == "publish":
-        from . import paths
-        from .pretrained import pretrained_dir, publish
+        from vinepaper import paths
+        from vinepaper.experiments.pretrained import pretrained_dir, publish
 
         root = Path(args.runs_dir or paths.RUNS) / args.profile
         done = sorted(p.parent for p in root.glob("*-seed*/policy.zip"))
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "results":
-        from .pipeline import resolve_map, run_pipeline
+        from vinepaper.experiments.pipeline import resolve_map, run_pipeline
 
         t0 = time.perf_counter()
         resolved = resolve_map(args.map, download=not args.no_download)

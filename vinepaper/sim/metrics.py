@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .terrain import RESOLUTION, world_to_cell
+from vinepaper.sim.layout import COLLISION_CELLS, HITBOX, RESOLUTION
+from vinepaper.sim.terrain import world_to_cell
 
 
 def path_length(points) -> float:
@@ -29,7 +30,7 @@ def path_length(points) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
-def impassability_series(grid, points, *, window: int = 5, threshold: float | None = None,
+def impassability_series(grid, points, *, window: int = HITBOX, threshold: float | None = None,
                          resolution: float = RESOLUTION) -> np.ndarray:
     """Impassability [%] at each point of an ``(n, 2)`` trajectory in metres.
 
@@ -54,7 +55,7 @@ def impassability_series(grid, points, *, window: int = 5, threshold: float | No
     return 100.0 * vals.mean(axis=(1, 2))
 
 
-def collision_series(grid, points, *, cells: int = 5, resolution: float = RESOLUTION) -> np.ndarray:
+def collision_series(grid, points, *, cells: int = COLLISION_CELLS, resolution: float = RESOLUTION) -> np.ndarray:
     """Whether each point is in collision: at least ``cells`` of its 5 x 5 hitbox cells at 1.0 (the MDP's rule)."""
     share = impassability_series(grid, points, window=5, threshold=1.0, resolution=resolution)
     return np.rint(share * 25 / 100).astype(np.int64) >= cells
@@ -74,7 +75,7 @@ class RouteMetrics:
         return dict(self.__dict__)
 
 
-def route_metrics(grid, points, *, window: int = 5, threshold: float | None = None,
+def route_metrics(grid, points, *, window: int = HITBOX, threshold: float | None = None,
                   resolution: float = RESOLUTION) -> RouteMetrics:
     """Path length, average and maximum impassability, step count and collision steps of an ``(n, 2)``
     trajectory in metres."""

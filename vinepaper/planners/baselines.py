@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import metrics, tracking
-from .planners import PlanningError, PlanResult, get_planner, plan_route
-from .scenarios import TestScenario
+from vinepaper.planners import PlanningError, PlanResult, get_planner, plan_route, tracking
+from vinepaper.sim import metrics
+from vinepaper.sim.scenarios import Scenario
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,7 @@ class BaselineRun:
         return out
 
 
-def run_baselines(scenario: TestScenario, planners=("weighted_astar", "astar", "chomp", "stomp", "straight_line"),
+def run_baselines(scenario: Scenario, planners=("weighted_astar", "astar", "chomp", "stomp", "straight_line"),
                   *, execute=("weighted_astar", "chomp", "stomp"), planner_kwargs: dict | None = None,
                   tracker: tracking.TrackerParams | None = None, seed: int = 0) -> list[BaselineRun]:
     """Plan the scenario's waypoint route with each planner, measure it, and drive the ``execute`` ones.
@@ -46,7 +46,7 @@ def run_baselines(scenario: TestScenario, planners=("weighted_astar", "astar", "
     their length; executed metrics use the robot's states, one per control step, as the learned agents' do.
     Execution starts at the first waypoint, at rest, heading pi/2 (the paper's test protocol).
     """
-    from .planners import warmup
+    from vinepaper.planners import warmup
 
     warmup()
     grid = scenario.map.grid

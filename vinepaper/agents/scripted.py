@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from vinepaper.sim.layout import ACTION_DIM, ACTION_LIMIT
 
-def random_policy(rng: np.random.Generator, limit: float = 10.0):
+
+def random_policy(rng: np.random.Generator, limit: float = ACTION_LIMIT):
     """A policy drawing torques uniformly in ``[-limit, limit]^4``."""
 
     def act(obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)
-        return rng.uniform(-limit, limit, (len(obs), 4))
+        return rng.uniform(-limit, limit, (len(obs), ACTION_DIM))
 
     return act
 
@@ -29,8 +31,8 @@ def heading_controller(obs: np.ndarray, *, k_turn: float = 6.0, forward: float =
     obs = np.asarray(obs, dtype=np.float64)
     e = np.arctan2(obs[..., 2], obs[..., 3])
     v = obs[..., 5] * 5.0
-    push = np.clip(forward + k_speed * (v_target * np.cos(e).clip(0, 1) - v), -10, 10)
-    turn = np.clip(k_turn * e - k_omega * obs[..., 6] * 5.0, -10, 10)
+    push = np.clip(forward + k_speed * (v_target * np.cos(e).clip(0, 1) - v), -ACTION_LIMIT, ACTION_LIMIT)
+    turn = np.clip(k_turn * e - k_omega * obs[..., 6] * 5.0, -ACTION_LIMIT, ACTION_LIMIT)
     left, right = push - turn, push + turn
     return np.stack([left, right, left, right], axis=-1)
 
@@ -52,4 +54,4 @@ class ScriptedAgent:
         if episode_start is not None:
             self.resets += int(np.sum(episode_start))
         obs = np.atleast_2d(observation)
-        return np.asarray(self.act(obs), dtype=np.float64).reshape(len(obs), 4), state
+        return np.asarray(self.act(obs), dtype=np.float64).reshape(len(obs), ACTION_DIM), state

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vinepaper.io import write_text
+
 
 def to_markdown(df, *, floatfmt: str = ".2f") -> str:
     """A GitHub-style Markdown table of a DataFrame (index dropped)."""
@@ -20,17 +22,11 @@ def to_markdown(df, *, floatfmt: str = ".2f") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    from .evaluation import atomic_write
-
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
-
-
 def save_table(df, name: str, figures_dir, *, note: str = "") -> tuple[Path, Path]:
     """Write ``df`` as ``figures_dir/name.csv`` and ``name.md`` (with ``note`` above the table)."""
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     csv, md = figures_dir / f"{name}.csv", figures_dir / f"{name}.md"
-    _atomic_write(csv, df.to_csv(index=False))
-    _atomic_write(md, (f"{note}\n\n" if note else "") + to_markdown(df))
+    write_text(csv, df.to_csv(index=False))
+    write_text(md, (f"{note}\n\n" if note else "") + to_markdown(df))
     return csv, md

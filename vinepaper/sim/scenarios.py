@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paths
-from .terrain import RESOLUTION, PassabilityMap, hitbox
+from vinepaper import paths
+from vinepaper.sim.layout import COLLISION_CELLS
+from vinepaper.sim.terrain import RESOLUTION, PassabilityMap, hitbox
 
 SCENARIO_FILE = paths.DATA / "scenarios.json"
-COLLISION_CELLS = 5  # hitbox cells at 1.0 that make a collision (facts.md)
 
 
 class ScenarioError(ValueError):
@@ -46,7 +46,7 @@ class Segment:
 
 
 @dataclass(frozen=True)
-class TestScenario:
+class Scenario:
     """A held-out scenario: a segment and the waypoints to visit in order.
 
     :param waypoints: ``(n, 2)`` 0-based (row, col) cells.
@@ -113,7 +113,7 @@ def training_segments(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) 
     return out
 
 
-def test_scenarios(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[TestScenario]:
+def held_out_scenarios(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[Scenario]:
     """The two held-out test scenarios cut from ``aerial``, validated."""
     out = []
     for name, entry in load_spec(path)["test_scenarios"].items():
@@ -121,9 +121,23 @@ def test_scenarios(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> 
         wps = _cells(entry["waypoints"], f"scenario {name} waypoints")
         for k, w in enumerate(wps):
             check_cell(seg_map.grid, w, f"scenario {name} waypoint {k}")
-        out.append(TestScenario(name, seg_map, np.asarray(entry["corners"]), wps,
+        out.append(Scenario(name, seg_map, np.asarray(entry["corners"]), wps,
                                 float(entry["straight_line_m"]), entry.get("choice", "")))
     return out
+
+
+def _connectivity(grid):
+    """``connected(a, b)``: whether a path of 8-connected cells below 1.0 joins cells ``a`` and ``b``, the
+    routes weighted A* can find (it blocks cells at 1.0 and moves to any of the 8 neighbours)."""
+    from scipy.ndimage import label
+
+    labels, _ = label(np.asarray(grid) < 1.0, structure=np.ones((3, 3), dtype=bool))
+
+    def connected(a, b) -> bool:
+        la, lb = labels[a[0], a[1]], labels[b[0], b[1]]
+        return bool(la and la == lb)
+
+    return connected
 
 
 def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_routes: int = 3,
@@ -133,7 +147,7 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
     Starts and goals are drawn (seeded) among cells whose whole hitbox is free of impassable cells, with the
     goal at least ``min_length_m`` away; used when the aerial map is not available and for extra training maps.
     """
-    from .terrain import synthetic_vineyard
+    from vinepaper.sim.terrain import synthetic_vineyard
 
     rng = np.random.default_rng(seed)
     out = []
@@ -146,16 +160,13 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
         free = np.argwhere(maximum_filter(grid, size=7, mode="constant", cval=1.0) < 0.6)
         if len(free) < 2:
             raise ScenarioError(f"synthetic segment {k}: no free cells for routes; change the seed")
-        from .planners import PlanningError, weighted_astar
-
+        connected = _connectivity(grid)
         routes = []
         for _ in range(200 * n_routes):
             a, b = free[rng.integers(len(free), size=2)]
             if np.hypot(*(a - b)) * seg_map.resolution < min_length_m:
                 continue
-            try:  # keep only routes that a path connects
-                weighted_astar(grid, a, b)
-            except PlanningError:
+            if not connected(a, b):  # keep only routes that a path connects
                 continue
             routes.append((a, b))
             if len(routes) == n_routes:
@@ -167,14 +178,13 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
     return out
 
 
-def synthetic_test_scenarios(seed: int = 0, shape=(121, 121), n_waypoints=(6, 10), leg_m: tuple = (3.0, 9.0)
-                             ) -> list[TestScenario]:
+def synthetic_held_out_scenarios(seed: int = 0, shape=(121, 121), n_waypoints=(6, 10), leg_m: tuple = (3.0, 9.0)
+                             ) -> list[Scenario]:
     """Two held-out scenarios on synthetic vineyards (for running without the aerial map): waypoint chains
     on free cells, each leg ``leg_m`` metres long and connected by weighted A*."""
     from scipy.ndimage import maximum_filter
 
-    from .planners import PlanningError, weighted_astar
-    from .terrain import synthetic_vineyard
+    from vinepaper.sim.terrain import synthetic_vineyard
 
     rng = np.random.default_rng(10_000 + seed)
     out = []
@@ -182,6 +192,7 @@ def synthetic_test_scenarios(seed: int = 0, shape=(121, 121), n_waypoints=(6, 10
         seg_map = synthetic_vineyard(shape, seed=int(rng.integers(2**31)), angle_deg=90.0 * k)
         grid = seg_map.grid
         free = np.argwhere(maximum_filter(grid, size=7, mode="constant", cval=1.0) < 0.6)
+        connected = _connectivity(grid)
         wps = [free[rng.integers(len(free))]]
         for _ in range(5000):
             if len(wps) == n:
@@ -190,15 +201,13 @@ def synthetic_test_scenarios(seed: int = 0, shape=(121, 121), n_waypoints=(6, 10
             dist = np.hypot(*(cand - wps[-1])) * seg_map.resolution
             if not (leg_m[0] <= dist <= leg_m[1]):
                 continue
-            try:
-                weighted_astar(grid, wps[-1], cand)
-            except PlanningError:
+            if not connected(wps[-1], cand):
                 continue
             wps.append(cand)
         if len(wps) < n:
-            raise ScenarioError(f"synthetic test scenario {k + 1}: could not place {n} waypoints; change the seed")
+            raise ScenarioError(f"synthetic held-out scenario {k + 1}: could not place {n} waypoints; change the seed")
         wps = np.asarray(wps, dtype=np.int64)
         straight = float(np.hypot(*np.diff(wps, axis=0).T).sum() * seg_map.resolution)
-        out.append(TestScenario(str(k + 1), seg_map, None, wps, round(straight, 2),
+        out.append(Scenario(str(k + 1), seg_map, None, wps, round(straight, 2),
                                 "synthetic stand-in for the paper's test scenario"))
     return out

@@ -1,8 +1,9 @@
 """From all runs of a profile to the paper's Table 1, its figures' data and the score matrix (notebook 06).
 
 Everything here is a function of files the pipeline wrote: each run's ``evaluation.json`` and traces
-(:mod:`vinepaper.evaluation`), its ``episodes.csv`` (:mod:`vinepaper.training`), and the baselines table of
-notebook 03. Plots live in :mod:`vinepaper.plotting`.
+(:mod:`vinepaper.sim.trace`), its ``episodes.csv`` and ``eval.csv`` (written by training), and the baselines
+table of notebook 03. It never imports the training or evaluation code. Plots live in
+:mod:`vinepaper.analysis.plotting`.
 """
 
 from __future__ import annotations
@@ -11,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import stats
-from .evaluation import load_results
-from .paper import TABLE1
-from .robot import TORQUE_FIELDS
+from vinepaper.analysis import stats
+from vinepaper.analysis.paper import TABLE1
+from vinepaper.io import atomic_write
+from vinepaper.sim.robot import TORQUE_FIELDS
+from vinepaper.sim.trace import load_results
 
 AGENTS = ("sac", "td3", "ppo")  # the paper's order
 METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impass. (%)",
@@ -23,6 +25,13 @@ METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impa
 
 def run_name(algo: str, seed: int) -> str:
     return f"{algo}-seed{seed}"
+
+
+def read_episodes(run):
+    """The episode log of a run (``episodes.csv``: one row per finished training episode) as a DataFrame."""
+    import pandas as pd
+
+    return pd.read_csv(Path(run) / "episodes.csv")
 
 
 def seed_sets(algos, seeds) -> dict[str, list[int]]:
@@ -172,8 +181,6 @@ def training_curves(runs_root, algos, seeds, *, budgets: dict | None = None, n_b
     """
     import pandas as pd
 
-    from .training import read_episodes
-
     logs = {(a, s): read_episodes(Path(runs_root) / run_name(a, s)) for a, s in _pairs(algos, seeds)}
     # never more bins than the shortest run has episodes (else a curve is mostly empty bins)
     n_bins = max(1, min([n_bins, *(len(ep) for ep in logs.values())]))
@@ -255,7 +262,7 @@ def torque_summary(traces: dict, limit: float | None = None):
     """
     import pandas as pd
 
-    from .mdp import MDPParams
+    from vinepaper.sim.mdp import MDPParams
 
     limit = MDPParams().action_limit if limit is None else limit
 
@@ -275,8 +282,6 @@ def torque_summary(traces: dict, limit: float | None = None):
 
 def save_scores(path, df) -> Path:
     """The full per-seed score matrix (every metric of every run on every scenario) as CSV, atomically."""
-    from .evaluation import atomic_write
-
     path = Path(path)
     cols = ["algo", "seed", "scenario", "success", *stats.METRICS, "n_steps", "collision_steps"]
     table = df[[c for c in cols if c in df]].sort_values(["algo", "seed", "scenario"])

@@ -1,4 +1,4 @@
-"""Gymnasium and Stable-Baselines3 shells over the pure MDP functions of :mod:`vinepaper.mdp`.
+"""Gymnasium and Stable-Baselines3 shells over the pure MDP functions of :mod:`vinepaper.sim.mdp`.
 
 * :class:`VineyardNavEnv` — one robot, registered as ``vinepaper/VineyardNav-v0``.
 * :class:`VineyardVecEnv` — N robots stepped by one numpy call, an SB3 ``VecEnv`` with SB3's auto-reset;
@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -16,11 +15,9 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from . import mdp, paths
-from .mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
-from .terrain import PassabilityMap, load_aerial_map
-
-MAP_CHOICES = ("auto", "aerial", "synthetic")
+from vinepaper.sim import mdp
+from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
+from vinepaper.sim.terrain import MAP_CHOICES, PassabilityMap, load_aerial_map, resolve_map
 
 
 def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Task:
@@ -32,26 +29,15 @@ def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Ta
         ready :class:`Task`.
     :param seed: seed of the synthetic segments.
     """
-    from .scenarios import synthetic_segments, training_segments
+    from vinepaper.sim.scenarios import synthetic_segments, training_segments
 
     if isinstance(map, Task):
         return map
     if isinstance(map, PassabilityMap):
         return Task(f"paper-training({map.source})", tuple(training_segments(map)))
-    if map not in MAP_CHOICES:
+    if not isinstance(map, str) or map not in MAP_CHOICES:
         raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a Task")
-    if map == "auto":
-        local = paths.aerial_map_path()
-        if local is not None and local.exists():
-            map = "aerial"
-        else:
-            warnings.warn(
-                "aerial map not found (set $VINEPAPER_AERIAL_MAP or run vinepaper.terrain.fetch_aerial_map()); "
-                "using a synthetic vineyard",
-                stacklevel=2,
-            )
-            map = "synthetic"
-    if map == "aerial":
+    if resolve_map(map) == "aerial":
         return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
 
@@ -93,7 +79,7 @@ class VineyardNavEnv(gym.Env):
 
     ## Description
     The robot must reach a goal on a segment of a vineyard passability map by commanding its four track
-    torques (paper Sec. 3.2). Dynamics: :mod:`vinepaper.robot` (eqs. 1-3, arc integration, dt = 0.05 s).
+    torques (paper Sec. 3.2). Dynamics: :mod:`vinepaper.sim.robot` (eqs. 1-3, arc integration, dt = 0.05 s).
 
     ## Action Space
     ``Box(-10, 10, (4,), float32)``
@@ -129,7 +115,7 @@ class VineyardNavEnv(gym.Env):
     ## Arguments
     ``gym.make("vinepaper/VineyardNav-v0", map="auto", render_mode=None, params=None, **mdp_overrides)``;
     ``map`` is ``"auto"``, ``"aerial"``, ``"synthetic"``, a :class:`PassabilityMap` or a :class:`Task`;
-    ``mdp_overrides`` are fields of :class:`vinepaper.mdp.MDPParams` (unknown names are rejected).
+    ``mdp_overrides`` are fields of :class:`vinepaper.sim.mdp.MDPParams` (unknown names are rejected).
 
     ## Version History
     * v0: the paper's MDP.
@@ -139,7 +125,7 @@ class VineyardNavEnv(gym.Env):
 
     def __init__(self, map: str | PassabilityMap | Task = "auto", *, render_mode: str | None = None,
                  params: MDPParams | dict | None = None, task_seed: int = 0, **overrides) -> None:
-        from .config import from_dict
+        from vinepaper.config import from_dict
 
         base = from_dict(MDPParams, params) if not isinstance(params, MDPParams) else params
         if overrides:
@@ -181,7 +167,7 @@ class VineyardNavEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.state is None:
             return None
-        from .plotting import render_frame
+        from vinepaper.sim.render import render_frame
 
         s = self.state
         return render_frame(self.task.segments[int(s.map_id[0])].map.grid, s.robot[0], s.goal[0])
@@ -208,7 +194,7 @@ class VineyardVecEnv(VecEnv):
     def __init__(self, num_envs: int, map: str | PassabilityMap | Task = "auto", *,
                  params: MDPParams | dict | None = None, seed: int | None = None, task_seed: int = 0,
                  render_mode: str | None = None) -> None:
-        from .config import from_dict
+        from vinepaper.config import from_dict
 
         self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
         self.task = make_task(map, seed=task_seed)
@@ -290,39 +276,8 @@ class VineyardVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self):
-        from .plotting import render_frame
+        from vinepaper.sim.render import render_frame
 
         s = self.state
         return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
                 for i in range(self.num_envs)]
-
-
-
-class World:
-    """What a notebook runs on, resolved once: the full map (if aerial), the training task, the test scenarios,
-    and a note saying which map it is (stamped on every figure).
-
-    :param map: ``"auto"`` (aerial if a local copy exists, else synthetic), ``"aerial"`` or ``"synthetic"``.
-    :param seed: seed of the synthetic segments.
-    """
-
-    def __init__(self, map: str = "auto", seed: int = 0) -> None:
-        from .scenarios import synthetic_test_scenarios, test_scenarios
-
-        if map not in MAP_CHOICES:
-            raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}")
-        local = paths.aerial_map_path()
-        self.is_aerial = map == "aerial" or (map == "auto" and local is not None and local.exists())
-        if self.is_aerial:
-            self.full_map: PassabilityMap | None = load_aerial_map()
-            self.task = make_task(self.full_map)
-            self.tests = test_scenarios(self.full_map)
-            self.note = "map: the paper's aerial passability map (test crops chosen by vinepaper, see data/README.md)"
-        else:
-            self.full_map = None
-            self.task = make_task("synthetic", seed=seed)
-            self.tests = synthetic_test_scenarios(seed)
-            self.note = f"map: SYNTHETIC vineyard (seed {seed}), the aerial map was not available"
-
-    def __repr__(self) -> str:
-        return f"World({self.task.name}, {len(self.tests)} test scenarios)"

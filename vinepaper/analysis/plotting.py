@@ -1,82 +1,26 @@
-"""Plot and render helpers. Every plot function takes its data and ``ax=None`` and returns the Axes."""
+"""Plot helpers. Every plot function takes its data and ``ax=None`` and returns the Axes. (Frames of the robot on
+its map come from :mod:`vinepaper.sim.render`.)"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .terrain import RESOLUTION, WINDOW, WINDOW_CENTER
-
-
-def _disc(img: np.ndarray, cy: float, cx: float, radius: float, color) -> None:
-    """Paint a filled disc in place, touching only its bounding box."""
-    h, w = img.shape[:2]
-    y0, y1 = max(int(cy - radius) - 1, 0), min(int(cy + radius) + 2, h)
-    x0, x1 = max(int(cx - radius) - 1, 0), min(int(cx + radius) + 2, w)
-    if y0 >= y1 or x0 >= x1:
-        return
-    yy, xx = np.mgrid[y0:y1, x0:x1]
-    img[y0:y1, x0:x1][np.hypot(yy - cy, xx - cx) <= radius] = color
-
-
-def map_image(grid: np.ndarray, scale: int = 4) -> np.ndarray:
-    """The map as an RGB image ``(H*scale, W*scale, 3)`` uint8 (white = impassable)."""
-    g = (np.clip(np.asarray(grid), 0, 1) * 255).astype(np.uint8)
-    return np.repeat(np.repeat(np.stack([g, g, g], axis=-1), scale, axis=0), scale, axis=1)
-
-
-def render_frame(grid: np.ndarray, state: np.ndarray, goal: np.ndarray | None = None, *, scale: int = 4,
-                 resolution: float = RESOLUTION, background: np.ndarray | None = None) -> np.ndarray:
-    """An RGB frame ``(H*scale, W*scale, 3)`` uint8: the map (white = impassable), the local window (cyan
-    outline), the robot (red disc with a heading tick) and the goal (green disc).
-
-    :param background: :func:`map_image` of ``grid`` at ``scale``, to reuse across the frames of a rollout.
-    """
-    img = (map_image(grid, scale) if background is None else background).copy()
-    h, w = img.shape[:2]
-    px = lambda v: v / resolution * scale + scale / 2  # noqa: E731  world -> pixel centre
-
-    r0, c0 = state[0], state[1]
-    # local window outline
-    rc, cc = np.floor(r0 / resolution + 0.5), np.floor(c0 / resolution + 0.5)
-    top, left = int((rc - WINDOW_CENTER) * scale), int((cc - WINDOW_CENTER) * scale)
-    bottom, right = top + WINDOW * scale - 1, left + WINDOW * scale - 1
-    cyan = (0, 200, 255)
-    cl, cr = max(left, 0), min(right + 1, w)
-    rt, rb = max(top, 0), min(bottom + 1, h)
-    for y in (top, bottom):
-        if 0 <= y < h and cl < cr:
-            img[y, cl:cr] = cyan
-    for x in (left, right):
-        if 0 <= x < w and rt < rb:
-            img[rt:rb, x] = cyan
-    if goal is not None:
-        _disc(img, px(goal[0]), px(goal[1]), 1.5 * scale, (40, 200, 40))
-    ry, rx = px(r0), px(c0)
-    _disc(img, ry, rx, 2.5 * scale, (220, 30, 30))
-    th = state[2]
-    for s in np.linspace(0, 4.5 * scale, 4 * scale):
-        y, x = int(round(ry + s * np.cos(th))), int(round(rx + s * np.sin(th)))
-        if 0 <= y < h and 0 <= x < w:
-            img[max(y - 1, 0) : y + 1, max(x - 1, 0) : x + 1] = (255, 230, 0)
-    return img
+from vinepaper.io import atomic_write
+from vinepaper.sim.layout import ACTION_LIMIT
+from vinepaper.sim.render import map_image, render_frame
+from vinepaper.sim.terrain import RESOLUTION, WINDOW_CENTER
 
 
 # ------------------------------------------------------------------------------------------ figure files
 def save_figure(fig, name: str, figures_dir, *, note: str | None = None, dpi: int = 130):
     """Save ``fig`` as ``figures_dir/name.png`` atomically (write, then rename), stamping ``note`` (the map,
     profile, seeds behind it) in its lower-left corner. Returns the path."""
-    import os
     from pathlib import Path
 
-    figures_dir = Path(figures_dir)
-    figures_dir.mkdir(parents=True, exist_ok=True)
     if note:
         fig.text(0.005, -0.01, note, fontsize=6, color="0.35", ha="left", va="top")  # below the axes
-    path = figures_dir / f"{name}.png"
-    tmp = path.with_suffix(".png.tmp")
-    fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png")
-    os.replace(tmp, path)
-    return path
+    return atomic_write(Path(figures_dir) / f"{name}.png",
+                        lambda tmp: fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png"))
 
 
 def _ax(ax):
@@ -86,9 +30,9 @@ def _ax(ax):
 
 
 # ------------------------------------------------------------------------------------------- robot plots
-def plot_saturation(params=None, *, torque_max: float = 10.0, ax=None):
+def plot_saturation(params=None, *, torque_max: float = ACTION_LIMIT, ax=None):
     """Track force and forward acceleration (all four tracks equal) against motor torque (eqs. 1-3)."""
-    from .robot import RobotParams, track_forces
+    from vinepaper.sim.robot import RobotParams, track_forces
 
     params = params or RobotParams()
     ax = _ax(ax)
@@ -148,7 +92,7 @@ def plot_window(window: np.ndarray, *, ax=None, hitbox: bool = True):
     """A 20 x 20 local window with the robot's cell and the dashed 5 x 5 hitbox (Fig. 2b)."""
     from matplotlib.patches import Rectangle
 
-    from .terrain import HITBOX
+    from vinepaper.sim.terrain import HITBOX
 
     ax = _ax(ax)
     ax.imshow(window, cmap="gray", vmin=0, vmax=1, interpolation="nearest")
@@ -239,7 +183,7 @@ def plot_box_seeds(df, metric: str, *, order=None, ax=None, reference: dict | No
 def plot_training_curves(agg, *, ax=None, xlim=None, ylim=None):
     """Fig. 6: mean training return over seeds (line) and its range (band) against % of the episode budget.
 
-    :param agg: the second frame of :func:`vinepaper.results.training_curves`.
+    :param agg: the second frame of :func:`vinepaper.analysis.results.training_curves`.
     """
     ax = _ax(ax)
     for algo, sub in agg.groupby("algo", sort=False):
@@ -262,7 +206,6 @@ def animate(grid, states, goals, path, *, every: int = 4, fps: int = 20, scale: 
 
     :param states: ``(T + 1, 7)``; :param goals: ``(T + 1, 2)`` [m] the goal active at each state.
     """
-    import os
     from pathlib import Path
 
     from PIL import Image
@@ -275,15 +218,13 @@ def animate(grid, states, goals, path, *, every: int = 4, fps: int = 20, scale: 
     bg = map_image(grid, scale)
     frames = [Image.fromarray(render_frame(grid, states[i], goals[i], scale=scale, background=bg))
               .quantize(colors=64, method=Image.Quantize.FASTOCTREE) for i in idx]
-    tmp = path.with_name(f".{path.name}.partial.gif")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                                                         duration=int(1000 / fps), loop=0))
 
 
 def plot_eval_success(curves, *, ax=None):
     """Training-route success rate (deterministic evaluation) against environment steps, one line per seed,
-    coloured by agent. :param curves: :func:`vinepaper.results.eval_curves`."""
+    coloured by agent. :param curves: :func:`vinepaper.analysis.results.eval_curves`."""
     ax = _ax(ax)
     for (algo, seed), sub in curves.groupby(["algo", "seed"], sort=False):
         first = seed == curves[curves["algo"] == algo]["seed"].iloc[0]

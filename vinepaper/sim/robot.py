@@ -28,7 +28,7 @@ along the exact circular arc about the instantaneous centre of rotation, or alon
 vertical sub-model does not feed back into the planar motion.
 
 Everything is vectorised over the leading axes: one call steps any number of robots. The arithmetic runs in
-a compiled loop (:mod:`vinepaper._kernels`, numba) shared with the MDP, so there is one implementation.
+a compiled loop (:mod:`vinepaper.sim._kernels`, numba) shared with the MDP, so there is one implementation.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import _kernels
+from vinepaper.sim import _kernels
 
 #: Names of the seven state components, in order.
 STATE_FIELDS = ("x", "y", "theta", "v", "omega", "z", "z_dot")
@@ -51,7 +51,8 @@ DT = 0.05  # [s] control and integration step (Sec. 3.1)
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Physical constants of the tracked robot (SI units; values from the authors' model, facts.md)."""
+    """Physical constants of the tracked robot (SI units; values from the authors' model,
+    docs/model.md#robot-constants)."""
 
     m: float = 40.0  # [kg] mass (eqs. 2, 3)
     J_z: float = 3.0  # [kg m^2] yaw inertia (eq. 3)

@@ -1,6 +1,6 @@
 r"""The navigation MDP (paper Sec. 3.2) as batched pure functions of (state, action, params).
 
-One implementation: the gymnasium ``Env`` and the SB3 ``VecEnv`` in :mod:`vinepaper.env` are thin stateful
+One implementation: the gymnasium ``Env`` and the SB3 ``VecEnv`` in :mod:`vinepaper.sim.env` are thin stateful
 shells over :func:`reset_state`, :func:`observe` and :func:`transition`.
 
 Observation (eqs. 4-6), 407 float32 values::
@@ -33,22 +33,31 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import _kernels
-from . import robot as robot_model
-from .robot import RobotParams
-from .terrain import RESOLUTION, WINDOW, MapStack
+from vinepaper.sim import _kernels
+from vinepaper.sim import robot as robot_model
+from vinepaper.sim.layout import (  # noqa: F401  (re-exported: the MDP's names)
+    ACTION_DIM,
+    ACTION_LIMIT,
+    COLLISION,
+    COLLISION_CELLS,
+    ENTRAPMENT,
+    GOAL,
+    NON_FINITE,
+    NONE,
+    OBS_DIM,
+    OBS_KIN,
+    OFF_MAP,
+    REASONS,
+    RESOLUTION,
+    REWARD_TERMS,
+    STEP_LIMIT,
+    STEP_TERMS,
+)
+from vinepaper.sim.robot import RobotParams
+from vinepaper.sim.terrain import MapStack
 
 #: Cap of the observed goal-distance ratio d / d0 (reached only when d0 is tiny; keeps the space bounded).
 DISTANCE_RATIO_MAX = 1.0e4
-OBS_KIN = 7  # kinematic/navigation part of the observation (eq. 5)
-OBS_DIM = OBS_KIN + WINDOW * WINDOW  # 407 (eq. 6)
-ACTION_DIM = 4
-
-#: Episode-end reasons; index 0 means the episode goes on.
-REASONS = ("none", "goal", "collision", "off_map", "entrapment", "step_limit", "non_finite")
-NONE, GOAL, COLLISION, OFF_MAP, ENTRAPMENT, STEP_LIMIT, NON_FINITE = range(len(REASONS))
-#: Names of the reward terms reported in ``info`` (R = r_fin + r_progress + r_heading - r_speed).
-REWARD_TERMS = ("r_fin", "r_progress", "r_heading", "r_speed")
 
 
 @dataclass(frozen=True)
@@ -73,13 +82,13 @@ class MDPParams:
     reward: RewardParams = field(default_factory=RewardParams)
     robot: RobotParams = field(default_factory=RobotParams)
     dt: float = robot_model.DT  # [s] control step (Sec. 3.1)
-    action_limit: float = 10.0  # [N m] motor torque limit (eq. 7)
-    max_steps: int = 1000  # [steps] episode step limit (facts.md: the code uses 200-1000)
+    action_limit: float = ACTION_LIMIT  # [N m] motor torque limit (eq. 7)
+    max_steps: int = 1000  # [steps] episode step limit (docs/model.md#episode-end: the authors' runs use 200-1000)
     step_limit_is_failure: bool = True  # the paper: the step limit is a failure with -500
     entrapment_after: int = 100  # [steps] entrapment is checked from this step on
     entrapment_window: int = 50  # [steps] over which the net displacement is measured
     entrapment_distance: float = 0.2  # [m]
-    collision_cells: int = 5  # hitbox cells at 1.0 that count as a collision
+    collision_cells: int = COLLISION_CELLS  # hitbox cells at 1.0 that count as a collision
     v_norm: float = 5.0  # [m/s] observation scale of v (eq. 5)
     omega_norm: float = 5.0  # [rad/s] observation scale of omega (eq. 5)
     resolution: float = RESOLUTION  # [m] per map cell
@@ -217,7 +226,7 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     obs = np.empty((n, OBS_DIM), dtype=np.float32)
     reward = np.empty(n)
     reason = np.empty(n, dtype=np.int64)
-    terms = np.empty((n, 7))
+    terms = np.empty((n, len(STEP_TERMS)))
     p, q = _vectors(params)
     _kernels.transition(state.robot, action, state.goal, state.d0, state.d_prev, state.t, history, state.map_id,
                         maps.stack, maps.shapes, maps.PAD, p, q,
@@ -225,8 +234,8 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     truncated = reason == STEP_LIMIT if not params.step_limit_is_failure else np.zeros(n, dtype=bool)
     terminated = (reason != NONE) & ~truncated
     new = NavState(new_robot, state.map_id, state.goal, state.d0, distance, new_t, history)
-    names = ("r_fin", "r_progress", "r_heading", "r_speed", "t_diff", "v_safe", "distance")
-    return Transition(new, obs, reward, terminated, truncated, reason, {k: terms[:, c] for c, k in enumerate(names)})
+    return Transition(new, obs, reward, terminated, truncated, reason,
+                      {k: terms[:, c] for c, k in enumerate(STEP_TERMS)})
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -237,10 +246,10 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
 @dataclass(frozen=True, eq=False)
 class Task:
     """Segments and their routes; resets choose a segment uniformly, then one of its routes uniformly,
-    swap start and goal with probability 0.5 and draw the heading uniformly in [-pi, pi) (facts.md).
+    swap start and goal with probability 0.5 and draw the heading uniformly in [-pi, pi) (docs/model.md#reset).
 
     :param name: e.g. ``"paper-training"`` or ``"synthetic(seed=0)"``.
-    :param segments: :class:`vinepaper.scenarios.Segment` objects.
+    :param segments: :class:`vinepaper.sim.scenarios.Segment` objects.
     """
 
     name: str

@@ -10,11 +10,11 @@ replay buffers or checkpoints: retraining is a choice (``vinepaper results --ret
 from __future__ import annotations
 
 import gzip
-import os
 import shutil
 from pathlib import Path
 
-from . import paths
+from vinepaper import paths
+from vinepaper.io import atomic_write, copy
 
 PRETRAINED = paths.ROOT / "pretrained"
 KEEP = ("policy.zip", "eval.csv", "config.json", "versions.json", "summary.json")
@@ -29,14 +29,6 @@ def available(profile: str, algo: str, seed: int, root: Path | None = None) -> b
     return (pretrained_dir(profile, algo, seed, root) / "policy.zip").exists()
 
 
-def _copy(src: Path, dst: Path) -> None:
-    """Copy atomically, keeping the modification time: the pipeline compares times, and a republished or
-    reinstalled but unchanged policy must not look new."""
-    tmp = dst.with_name(f".{dst.name}.partial")
-    shutil.copy2(src, tmp)
-    os.replace(tmp, dst)
-
-
 def install(src: Path, run: Path) -> Path:
     """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed)."""
     src, run = Path(src), Path(run)
@@ -46,13 +38,14 @@ def install(src: Path, run: Path) -> Path:
     run.mkdir(parents=True, exist_ok=True)
     for name in KEEP[1:]:
         if (src / name).exists():
-            _copy(src / name, run / name)
+            copy(src / name, run / name)
     if (src / "episodes.csv.gz").exists():
-        tmp = run / ".episodes.csv.partial"
-        with gzip.open(src / "episodes.csv.gz", "rb") as fin, open(tmp, "wb") as fout:
-            shutil.copyfileobj(fin, fout)
-        os.replace(tmp, run / "episodes.csv")
-    _copy(src / "policy.zip", run / "policy.zip")  # last: its presence marks the run complete
+        def gunzip(tmp):
+            with gzip.open(src / "episodes.csv.gz", "rb") as fin, open(tmp, "wb") as fout:
+                shutil.copyfileobj(fin, fout)
+
+        atomic_write(run / "episodes.csv", gunzip)
+    copy(src / "policy.zip", run / "policy.zip")  # last: its presence marks the run complete
     return run
 
 
@@ -60,17 +53,18 @@ def publish(run: Path, dst: Path) -> Path:
     """Copy a finished run's shareable files (see the module docstring) into ``dst``."""
     run, dst = Path(run), Path(dst)
     if not (run / "policy.zip").exists():
-        raise FileNotFoundError(f"{run} has no policy.zip (vinepaper.training.export_policy writes it)")
+        raise FileNotFoundError(f"{run} has no policy.zip (vinepaper.experiments.training.export_policy writes it)")
     dst.mkdir(parents=True, exist_ok=True)
     for name in KEEP:
         if (run / name).exists():
-            _copy(run / name, dst / name)
+            copy(run / name, dst / name)
     if (run / "episodes.csv").exists():
-        tmp = dst / ".episodes.csv.gz.partial"
-        with open(run / "episodes.csv", "rb") as fin, gzip.GzipFile(tmp, "wb", mtime=0) as fout:
-            shutil.copyfileobj(fin, fout)
-        os.replace(tmp, dst / "episodes.csv.gz")
+        def gz(tmp):
+            with open(run / "episodes.csv", "rb") as fin, gzip.GzipFile(tmp, "wb", mtime=0) as fout:
+                shutil.copyfileobj(fin, fout)
+
+        atomic_write(dst / "episodes.csv.gz", gz)
     for pattern in EVALUATION:
         for f in run.glob(pattern):
-            _copy(f, dst / f.name)
+            copy(f, dst / f.name)
     return dst

@@ -2,8 +2,8 @@
 
 The paper's argument (Secs. 1, 3.4) is cost: CHOMP and STOMP resolve a whole route before the robot moves
 and again whenever the map changes, while a policy pays a fixed price per control step. These functions
-measure the planners' side on the aerial map; :func:`policy_step_cost` measures the per-step price of a
-network of a learned agent's size, so both can be drawn on one axis.
+measure the planners' side on the aerial map; :func:`vinepaper.agents.networks.policy_step_cost` measures the
+per-step price of a network of a learned agent's size, so both can be drawn on one axis.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from .metrics import path_length
-from .planners import PlanningError, get_planner, plan_route
-from .terrain import RESOLUTION, surveyed_mask
+from vinepaper.planners import PlanningError, get_planner, plan_route
+from vinepaper.sim.metrics import path_length
+from vinepaper.sim.terrain import RESOLUTION, surveyed_mask
 
 
 def straight_routes(grid, lengths_m, *, leg_m: float = 10.0, seed: int = 0, tries: int = 3000,
@@ -27,7 +27,7 @@ def straight_routes(grid, lengths_m, *, leg_m: float = 10.0, seed: int = 0, trie
     """
     from scipy.ndimage import distance_transform_edt, maximum_filter
 
-    from .planners import weighted_astar
+    from vinepaper.planners import weighted_astar
 
     grid = np.asarray(getattr(grid, "grid", grid))
     field = surveyed_mask(grid)
@@ -61,7 +61,7 @@ def straight_routes(grid, lengths_m, *, leg_m: float = 10.0, seed: int = 0, trie
 
 def query_cost(grid, waypoints, planners=("weighted_astar", "chomp", "stomp"), **kwargs) -> list[dict]:
     """Run each planner over the route; one row per planner: runtime [s], cost evaluations, path length [m]."""
-    from .planners import warmup
+    from vinepaper.planners import warmup
 
     warmup()
     rows = []
@@ -131,28 +131,3 @@ def replanning_cost(grid, waypoints, planners=("weighted_astar", "chomp", "stomp
                      "local_replan_s": time.perf_counter() - t0, "local_evaluations": evals_local,
                      "legs_replanned": int(near.sum()), "legs": len(waypoints) - 1, "ok": ok})
     return rows
-
-
-def policy_step_cost(obs_dim: int = 407, hidden=(256, 256), act_dim: int = 4, *, batch: int = 1,
-                     repeats: int = 2000, seed: int = 0) -> float:
-    """[s] one forward pass of an MLP policy of the given shape (PPO's: 407-256-256-4) on the CPU, batch 1.
-
-    The weights do not change the cost, so an untrained network of the agent's shape measures it.
-    """
-    import torch
-
-    torch.manual_seed(seed)
-    layers, d = [], obs_dim
-    for h in hidden:
-        layers += [torch.nn.Linear(d, h), torch.nn.Tanh()]
-        d = h
-    layers.append(torch.nn.Linear(d, act_dim))
-    net = torch.nn.Sequential(*layers).eval()
-    x = torch.zeros(batch, obs_dim)
-    with torch.inference_mode():
-        for _ in range(50):
-            net(x)
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            net(x)
-    return (time.perf_counter() - t0) / repeats

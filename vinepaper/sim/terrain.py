@@ -1,7 +1,7 @@
 """The passability map: loading, cutting segments, fetching the paper's aerial map, synthetic vineyards, and the
 robot's local window and hitbox.
 
-Conventions (facts.md, "Map and frames")
+Conventions (docs/model.md#frames, #local-window, #hitbox)
 ----------------------------------------
 * A passability grid holds values in ``[0, 1]``; 1.0 (white) is impassable, 0 (black) free. The aerial map
   is 8-bit, so its values are ``k / 255``.
@@ -22,16 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paths
+from vinepaper import paths
+from vinepaper.sim.layout import HITBOX, RESOLUTION, WINDOW, WINDOW_CENTER  # noqa: F401  (re-exported)
 
-RESOLUTION = 0.1  # [m] per cell (Sec. 4, facts.md)
-WINDOW = 20  # [cells] side of the local window (eq. 4)
-WINDOW_CENTER = 10  # window index of the robot's cell
-HITBOX = 5  # [cells] side of the contact hitbox (eq. 13)
-#: MATLAB rgb2gray weights, as facts.md gives them.
+#: MATLAB rgb2gray weights (docs/model.md#aerial-map).
 GRAY_WEIGHTS = (0.2989, 0.5870, 0.1140)
 
-#: The paper's aerial map in the authors' public repository at a pinned commit (facts.md).
+#: The paper's aerial map in the authors' public repository at a pinned commit (docs/model.md#aerial-map).
 AERIAL_MAP_COMMIT = "3eb9925026bf11d6c6be4a71158016930e23396a"
 AERIAL_MAP_URL = f"https://raw.githubusercontent.com/XVendelin/diplomovka/{AERIAL_MAP_COMMIT}/image.jpg"
 AERIAL_MAP_SHA256 = "f303e4a8987db6daa431c90651d25f6133206611b2f59593d761fbee161cf8de"
@@ -133,7 +130,7 @@ def load_passability(path: str | os.PathLike) -> PassabilityMap:
     if not path.exists():
         raise FileNotFoundError(
             f"passability map {str(path)!r} does not exist. For the paper's aerial map call "
-            f"vinepaper.terrain.fetch_aerial_map() or set ${paths.AERIAL_MAP_ENV} to a local copy."
+            f"vinepaper.sim.terrain.fetch_aerial_map() or set ${paths.AERIAL_MAP_ENV} to a local copy."
         )
     if path.stat().st_size == 0:
         raise MapError(f"{path}: the file is empty; expected an image (PNG/JPEG) or a .npy passability grid")
@@ -297,18 +294,49 @@ def load_aerial_map(path: str | os.PathLike | None = None) -> PassabilityMap:
     return load_passability(fetch_aerial_map(path))
 
 
-def default_map(prefer: str = "auto", seed: int = 0) -> PassabilityMap:
-    """The map notebooks run on: ``"aerial"``, ``"synthetic"``, or ``"auto"`` (aerial if it is available
-    locally, else a synthetic vineyard the size of the aerial map). Never downloads in ``"auto"`` mode."""
-    if prefer not in ("auto", "aerial", "synthetic"):
-        raise ValueError(f"unknown map {prefer!r}: use 'auto', 'aerial' or 'synthetic'")
+#: What a ``map`` argument may name, everywhere (env, notebooks, training, the pipeline).
+MAP_CHOICES = ("auto", "aerial", "synthetic")
+
+
+def resolve_map(prefer: str = "auto", *, download: bool = False, log=None) -> str:
+    """The one map resolver: ``"aerial"`` or ``"synthetic"`` for a ``map`` argument of :data:`MAP_CHOICES`.
+
+    ``"synthetic"`` stays synthetic. ``"aerial"`` and ``"auto"`` are aerial when a local copy exists
+    (``$VINEPAPER_AERIAL_MAP`` or ``data/``); otherwise, with ``download``, :func:`fetch_aerial_map` is tried.
+    Failing that, ``"aerial"`` is an error (raised here when downloading, else by the loader) and ``"auto"``
+    falls back to synthetic, saying why through ``log`` (default: a warning).
+
+    :raises ValueError: on a name that is not in :data:`MAP_CHOICES`.
+    """
+    if prefer not in MAP_CHOICES:
+        raise ValueError(f"unknown map {prefer!r}: use one of {', '.join(MAP_CHOICES)}")
+    if prefer == "synthetic":
+        return "synthetic"
+    local = paths.aerial_map_path()
+    if local is not None and local.exists():
+        return "aerial"
+    why = (f"the aerial map is not available (set ${paths.AERIAL_MAP_ENV} or run "
+           "vinepaper.sim.terrain.fetch_aerial_map())")
+    if download:
+        try:
+            path = fetch_aerial_map()
+        except (AerialMapUnavailable, MapError) as exc:
+            if prefer == "aerial":
+                raise
+            why = str(exc)
+        else:
+            if log is not None:
+                log(f"aerial map: {path}")
+            return "aerial"
     if prefer == "aerial":
-        return load_aerial_map()
-    if prefer == "auto":
-        local = paths.aerial_map_path()
-        if local is not None and local.exists():
-            return load_aerial_map(local)
-    return synthetic_vineyard(AERIAL_MAP_SHAPE, seed=seed)
+        return "aerial"  # the loader raises, saying where to put the file
+    if log is None:
+        import warnings
+
+        warnings.warn(f"{why}; using a synthetic vineyard", stacklevel=2)
+    else:
+        log(f"NOTE: {why}\nNOTE: every notebook and figure of this run uses a SYNTHETIC vineyard instead.")
+    return "synthetic"
 
 
 def surveyed_mask(grid, *, size: int = 25, nodata: float = 3 / 255, max_share: float = 0.5) -> np.ndarray:
@@ -452,6 +480,13 @@ class MapStack:
 
     def __len__(self) -> int:
         return len(self.shapes)
+
+    def grid(self, k: int) -> np.ndarray:
+        """Grid ``k`` without its padding (float32, read-only)."""
+        if not 0 <= k < len(self):
+            raise IndexError(f"map_id {k} out of range: this stack holds {len(self)} grid(s), ids 0-{len(self) - 1}")
+        h, w = self.shapes[k]
+        return self.stack[k, self.PAD : self.PAD + h, self.PAD : self.PAD + w]
 
     def cell_windows(self, map_id: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
         """``(N, 20, 20)`` windows centred (at index 10) on cells ``(row, col)`` of grids ``map_id`` ``(N,)``."""

@@ -1,0 +1,261 @@
+"""Running a policy through the MDP: the one episode loop (:func:`rollout`) behind the test protocol, the
+periodic evaluation on the training routes and the notebooks' example episodes (paper Sec. 4; the protocol is
+``docs/model.md#test-protocol``).
+
+The protocol, from the authors' code:
+
+* start at the scenario's first waypoint, heading pi/2, at rest;
+* act greedily (``deterministic=True``);
+* when the robot is within the acceptance radius (0.3 m) of the active waypoint, the next waypoint becomes
+  active, ``d0`` restarts from the current position, and the policy's recurrent state is reset;
+* stop at the last waypoint or after 2000 steps.
+
+Collisions and entrapment do not stop the run (they are recorded: the metrics count the collision steps and
+the trace keeps the step of the first one); the run stops early only where it cannot go on: off the map or a
+non-finite state. Metrics are those the planners get (:func:`vinepaper.sim.metrics.route_metrics`), on the
+executed positions, one per control step.
+
+Fig. 3's rollouts are different: one leg at a time, from a random heading (:func:`segment_rollouts`).
+
+The periodic evaluation during training (:func:`evaluate_on_routes`) uses the same loop, stopping where the MDP
+ends an episode (``until="episode"``). Everything is a thin loop over :func:`vinepaper.sim.mdp.transition`, so
+the dynamics, observation and reward are the ones the agents were trained on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from vinepaper.sim import mdp, metrics
+from vinepaper.sim.scenarios import Scenario
+from vinepaper.sim.terrain import MapStack
+from vinepaper.sim.trace import Trace, save_results, save_trace, segment_path, trace_path
+
+TEST_MAX_STEPS = 2000  # [steps] the test protocol's limit (docs/model.md#test-protocol)
+TEST_HEADING = math.pi / 2  # [rad] the test protocol's initial heading
+UNTIL = ("route", "episode")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One agent on one scenario: the trace and its metrics."""
+
+    scenario: str
+    trace: Trace
+    metrics: metrics.RouteMetrics
+
+    def row(self) -> dict:
+        return {"scenario": self.scenario, "success": self.trace.success, "end_reason": self.trace.end_reason,
+                "waypoints_reached": int((self.trace.reached >= 0).sum()),
+                "first_failure": self.trace.first_failure[0], "first_failure_step": self.trace.first_failure[1],
+                **self.metrics.as_dict()}
+
+
+def _check_policy(policy) -> None:
+    if not callable(getattr(policy, "predict", None)):
+        raise TypeError(f"policy must have predict(obs, state, episode_start, deterministic) (an SB3 model or "
+                        f"policy, vinepaper.agents.load_policy(...), or vinepaper.agents.scripted.ScriptedAgent); "
+                        f"got {type(policy).__name__}")
+
+
+def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_steps: int | None = None,
+            params: mdp.MDPParams | None = None, deterministic: bool = True, reset_state_at_waypoint: bool = True,
+            until: str = "route", map_id: int = 0) -> Trace:
+    """Drive ``policy`` from ``waypoints_m[0]`` through the rest of ``waypoints_m`` ``(n, 2)`` [m] on ``grid``.
+
+    The one episode loop: at each control step the policy acts on the observation, the torques are clipped to
+    the action limit and :func:`vinepaper.sim.mdp.transition` steps the robot. On reaching the active waypoint
+    the next one becomes active (``d0`` restarts from the current position) and, with
+    ``reset_state_at_waypoint``, the policy's recurrent state is reset.
+
+    :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``.
+    :param grid: ``(rows, cols)`` passability, a :class:`~vinepaper.sim.terrain.PassabilityMap`, or a
+        :class:`~vinepaper.sim.terrain.MapStack` (then ``map_id`` picks the grid).
+    :param until: ``"route"`` (the test protocol): collisions and entrapment are recorded in
+        ``first_failure`` and the robot drives on, until the last waypoint, leaving the map, a non-finite state
+        or ``max_steps`` (default 2000); ``"episode"`` (training's evaluation and the notebooks' episodes): stop
+        where the MDP ends an episode, its step limit included (``max_steps`` default ``params.max_steps``).
+    :param params: the MDP (for ``"route"`` its step limit is lifted above ``max_steps``).
+    """
+    _check_policy(policy)
+    if until not in UNTIL:
+        raise ValueError(f"unknown until={until!r}: use 'route' (the test protocol) or 'episode' (stop where the "
+                         f"MDP ends an episode)")
+    wps = np.asarray(waypoints_m, dtype=np.float64).reshape(-1, 2)
+    if len(wps) < 2:
+        raise ValueError(f"a route needs at least two waypoints, got {len(wps)}")
+    params = params or mdp.MDPParams()
+    if until == "route":
+        max_steps = TEST_MAX_STEPS if max_steps is None else max_steps
+        params = replace(params, max_steps=max_steps + 1)
+    else:
+        max_steps = params.max_steps if max_steps is None else max_steps
+    if isinstance(grid, MapStack):
+        maps = grid
+        grid = grid.grid(map_id)
+    else:
+        grid = np.asarray(getattr(grid, "grid", grid))
+        maps, map_id = MapStack([grid]), 0
+    state = mdp.reset_state(map_id, wps[0], wps[1], theta0, params)
+    obs = mdp.observe(state, maps, params)
+    active, reached = 1, np.full(len(wps), -1, dtype=np.int64)
+    reached[0] = 0
+    rstate, start = None, np.ones(1, dtype=bool)
+    states, actions, rewards, waypoint = [state.robot[0].copy()], [], [], []
+    terms: dict[str, list] = {k: [] for k in mdp.STEP_TERMS}
+    end, failure = "step_limit", ("none", -1)
+    lim = params.action_limit
+    for t in range(max_steps):
+        action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
+        action = np.clip(np.asarray(action, dtype=np.float64).reshape(1, mdp.ACTION_DIM), -lim, lim)
+        start = np.zeros(1, dtype=bool)
+        tr = mdp.transition(state, action, maps, params)
+        state, obs = tr.state, tr.obs
+        states.append(state.robot[0].copy())
+        actions.append(action[0])
+        rewards.append(tr.reward[0])
+        for k in terms:
+            terms[k].append(tr.terms[k][0])
+        waypoint.append(active)
+        reason = mdp.REASONS[int(tr.reason[0])]
+        if reason == "goal":
+            reached[active] = t + 1
+            active += 1
+            if active == len(wps):
+                end = "goal"
+                break
+            state = mdp.set_goal(state, wps[active])
+            obs = mdp.observe(state, maps, params)
+            if reset_state_at_waypoint:
+                start = np.ones(1, dtype=bool)
+        elif until == "episode" and reason != "none":
+            end = reason
+            if reason in ("collision", "entrapment"):
+                failure = (reason, t + 1)
+            break
+        elif reason in ("off_map", "non_finite"):
+            end = reason
+            break
+        elif reason in ("collision", "entrapment") and failure[0] == "none":
+            failure = (reason, t + 1)
+    states = np.array(states)
+    imp = metrics.impassability_series(grid, states[:, :2])
+    terms_arr = {k: np.array(v) for k, v in terms.items()}
+    return Trace(states, np.array(actions).reshape(-1, mdp.ACTION_DIM), imp, terms_arr["t_diff"],
+                 np.array(rewards), np.array(waypoint, dtype=np.int64), reached, end, failure, terms=terms_arr)
+
+
+def task_episode(policy, task: mdp.Task, rng: np.random.Generator, params: mdp.MDPParams | None = None, *,
+                 deterministic: bool = True) -> tuple[Trace, tuple]:
+    """One training episode: a segment, route and heading drawn from ``task`` with ``rng`` (as the env's reset
+    draws them), then :func:`rollout` until the MDP ends it.
+
+    :return: the trace and the draw ``(segment index, start [m], goal [m], heading [rad])``.
+    """
+    params = params or mdp.MDPParams()
+    draw = task.sample(rng, params.resolution)
+    k, start, goal, theta = draw
+    return rollout(policy, task.maps, np.stack([start, goal]), theta0=theta, params=params, until="episode",
+                   map_id=k, deterministic=deterministic), draw
+
+
+def evaluate_on_routes(model, task: mdp.Task, params: mdp.MDPParams, *, episodes_per_route: int = 1,
+                       seed: int = 12345) -> tuple[float, float]:
+    """Deterministic success rate and mean return on every training route in both directions, with headings
+    drawn from a fixed seed (the same for every evaluation): training's periodic evaluation."""
+    rng = np.random.default_rng(seed)
+    successes, returns = [], []
+    for k, seg in enumerate(task.segments):
+        for a, b in seg.routes_m:
+            for start, goal in ((a, b), (b, a)):
+                for _ in range(episodes_per_route):
+                    theta = float(rng.uniform(-np.pi, np.pi))
+                    tr = rollout(model, task.maps, np.stack([start, goal]), theta0=theta, params=params,
+                                 until="episode", map_id=k)
+                    successes.append(tr.success)
+                    returns.append(tr.ret)
+    return float(np.mean(successes)), float(np.mean(returns))
+
+
+def batch_episodes(vec, policy, n_episodes: int, max_steps: int = 10**6) -> dict:
+    """Run ``policy(obs) -> torques`` on every robot of the VecEnv ``vec`` until ``n_episodes`` episodes have
+    ended (end-reason statistics over many robots at once).
+
+    :return: ``{"returns": (n,), "lengths": (n,), "reasons": [str], "counts": Counter}``.
+    """
+    obs = vec.reset()
+    ret = np.zeros(vec.num_envs)
+    length = np.zeros(vec.num_envs, dtype=np.int64)
+    returns, lengths, reasons = [], [], []
+    for _ in range(max_steps):
+        obs, r, done, infos = vec.step(policy(obs))
+        ret += r
+        length += 1
+        for i in np.flatnonzero(done):
+            returns.append(ret[i])
+            lengths.append(length[i])
+            reasons.append(infos[i]["end_reason"])
+            ret[i], length[i] = 0.0, 0
+        if len(returns) >= n_episodes:
+            break
+    return {"returns": np.array(returns[:n_episodes]), "lengths": np.array(lengths[:n_episodes]),
+            "reasons": reasons[:n_episodes], "counts": Counter(reasons[:n_episodes])}
+
+
+def evaluate_scenario(policy, scenario: Scenario, **kwargs) -> Evaluation:
+    """:func:`rollout` on a test scenario and its :class:`~vinepaper.sim.metrics.RouteMetrics`."""
+    trace = rollout(policy, scenario.map.grid, scenario.waypoints_m, **kwargs)
+    m = metrics.route_metrics(scenario.map.grid, trace.points)
+    return Evaluation(scenario.name, trace, m)
+
+
+def segment_rollouts(policy, scenario: Scenario, *, n_per_leg: int = 1, seed: int = 0,
+                     max_steps: int = 1000, params: mdp.MDPParams | None = None) -> list[Trace]:
+    """Fig. 3's rollouts: every leg of the scenario on its own, from its first waypoint with a heading drawn
+    uniformly in [-pi, pi) (``seed`` fixes the draws), until its goal or ``max_steps``."""
+    rng = np.random.default_rng(seed)
+    wps = scenario.waypoints_m
+    out = []
+    for a, b in zip(wps[:-1], wps[1:], strict=True):
+        for _ in range(n_per_leg):
+            theta = float(rng.uniform(-math.pi, math.pi))
+            out.append(rollout(policy, scenario.map.grid, np.stack([a, b]), theta0=theta, max_steps=max_steps,
+                               params=params))
+    return out
+
+
+# -------------------------------------------------------------------------------------------- one agent
+def evaluate_agent(policy, scenarios, *, n_per_leg: int = 1, seed: int = 0, **kwargs) -> dict:
+    """Everything notebook 05 shows for one trained agent: :func:`evaluate_scenario` on each test scenario and
+    :func:`segment_rollouts` on each (Fig. 3).
+
+    :return: ``{"evaluations": [Evaluation], "segments": {scenario: [Trace]}}``.
+    """
+    evals = [evaluate_scenario(policy, sc, **kwargs) for sc in scenarios]
+    segs = {sc.name: segment_rollouts(policy, sc, n_per_leg=n_per_leg, seed=seed) for sc in scenarios}
+    return {"evaluations": evals, "segments": segs}
+
+
+def save_evaluation(out_dir, result: dict, **info) -> Path:
+    """Write ``evaluation.json`` (one row per scenario, plus ``info``) and every trace as ``.npz`` beside it.
+
+    The traces go first and the JSON last, each atomically, so an existing ``evaluation.json`` always
+    describes a complete set of traces.
+    """
+    out_dir = Path(out_dir)
+    for ev in result["evaluations"]:
+        save_trace(ev.trace, trace_path(out_dir, ev.scenario))
+    seg_rows = []
+    for name, traces in result["segments"].items():
+        for k, tr in enumerate(traces):
+            save_trace(tr, segment_path(out_dir, name, k))
+            seg_rows.append({"scenario": name, "leg": k, "success": tr.success, "n_steps": len(tr),
+                             "path_length_m": metrics.path_length(tr.points)})
+    path = out_dir / "evaluation.json"
+    save_results(path, [ev.row() for ev in result["evaluations"]], segments=seg_rows, **info)
+    return path

@@ -1,0 +1,115 @@
+"""Training and pipeline profiles (``data/profiles.json``): one schema, frozen, with typos rejected.
+
+A profile names the seeds, the robots per run, the evaluation and checkpoint cadence, the episode step limit,
+each algorithm's budget and hyperparameter overrides, the bootstrap resamples of the statistics, and the
+papermill parameters the pipeline passes to each notebook. Reading one imports neither torch nor SB3 (the
+Snakefile and notebook 06 read profiles). Keys starting with ``_`` are comments.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vinepaper import paths
+from vinepaper.config import ConfigError, from_dict
+
+PROFILES_FILE = paths.DATA / "profiles.json"
+
+
+@dataclass(frozen=True)
+class Budget:
+    """One algorithm's budget under a profile: environment steps (all robots together) and/or episodes, and
+    hyperparameters that override its defaults (:data:`vinepaper.agents.registry.AGENTS`)."""
+
+    total_timesteps: int | None = None  # [steps] all robots together
+    total_episodes: int | None = None  # [episodes] the paper's budgets are in episodes
+    hyper: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.total_timesteps is None and self.total_episodes is None:
+            raise ConfigError("a budget needs total_timesteps or total_episodes")
+        for name in ("total_timesteps", "total_episodes"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v <= 0):
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.hyper, dict):
+            raise ConfigError(f"hyper must be a mapping of hyperparameters, got {type(self.hyper).__name__}")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One profile of ``data/profiles.json``."""
+
+    name: str
+    seeds: tuple[int, ...]  # the seeds the pipeline trains and evaluates
+    eval_every: int  # [steps] periodic deterministic evaluation on the training routes
+    checkpoint_every: int  # [steps]
+    algos: dict[str, Budget]
+    n_envs: int = 16  # robots per training run
+    eval_episodes_per_route: int = 1  # per route and direction
+    max_steps: int = 1000  # [steps] the episode step limit in training (docs/model.md#episode-end)
+    bootstrap_reps: int = 2000  # resamples of notebook 06's bootstrap intervals
+    notebooks: dict = field(default_factory=dict)  # notebook -> {papermill parameter: value}
+    comment: str = ""
+
+    def __post_init__(self) -> None:
+        from vinepaper.agents.registry import ALGOS
+
+        for name in ("eval_every", "checkpoint_every", "n_envs", "eval_episodes_per_route", "max_steps",
+                     "bootstrap_reps"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+                raise ConfigError(f"profile {self.name!r}: {name} must be a positive integer, got {v!r}")
+        if not self.seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
+            raise ConfigError(f"profile {self.name!r}: seeds must be a non-empty list of integers >= 0")
+        for algo in self.algos:
+            if algo not in ALGOS:
+                raise ConfigError(f"profile {self.name!r}: unknown algorithm {algo!r}; use one of {', '.join(ALGOS)}")
+
+    def budget(self, algo: str) -> Budget:
+        """The budget of ``algo``; an algorithm the profile does not train is an error naming those it does."""
+        try:
+            return self.algos[algo]
+        except KeyError:
+            raise ConfigError(f"profile {self.name!r} gives {algo!r} no budget; it trains "
+                              f"{', '.join(self.algos)} (data/profiles.json)") from None
+
+    def to_json(self) -> dict[str, Any]:
+        """The profile as plain data (for a run's ``config.json``)."""
+        return {"seeds": list(self.seeds), "n_envs": self.n_envs, "eval_every": self.eval_every,
+                "eval_episodes_per_route": self.eval_episodes_per_route, "checkpoint_every": self.checkpoint_every,
+                "max_steps": self.max_steps, "bootstrap_reps": self.bootstrap_reps,
+                "algos": {a: {k: v for k, v in vars(b).items() if v is not None and v != {}}
+                          for a, b in self.algos.items()}}
+
+
+def profile_names(path: str | Path = PROFILES_FILE) -> list[str]:
+    return [k for k in json.loads(Path(path).read_text()) if not k.startswith("_")]
+
+
+def load_profile(name: str, path: str | Path = PROFILES_FILE) -> Profile:
+    """Profile ``name`` of ``path``, checked: an unknown profile, key (a typo, with a suggestion) or algorithm
+    is a :class:`~vinepaper.config.ConfigError`."""
+    data = json.loads(Path(path).read_text())
+    profiles = {k: v for k, v in data.items() if not k.startswith("_")}
+    if name not in profiles:
+        import difflib
+
+        close = difflib.get_close_matches(str(name), list(profiles), n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"unknown profile {name!r}.{hint} Use one of {', '.join(profiles)} ({path})")
+    raw = dict(profiles[name])
+    if not isinstance(raw, dict):
+        raise ConfigError(f"profile {name!r} in {path} must be a mapping of settings")
+    raw["comment"] = raw.pop("_comment", "")
+    where = f"profile {name!r}"
+    algos = raw.pop("algos", None)
+    if not isinstance(algos, dict):
+        raise ConfigError(f"{where}: 'algos' must map algorithm names to budgets")
+    raw["algos"] = {a: from_dict(Budget, b, where=f"{where}.algos.{a}") for a, b in algos.items()}
+    if "seeds" in raw and isinstance(raw["seeds"], list):
+        raw["seeds"] = tuple(raw["seeds"])
+    return from_dict(Profile, {"name": name, **raw}, where=where)

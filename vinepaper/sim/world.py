@@ -1,0 +1,32 @@
+"""What a notebook runs on: the map, resolved once, with the training task and the held-out scenarios."""
+
+from __future__ import annotations
+
+from vinepaper.sim.env import make_task
+from vinepaper.sim.scenarios import held_out_scenarios, synthetic_held_out_scenarios
+from vinepaper.sim.terrain import PassabilityMap, load_aerial_map, resolve_map
+
+
+class World:
+    """What a notebook runs on, resolved once: the full map (if aerial), the training task, the test scenarios,
+    and a note saying which map it is (stamped on every figure).
+
+    :param map: ``"auto"`` (aerial if a local copy exists, else synthetic), ``"aerial"`` or ``"synthetic"``.
+    :param seed: seed of the synthetic segments.
+    """
+
+    def __init__(self, map: str = "auto", seed: int = 0) -> None:
+        self.is_aerial = resolve_map(map, log=lambda _: None) == "aerial"
+        if self.is_aerial:
+            self.full_map: PassabilityMap | None = load_aerial_map()
+            self.task = make_task(self.full_map)
+            self.tests = held_out_scenarios(self.full_map)
+            self.note = "map: the paper's aerial passability map (test crops chosen by vinepaper, see data/README.md)"
+        else:
+            self.full_map = None
+            self.task = make_task("synthetic", seed=seed)
+            self.tests = synthetic_held_out_scenarios(seed)
+            self.note = f"map: SYNTHETIC vineyard (seed {seed}), the aerial map was not available"
+
+    def __repr__(self) -> str:
+        return f"World({self.task.name}, {len(self.tests)} test scenarios)"
