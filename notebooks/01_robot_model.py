@@ -30,9 +30,11 @@ turn_seconds = 10.0  # [s] length of the integration-error manoeuvre
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from IPython.display import Markdown
 
 from vinepaper.analysis.plotting import plot_saturation, plot_series, save_figure
 from vinepaper.sim import robot
+from vinepaper.sim.layout import ACTION_LIMIT
 
 P = robot.RobotParams()
 DT = robot.DT
@@ -58,9 +60,13 @@ pd.DataFrame(rows + derived, columns=["parameter", "value"]).set_index("paramete
 # ## Traction and its saturation (eqs. 1–2)
 #
 # Each torque becomes a tangential track force through the drive radius and gearbox efficiency,
-# $F = \eta_{drive} M / r_s$, and friction caps it at $F_{max} = \mu m g / 4$:
-# with the robot's 40 kg and $\mu = 0.7$ that is 68.65 N per track, reached at $|M| = 4.58$ N m —
-# less than half the 10 N m the motors may command. Beyond it, more torque buys no acceleration.
+# $F = \eta_{drive} M / r_s$, and friction caps it at $F_{max} = \mu m g / 4$. Beyond the torque at which
+# a track saturates, more torque buys no acceleration; the numbers follow from the constants above:
+
+# %%
+Markdown(f"With the robot's {P.m:g} kg and $\\mu = {P.mu:g}$, $F_{{max}}$ = **{P.F_max:.2f} N** per track, reached "
+         f"at $|M|$ = **{P.saturation_torque:.2f} N m**: {P.saturation_torque / ACTION_LIMIT:.0%} of the "
+         f"{ACTION_LIMIT:g} N m the motors may command (eq. 7).")
 
 # %%
 fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -76,17 +82,21 @@ plt.show()
 #
 # $$a_{long} = \frac{F_L + F_R - b_v v}{m}, \qquad a_{yaw} = \frac{(F_R - F_L)\,y_{offset} - b_\omega \omega}{J_z}.$$
 #
-# Equal torques on all tracks drive straight: a first-order response towards $4F/b_v$, with time constant
-# $m / b_v = 6.7$ s — until the 5 m/s cap. Saturated tracks would reach 45.8 m/s without the cap, so the
-# cap, not friction, bounds the speed the agents can reach.
+# Equal torques on all tracks drive straight: a first-order response towards $4F/b_v$ with time constant
+# $m / b_v$, until the speed cap. Saturated tracks would go far faster without the cap, so the cap, not
+# friction, bounds the speed the agents can reach:
+
+# %%
+Markdown(f"$m / b_v$ = **{P.speed_time_constant:.1f} s**; the cap is **{P.v_max:g} m/s**, while saturated tracks "
+         f"would reach $4 F_{{max}} / b_v$ = **{P.terminal_speed:.1f} m/s** without it.")
 
 # %%
 responses = {}
-for torque in (0.5, 1.0, 2.0, 4.58, 10.0):
+for torque in (0.5, 1.0, 2.0, round(P.saturation_torque, 2), ACTION_LIMIT):
     traj = robot.simulate(robot.initial_state(), np.full((n_steps, 4), torque))
     responses[f"M = {torque:g} N m"] = traj[:, robot.V]
 spins = {}
-for torque in (0.1, 0.5, 2.0, 10.0):
+for torque in (0.1, 0.5, 2.0, ACTION_LIMIT):
     tq = np.tile([-torque, torque, -torque, torque], (n_steps, 1))
     traj = robot.simulate(robot.initial_state(), tq)
     spins[f"M = ±{torque:g} N m"] = traj[:, robot.OMEGA]
@@ -102,10 +112,13 @@ save_figure(fig, "01_step_responses", figures_dir, note="vinepaper notebook 01")
 plt.show()
 
 # %% [markdown]
-# The yaw rate has no cap: its time constant is $J_z / b_\omega = 15$ s and with the tracks saturated
-# against each other it heads for $4 F_{max} y_{offset} / b_\omega \approx 343$ rad/s. Only the agents'
-# restraint (and the heading reward) keeps it small.
-#
+# The yaw rate has no cap. Only the agents' restraint (and the heading reward) keeps it small:
+
+# %%
+Markdown(f"Its time constant is $J_z / b_\\omega$ = **{P.yaw_time_constant:.0f} s**, and with the tracks saturated "
+         f"against each other it heads for $4 F_{{max}} y_{{offset}} / b_\\omega$ = **{P.terminal_yaw_rate:.0f} rad/s**.")
+
+# %% [markdown]
 # ## Turning on the spot
 #
 # Opposite torques on the two sides give $F_L + F_R = 0$: $v$ stays exactly zero and the robot spins in

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vinepaper.analysis import results
+from vinepaper.analysis import paper, results
 
 
 def _df():
@@ -63,14 +63,38 @@ def test_findings_read_the_table():
     base = {(s, m): {"weighted_astar": w} for s in ("1", "2")
             for m, w in (("path_length_m", 100.0), ("max_impassability_pct", 30.0), ("avg_impassability_pct", 5))}
     t1 = results.table1(df, base)
-    found = results.findings(t1, results.success_table(df))
-    by = lambda text: next(f for f in found if text in f["claim"])  # noqa: E731
-    assert by("median path is shorter")["holds"] is True  # paths 23-35 m < 100 m
-    assert by("peak impassability is above")["holds"] is True  # 40+ % > 30 %
-    # PPO is in the middle on path length (SAC 25, PPO 24, TD3 23 + seed offsets) but ties on impassability
-    assert by("PPO is second")["holds"] is False and "2 of 6" in by("PPO is second")["detail"]
-    assert by("fewer control steps")["holds"] is False  # every agent takes the same steps here
-    assert by("safety reversal")["holds"] is False
+    speed = pd.DataFrame({"r_zero_lag": [0.3, -0.1, 0.2, 0.4, -0.5, 0.1]})
+    found = results.check_claims(t1, results.success_table(df), speed)
+    assert list(found) == list(paper.CLAIMS)  # every claim of the paper, in its order
+    paths = found["paths_shorter_than_wastar"]
+    # medians over seeds 0-3 (offsets 0, 1, 2, 3): SAC 26.5 / 36.5, TD3 24.5 / 34.5, PPO 25.5 / 35.5 m < 100 m
+    assert paths.holds is True
+    assert paths.values == {"S1 SAC": 26.5, "S1 W-A*": 100.0, "S1 TD3": 24.5, "S1 PPO": 25.5,
+                            "S2 SAC": 36.5, "S2 W-A*": 100.0, "S2 TD3": 34.5, "S2 PPO": 35.5}
+    peaks = found["peaks_above_wastar"]
+    assert peaks.holds is True and peaks.values["S1 SAC"] == 41.5 and peaks.values["S1 W-A*"] == 30.0
+    # PPO is in the middle on path length (SAC 26.5 > PPO 25.5 > TD3 24.5) but ties on impassability, where a
+    # stable sort keeps the listed order (SAC, TD3, PPO): PPO last, so 2 of 6 cells
+    middle = found["ppo_in_the_middle"]
+    assert middle.holds is False and middle.detail.endswith("on 2 of 6 (scenario, metric) cells")
+    assert middle.values["S1 path_length_m PPO"] == 25.5
+    steps = found["ppo_fewest_steps"]  # every agent takes the same 315 steps (median of 300-330)
+    assert steps.holds is False and steps.values == {f"S{s} {a}": 315.0 for s in "12" for a in ("PPO", "SAC", "TD3")}
+    reversal = found["safety_reversal"]  # all three have the same avg impassability: not "SAC < TD3"
+    assert reversal.holds is False and reversal.values == {f"S{s} {a}": 11.5 for s in "12" for a in ("SAC", "TD3")}
+    assert found["speed_follows_terrain"].holds is True and found["speed_follows_terrain"].values["positive"] == 4
+    rows = results.findings(t1, results.success_table(df), speed)
+    assert rows[0] == {"claim": paper.CLAIMS["paths_shorter_than_wastar"][0], "paper": "holds in both scenarios",
+                       "holds": True, "detail": paths.detail}
+
+
+def test_the_papers_claims_quote_its_numbers():
+    assert paper.CLAIMS["safety_reversal"][1] == "SAC 11.40 vs TD3 18.35 % (S1); 19.88 vs 13.80 % (S2)"
+    assert paper.CLAIMS["ppo_fewest_steps"][1] == "291 vs 345 / 346 (S1); 281 vs 431 / 390 (S2)"
+    assert paper.paper_value("2", "max_impassability_pct", "td3") == 57.36
+    assert paper.paper_entry("2", "max_impassability_pct", "td3") == (57.36, 40.75, 69.92)
+    assert paper.paper_value(1, "path_length_m", "straight_line") == 23.33
+    assert paper.paper_value("1", "avg_impassability_pct", "straight_line") is None
 
 
 def test_table1_and_findings_count_only_finished_runs():
@@ -88,19 +112,21 @@ def test_table1_and_findings_count_only_finished_runs():
     assert results.table1(df, {}, finished_only=False).iloc[0]["td3_median"] == 5.0
     base = {(s, m): {"weighted_astar": w} for s in ("1", "2")
             for m, w in (("path_length_m", 30.0), ("max_impassability_pct", 30.0), ("avg_impassability_pct", 5))}
-    found = results.findings(results.table1(df, base), results.success_table(df))
-    by = lambda text: next(f for f in found if text in f["claim"])  # noqa: E731
-    path = by("median path is shorter")
-    assert path["holds"] is False  # SAC/PPO on scenario 2 (35 m) are longer than 30 m; TD3 is not judged
-    assert "not judged: S1 TD3, S2 TD3" in path["detail"] and "TD3 5.00" not in path["detail"]
-    assert by("safety reversal")["holds"] is None and by("PPO is second")["holds"] is None
-    assert "vs TD3 no finished run" in by("safety reversal")["detail"]
-    assert "TD3 finished no run" in by("PPO is second")["detail"]
-    steps = by("fewer control steps")  # judged against SAC alone: PPO 315 (4 seeds) vs SAC 310 (seeds 0-2)
-    assert steps["holds"] is False and "S1 PPO 315, SAC 310" in steps["detail"] and "S2 TD3" in steps["detail"]
+    found = results.check_claims(results.table1(df, base), results.success_table(df))
+    path = found["paths_shorter_than_wastar"]
+    assert path.holds is False  # SAC/PPO on scenario 2 (36, 35.5 m) are longer than 30 m; TD3 is not judged
+    assert path.values == {"S1 SAC": 26.0, "S1 W-A*": 30.0, "S1 PPO": 25.5, "S2 SAC": 36.0, "S2 W-A*": 30.0,
+                           "S2 PPO": 35.5}
+    assert "not judged: S1 TD3, S2 TD3" in path.detail
+    assert found["safety_reversal"].holds is None and np.isnan(found["safety_reversal"].values["S1 TD3"])
+    assert found["ppo_in_the_middle"].holds is None
+    steps = found["ppo_fewest_steps"]  # judged against SAC alone: PPO 315 (4 seeds) vs SAC 310 (seeds 0-2)
+    assert steps.holds is False and steps.values == {"S1 PPO": 315.0, "S1 SAC": 310.0, "S2 PPO": 315.0,
+                                                     "S2 SAC": 310.0}
+    assert "speed_follows_terrain" not in found  # no speed summary given: not judged at all
     df["success"] = False  # nobody finishes (a smoke run): every claim is open, none raises
-    found = results.findings(results.table1(df, base), results.success_table(df))
-    assert all(f["holds"] is None for f in found if "speed" not in f["claim"])
+    found = results.check_claims(results.table1(df, base), results.success_table(df))
+    assert {k: f.holds for k, f in found.items()} == {k: None for k in found} and len(found) == 5
 
 
 def test_seeds_per_agent():

@@ -25,6 +25,10 @@ def test_derived_constants():
     assert P.F_max == pytest.approx(68.65, abs=0.01)
     assert P.saturation_torque == pytest.approx(4.58, abs=0.01)
     assert P.terminal_speed == pytest.approx(45.8, abs=0.05)
+    assert P.speed_time_constant == pytest.approx(40 / 6.0)  # m / b_v = 6.7 s
+    assert P.yaw_time_constant == pytest.approx(3.0 / 0.2)  # J_z / b_omega = 15 s
+    assert P.terminal_yaw_rate == pytest.approx(4 * 68.647 * 0.25 / 0.2, abs=0.01)  # 343 rad/s
+    assert RobotParams(b_omega=0.4).terminal_yaw_rate == pytest.approx(P.terminal_yaw_rate / 2)
     # static equilibrium of the vertical model (docs/model.md#vertical-model: quoted as 0.1867)
     assert P.z_static == pytest.approx((10000 * 0.2 + 8000 * 0.22 - 40 * 9.80665) / 18000)
     assert P.z_static == pytest.approx(0.187, abs=5e-4)

@@ -1,4 +1,5 @@
-"""The paper's reported numbers (Table 1, step counts, training curves), for side-by-side comparisons."""
+"""The paper's reported numbers and claims, in one place (docs/model.md#results): Table 1, the control steps,
+the training-curve landmarks and the qualitative findings of Sec. 5, for side-by-side comparisons."""
 
 from __future__ import annotations
 
@@ -22,9 +23,52 @@ TABLE1 = {
 STEPS = {"ppo": (291, 281), "sac": (345, 431), "td3": (346, 390)}
 
 
+#: Training curves, mean of ten seeds (Sec. 5.4): where each agent's return starts, crosses zero or jumps.
+CURVES = {
+    "sac": {"start_return": -580, "crosses_zero_episode": 3000, "budget_episodes": 4000},
+    "td3": {"plateau_return": -620, "plateau_until_episode": 2900, "first_jump_return": 200,
+            "second_jump_episode": 5000, "final_return": (750, 850), "budget_episodes": 7000},
+    "ppo": {"dip_return": -2900, "crosses_zero_episode": 8300, "budget_episodes": 20000},
+}
+
+#: Sec. 5.2: in how many of the six rollouts (3 agents x 2 scenarios) speed and impassability are positively
+#: associated at zero lag.
+SPEED_POSITIVE = (5, 6)
+
+
+def paper_entry(scenario: str, metric: str, method: str):
+    """One cell of Table 1 as published: ``(median, q25, q75)`` for an agent, a single value for a baseline,
+    or None where the paper has none."""
+    return TABLE1.get((str(scenario), metric), {}).get(method)
+
+
 def paper_value(scenario: str, metric: str, method: str):
     """The paper's value for one cell of Table 1 (a median for the agents), or None where it has none."""
-    entry = TABLE1.get((str(scenario), metric), {}).get(method)
+    entry = paper_entry(scenario, metric, method)
     if entry is None:
         return None
     return entry[0] if isinstance(entry, tuple) else entry
+
+
+def _reversal() -> str:
+    v = {(s, a): paper_value(s, "avg_impassability_pct", a) for s in ("1", "2") for a in ("sac", "td3")}
+    return (f"SAC {v[('1', 'sac')]:.2f} vs TD3 {v[('1', 'td3')]:.2f} % (S1); "
+            f"{v[('2', 'sac')]:.2f} vs {v[('2', 'td3')]:.2f} % (S2)")
+
+
+def _steps() -> str:
+    return "; ".join(f"{STEPS['ppo'][k]} vs {STEPS['sac'][k]} / {STEPS['td3'][k]} (S{k + 1})" for k in (0, 1))
+
+
+#: The paper's qualitative findings (Sec. 5) that vinepaper checks: id -> (the claim, what the paper reports).
+CLAIMS = {
+    "paths_shorter_than_wastar": ("every agent's median path is shorter than weighted A*'s", "holds in both scenarios"),
+    "peaks_above_wastar": ("every agent's median peak impassability is above weighted A*'s",
+                           "holds in both scenarios"),
+    "safety_reversal": ("the SAC/TD3 safety reversal: SAC safer than TD3 on scenario 1, less safe on scenario 2",
+                        _reversal()),
+    "ppo_in_the_middle": ("PPO is second of the three on every metric (never best, never worst)", "holds: 6 of 6"),
+    "ppo_fewest_steps": ("PPO finishes in fewer control steps than SAC and TD3", _steps()),
+    "speed_follows_terrain": ("forward speed and impassability are positively associated at zero lag in most "
+                              "rollouts", f"{SPEED_POSITIVE[0]} of {SPEED_POSITIVE[1]} rollouts"),
+}

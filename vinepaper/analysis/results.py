@@ -8,12 +8,13 @@ table of notebook 03. It never imports the training or evaluation code. Plots li
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from vinepaper.analysis import stats
-from vinepaper.analysis.paper import TABLE1
+from vinepaper.analysis.paper import CLAIMS, paper_entry, paper_value
 from vinepaper.io import atomic_write
 from vinepaper.sim.robot import TORQUE_FIELDS
 from vinepaper.sim.trace import load_results
@@ -127,10 +128,9 @@ def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool 
                             f"{algo}_seeds": n, algo: text})
             for method in ("weighted_astar", "straight_line"):
                 row[method] = baselines.get((scenario, metric), {}).get(method, np.nan)
-            paper = TABLE1.get((scenario, metric), {})
             for method in (*algos, "weighted_astar", "straight_line"):
-                v = paper.get(method)
-                row[f"paper_{method}"] = np.nan if v is None else (v[0] if isinstance(v, tuple) else v)
+                v = paper_value(scenario, metric, method)
+                row[f"paper_{method}"] = np.nan if v is None else v
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -143,7 +143,7 @@ def table1_display(t1, algos=AGENTS):
     for r in t1.to_dict("records"):
         out = {"scen.": r["scenario"], "metric": METRIC_LABELS.get(r["metric"], r["metric"])}
         for algo in algos:
-            paper = TABLE1.get((r["scenario"], r["metric"]), {}).get(algo)
+            paper = paper_entry(r["scenario"], r["metric"], algo)
             out[algo.upper()] = r[algo]
             out[f"{algo.upper()} paper"] = "" if paper is None else f"{paper[0]:.2f} [{paper[1]:.2f}-{paper[2]:.2f}]"
         for method, label in (("weighted_astar", "W-A*"), ("straight_line", "straight")):
@@ -301,87 +301,156 @@ def provenance(profile: str, seeds, note: str) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ findings
-def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
-    """The paper's qualitative claims (Sec. 5), each checked on this reproduction's Table 1.
+@dataclass(frozen=True)
+class Finding:
+    """One of the paper's claims (:data:`vinepaper.analysis.paper.CLAIMS`) checked on this reproduction.
 
-    Claims about every agent against W-A* are judged on the agents with a finished run (a median in ``t1``)
-    and name the others in ``detail``; rankings and pairwise claims that need a missing median are ``None``.
-
-    :param t1: :func:`table1`; :param steps: :func:`success_table` (for the step counts); :param speed:
-        :func:`speed_terrain_summary`.
-    :return: rows ``{"claim", "paper", "holds" (bool or None where it cannot be checked), "detail"}``.
+    :param holds: True or False, or None where it cannot be judged (a value it rests on is missing).
+    :param values: the numbers it was judged on, by name (e.g. ``{"S1 SAC": 23.7, "S1 W-A*": 28.2}``).
     """
-    def med(scenario, metric, algo):
-        r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
-        return float(r[f"{algo}_median"].iloc[0]) if len(r) else np.nan
 
-    def base(scenario, metric):
-        r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
-        return float(r["weighted_astar"].iloc[0]) if len(r) else np.nan
+    id: str
+    holds: bool | None
+    detail: str
+    values: dict = field(default_factory=dict)
 
+    @property
+    def claim(self) -> str:
+        return CLAIMS[self.id][0]
+
+    @property
+    def paper(self) -> str:
+        return CLAIMS[self.id][1]
+
+    def row(self) -> dict:
+        return {"claim": self.claim, "paper": self.paper, "holds": self.holds, "detail": self.detail}
+
+
+def _finding(claim_id: str, holds, detail: str, values: dict) -> Finding:
+    """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN."""
+    ok = None if holds is None or any(np.isnan(v) for v in values.values()) else bool(holds)
+    return Finding(claim_id, ok, detail, values)
+
+
+def _cell(t1, scenario, metric, column) -> float:
+    r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
+    return float(r[column].iloc[0]) if len(r) else np.nan
+
+
+def _pct(v) -> str:
+    return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
+
+
+def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
+    """A claim "every agent vs W-A*", judged on the agents that finished; the others are named."""
     scen = sorted(t1["scenario"].unique())
-    out = []
+    vals = [(s, a, _cell(t1, s, metric, f"{a}_median"), _cell(t1, s, metric, "weighted_astar"))
+            for s in scen for a in algos]
+    judged = [v for v in vals if np.isfinite(v[2])]
+    missing = sorted({f"S{s} {a.upper()}" for s, a, m, _ in vals if not np.isfinite(m)})
+    detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
+    if missing:
+        detail += f" (no finished run, not judged: {', '.join(missing)})"
+    values = {}
+    for s, a, m, b in judged:
+        values[f"S{s} {a.upper()}"] = m
+        values[f"S{s} W-A*"] = b
+    return _finding(claim_id, all(better(m, b) for *_, m, b in judged) if judged else None, detail, values)
 
-    def pct(v):
-        return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
 
-    def add(claim, paper, values, holds, detail):
-        """``holds`` is None (cannot be checked) when it is None or any of the ``values`` it rests on is NaN."""
-        ok = None if holds is None or any(np.isnan(v) for v in values) else bool(holds)
-        out.append({"claim": claim, "paper": paper, "holds": ok, "detail": detail})
+def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Finding:
+    return _versus_wastar("paths_shorter_than_wastar", t1, algos, "path_length_m", lambda m, b: m < b, "m", ".2f")
 
-    def versus(metric, better, claim, unit, fmt):
-        """A claim "every agent vs W-A*", judged on the agents that finished; the others are named."""
-        vals = [(s, a, med(s, metric, a), base(s, metric)) for s in scen for a in algos]
-        judged = [v for v in vals if np.isfinite(v[2])]
-        missing = sorted({f"S{s} {a.upper()}" for s, a, m, _ in vals if not np.isfinite(m)})
-        detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
-        if missing:
-            detail += f" (no finished run, not judged: {', '.join(missing)})"
-        add(claim, "holds in both scenarios", [v for _, _, m, b in judged for v in (m, b)],
-            all(better(m, b) for *_, m, b in judged) if judged else None, detail)
 
-    versus("path_length_m", lambda m, b: m < b, "every agent's median path is shorter than weighted A*'s", "m",
-           ".2f")
-    versus("max_impassability_pct", lambda m, b: m > b,
-           "every agent's median peak impassability is above weighted A*'s", "%", ".1f")
-    if {"sac", "td3"} <= set(algos) and len(scen) >= 2:
-        s1, s2 = scen[0], scen[1]
-        m = {(s, a): med(s, "avg_impassability_pct", a) for s in (s1, s2) for a in ("sac", "td3")}
-        add("the SAC/TD3 safety reversal: SAC safer than TD3 on scenario 1, less safe on scenario 2",
-            "SAC 11.40 vs TD3 18.35 % (S1); 19.88 vs 13.80 % (S2)", list(m.values()),
-            m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
-            "; ".join(f"S{s} SAC {pct(m[(s, 'sac')])} vs TD3 {pct(m[(s, 'td3')])}" for s in (s1, s2)))
-    if len(algos) == 3 and "ppo" in algos:
-        cells, middle = [], []
-        for s in scen:
-            for metric in stats.METRICS:
-                v = {a: med(s, metric, a) for a in algos}
-                cells += list(v.values())
-                ranked = sorted(algos, key=lambda a: v[a])
-                middle.append(ranked[1] == "ppo")
-        lacking = sorted({a.upper() for s in scen for a in algos if not np.isfinite(med(s, "path_length_m", a))})
-        add("PPO is second of the three on every metric (never best, never worst)", "holds: 6 of 6",
-            cells, all(middle), f"{', '.join(lacking)} finished no run: no ranking" if lacking else
-            f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
-    if steps is not None and {"ppo", "sac", "td3"} <= set(algos):
-        col = "median_steps_finished" if "median_steps_finished" in steps else "median_steps"
-        st = {(r["algo"], r["scenario"]): r[col] for r in steps.to_dict("records")}
-        vals = [(s, a, st.get((a, s), np.nan)) for s in scen for a in ("ppo", "sac", "td3")]
-        missing = [f"S{s} {a.upper()}" for s, a, v in vals if not np.isfinite(v)]
-        judged = [(s, {a: v for s_, a, v in vals if s_ == s and np.isfinite(v)}) for s in scen]
-        detail = "; ".join(f"S{s} " + ", ".join(f"{a.upper()} {v:.0f}" for a, v in d.items()) for s, d in judged)
-        if missing:
-            detail += f" (no finished run, not judged: {', '.join(missing)})"
-        comparable = all("ppo" in d and len(d) > 1 for _, d in judged)
-        add("PPO finishes in fewer control steps than SAC and TD3", "291 vs 345 / 346 (S1); 281 vs 431 / 390 (S2)",
-            [], all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged) if comparable else None,
-            detail)
-    if speed is not None and len(speed):
-        pos = int((speed["r_zero_lag"] > 0).sum())
-        add("forward speed and impassability are positively associated at zero lag in most rollouts",
-            "5 of 6 rollouts", [float(pos)], pos > len(speed) / 2, f"{pos} of {len(speed)} rollouts")
+def claim_peaks_above_wastar(t1, algos=AGENTS, **_) -> Finding:
+    return _versus_wastar("peaks_above_wastar", t1, algos, "max_impassability_pct", lambda m, b: m > b, "%", ".1f")
+
+
+def claim_safety_reversal(t1, algos=AGENTS, **_) -> Finding | None:
+    scen = sorted(t1["scenario"].unique())
+    if not {"sac", "td3"} <= set(algos) or len(scen) < 2:
+        return None
+    s1, s2 = scen[0], scen[1]
+    m = {(s, a): _cell(t1, s, "avg_impassability_pct", f"{a}_median") for s in (s1, s2) for a in ("sac", "td3")}
+    return _finding("safety_reversal", m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
+                    "; ".join(f"S{s} SAC {_pct(m[(s, 'sac')])} vs TD3 {_pct(m[(s, 'td3')])}" for s in (s1, s2)),
+                    {f"S{s} {a.upper()}": v for (s, a), v in m.items()})
+
+
+def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Finding | None:
+    if len(algos) != 3 or "ppo" not in algos:
+        return None
+    scen = sorted(t1["scenario"].unique())
+    values, middle = {}, []
+    for s in scen:
+        for metric in stats.METRICS:
+            v = {a: _cell(t1, s, metric, f"{a}_median") for a in algos}
+            values.update({f"S{s} {metric} {a.upper()}": x for a, x in v.items()})
+            middle.append(sorted(algos, key=lambda a: v[a])[1] == "ppo")
+    lacking = sorted({a.upper() for s in scen for a in algos
+                      if not np.isfinite(_cell(t1, s, "path_length_m", f"{a}_median"))})
+    detail = (f"{', '.join(lacking)} finished no run: no ranking" if lacking else
+              f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
+    return _finding("ppo_in_the_middle", all(middle), detail, values)
+
+
+def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Finding | None:
+    if steps is None or not {"ppo", "sac", "td3"} <= set(algos):
+        return None
+    scen = sorted(t1["scenario"].unique())
+    col = "median_steps_finished" if "median_steps_finished" in steps else "median_steps"
+    st = {(r["algo"], r["scenario"]): r[col] for r in steps.to_dict("records")}
+    vals = [(s, a, st.get((a, s), np.nan)) for s in scen for a in ("ppo", "sac", "td3")]
+    missing = [f"S{s} {a.upper()}" for s, a, v in vals if not np.isfinite(v)]
+    judged = [(s, {a: v for s_, a, v in vals if s_ == s and np.isfinite(v)}) for s in scen]
+    detail = "; ".join(f"S{s} " + ", ".join(f"{a.upper()} {v:.0f}" for a, v in d.items()) for s, d in judged)
+    if missing:
+        detail += f" (no finished run, not judged: {', '.join(missing)})"
+    comparable = all("ppo" in d and len(d) > 1 for _, d in judged)
+    holds = all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged) if comparable else None
+    return _finding("ppo_fewest_steps", holds, detail,
+                    {f"S{s} {a.upper()}": v for s, d in judged for a, v in d.items()})
+
+
+def claim_speed_follows_terrain(t1, algos=AGENTS, speed=None, **_) -> Finding | None:
+    if speed is None or not len(speed):
+        return None
+    pos = int((speed["r_zero_lag"] > 0).sum())
+    return _finding("speed_follows_terrain", pos > len(speed) / 2, f"{pos} of {len(speed)} rollouts",
+                    {"positive": float(pos), "rollouts": float(len(speed))})
+
+
+#: One checker per claim of :data:`vinepaper.analysis.paper.CLAIMS`, in the paper's order.
+CHECKS = {
+    "paths_shorter_than_wastar": claim_paths_shorter_than_wastar,
+    "peaks_above_wastar": claim_peaks_above_wastar,
+    "safety_reversal": claim_safety_reversal,
+    "ppo_in_the_middle": claim_ppo_in_the_middle,
+    "ppo_fewest_steps": claim_ppo_fewest_steps,
+    "speed_follows_terrain": claim_speed_follows_terrain,
+}
+
+
+def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Finding]:
+    """The paper's claims (Sec. 5) checked on this reproduction's Table 1, by claim id; a claim that needs an
+    input not given (the step counts, the speed summary, SAC and TD3 both) is left out.
+
+    Claims about every agent against W-A* are judged on the agents with a finished run (a median in ``t1``) and
+    name the others in ``detail``; rankings and pairwise claims that need a missing median have ``holds`` None.
+
+    :param t1: :func:`table1`; :param steps: :func:`success_table`; :param speed: :func:`speed_terrain_summary`.
+    """
+    out = {}
+    for cid, check in CHECKS.items():
+        f = check(t1, algos=algos, steps=steps, speed=speed)
+        if f is not None:
+            out[cid] = f
     return out
+
+
+def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
+    """:func:`check_claims` as table rows ``{"claim", "paper", "holds", "detail"}`` (``figures/findings.md``)."""
+    return [f.row() for f in check_claims(t1, steps, speed, algos).values()]
 
 
 def eval_curves(runs_root, algos, seeds):

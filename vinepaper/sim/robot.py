@@ -98,6 +98,22 @@ class RobotParams:
         return 4.0 * self.F_max / self.b_v if self.b_v > 0 else math.inf
 
     @property
+    def speed_time_constant(self) -> float:
+        """[s] time constant of the forward speed's first-order response, m / b_v (eq. 3)."""
+        return self.m / self.b_v if self.b_v > 0 else math.inf
+
+    @property
+    def yaw_time_constant(self) -> float:
+        """[s] time constant of the yaw rate's first-order response, J_z / b_omega (eq. 3)."""
+        return self.J_z / self.b_omega if self.b_omega > 0 else math.inf
+
+    @property
+    def terminal_yaw_rate(self) -> float:
+        """[rad/s] steady yaw rate with the tracks saturated against each other, 4 F_max y_offset / b_omega
+        (nothing caps it)."""
+        return 4.0 * self.F_max * self.y_offset / self.b_omega if self.b_omega > 0 else math.inf
+
+    @property
     def z_static(self) -> float:
         """[m] static equilibrium of the vertical sub-model (z'' = 0, z' = 0)."""
         return (self.k_s * self.z_eq + self.k_p * self.z_cmd - self.m * self.g) / (self.k_s + self.k_p)
