@@ -30,7 +30,7 @@ def _timeit(fn, seconds: float) -> tuple[int, float]:
 
 
 def bench_vec(task, n_robots: int, seconds: float) -> float:
-    from vinepaper.sim.env import VineyardVecEnv
+    from vinepaper.agents.vecenv import VineyardVecEnv
 
     vec = VineyardVecEnv(n_robots, task, seed=0)
     vec.reset()
@@ -48,8 +48,8 @@ def bench_vec(task, n_robots: int, seconds: float) -> float:
 
 def bench_transition_only(task, n_robots: int, seconds: float) -> float:
     """The pure ``mdp.transition`` without resets or SB3 bookkeeping (robots that end keep stepping)."""
+    from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.sim import mdp
-    from vinepaper.sim.env import VineyardVecEnv
 
     vec = VineyardVecEnv(n_robots, task, seed=0)
     vec.reset()
@@ -85,7 +85,7 @@ def bench_gym(task, seconds: float, wrapped: bool) -> float:
 
 
 def bench_reference(task, n_robots: int, seconds: float) -> float:
-    from vinepaper.sim.env import VineyardVecEnv
+    from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.sim.mdp import MDPParams
     from vinepaper.sim.reference import reference_step
 

@@ -50,8 +50,9 @@ def flops_per_update(algo: str, hyper: dict) -> float:
 def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_starts: int = 2000,
                profile: str = "quick") -> dict:
     from vinepaper.agents import make_agent
+    from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.profiles import load_profile
-    from vinepaper.sim.env import VineyardVecEnv, make_task
+    from vinepaper.sim.env import make_task
 
     hyper = dict(load_profile(profile).budget(algo).hyper)
     hyper.pop("buffer_size", None)
@@ -79,7 +80,7 @@ def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_sta
 
 def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> float:
     from vinepaper.agents import make_agent
-    from vinepaper.sim.env import VineyardVecEnv
+    from vinepaper.agents.vecenv import VineyardVecEnv
 
     env = VineyardVecEnv(batch, "synthetic", seed=0)
     model = make_agent(algo, env, {"buffer_size": 1000} if algo in ("sac", "td3", "sac_ff", "td3_ff") else {},

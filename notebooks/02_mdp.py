@@ -37,6 +37,7 @@ import numpy as np
 
 from vinepaper.agents import scripted
 from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.agents.vecenv import VineyardVecEnv
 from vinepaper.analysis.plotting import (
     mark_segments,
     plot_counts,
@@ -48,7 +49,6 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.experiments.evaluation import batch_episodes, task_episode
 from vinepaper.sim import mdp, terrain
-from vinepaper.sim.env import VineyardVecEnv
 from vinepaper.sim.world import World
 
 world = World(map, seed=seed)

@@ -6,7 +6,7 @@ import torch
 
 from vinepaper.agents import ALGOS, SequenceReplayBuffer, load_agent, make_agent, parameter_count
 from vinepaper.agents.buffers import encode_window
-from vinepaper.sim.env import VineyardVecEnv
+from vinepaper.agents.vecenv import VineyardVecEnv
 
 
 def test_parameter_counts_match_the_paper():

@@ -9,8 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vinepaper
+from vinepaper.agents.vecenv import VineyardVecEnv
 from vinepaper.sim import mdp
-from vinepaper.sim.env import VineyardNavEnv, VineyardVecEnv, make_task
+from vinepaper.sim.env import VineyardNavEnv, make_task
 
 
 @pytest.fixture(scope="module")
@@ -113,13 +114,17 @@ def test_vecenv_matches_single_envs(syn_task):
 
 
 def test_vecenv_with_sb3():
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(4, "synthetic", seed=0))
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(64)
-    assert model.num_timesteps >= 64
+    assert model.num_timesteps == 64  # one rollout of 16 steps x 4 robots
+    changed = [not torch.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True)]
+    assert all(changed)  # one update touched every layer
 
 
 def test_vecenv_seed_api(syn_task):
@@ -128,7 +133,28 @@ def test_vecenv_seed_api(syn_task):
     a = vec.reset()
     vec.seed(5)
     np.testing.assert_array_equal(vec.reset(), a)
+    assert not np.array_equal(vec.reset(), a)  # seeds apply once: the next reset draws on
+    np.random.seed(3)  # noqa: NPY002  (SB3 seeds from the legacy global generator)
+    s = vec.seed()  # like SB3: a seed drawn from numpy's global generator
+    assert len(s) == 3 and s[1] == s[0] + 1
     assert len(vec.get_images()) == 3
+
+
+def test_vecenv_attr_and_method_honour_indices(syn_task):
+    vec = VineyardVecEnv(4, syn_task, seed=0)
+    assert vec.get_attr("num_envs") == [4, 4, 4, 4]
+    assert vec.get_attr("num_envs", indices=[1, 3]) == [4, 4] and vec.get_attr("num_envs", indices=2) == [4]
+    with pytest.raises(IndexError, match="robot index 7 out of range: this VecEnv has robots 0-3"):
+        vec.get_attr("num_envs", indices=[7])
+    vec.set_attr("render_mode", "rgb_array")
+    assert vec.get_attr("render_mode", indices=[0]) == ["rgb_array"]
+    with pytest.raises(ValueError, match="share 'render_mode'"):
+        vec.set_attr("render_mode", None, indices=[0])
+    calls = []
+    vec.ping = lambda x: calls.append(x) or x * 2
+    assert vec.env_method("ping", 21, indices=[0, 2]) == [42, 42] and calls == [21]  # called once, shared
+    assert vec.env_method("ping", 1, indices=[]) == [] and calls == [21]
+    assert vec.env_is_wrapped(object, indices=[1, 2]) == [False, False]
 
 
 @settings(max_examples=25, deadline=None)

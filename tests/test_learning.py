@@ -9,8 +9,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from vinepaper.agents import make_agent
 from vinepaper.agents.toy_tasks import CueMemoryEnv, open_field_task
+from vinepaper.agents.vecenv import VineyardVecEnv
 from vinepaper.experiments.evaluation import evaluate_on_routes
-from vinepaper.sim.env import VineyardVecEnv
 from vinepaper.sim.mdp import MDPParams
 
 pytestmark = pytest.mark.slow

@@ -4,6 +4,7 @@ changes, the same DAG through a cluster executor, and the figures' data against 
 
 import os
 import re
+import shutil
 import time
 
 import numpy as np
@@ -32,8 +33,11 @@ def _dirs(root):
 
 
 def _run(root, *extra, **kw):
+    # the smoke fixture's steps depend on library modules looked up in a copy of the package (edited by one test
+    # below), so that no test writes into the working tree while others run
+    code = {"code": str(root / "code")} if (root / "code").exists() else {}
     done = pipeline.run_pipeline(profile="smoke", map="synthetic", cores=2, capture=True, log=lambda *_: None,
-                                 extra=extra, **{**_dirs(root), **kw})
+                                 extra=extra, settings=code, **{**_dirs(root), **kw})
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done.stdout + done.stderr
 
@@ -51,6 +55,7 @@ def _planned(root, **kw) -> dict[str, int]:
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     root = tmp_path_factory.mktemp("pipeline")
+    shutil.copytree(pipeline.paths.PACKAGE, root / "code", ignore=shutil.ignore_patterns("__pycache__"))
     t0 = time.perf_counter()
     _run(root)
     return root, time.perf_counter() - t0
@@ -86,8 +91,8 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
     for module, expected in (("analysis/stats.py", {"results": 1, "all": 1}),
                              ("sim/metrics.py", {"evaluate": 3, "results": 1, "all": 1})):
         # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
-        # file back byte for byte and with its old modification time
-        path = pipeline.paths.PACKAGE / module
+        # file back byte for byte and with its old modification time (in the package's copy: see _run)
+        path = root / "code" / module
         text, before = path.read_bytes(), path.stat()
         try:
             path.write_bytes(text + b"# an edit\n")

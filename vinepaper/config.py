@@ -2,7 +2,7 @@
 
 Every parameter set in vinepaper (robot, reward, MDP, ...) is a frozen dataclass. ``from_dict`` builds one
 from plain data (JSON, YAML, a papermill parameter) and fails loudly on a typo instead of silently keeping a
-default, and ``to_dict`` dumps the resolved values next to a run.
+default; ``dataclasses.asdict`` dumps the resolved values next to a run.
 """
 
 from __future__ import annotations
@@ -52,7 +52,3 @@ def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | Non
         kwargs[key] = value
     return cls(**kwargs)
 
-
-def to_dict(obj: Any) -> dict[str, Any]:
-    """The resolved settings of a (nested) dataclass as plain data."""
-    return dataclasses.asdict(obj)

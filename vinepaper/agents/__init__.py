@@ -14,7 +14,7 @@ _LAZY = {
     "OffPolicyConfig": "registry", "agent_class": "registry", "agent_spec": "registry", "load_agent": "registry",
     "load_policy": "registry", "make_agent": "registry", "parameter_count": "registry", "save_policy": "registry",
     "RecurrentSAC": "recurrent", "RecurrentTD3": "recurrent", "RecurrentState": "recurrent",
-    "SequenceReplayBuffer": "buffers",
+    "SequenceReplayBuffer": "buffers", "VineyardVecEnv": "vecenv",
 }
 __all__ = sorted(_LAZY)
 

@@ -75,8 +75,7 @@ class SequenceReplayBuffer:
         self.final_pos = np.zeros(n, np.int64)
         self.pos = 0
         self.full = False
-        self._episode_counter = np.arange(n, dtype=np.int64)  # unique ids per robot: id * n + robot
-        self._ep_of_env = self._episode_counter.copy()
+        self._ep_of_env = np.arange(n, dtype=np.int64)  # unique episode ids per robot: id * n + robot
         self._t_of_env = np.zeros(n, np.int64)
         self.device = torch.device(device)
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -33,12 +33,28 @@ from vinepaper.agents.registry import OffPolicyConfig
 from vinepaper.sim.layout import ACTION_DIM as ACT_DIM
 
 
+class RecurrentState(NamedTuple):
+    """The actor's memory between calls of :meth:`RecurrentOffPolicy.predict` (as sb3-contrib's ``RNNStates``).
+
+    :param lstm: one ``(h, c)`` pair per LSTM layer of the actor, each ``(1, n_robots, hidden)``.
+    """
+
+    lstm: tuple
+
+
 def _zero_where(state, starts: torch.Tensor):
     """Zero the recurrent state of the robots that start an episode (``starts`` ``(n,)`` bool)."""
     if state is None:
         return None
     keep = (~starts).float().view(1, -1, 1)
     return tuple(_zero_tuple(s, keep) for s in state)
+
+
+def _layers(state):
+    """The per-layer states inside ``state`` (a :class:`RecurrentState`, or None for zeros)."""
+    if state is None or isinstance(state, RecurrentState):
+        return None if state is None else state.lstm
+    raise TypeError(f"state must be the RecurrentState that predict returned, or None; got {type(state).__name__}")
 
 
 def _zero_tuple(s, keep):
@@ -52,7 +68,7 @@ def _zero_tuple(s, keep):
 class RecurrentOffPolicy:
     """What recurrent SAC and TD3 share: acting with state, the sequence buffer, the learning loop, save/load.
 
-    :param env: an SB3 ``VecEnv`` (e.g. :class:`vinepaper.sim.env.VineyardVecEnv`), or None to load for inference.
+    :param env: an SB3 ``VecEnv`` (e.g. :class:`vinepaper.agents.vecenv.VineyardVecEnv`), or None to load for inference.
     :param config: :class:`OffPolicyConfig`.
     :param seed: seeds python, numpy and torch (and the env).
     :param device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.
@@ -117,18 +133,19 @@ class RecurrentOffPolicy:
                 deterministic: bool = False):
         """Actions for ``observation`` ``(n, 407)`` or ``(407,)``, carrying the LSTM state like RecurrentPPO.
 
-        :param state: the state returned by the previous call, or None (zeros).
+        :param state: the :class:`RecurrentState` returned by the previous call, or None (zeros).
         :param episode_start: ``(n,)`` bool, True where an episode starts (its state is reset).
-        :return: ``(actions (n, 4) or (4,), state)``.
+        :return: ``(actions (n, 4) or (4,), RecurrentState)``.
         """
         single = np.asarray(observation).ndim == 1
         obs = torch.as_tensor(np.atleast_2d(observation), dtype=torch.float32, device=self.device)
+        layers = _layers(state)
         if episode_start is not None:
-            state = _zero_where(state, torch.as_tensor(np.atleast_1d(episode_start), device=self.device).bool())
+            layers = _zero_where(layers, torch.as_tensor(np.atleast_1d(episode_start), device=self.device).bool())
         with torch.no_grad():
-            action, state = self._policy(obs, state, deterministic)
+            action, layers = self._policy(obs, layers, deterministic)
         action = action.cpu().numpy()
-        return (action[0] if single else action), state
+        return (action[0] if single else action), RecurrentState(layers)
 
     # -------------------------------------------------------------------------------------------- learning
     def learn(self, total_timesteps: int, callback: BaseCallback | list | None = None,

@@ -179,8 +179,9 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
+    from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.experiments.evaluation import evaluate_on_routes
-    from vinepaper.sim.env import VineyardVecEnv, make_task
+    from vinepaper.sim.env import make_task
     from vinepaper.sim.mdp import MDPParams
 
     args = args or TrainArgs()

@@ -1,8 +1,9 @@
-"""Gymnasium and Stable-Baselines3 shells over the pure MDP functions of :mod:`vinepaper.sim.mdp`.
+"""The gymnasium shell over the pure MDP functions of :mod:`vinepaper.sim.mdp`, and what every shell shares.
 
 * :class:`VineyardNavEnv` — one robot, registered as ``vinepaper/VineyardNav-v0``.
-* :class:`VineyardVecEnv` — N robots stepped by one numpy call, an SB3 ``VecEnv`` with SB3's auto-reset;
-  robot ``i`` behaves step for step like a ``VineyardNavEnv`` reset with ``seed + i``.
+* :func:`make_task`, :func:`observation_space`, :func:`action_space` — also used by the batched SB3 shell,
+  :class:`vinepaper.agents.vecenv.VineyardVecEnv` (N robots stepped by one numpy call), which lives with the
+  agents because SB3's ``VecEnv`` brings torch with it.
 """
 
 from __future__ import annotations
@@ -12,8 +13,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from vinepaper.sim import mdp
 from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
@@ -175,109 +174,3 @@ class VineyardNavEnv(gym.Env):
 
 def _shallow(params: MDPParams) -> dict:
     return {f: getattr(params, f) for f in MDPParams.__dataclass_fields__}
-
-
-class VineyardVecEnv(VecEnv):
-    """N robots in one batched environment, an SB3 ``VecEnv``.
-
-    Auto-resets as SB3 expects: a robot whose episode ended is reset at once; its last observation is in
-    ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` tells a truncation. Every
-    info also carries ``end_reason`` and ``is_success`` at episode end. The reward terms of the last step are
-    in :attr:`last_terms` (arrays), kept out of the per-robot dicts for speed.
-
-    :param num_envs: number of robots.
-    :param map: as for :func:`make_task`.
-    :param params: MDP parameters.
-    :param seed: robot ``i`` uses ``seed + i``, as SB3's ``VecEnv.seed``.
-    """
-
-    def __init__(self, num_envs: int, map: str | PassabilityMap | Task = "auto", *,
-                 params: MDPParams | dict | None = None, seed: int | None = None, task_seed: int = 0,
-                 render_mode: str | None = None) -> None:
-        from vinepaper.config import from_dict
-
-        self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
-        self.task = make_task(map, seed=task_seed)
-        self.render_mode = render_mode
-        super().__init__(num_envs, observation_space(self.params), action_space(self.params))
-        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        if seed is not None:
-            self.seed(seed)
-        self.state: mdp.NavState | None = None
-        self._actions: np.ndarray | None = None
-        self.last_terms: dict[str, np.ndarray] = {}
-        self.last_reason = np.zeros(num_envs, dtype=np.int64)
-
-    # -- SB3 VecEnv API --------------------------------------------------------------------------------
-    def _apply_seeds(self) -> None:
-        for i, s in enumerate(self._seeds):
-            if s is not None:
-                self._rngs[i] = seeding.np_random(s)[0]
-        self._reset_seeds()
-
-    def _draw(self, indices) -> mdp.NavState:
-        draws = [self.task.sample(self._rngs[i], self.params.resolution) for i in indices]
-        k = np.array([d[0] for d in draws])
-        start = np.array([d[1] for d in draws], dtype=np.float64)
-        goal = np.array([d[2] for d in draws], dtype=np.float64)
-        theta = np.array([d[3] for d in draws])
-        return mdp.reset_state(k, start, goal, theta, self.params)
-
-    def reset(self) -> np.ndarray:
-        self._apply_seeds()
-        self.state = self._draw(range(self.num_envs))
-        self._reset_options()
-        return mdp.observe(self.state, self.task.maps, self.params)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self):
-        if self.state is None:
-            raise RuntimeError("call reset() before step()")
-        tr = mdp.transition(self.state, self._actions, self.task.maps, self.params, inplace=True)
-        done = tr.terminated | tr.truncated
-        obs = tr.obs
-        infos: list[dict] = [{} for _ in range(self.num_envs)]
-        state = tr.state
-        if done.any():
-            idx = np.flatnonzero(done)
-            fresh = self._draw(idx)
-            # goal, d0 and map_id are shared with the previous state: copy before writing rows into them
-            state = mdp.NavState(state.robot, state.map_id.copy(), state.goal.copy(), state.d0.copy(),
-                                 state.d_prev, state.t, state.history)
-            for i in idx:
-                infos[i] = {
-                    "terminal_observation": obs[i].copy(),
-                    "TimeLimit.truncated": bool(tr.truncated[i] and not tr.terminated[i]),
-                    "end_reason": REASONS[int(tr.reason[i])],
-                    "is_success": bool(tr.reason[i] == mdp.GOAL),
-                }
-            mdp.assign(state, idx, fresh)
-            obs[idx] = mdp.observe(fresh, self.task.maps, self.params)
-        self.state = state
-        self.last_terms = tr.terms
-        self.last_reason = tr.reason
-        return obs, tr.reward.astype(np.float32), done, infos
-
-    def close(self) -> None:
-        return None
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
-
-    def get_images(self):
-        from vinepaper.sim.render import render_frame
-
-        s = self.state
-        return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
-                for i in range(self.num_envs)]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +57,6 @@ class PassabilityMap:
     resolution: float = RESOLUTION
     source: str = ""
     offset: tuple[int, int] = (0, 0)
-    meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         grid = validate_grid(self.grid, what=self.source or "passability grid")
@@ -433,8 +432,8 @@ def synthetic_vineyard(
         grid = np.maximum(grid, np.where(d <= 0.7 * radius, 1.0, blob * 0.9))
 
     grid = np.floor(np.clip(grid, 0, 1) * 255 + 0.5) / 255.0
-    return PassabilityMap(grid.astype(np.float32), res, f"synthetic_vineyard(seed={seed})",
-                          meta={"row_spacing": row_spacing, "angle_deg": angle_deg})
+    return PassabilityMap(grid.astype(np.float32), res,
+                          f"synthetic_vineyard(seed={seed}, row_spacing={row_spacing:g}, angle_deg={angle_deg:g})")
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -1,0 +1,128 @@
+"""The rooms stay apart: which part of vinepaper may import which, checked on the source (every import, also
+those inside functions), and which entry points must not pull in torch (docs/architecture.md)."""
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vinepaper import paths
+
+PKG = paths.PACKAGE
+BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.paths"}
+#: room -> the rooms (besides itself and the base modules) it may import
+ALLOWED = {
+    "sim": set(),
+    "planners": {"sim"},
+    "agents": {"sim"},
+    "analysis": {"sim"},
+    "experiments": {"sim", "planners", "agents", "analysis", "profiles"},
+    "profiles": {"agents.registry"},
+}
+NO_TORCH = ("sim", "planners", "analysis")
+HEAVY = ("torch", "stable_baselines3", "sb3_contrib")
+
+
+def _module(path: Path) -> str:
+    rel = path.relative_to(PKG.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _is_base(module: str) -> bool:
+    return module == "vinepaper" or any(module == b or module.startswith(b + ".") for b in BASE - {"vinepaper"})
+
+
+def _room(module: str) -> str | None:
+    parts = module.split(".")
+    if _is_base(module) or len(parts) < 2:
+        return None
+    is_module = (PKG / parts[1]).is_dir() or (PKG / f"{parts[1]}.py").exists()
+    return parts[1] if is_module else None  # else an attribute of the package (vinepaper.__version__)
+
+
+def _imports(path: Path):
+    """Every module ``path`` imports (absolute names; relative imports resolved), with its line."""
+    tree = ast.parse(path.read_text())
+    package = _module(path) if path.name == "__init__.py" else _module(path).rsplit(".", 1)[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, node.lineno
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            yield mod, node.lineno
+            for alias in node.names:  # from vinepaper import sim -> vinepaper.sim
+                yield f"{mod}.{alias.name}", node.lineno
+
+
+SOURCES = sorted(PKG.rglob("*.py"))
+
+
+def test_every_module_lives_in_a_room_or_the_base():
+    loose = [_module(p) for p in SOURCES if _room(_module(p)) is None and not _is_base(_module(p))]
+    assert loose == []
+    rooms = {_room(_module(p)) for p in SOURCES} - {None}
+    assert rooms == set(ALLOWED), rooms
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: _module(p))
+def test_imports_point_down(path):
+    me = _room(_module(path))
+    if me is None:  # the base imports nothing of vinepaper but itself
+        bad = [(m, n) for m, n in _imports(path) if m.startswith("vinepaper.") and _room(m) is not None]
+        assert bad == [], f"{_module(path)} (base) imports {bad}"
+        return
+    allowed = ALLOWED[me] | {me}
+    bad = []
+    for mod, line in _imports(path):
+        if not mod.startswith("vinepaper.") or _is_base(mod):
+            continue
+        target = _room(mod)
+        if target is None:  # an attribute of the package itself
+            continue
+        sub = ".".join(mod.split(".")[1:3])
+        if target not in allowed and sub not in allowed:
+            bad.append(f"line {line}: {mod}")
+    assert bad == [], f"{_module(path)} ({me}) may import only {sorted(allowed)} and the base; found {bad}"
+
+
+@pytest.mark.parametrize("room", NO_TORCH)
+def test_no_torch_below_the_agents(room):
+    bad = [f"{_module(p)} line {n}: {m}" for p in (PKG / room).rglob("*.py") for m, n in _imports(p)
+           if m.split(".")[0] in HEAVY]
+    assert bad == []
+
+
+def test_the_import_rules_catch_a_violation(tmp_path):
+    """The checker itself: a sim module importing the agents is reported."""
+    fake = PKG / "sim" / "_probe_violation.py"
+    fake.write_text("def f():\n    from vinepaper.agents import registry\n")
+    try:
+        with pytest.raises(AssertionError, match="line 2: vinepaper.agents"):
+            test_imports_point_down(fake)
+    finally:
+        fake.unlink()
+
+
+@pytest.mark.parametrize("code", [
+    "from vinepaper.profiles import load_profile; load_profile('quick').budget('sac')",
+    "from vinepaper.analysis import results, paper, stats, tables",
+    "from vinepaper.sim import trace, env, world, mdp",
+    "from vinepaper.agents.registry import ALGOS, agent_spec; agent_spec('td3')",
+    "import vinepaper.planners, vinepaper.planners.baselines, vinepaper.planners.querycost",
+])
+def test_reading_profiles_and_results_does_not_import_torch(code):
+    probe = f"{code}\nimport sys, json; print(json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, cwd=paths.ROOT)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
