@@ -1,8 +1,19 @@
 """Benchmarks are not gates; this runs each at a tiny size so it keeps working."""
 
 import importlib.util
+import re
+
+import pytest
 
 from vinepaper import paths
+
+NUMBER = re.compile(r"-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _rows(out: str, label: str) -> list[list[float]]:
+    """The numbers after ``label`` on every output line that starts with it (thousands separators dropped)."""
+    return [[float(x.replace(",", "")) for x in NUMBER.findall(line[len(label):])]
+            for line in out.splitlines() if line.startswith(label)]
 
 
 def _load(name):
@@ -15,17 +26,31 @@ def _load(name):
 def test_bench_env_runs_tiny(capsys):
     _load("bench_env").main(["--seconds", "0.02", "--sizes", "1", "4", "--map", "synthetic"])
     out = capsys.readouterr().out
-    assert "reference: per-robot Python loop" in out and "VineyardVecEnv, 4 robots" in out
+    ref = _rows(out, "reference: per-robot Python loop")
+    vec = _rows(out, "VineyardVecEnv, 4 robots (with auto-resets)")
+    assert len(ref) == 1 and len(vec) == 1
+    rate_ref, rate_vec, ratio = ref[0][0], vec[0][0], vec[0][-1]
+    assert rate_ref > 0 and rate_vec > 0  # robot-steps/s
+    assert abs(ratio - rate_vec / rate_ref) <= 0.051 * ratio + 0.06  # the "x reference" column is rate / reference
 
 
 def test_bench_planners_runs_tiny(capsys):
     _load("bench_planners").main(["--tiny"])
     out = capsys.readouterr().out
-    assert "weighted A*" in out and "CHOMP" in out and "STOMP" in out
+    rows = [line for line in out.splitlines() if line.rstrip().endswith("x")]
+    assert [r.split(",")[0].split(" (")[0] for r in rows][-2:] == ["CHOMP", "STOMP"]
+    assert any(r.startswith("weighted A*") for r in rows)
+    for r in rows:  # vinepaper [s], reference [s], speed-up = reference / vinepaper
+        fast, ref, speedup = (float(x) for x in r[72:].replace("x", "").split())
+        assert fast > 0 and ref > 0 and abs(speedup - ref / fast) <= 0.5 + 0.01 * speedup, r
 
 
 def test_bench_training_runs_tiny(capsys):
     _load("bench_training").main(["--seconds", "0.1", "--algos", "ppo", "sac", "--n-envs", "4",
                                   "--learning-starts", "100", "--repeats", "10"])
     out = capsys.readouterr().out
-    assert "ppo" in out and "sac" in out and "GFLOP" in out
+    for algo in ("ppo", "sac"):
+        (row,) = _rows(out, f"{algo} ")
+        env_steps, grad_steps, gflop, achieved, allowed, infer1, infer64 = row
+        assert env_steps > 0 and grad_steps > 0 and gflop > 0 and allowed > 0 and infer1 > 0 and infer64 > 0
+        assert achieved == pytest.approx(grad_steps * gflop, rel=0.02, abs=0.02)

@@ -82,8 +82,19 @@ def test_smoke_profile_parameters_exist_in_their_notebooks():
 
 
 def test_resolve_map_without_the_aerial_map(monkeypatch, tmp_path):
+    from vinepaper.sim.terrain import resolve_map
+
     monkeypatch.delenv("VINEPAPER_AERIAL_MAP", raising=False)
     monkeypatch.setattr(paths, "AERIAL_MAP_CACHE", Path(tmp_path / "absent.jpg"))
     said = []
-    assert pipeline.resolve_map("auto", download=False, log=said.append) == "synthetic"
-    assert pipeline.resolve_map("synthetic", log=said.append) == "synthetic"
+    assert resolve_map("auto", download=False, log=said.append) == "synthetic"
+    assert len(said) == 1 and "SYNTHETIC" in said[0] and "VINEPAPER_AERIAL_MAP" in said[0]
+    assert resolve_map("synthetic", log=said.append) == "synthetic" and len(said) == 1  # nothing to say
+    with pytest.warns(UserWarning, match="using a synthetic vineyard"):
+        assert resolve_map("auto") == "synthetic"  # no log given: a warning
+    assert resolve_map("aerial") == "aerial"  # without download, the loader raises and says where to put it
+    with pytest.raises(ValueError, match="unknown map 'aeriall': use one of auto, aerial, synthetic"):
+        resolve_map("aeriall")
+    monkeypatch.setenv("VINEPAPER_AERIAL_MAP", str(tmp_path / "here.jpg"))
+    (tmp_path / "here.jpg").write_bytes(b"x")
+    assert resolve_map("auto", log=said.append) == "aerial" and len(said) == 1

@@ -56,7 +56,7 @@ class VineyardVecEnv(VecEnv):
         """Seed robot ``i`` with ``seed + i`` at the next :meth:`reset`, as SB3's ``VecEnv.seed`` does (with
         ``seed=None``, a seed drawn from numpy's global generator, as there)."""
         if seed is None:
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))  # noqa: NPY002  (as SB3)
         self._pending_seeds = [int(seed) + i for i in range(self.num_envs)]
         return list(self._pending_seeds)
 
