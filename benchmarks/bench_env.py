@@ -68,7 +68,7 @@ def bench_gym(task, seconds: float, wrapped: bool) -> float:
 
     import vinepaper
 
-    env = gym.make(vinepaper.ENV_ID, map=task) if wrapped else vinepaper.sim.env.VineyardNavEnv(task)
+    env = gym.make(vinepaper.ENV_ID, map_source=task) if wrapped else vinepaper.sim.env.VineyardNavEnv(task)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-10, 10, (16, 4))

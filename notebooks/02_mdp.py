@@ -23,7 +23,7 @@
 # environment (`vinepaper/VineyardNav-v0`) and an SB3 `VecEnv`.
 
 # %% tags=["parameters"]
-map = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
+map_source = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
 figures_dir = "../figures"  # where the figures are written
 seed = 0  # seeds the synthetic map (if used), the sample episode and the random policy
 n_random_episodes = 300  # episodes of the random policy
@@ -51,7 +51,7 @@ from vinepaper.experiments.evaluation import batch_episodes, task_episode
 from vinepaper.sim import mdp, terrain
 from vinepaper.sim.world import World
 
-world = World(map, seed=seed)
+world = World(map_source, seed=seed)
 print(world)
 print(world.note)
 

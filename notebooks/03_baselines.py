@@ -22,7 +22,7 @@
 # central argument made measurable: what one query costs as the route grows and when the map changes.
 
 # %% tags=["parameters"]
-map = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
+map_source = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
 figures_dir = "../figures"  # where the figures are written
 seed = 0  # seeds CHOMP's kicks, STOMP's rollouts, the synthetic map and the sweep's routes
 chomp_iterations = 1000  # the paper's 1000
@@ -41,7 +41,7 @@ from vinepaper.analysis.tables import save_table
 from vinepaper.planners import baselines, querycost
 from vinepaper.sim.world import World
 
-world = World(map, seed=seed)
+world = World(map_source, seed=seed)
 print(world.note)
 settings = {"chomp": {"n_iter": chomp_iterations}, "stomp": {"n_iter": stomp_iterations}}
 runs = {s.name: baselines.run_baselines(s, planner_kwargs=settings, seed=seed) for s in world.tests}

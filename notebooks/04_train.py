@@ -26,7 +26,7 @@
 algo = "ppo"  # ppo, sac, td3 (the paper's) or sac_ff, td3_ff, recurrent_ppo (ablations)
 seed = 0  # one seed fixes the run
 profile = "smoke"  # smoke, quick or paper (data/profiles.json)
-map = "auto"  # auto (aerial if available, else synthetic), aerial or synthetic
+map_source = "auto"  # auto (aerial if available, else synthetic), aerial or synthetic
 n_envs = None  # parallel robots (None: the profile's)
 device = "auto"  # auto (CUDA when present), cpu or cuda
 runs_dir = None  # where runs go (None: runs/)
@@ -46,7 +46,7 @@ from vinepaper.analysis.plotting import plot_counts, save_figure
 from vinepaper.analysis.results import read_episodes
 from vinepaper.experiments.training import TrainArgs, train_or_install
 
-args = TrainArgs(algo=algo, seed=seed, profile=profile, map=map, n_envs=n_envs, device=device, runs_dir=runs_dir,
+args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device, runs_dir=runs_dir,
                  total_timesteps=total_timesteps, progress_bar=progress_bar)
 print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics)")
 

@@ -26,7 +26,7 @@
 algo = "ppo"  # sac, td3, ppo (or an ablation's name)
 seed = 0  # the training seed of the run
 profile = "smoke"  # the profile the run was trained under
-map = "auto"  # auto, aerial or synthetic: the map the run was trained on
+map_source = "auto"  # auto, aerial or synthetic: the map the run was trained on
 runs_dir = None  # where runs are (None: runs/)
 figures_dir = "../figures"  # unused here (per-run figures go to the run directory); kept for the pipeline
 n_per_leg = 1  # Fig. 3 rollouts per leg (random headings)
@@ -51,7 +51,7 @@ from vinepaper.experiments.training import TrainArgs, run_dir
 from vinepaper.sim.world import World
 
 run = run_dir(TrainArgs(algo=algo, seed=seed, profile=profile, runs_dir=runs_dir))
-world = World(map)
+world = World(map_source)
 policy = load_policy(algo, run / "policy.zip", device=device)
 print(run, "|", world.note)
 

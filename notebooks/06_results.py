@@ -21,7 +21,7 @@
 
 # %% tags=["parameters"]
 profile = "smoke"  # the profile whose runs are summarised
-map = "auto"  # auto, aerial or synthetic: the map the runs were trained and evaluated on
+map_source = "auto"  # auto, aerial or synthetic: the map the runs were trained and evaluated on
 runs_dir = None  # where runs are (None: runs/)
 figures_dir = "../figures"  # where the figures and tables are written
 baselines_table = "../figures/03_table1_baselines_vs_paper.csv"  # notebook 03's Table 1 rows (W-A*, straight)
@@ -60,7 +60,7 @@ from vinepaper.sim.world import World
 prof = load_profile(profile)
 seed_map = results.seed_sets(algos, seeds if seeds is not None else list(prof.seeds))
 root = Path(runs_dir or "../runs") / profile
-world = World(map)
+world = World(map_source)
 note = results.provenance(profile, seed_map, world.note)
 df = results.collect(root, algos, seed_map)
 print(note)

@@ -20,7 +20,7 @@ def syn_task():
 
 
 def test_registered_and_renders(syn_task):
-    env = gym.make(vinepaper.ENV_ID, map=syn_task, render_mode="rgb_array")
+    env = gym.make(vinepaper.ENV_ID, map_source=syn_task, render_mode="rgb_array")
     obs, info = env.reset(seed=0)
     assert obs.shape == (407,) and info["segment"].startswith("syn")
     frame = env.render()

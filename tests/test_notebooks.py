@@ -61,7 +61,7 @@ def test_parameters_cell_first_and_complete(script):
 def test_mdp_notebook_on_the_aerial_map(tmp_path, aerial_path):
     figs = tmp_path / "figures"
     out = pipeline.execute(NB_DIR / "02_mdp.ipynb", tmp_path / "02_mdp.ipynb",
-                           {**SMALL["02_mdp"], "map": "aerial", "figures_dir": str(figs)}, log=lambda *a: None)
+                           {**SMALL["02_mdp"], "map_source": "aerial", "figures_dir": str(figs)}, log=lambda *a: None)
     nb = nbformat.read(out, as_version=4)
     assert not [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert {"fig1_map.png", "fig2_window_hitbox.png", "02_reward_terms.png", "02_random_episodes.png"} <= {

@@ -36,7 +36,7 @@ def _run(root, *extra, **kw):
     # the smoke fixture's steps depend on library modules looked up in a copy of the package (edited by one test
     # below), so that no test writes into the working tree while others run
     code = {"code": str(root / "code")} if (root / "code").exists() else {}
-    done = pipeline.run_pipeline(profile="smoke", map="synthetic", cores=2, capture=True, log=lambda *_: None,
+    done = pipeline.run_pipeline(profile="smoke", map_source="synthetic", cores=2, capture=True, log=lambda *_: None,
                                  extra=extra, settings=code, **{**_dirs(root), **kw})
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done.stdout + done.stderr
@@ -146,7 +146,8 @@ def test_results_notebook_summarises_a_single_agent(smoke, tmp_path):
     d = _dirs(root)
     out = tmp_path / "figures"
     pipeline.execute(pipeline.paths.NOTEBOOKS / "06_results.ipynb", tmp_path / "06.ipynb",
-                     {"profile": "smoke", "map": "synthetic", "runs_dir": str(d["runs"]), "figures_dir": str(out),
+                     {"profile": "smoke", "map_source": "synthetic", "runs_dir": str(d["runs"]),
+                      "figures_dir": str(out),
                       "baselines_table": str(d["figures"] / "03_table1_baselines_vs_paper.csv"),
                       "algos": ["ppo"], "animate": False, "bootstrap_reps": 50}, log=lambda *_: None)
     t1 = pd.read_csv(out / "table1_numbers.csv", comment=None)

@@ -15,7 +15,7 @@ def _rows(path):
 
 
 def _args(tmp_path, algo, **kw):
-    return TrainArgs(algo=algo, seed=kw.pop("seed", 0), profile="smoke", map="synthetic",
+    return TrainArgs(algo=algo, seed=kw.pop("seed", 0), profile="smoke", map_source="synthetic",
                      runs_dir=str(tmp_path), progress_bar=False, **kw)
 
 

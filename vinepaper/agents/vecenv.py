@@ -29,18 +29,18 @@ class VineyardVecEnv(VecEnv):
     in :attr:`last_terms` (arrays), kept out of the per-robot dicts for speed.
 
     :param num_envs: number of robots.
-    :param map: as for :func:`make_task`.
+    :param map_source: as for :func:`~vinepaper.sim.env.make_task`.
     :param params: MDP parameters.
     :param seed: robot ``i`` uses ``seed + i``, as SB3's ``VecEnv.seed``.
     """
 
-    def __init__(self, num_envs: int, map: str | PassabilityMap | Task = "auto", *,
+    def __init__(self, num_envs: int, map_source: str | PassabilityMap | Task = "auto", *,
                  params: MDPParams | dict | None = None, seed: int | None = None, task_seed: int = 0,
                  render_mode: str | None = None) -> None:
         from vinepaper.config import from_dict
 
         self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
-        self.task = make_task(map, seed=task_seed)
+        self.task = make_task(map_source, seed=task_seed)
         self.render_mode = render_mode
         super().__init__(num_envs, observation_space(self.params), action_space(self.params))
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]

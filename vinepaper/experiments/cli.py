@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from vinepaper.sim.terrain import MAP_CHOICES
+
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="vinepaper", description=__doc__)
@@ -19,7 +21,7 @@ def main(argv=None) -> int:
                          "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
                          "slurm, -- --dry-run).")
     res.add_argument("--profile", default="quick", help="smoke, quick (default) or paper (data/profiles.json)")
-    res.add_argument("--map", choices=("auto", "aerial", "synthetic"), default="auto",
+    res.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto",
                      help="auto: the aerial map if it is available or can be downloaded, else synthetic")
     res.add_argument("--no-download", action="store_true", help="never try to download the aerial map")
     res.add_argument("--retrain", action="store_true",
@@ -44,6 +46,8 @@ def main(argv=None) -> int:
         flag = "--" + name.replace("_", "-")
         if isinstance(default, bool):
             tr.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+        elif name == "map_source":
+            tr.add_argument("--map", flag, dest=name, choices=MAP_CHOICES, default=default)
         else:
             kind = int if name in ("seed", "n_envs", "total_timesteps") else str
             tr.add_argument(flag, type=kind, default=default)
@@ -74,13 +78,14 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "results":
-        from vinepaper.experiments.pipeline import resolve_map, run_pipeline
+        from vinepaper.experiments.pipeline import run_pipeline
+        from vinepaper.sim.terrain import resolve_map
 
         t0 = time.perf_counter()
-        resolved = resolve_map(args.map, download=not args.no_download)
+        resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
         how = "retraining every agent" if args.retrain else "pretrained policies where committed"
         print(f"profile {args.profile}, map {resolved}, {how}")
-        rc = run_pipeline(profile=args.profile, map=resolved, retrain=args.retrain, cores=args.cores,
+        rc = run_pipeline(profile=args.profile, map_source=resolved, retrain=args.retrain, cores=args.cores,
                           out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
                           algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
         if rc:

@@ -32,27 +32,6 @@ def notebook_parameters(path: Path) -> dict:
     return pm.inspect_notebook(str(path))
 
 
-def resolve_map(prefer: str = "auto", *, download: bool = True, log=print) -> str:
-    """``"aerial"`` when the aerial map is (or can be made) available, else ``"synthetic"``, saying why."""
-    from vinepaper.sim.terrain import AerialMapUnavailable, MapError, fetch_aerial_map
-
-    if prefer == "synthetic":
-        return "synthetic"
-    local = paths.aerial_map_path()
-    if local is not None and local.exists():
-        return "aerial"
-    if download:
-        try:
-            path = fetch_aerial_map()
-            log(f"aerial map: {path}")
-            return "aerial"
-        except (AerialMapUnavailable, MapError) as exc:
-            if prefer == "aerial":
-                raise
-            log(f"NOTE: {exc}\nNOTE: every notebook and figure of this run uses a SYNTHETIC vineyard instead.")
-    return "synthetic"
-
-
 def execute(src, dst, parameters: dict | None = None, *, log=print) -> Path:
     """Execute notebook ``src`` with papermill into ``dst`` (atomically) with ``parameters``.
 
@@ -90,7 +69,7 @@ def _value(text: str):
         return text
 
 
-def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: bool = False, cores: int = 2,
+def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retrain: bool = False, cores: int = 2,
                       out: Path | None = None, figures: Path | None = None, runs: Path | None = None,
                       seeds=None, algos=None, workdir: Path | None = None, settings: dict | None = None,
                       extra=()) -> list[str]:
@@ -100,7 +79,7 @@ def snakemake_command(*, profile: str = "quick", map: str = "aerial", retrain: b
     :param workdir: where Snakemake keeps its bookkeeping (``.snakemake/``); every path the workflow writes
         is absolute, so this only separates concurrent pipelines (default: the repository).
     """
-    config = [f"profile={profile}", f"map={map}", f"retrain={bool(retrain)}"]
+    config = [f"profile={profile}", f"map={map_source}", f"retrain={bool(retrain)}"]
     for key, value in (("out", out), ("figures", figures), ("runs", runs)):
         if value is not None:
             config.append(f"{key}={Path(value).resolve()}")

@@ -41,7 +41,7 @@ class TrainArgs:
     algo: str = "ppo"  # ppo, sac, td3, sac_ff, td3_ff or recurrent_ppo
     seed: int = 0  # fixes the whole run: networks, exploration, episode draws
     profile: str = "quick"  # smoke, quick or paper (data/profiles.json)
-    map: str = "auto"  # auto, aerial or synthetic
+    map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.terrain.MAP_CHOICES)
     n_envs: int | None = None  # parallel robots (None: the profile's)
     device: str = "auto"  # auto (CUDA when present), cpu or cuda
     runs_dir: str | None = None  # where run directories go (None: runs/)
@@ -198,7 +198,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     run = run_dir(args)
     run.mkdir(parents=True, exist_ok=True)
     params = MDPParams(max_steps=prof.max_steps)
-    task = make_task(args.map)
+    task = make_task(args.map_source)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
               "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.hyper,
               "mdp": asdict(params), "task": task.name}

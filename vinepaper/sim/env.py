@@ -19,10 +19,10 @@ from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
 from vinepaper.sim.terrain import MAP_CHOICES, PassabilityMap, load_aerial_map, resolve_map
 
 
-def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Task:
+def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Task:
     """The task episodes are drawn from.
 
-    :param map: ``"aerial"`` (the paper's five training routes on segments A and B of the aerial map; fails
+    :param map_source: ``"aerial"`` (the paper's five training routes on segments A and B of the aerial map; fails
         if the map is not available), ``"synthetic"`` (two seeded synthetic vineyard segments), ``"auto"``
         (aerial if a local copy exists, else synthetic with a warning), an aerial :class:`PassabilityMap`, or a
         ready :class:`Task`.
@@ -30,13 +30,13 @@ def make_task(map: str | PassabilityMap | Task = "auto", *, seed: int = 0) -> Ta
     """
     from vinepaper.sim.scenarios import synthetic_segments, training_segments
 
-    if isinstance(map, Task):
-        return map
-    if isinstance(map, PassabilityMap):
-        return Task(f"paper-training({map.source})", tuple(training_segments(map)))
-    if not isinstance(map, str) or map not in MAP_CHOICES:
-        raise ValueError(f"unknown map {map!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a Task")
-    if resolve_map(map) == "aerial":
+    if isinstance(map_source, Task):
+        return map_source
+    if isinstance(map_source, PassabilityMap):
+        return Task(f"paper-training({map_source.source})", tuple(training_segments(map_source)))
+    if not isinstance(map_source, str) or map_source not in MAP_CHOICES:
+        raise ValueError(f"unknown map_source {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a Task")
+    if resolve_map(map_source) == "aerial":
         return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
 
@@ -112,8 +112,8 @@ class VineyardNavEnv(gym.Env):
     ``step_limit_is_failure=False`` the step limit truncates without the penalty.
 
     ## Arguments
-    ``gym.make("vinepaper/VineyardNav-v0", map="auto", render_mode=None, params=None, **mdp_overrides)``;
-    ``map`` is ``"auto"``, ``"aerial"``, ``"synthetic"``, a :class:`PassabilityMap` or a :class:`Task`;
+    ``gym.make("vinepaper/VineyardNav-v0", map_source="auto", render_mode=None, params=None, **mdp_overrides)``;
+    ``map_source`` is ``"auto"``, ``"aerial"``, ``"synthetic"``, a :class:`PassabilityMap` or a :class:`Task`;
     ``mdp_overrides`` are fields of :class:`vinepaper.sim.mdp.MDPParams` (unknown names are rejected).
 
     ## Version History
@@ -122,7 +122,7 @@ class VineyardNavEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, map: str | PassabilityMap | Task = "auto", *, render_mode: str | None = None,
+    def __init__(self, map_source: str | PassabilityMap | Task = "auto", *, render_mode: str | None = None,
                  params: MDPParams | dict | None = None, task_seed: int = 0, **overrides) -> None:
         from vinepaper.config import from_dict
 
@@ -132,7 +132,7 @@ class VineyardNavEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
         self.params = base
-        self.task = make_task(map, seed=task_seed)
+        self.task = make_task(map_source, seed=task_seed)
         self.render_mode = render_mode
         self.observation_space = observation_space(base)
         self.action_space = action_space(base)

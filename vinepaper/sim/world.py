@@ -11,12 +11,12 @@ class World:
     """What a notebook runs on, resolved once: the full map (if aerial), the training task, the test scenarios,
     and a note saying which map it is (stamped on every figure).
 
-    :param map: ``"auto"`` (aerial if a local copy exists, else synthetic), ``"aerial"`` or ``"synthetic"``.
+    :param map_source: ``"auto"`` (aerial if a local copy exists, else synthetic), ``"aerial"`` or ``"synthetic"``.
     :param seed: seed of the synthetic segments.
     """
 
-    def __init__(self, map: str = "auto", seed: int = 0) -> None:
-        self.is_aerial = resolve_map(map, log=lambda _: None) == "aerial"
+    def __init__(self, map_source: str = "auto", seed: int = 0) -> None:
+        self.is_aerial = resolve_map(map_source, log=lambda _: None) == "aerial"
         if self.is_aerial:
             self.full_map: PassabilityMap | None = load_aerial_map()
             self.task = make_task(self.full_map)
