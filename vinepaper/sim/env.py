@@ -35,7 +35,8 @@ def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0
     if isinstance(map_source, PassabilityMap):
         return Task(f"paper-training({map_source.source})", tuple(training_segments(map_source)))
     if not isinstance(map_source, str) or map_source not in MAP_CHOICES:
-        raise ValueError(f"unknown map_source {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a Task")
+        raise ValueError(f"unknown map {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a "
+                         "Task")
     if resolve_map(map_source) == "aerial":
         return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
