@@ -34,6 +34,7 @@ total_timesteps = None  # override the profile's budget (None: the profile's)
 figures_dir = "../figures"  # where the figures are written
 use_pretrained = False  # True: install the committed pretrained/<profile>/ policy where one exists, else train
 progress_bar = True  # a progress bar with rate and ETA
+threads = None  # CPU threads of this run (None: every core this process may use); the pipeline gives each its share
 
 # %%
 import json
@@ -46,8 +47,8 @@ from vinepaper.analysis.plotting import plot_counts, save_figure
 from vinepaper.analysis.results import read_episodes
 from vinepaper.experiments.training import TrainArgs, train_or_install
 
-args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device, runs_dir=runs_dir,
-                 total_timesteps=total_timesteps, progress_bar=progress_bar)
+args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device,
+                 runs_dir=runs_dir, total_timesteps=total_timesteps, progress_bar=progress_bar, threads=threads)
 print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics)")
 
 # %% [markdown]

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 
 import pytest
 
@@ -148,3 +149,20 @@ def test_every_profile_loads_and_a_typo_is_named(tmp_path):
         load_profile("x", bad)
     with pytest.raises(ConfigError, match="unknown profile 'quik'. Did you mean 'quick'"):
         load_profile("quik")
+
+
+def test_threads_are_set_for_the_run(monkeypatch):
+    import torch
+
+    from vinepaper.experiments.training import available_cores, set_threads
+
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        monkeypatch.setenv(var, os.environ.get(var, ""))  # restored after the test
+    before = torch.get_num_threads()
+    try:
+        assert set_threads(1) == 1 and torch.get_num_threads() == 1 and os.environ["OMP_NUM_THREADS"] == "1"
+        assert set_threads(None) == available_cores() == torch.get_num_threads()
+        with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
+            set_threads(0)
+    finally:
+        torch.set_num_threads(before)

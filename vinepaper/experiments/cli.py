@@ -49,7 +49,7 @@ def main(argv=None) -> int:
         elif name == "map_source":
             tr.add_argument("--map", flag, dest=name, choices=MAP_CHOICES, default=default)
         else:
-            kind = int if name in ("seed", "n_envs", "total_timesteps") else str
+            kind = int if name in ("seed", "n_envs", "total_timesteps", "threads") else str
             tr.add_argument(flag, type=kind, default=default)
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1 :] if "--" in argv else []

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import platform
 import subprocess
 import time
@@ -48,6 +49,37 @@ class TrainArgs:
     total_timesteps: int | None = None  # override the profile's budget
     resume: bool = True  # continue from the last checkpoint if there is one
     progress_bar: bool = True  # a tqdm bar with rate and ETA
+    threads: int | None = None  # CPU threads of this run (torch, numba); None: every core this process may use.
+    # Two runs sharing 2 cores with 2 threads each run ~9x slower than with 1 each: give each its share.
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def set_threads(n: int | None) -> int:
+    """Use ``n`` CPU threads (default :func:`available_cores`) in this process: torch's intra-op pool and numba's
+    (the BLAS and OpenMP pools of child processes follow ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``, set here too).
+    Returns the number used."""
+    import torch
+
+    n = available_cores() if n is None else int(n)
+    if n < 1:
+        raise ValueError(f"threads must be >= 1, got {n}")
+    torch.set_num_threads(n)
+    try:
+        import numba
+
+        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    except (ImportError, ValueError):
+        pass
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[var] = str(n)
+    return n
 
 
 def run_dir(args: TrainArgs) -> Path:
@@ -195,13 +227,14 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     n_envs = args.n_envs or prof.n_envs
     total = args.total_timesteps or spec.total_timesteps
     max_episodes = spec.total_episodes
+    threads = set_threads(args.threads)
     run = run_dir(args)
     run.mkdir(parents=True, exist_ok=True)
     params = MDPParams(max_steps=prof.max_steps)
     task = make_task(args.map_source)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
               "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.hyper,
-              "mdp": asdict(params), "task": task.name}
+              "mdp": asdict(params), "task": task.name, "threads": threads}
     write_json(run / "config.json", config)
     write_json(run / "versions.json", versions())
 
