@@ -49,7 +49,7 @@ class TrainArgs:
     total_timesteps: int | None = None  # override the profile's budget
     resume: bool = True  # continue from the last checkpoint if there is one
     progress_bar: bool = True  # a tqdm bar with rate and ETA
-    threads: int | None = None  # CPU threads of this run (torch, numba); None: every core this process may use.
+    threads: int | None = None  # CPU threads of this run (torch, numba); None: $OMP_NUM_THREADS, else every core
     # Two runs sharing 2 cores with 2 threads each run ~9x slower than with 1 each: give each its share.
 
 
@@ -62,12 +62,15 @@ def available_cores() -> int:
 
 
 def set_threads(n: int | None) -> int:
-    """Use ``n`` CPU threads (default :func:`available_cores`) in this process: torch's intra-op pool and numba's
-    (the BLAS and OpenMP pools of child processes follow ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``, set here too).
-    Returns the number used."""
+    """Use ``n`` CPU threads in this process: torch's intra-op pool and numba's (the BLAS and OpenMP pools of child
+    processes follow ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``, set here too). Default: ``$OMP_NUM_THREADS`` when
+    set, else :func:`available_cores`. Returns the number used."""
     import torch
 
-    n = available_cores() if n is None else int(n)
+    if n is None:
+        env = os.environ.get("OMP_NUM_THREADS", "")
+        n = int(env) if env.isdigit() and int(env) > 0 else available_cores()
+    n = int(n)
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")
     torch.set_num_threads(n)
