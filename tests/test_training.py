@@ -156,13 +156,13 @@ def test_threads_are_set_for_the_run(monkeypatch):
 
     from vinepaper.experiments.training import available_cores, set_threads
 
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        monkeypatch.setenv(var, os.environ.get(var, ""))  # restored after the test
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):  # restored after the test
+        monkeypatch.delenv(var, raising=False)
     before = torch.get_num_threads()
     try:
         assert set_threads(1) == 1 and torch.get_num_threads() == 1 and os.environ["OMP_NUM_THREADS"] == "1"
         assert set_threads(None) == 1  # $OMP_NUM_THREADS, set by the call before
-        os.environ["OMP_NUM_THREADS"] = ""
+        del os.environ["OMP_NUM_THREADS"]
         assert set_threads(None) == available_cores() == torch.get_num_threads()
         with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
             set_threads(0)

@@ -73,13 +73,13 @@ def set_threads(n: int | None) -> int:
     n = int(n)
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")
-    torch.set_num_threads(n)
-    try:
+    try:  # numba first: starting its threading layer may reset the OpenMP pool torch uses
         import numba
 
         numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
     except (ImportError, ValueError):
         pass
+    torch.set_num_threads(n)
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ[var] = str(n)
     return n
