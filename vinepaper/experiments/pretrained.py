@@ -59,8 +59,9 @@ def publish(run: Path, dst: Path) -> Path:
         if (run / name).exists():
             copy(run / name, dst / name)
     if (run / "episodes.csv").exists():
-        def gz(tmp):
-            with open(run / "episodes.csv", "rb") as fin, gzip.GzipFile(tmp, "wb", mtime=0) as fout:
+        def gz(tmp):  # no time and a fixed name in the gzip header: the same log gives the same bytes
+            with (open(run / "episodes.csv", "rb") as fin, open(tmp, "wb") as raw,
+                  gzip.GzipFile(".episodes.csv.gz.partial", "wb", fileobj=raw, mtime=0) as fout):
                 shutil.copyfileobj(fin, fout)
 
         atomic_write(dst / "episodes.csv.gz", gz)
