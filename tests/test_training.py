@@ -109,6 +109,9 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     assert main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "a"), "--to", pre]) == 0
     dst = tmp_path / "pre" / "smoke" / f"{algo}-seed0"
     assert (dst / "episodes.csv.gz").exists() and not (dst / "checkpoints").exists()
+    first = {f.name: f.read_bytes() for f in dst.iterdir()}
+    assert main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "a"), "--to", pre]) == 0
+    assert {f.name: f.read_bytes() for f in dst.iterdir()} == first  # republishing writes the same bytes
     args = _args(tmp_path / "b", algo)
     got = train_or_install(args, use_pretrained=True, pretrained_root=tmp_path / "pre")
     assert read_episodes(got).equals(read_episodes(run))
