@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from vinepaper.io import atomic_write
-from vinepaper.sim.layout import ACTION_LIMIT
+from vinepaper.sim.layout import ACTION_LIMIT, REWARD_TERMS
 from vinepaper.sim.render import map_image, render_frame
 from vinepaper.sim.terrain import RESOLUTION, WINDOW_CENTER
 
@@ -119,7 +119,7 @@ def plot_reward_terms(terms: dict, *, dt: float = 0.05, ax=None):
     """Each named reward term along an episode (``{name: (T,)}``), with ``r_speed`` drawn as subtracted."""
     ax = _ax(ax)
     t = np.arange(1, len(next(iter(terms.values()))) + 1) * dt
-    for name in ("r_progress", "r_heading", "r_speed", "r_fin"):
+    for name in (*REWARD_TERMS[1:], REWARD_TERMS[0]):  # the terminal term last: its spikes on top
         if name in terms:
             y = -np.asarray(terms[name]) if name == "r_speed" else np.asarray(terms[name])
             ax.plot(t, y, label=("-" if name == "r_speed" else "") + name, lw=1.2)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from vinepaper.sim.layout import REWARD_TERMS
 from vinepaper.sim.mdp import MDPParams
 
 
@@ -86,5 +87,5 @@ def reference_step(robot, action, goal, d_prev, t, past, grid, params: MDPParams
     d0_ratio = None  # the caller knows d0
     obs_kin = [math.sin(th), math.cos(th), math.sin(e), math.cos(e), d0_ratio, v / params.v_norm,
                w / params.omega_norm]
-    terms = {"r_fin": r_fin, "r_progress": r_progress, "r_heading": r_heading, "r_speed": r_speed}
+    terms = dict(zip(REWARD_TERMS, (r_fin, r_progress, r_heading, r_speed), strict=True))
     return [x, y, th, v, w, z, zd], obs_kin + window, reward, reason, terms
