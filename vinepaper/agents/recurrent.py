@@ -405,8 +405,24 @@ class RecurrentTD3(RecurrentOffPolicy):
 
     def _explore(self, obs, state, starts):
         action, state = self.predict(obs, state, starts, deterministic=True)
-        action = action + self.rng.normal(0.0, self.noise_std, action.shape)
-        return action.astype(np.float32), state
+        return (action + self._noise(action.shape, starts)).astype(np.float32), state
+
+    def _noise(self, shape, starts) -> np.ndarray:
+        """Exploration noise [N m] of std :attr:`noise_std`: independent per step (the paper's), or with
+        ``noise_type="ou"`` an Ornstein-Uhlenbeck process per robot and torque (restarted at 0 when an episode
+        starts) whose stationary std is :attr:`noise_std` and whose correlation time is ``1 / ou_theta`` steps,
+        so that a push lasts long enough to move a robot whose speed responds over seconds."""
+        cfg = self.config
+        sigma = self.noise_std
+        if cfg.noise_type == "gaussian":
+            return self.rng.normal(0.0, sigma, shape)
+        if getattr(self, "_ou", None) is None or self._ou.shape != shape:
+            self._ou = np.zeros(shape)
+        if starts is not None:
+            self._ou[np.asarray(starts, dtype=bool)] = 0.0
+        theta = cfg.ou_theta
+        self._ou += -theta * self._ou + sigma * math.sqrt(2.0 * theta - theta * theta) * self.rng.normal(size=shape)
+        return self._ou.copy()
 
     def _update(self, b) -> dict[str, float]:
         cfg = self.config
@@ -431,6 +447,9 @@ class RecurrentTD3(RecurrentOffPolicy):
             # the actor's raw output (up to +-20 N m) goes to the critic unclipped, as in the authors' TD3: clipping
             # here would zero the gradient wherever the x20 tanh saturates past the +-10 N m the env applies
             actor_loss = -self._masked_mean(self.critics[0](obs[:, :L], a_pi / s)[0], b.mask)
+            if cfg.action_penalty > 0:  # keep the actor's output inside the clip, where its noise is not cut off
+                excess = torch.relu(a_pi.abs() - s) / s
+                actor_loss = actor_loss + cfg.action_penalty * self._masked_mean((excess ** 2).sum(-1), b.mask)
             self.critics.requires_grad_(True)
             self.actor_opt.zero_grad()
             actor_loss.backward()

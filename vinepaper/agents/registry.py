@@ -54,6 +54,18 @@ class OffPolicyConfig:
     noise_min: float = 0.05
     target_noise: float = 0.2  # [N m] target policy smoothing
     target_noise_clip: float = 0.5
+    # TD3 departures from the paper, all off by default (the paper's TD3): see docs/model.md#exploration
+    noise_type: str = "gaussian"  # "gaussian" (the paper's, independent per step) or "ou" (Ornstein-Uhlenbeck)
+    ou_theta: float = 0.05  # [1/step] OU mean reversion: correlation time 1 / theta steps (20 steps = 1 s)
+    action_penalty: float = 0.0  # weight of mean(relu(|a| - action_scale)^2) / action_scale^2 in the actor loss
+
+    def __post_init__(self) -> None:
+        if self.noise_type not in ("gaussian", "ou"):
+            raise ValueError(f"noise_type must be 'gaussian' or 'ou', got {self.noise_type!r}")
+        if not 0.0 < self.ou_theta <= 1.0:
+            raise ValueError(f"ou_theta must be in (0, 1], got {self.ou_theta!r}")
+        if self.action_penalty < 0:
+            raise ValueError(f"action_penalty must be >= 0, got {self.action_penalty!r}")
 
 
 #: The paper's PPO settings (docs/model.md#agents); ``horizon`` (3000 transitions) is split over the robots.
