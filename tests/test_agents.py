@@ -155,3 +155,35 @@ def test_unknown_hyperparameter_is_rejected(vec):
 def test_device_auto_picks_cpu_here(vec):
     model = make_agent("sac", vec, {"buffer_size": 1000}, device="auto")
     assert model.device == torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def test_tracker_warmup_drives_the_robots_to_their_goals():
+    """The demonstrations of the TD3 variant: W-A* + pure pursuit on each robot's drawn route reach the goal."""
+    from collections import Counter
+
+    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.experiments.demos import TrackerWarmup
+
+    env = VineyardVecEnv(4, "synthetic", seed=0)
+    model = make_agent("td3", env, {"batch_size": 4, "buffer_size": 5000, "learning_starts": 3000,
+                                    "warmup": "tracker"}, seed=0, device="cpu")
+    with pytest.raises(ValueError, match="needs a warm-up policy"):
+        model.learn(8)
+    model.warmup_policy = TrackerWarmup()
+    ends = Counter()
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Ends(BaseCallback):
+        def _on_step(self):
+            for i in np.flatnonzero(self.locals["dones"]):
+                ends[self.locals["infos"][i]["end_reason"]] += 1
+            return True
+
+    model.learn(2000, callback=Ends())
+    assert model.warmup_policy.failed == 0 and sum(ends.values()) >= 4
+    # random torques reach no goal here; the tracker reaches most (the rest graze synthetic obstacles: A* may pass
+    # beside impassable cells that the 5 x 5 hitbox touches)
+    assert ends["goal"] >= 0.5 * sum(ends.values()), ends
+    with pytest.raises(ValueError, match="warmup must be 'random' or 'tracker'"):
+        make_agent("td3", env, {"warmup": "expert"})

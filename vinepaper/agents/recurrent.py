@@ -179,7 +179,13 @@ class RecurrentOffPolicy:
         while self.num_timesteps < end:
             obs = self._last_obs
             if self.num_timesteps < cfg.learning_starts:
-                action = self.rng.uniform(-cfg.action_scale, cfg.action_scale, (n, ACT_DIM)).astype(np.float32)
+                if cfg.warmup == "random":
+                    action = self.rng.uniform(-cfg.action_scale, cfg.action_scale, (n, ACT_DIM)).astype(np.float32)
+                else:
+                    if getattr(self, "warmup_policy", None) is None:
+                        raise ValueError(f"warmup={cfg.warmup!r} needs a warm-up policy: set model.warmup_policy "
+                                         "(vinepaper.experiments.demos.TrackerWarmup(); training attaches it)")
+                    action = self.warmup_policy.act(self.env, self._starts)
                 self._state = None
             else:
                 action, self._state = self._explore(obs, self._state, self._starts)

@@ -58,6 +58,8 @@ class OffPolicyConfig:
     noise_type: str = "gaussian"  # "gaussian" (the paper's, independent per step) or "ou" (Ornstein-Uhlenbeck)
     ou_theta: float = 0.05  # [1/step] OU mean reversion: correlation time 1 / theta steps (20 steps = 1 s)
     action_penalty: float = 0.0  # weight of mean(relu(|a| - action_scale)^2) / action_scale^2 in the actor loss
+    warmup: str = "random"  # who acts during the first learning_starts steps: "random" (the paper's) or "tracker"
+    # (weighted A* + pure pursuit, vinepaper.experiments.demos; the training run attaches it as warmup_policy)
 
     def __post_init__(self) -> None:
         if self.noise_type not in ("gaussian", "ou"):
@@ -66,6 +68,8 @@ class OffPolicyConfig:
             raise ValueError(f"ou_theta must be in (0, 1], got {self.ou_theta!r}")
         if self.action_penalty < 0:
             raise ValueError(f"action_penalty must be >= 0, got {self.action_penalty!r}")
+        if self.warmup not in ("random", "tracker"):
+            raise ValueError(f"warmup must be 'random' or 'tracker', got {self.warmup!r}")
 
 
 #: The paper's PPO settings (docs/model.md#agents); ``horizon`` (3000 transitions) is split over the robots.

@@ -259,6 +259,10 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
         for stale in ("episodes.csv", "eval.csv"):
             (run / stale).unlink(missing_ok=True)
         model = make_agent(args.algo, env, spec.hyper, seed=args.seed, device=args.device)
+    if getattr(getattr(model, "config", None), "warmup", "random") == "tracker":
+        from vinepaper.experiments.demos import TrackerWarmup
+
+        model.warmup_policy = TrackerWarmup()
     model.set_logger(configure(str(run / "tb"), ["tensorboard", "csv"]))
 
     EpisodeLog, Periodic = _callbacks()
