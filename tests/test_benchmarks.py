@@ -42,7 +42,10 @@ def test_bench_planners_runs_tiny(capsys):
     assert any(r.startswith("weighted A*") for r in rows)
     for r in rows:  # vinepaper [s], reference [s], speed-up = reference / vinepaper
         fast, ref, speedup = (float(x) for x in r[72:].replace("x", "").split())
-        assert fast > 0 and ref > 0 and abs(speedup - ref / fast) <= 0.5 + 0.01 * speedup, r
+        assert fast > 0 and ref > 0, r
+        # the columns are printed rounded (4, 2 and 0 decimals): the speed-up lies within what they allow
+        lo, hi = max(ref - 0.005, 0.0) / (fast + 5e-5), (ref + 0.005) / max(fast - 5e-5, 1e-12)
+        assert lo - 0.5 <= speedup <= hi + 0.5, r
 
 
 def test_bench_training_runs_tiny(capsys):
