@@ -54,6 +54,10 @@ def main(argv: list[str]) -> int:
     cmd, rest = argv[0], argv[1:]
     env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND="Agg")
     if cmd == "test":
+        # two pytest workers share the cores: one thread each (two trainings side by side with two threads each
+        # were measured 9x slower each than with one; the suite's training tests behave the same)
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            env.setdefault(var, "1")
         args = [str(PY), "-m", "pytest", "-n", "2", *rest]
     else:
         args = [str(PY), "-m", "vinepaper.experiments.cli", "results", *rest]
