@@ -29,13 +29,16 @@ WIN = 400
 
 class SequenceSamples(NamedTuple):
     """A batch of sequences (tensors): ``observations (B, L + 1, 407)``, ``actions (B, L, 4)``, ``rewards (B, L)``,
-    ``terminated (B, L)``, ``mask (B, L)`` (1 where the step belongs to the window's episode)."""
+    ``terminated (B, L)``, ``mask (B, L)`` (1 where the step belongs to the window's episode), ``slots (B, L)``
+    (each step's position in its robot's ring: steps ``< k`` are the first ``k`` a robot stored, until the ring
+    wraps, :attr:`SequenceReplayBuffer.full`)."""
 
     observations: torch.Tensor
     actions: torch.Tensor
     rewards: torch.Tensor
     terminated: torch.Tensor
     mask: torch.Tensor
+    slots: torch.Tensor | None = None
 
 
 def encode_window(window: np.ndarray) -> np.ndarray:
@@ -185,4 +188,4 @@ class SequenceReplayBuffer:
         mask &= ~lost
         t = lambda a, dtype=torch.float32: torch.as_tensor(a, dtype=dtype, device=self.device)  # noqa: E731
         return SequenceSamples(t(obs), t(self.actions[e, steps[:, :L]]), t(self.rewards[e, steps[:, :L]]),
-                               t(self.terminated[e, steps[:, :L]]), t(mask))
+                               t(self.terminated[e, steps[:, :L]]), t(mask), t(steps[:, :L], torch.int64))

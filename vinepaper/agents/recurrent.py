@@ -452,7 +452,15 @@ class RecurrentTD3(RecurrentOffPolicy):
             self.critics.requires_grad_(False)
             # the actor's raw output (up to +-20 N m) goes to the critic unclipped, as in the authors' TD3: clipping
             # here would zero the gradient wherever the x20 tanh saturates past the +-10 N m the env applies
-            actor_loss = -self._masked_mean(self.critics[0](obs[:, :L], a_pi / s)[0], b.mask)
+            q_pi = self.critics[0](obs[:, :L], a_pi / s)[0]
+            actor_loss = -self._masked_mean(q_pi, b.mask)
+            if cfg.bc_weight > 0:  # TD3+BC on the warm-up's demonstrations (while the ring still holds them)
+                n_demo = cfg.learning_starts // max(self.env.num_envs if self.env is not None else 1, 1)
+                demo = b.mask * (b.slots < n_demo).float() * (0.0 if self.buffer.full else 1.0)
+                scale = self._masked_mean(q_pi.abs(), b.mask).detach().clamp(min=1e-6)
+                bc = (((a_pi - b.actions) / s) ** 2).sum(-1)
+                actor_loss = actor_loss / scale + cfg.bc_weight * self._masked_mean(bc, demo)
+                stats["bc_loss"] = self._masked_mean(bc, demo).item()
             if cfg.action_penalty > 0:  # keep the actor's output inside the clip, where its noise is not cut off
                 excess = torch.relu(a_pi.abs() - s) / s
                 actor_loss = actor_loss + cfg.action_penalty * self._masked_mean((excess ** 2).sum(-1), b.mask)

@@ -59,6 +59,8 @@ class OffPolicyConfig:
     ou_theta: float = 0.05  # [1/step] OU mean reversion: correlation time 1 / theta steps (20 steps = 1 s)
     action_penalty: float = 0.0  # weight of mean(relu(|a| - action_scale)^2) / action_scale^2 in the actor loss
     warmup: str = "random"  # who acts during the first learning_starts steps: "random" (the paper's) or "tracker"
+    bc_weight: float = 0.0  # TD3+BC: the actor also imitates the warm-up's (demonstration) actions with this weight,
+    # its Q term normalised by mean |Q| (Fujimoto & Gu 2021); 0: the paper's actor loss
     # (weighted A* + pure pursuit, vinepaper.experiments.demos; the training run attaches it as warmup_policy)
 
     def __post_init__(self) -> None:
@@ -68,6 +70,8 @@ class OffPolicyConfig:
             raise ValueError(f"ou_theta must be in (0, 1], got {self.ou_theta!r}")
         if self.action_penalty < 0:
             raise ValueError(f"action_penalty must be >= 0, got {self.action_penalty!r}")
+        if self.bc_weight < 0:
+            raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight!r}")
         if self.warmup not in ("random", "tracker"):
             raise ValueError(f"warmup must be 'random' or 'tracker', got {self.warmup!r}")
 
