@@ -187,3 +187,24 @@ def test_tracker_warmup_drives_the_robots_to_their_goals():
     assert ends["goal"] >= 0.5 * sum(ends.values()), ends
     with pytest.raises(ValueError, match="warmup must be 'random' or 'tracker'"):
         make_agent("td3", env, {"warmup": "expert"})
+
+
+def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
+    """With bc_weight the actor's loss has an imitation term on the warm-up's steps; it falls as the actor learns."""
+    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.experiments.demos import TrackerWarmup
+
+    env = VineyardVecEnv(4, "synthetic", seed=0)
+    model = make_agent("td3", env, {"batch_size": 16, "buffer_size": 20000, "learning_starts": 2000,
+                                    "warmup": "tracker", "bc_weight": 0.4, "policy_delay": 1}, seed=0, device="cpu")
+    model.warmup_policy = TrackerWarmup()
+    model.learn(2000)  # the warm-up only: every stored step is a demonstration
+    batch = model.buffer.sample(16, model.rng)
+    assert batch.slots.shape == batch.mask.shape and int(batch.slots.max()) < 2000 // 4
+    first = model._update(batch)["bc_loss"]
+    for _ in range(150):
+        last = model._update(model.buffer.sample(16, model.rng))["bc_loss"]
+    assert first > 0 and last < 0.5 * first, (first, last)
+    with pytest.raises(ValueError, match="bc_weight must be >= 0"):
+        make_agent("td3", env, {"bc_weight": -1.0})
