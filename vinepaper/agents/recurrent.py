@@ -93,6 +93,9 @@ class RecurrentOffPolicy:
         self._last_obs = None
         self._state = None
         self._starts = None
+        self._ou: np.ndarray | None = None  # the OU exploration noise's state (noise_type="ou")
+        #: who acts in the warm-up when ``config.warmup == "tracker"`` (``act(env, starts) -> torques``)
+        self.warmup_policy = None
 
     # ------------------------------------------------------------------------------------- SB3-like API
     @property
@@ -182,7 +185,7 @@ class RecurrentOffPolicy:
                 if cfg.warmup == "random":
                     action = self.rng.uniform(-cfg.action_scale, cfg.action_scale, (n, ACT_DIM)).astype(np.float32)
                 else:
-                    if getattr(self, "warmup_policy", None) is None:
+                    if self.warmup_policy is None:
                         raise ValueError(f"warmup={cfg.warmup!r} needs a warm-up policy: set model.warmup_policy "
                                          "(vinepaper.experiments.demos.TrackerWarmup(); training attaches it)")
                     action = self.warmup_policy.act(self.env, self._starts)
@@ -422,7 +425,7 @@ class RecurrentTD3(RecurrentOffPolicy):
         sigma = self.noise_std
         if cfg.noise_type == "gaussian":
             return self.rng.normal(0.0, sigma, shape)
-        if getattr(self, "_ou", None) is None or self._ou.shape != shape:
+        if self._ou is None or self._ou.shape != shape:
             self._ou = np.zeros(shape)
         if starts is not None:
             self._ou[np.asarray(starts, dtype=bool)] = 0.0
@@ -455,12 +458,12 @@ class RecurrentTD3(RecurrentOffPolicy):
             q_pi = self.critics[0](obs[:, :L], a_pi / s)[0]
             actor_loss = -self._masked_mean(q_pi, b.mask)
             if cfg.bc_weight > 0:  # TD3+BC on the warm-up's demonstrations (while the ring still holds them)
-                n_demo = cfg.learning_starts // max(self.env.num_envs if self.env is not None else 1, 1)
+                n_demo = cfg.learning_starts // self.buffer.n_envs  # a robot's first slots hold the warm-up
                 demo = b.mask * (b.slots < n_demo).float() * (0.0 if self.buffer.full else 1.0)
                 scale = self._masked_mean(q_pi.abs(), b.mask).detach().clamp(min=1e-6)
-                bc = (((a_pi - b.actions) / s) ** 2).sum(-1)
-                actor_loss = actor_loss / scale + cfg.bc_weight * self._masked_mean(bc, demo)
-                stats["bc_loss"] = self._masked_mean(bc, demo).item()
+                bc = self._masked_mean((((a_pi - b.actions) / s) ** 2).sum(-1), demo)
+                actor_loss = actor_loss / scale + cfg.bc_weight * bc
+                stats["bc_loss"] = bc.item()
             if cfg.action_penalty > 0:  # keep the actor's output inside the clip, where its noise is not cut off
                 excess = torch.relu(a_pi.abs() - s) / s
                 actor_loss = actor_loss + cfg.action_penalty * self._masked_mean((excess ** 2).sum(-1), b.mask)

@@ -259,7 +259,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
         for stale in ("episodes.csv", "eval.csv"):
             (run / stale).unlink(missing_ok=True)
         model = make_agent(args.algo, env, spec.hyper, seed=args.seed, device=args.device)
-    if getattr(getattr(model, "config", None), "warmup", "random") == "tracker":
+    if getattr(model, "warmup_policy", "n/a") is None and model.config.warmup == "tracker":
         from vinepaper.experiments.demos import TrackerWarmup
 
         model.warmup_policy = TrackerWarmup()
