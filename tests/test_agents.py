@@ -208,3 +208,26 @@ def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
     assert first > 0 and last < 0.5 * first, (first, last)
     with pytest.raises(ValueError, match="bc_weight must be >= 0"):
         make_agent("td3", env, {"bc_weight": -1.0})
+
+
+def test_td3_bc_batch_draws_demonstrations_only():
+    """bc_batch samples its imitation mini-batch from the warm-up's slots, however full the buffer is."""
+    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.experiments.demos import TrackerWarmup
+
+    env = VineyardVecEnv(4, "synthetic", seed=0)
+    model = make_agent("td3", env, {"batch_size": 8, "buffer_size": 20000, "learning_starts": 400,
+                                    "warmup": "tracker", "bc_weight": 1.0, "bc_batch": 8}, seed=0, device="cpu")
+    model.warmup_policy = TrackerWarmup()
+    model.learn(1200)  # 400 demonstration steps, then 800 of the actor's own
+    d = model.buffer.sample(64, model.rng, first=100)
+    assert int(d.slots.max()) < 100 and int(model.buffer.sample(64, model.rng).slots.max()) >= 100
+    calls, sample = [], model.buffer.sample
+    model.buffer.sample = lambda n, rng, first=None: calls.append(first) or sample(n, rng, first)
+    model._n_updates = 0  # the policy delay's clock: an actor update comes next
+    assert "bc_loss" in model._update(sample(8, model.rng)) and calls == [400 // 4]
+    with pytest.raises(ValueError, match="bc_batch needs demonstrations"):
+        make_agent("td3", env, {"bc_batch": 8})
+    with pytest.raises(ValueError, match="bc_batch must be >= 0"):
+        make_agent("td3", env, {"bc_batch": -1, "bc_weight": 1.0, "warmup": "tracker"})

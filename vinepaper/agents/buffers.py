@@ -151,10 +151,18 @@ class SequenceReplayBuffer:
     def _obs(self, env, idx):
         return np.concatenate([self.kin[env, idx], self.win[env, idx].astype(np.float32) / 255.0], axis=-1)
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> SequenceSamples:
-        """``batch_size`` windows of ``seq_len`` steps, uniformly over valid window starts."""
+    def sample(self, batch_size: int, rng: np.random.Generator, first: int | None = None) -> SequenceSamples:
+        """``batch_size`` windows of ``seq_len`` steps, uniformly over valid window starts.
+
+        ``first``: draw only from each robot's first ``first`` slots (the warm-up's demonstrations), which must
+        not have been overwritten yet.
+        """
         L, c = self.seq_len, self.size_per_env
         filled = c if self.full else self.pos
+        if first is not None:
+            if self.full:
+                raise ValueError("the buffer has wrapped: its first slots no longer hold the first steps")
+            filled = min(filled, int(first))
         if filled <= L + 1:
             raise ValueError("not enough transitions in the buffer to sample a sequence")
         oldest = self.pos if self.full else 0

@@ -459,9 +459,14 @@ class RecurrentTD3(RecurrentOffPolicy):
             actor_loss = -self._masked_mean(q_pi, b.mask)
             if cfg.bc_weight > 0:  # TD3+BC on the warm-up's demonstrations (while the ring still holds them)
                 n_demo = cfg.learning_starts // self.buffer.n_envs  # a robot's first slots hold the warm-up
-                demo = b.mask * (b.slots < n_demo).float() * (0.0 if self.buffer.full else 1.0)
                 scale = self._masked_mean(q_pi.abs(), b.mask).detach().clamp(min=1e-6)
-                bc = self._masked_mean((((a_pi - b.actions) / s) ** 2).sum(-1), demo)
+                if cfg.bc_batch and not self.buffer.full:  # a mini-batch of demonstrations of its own
+                    d = self.buffer.sample(cfg.bc_batch, self.rng, first=n_demo)
+                    a_d, _ = self.actor(d.observations[:, :L])
+                    bc = self._masked_mean((((a_d - d.actions) / s) ** 2).sum(-1), d.mask)
+                else:
+                    demo = b.mask * (b.slots < n_demo).float() * (0.0 if self.buffer.full else 1.0)
+                    bc = self._masked_mean((((a_pi - b.actions) / s) ** 2).sum(-1), demo)
                 actor_loss = actor_loss / scale + cfg.bc_weight * bc
                 stats["bc_loss"] = bc.item()
             if cfg.action_penalty > 0:  # keep the actor's output inside the clip, where its noise is not cut off

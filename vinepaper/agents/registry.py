@@ -61,6 +61,9 @@ class OffPolicyConfig:
     warmup: str = "random"  # who acts during the first learning_starts steps: "random" (the paper's) or "tracker"
     bc_weight: float = 0.0  # TD3+BC: the actor also imitates the warm-up's (demonstration) actions with this weight,
     # its Q term normalised by mean |Q| (Fujimoto & Gu 2021); 0: the paper's actor loss
+    bc_batch: int = 0  # sequences of a separate demonstration mini-batch per actor update for the BC term (drawn from
+    # the warm-up's slots only, so imitation keeps its weight as the buffer fills); 0: the BC term uses the demonstration
+    # steps that happen to be in the TD mini-batch
     # (weighted A* + pure pursuit, vinepaper.experiments.demos; the training run attaches it as warmup_policy)
 
     def __post_init__(self) -> None:
@@ -72,6 +75,10 @@ class OffPolicyConfig:
             raise ValueError(f"action_penalty must be >= 0, got {self.action_penalty!r}")
         if self.bc_weight < 0:
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight!r}")
+        if self.bc_batch < 0:
+            raise ValueError(f"bc_batch must be >= 0, got {self.bc_batch!r}")
+        if self.bc_batch and not (self.bc_weight > 0 and self.warmup == "tracker"):
+            raise ValueError("bc_batch needs demonstrations to imitate: set bc_weight > 0 and warmup='tracker'")
         if self.warmup not in ("random", "tracker"):
             raise ValueError(f"warmup must be 'random' or 'tracker', got {self.warmup!r}")
 
