@@ -61,10 +61,10 @@ class OffPolicyConfig:
     warmup: str = "random"  # who acts during the first learning_starts steps: "random" (the paper's) or "tracker"
     bc_weight: float = 0.0  # TD3+BC: the actor also imitates the warm-up's (demonstration) actions with this weight,
     # its Q term normalised by mean |Q| (Fujimoto & Gu 2021); 0: the paper's actor loss
-    bc_batch: int = 0  # sequences of a separate demonstration mini-batch per actor update for the BC term (drawn from
-    # the warm-up's slots only, so imitation keeps its weight as the buffer fills); 0: the BC term uses the demonstration
-    # steps that happen to be in the TD mini-batch
     # (weighted A* + pure pursuit, vinepaper.experiments.demos; the training run attaches it as warmup_policy)
+    bc_batch: int = 0  # sequences per actor update of a demonstration mini-batch of its own for the BC term, drawn
+    # from the warm-up's slots only, so imitation keeps its weight as the buffer fills; 0: the BC term covers the
+    # demonstration steps that happen to be in the TD mini-batch
 
     def __post_init__(self) -> None:
         if self.noise_type not in ("gaussian", "ou"):
