@@ -47,12 +47,12 @@ from vinepaper.analysis.plotting import (
     save_figure,
 )
 from vinepaper.experiments.evaluation import evaluate_agent, save_evaluation
-from vinepaper.experiments.training import TrainArgs, run_dir
+from vinepaper.experiments.training import POLICY_FILE, TrainArgs, run_dir
 from vinepaper.sim.world import World
 
 run = run_dir(TrainArgs(algo=algo, seed=seed, profile=profile, runs_dir=runs_dir))
 world = World(map_source)
-policy = load_policy(algo, run / "policy.zip", device=device)
+policy = load_policy(algo, run / POLICY_FILE, device=device)
 print(run, "|", world.note)
 
 # %% [markdown]

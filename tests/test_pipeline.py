@@ -76,7 +76,7 @@ def test_smoke_pipeline_executes_every_notebook_and_writes_every_figure(smoke):
 def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a_change(smoke):
     root, _ = smoke
     assert _planned(root) == {}
-    policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / "policy.zip"
+    policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / pipeline.paths.POLICY_FILE
     later = time.time() + 5
     os.utime(policy, (later, later))
     assert _planned(root) == {"evaluate": 1, "results": 1, "all": 1}

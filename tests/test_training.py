@@ -7,7 +7,7 @@ import os
 import pytest
 
 from vinepaper.agents import ALGOS
-from vinepaper.experiments.training import TrainArgs, train
+from vinepaper.experiments.training import POLICY_FILE, TrainArgs, model_file, train
 
 
 def _rows(path):
@@ -23,7 +23,7 @@ def _args(tmp_path, algo, **kw):
 def test_a_run_writes_everything(tmp_path):
     run = train(_args(tmp_path, "ppo"))
     for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.zip", "best_model.zip",
-                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json", "policy.zip"):
+                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json", "policy.safetensors"):
         assert (run / name).exists(), name
     assert list((run / "tb").glob("events.out.tfevents.*"))
     config = json.loads((run / "config.json").read_text())
@@ -64,7 +64,7 @@ def test_resume_loses_and_duplicates_nothing(tmp_path):
 @pytest.mark.parametrize("algo", [a for a in ALGOS if a not in ("ppo", "sac")])
 def test_every_algorithm_trains_at_smoke_size(tmp_path, algo):
     run = train(_args(tmp_path, algo, total_timesteps=600))
-    assert (run / "model.zip").exists() and len(_rows(run / "episodes.csv")) > 1
+    assert (run / model_file(algo, "model")).exists() and len(_rows(run / "episodes.csv")) > 1
 
 
 def test_bad_arguments(tmp_path):
@@ -84,7 +84,7 @@ def test_command_line(tmp_path, capsys):
     assert main(["train", "--algo", "td3", "--seed", "2", "--profile", "smoke", "--map", "synthetic",
                  "--runs-dir", str(tmp_path), "--no-progress-bar", "--total-timesteps", "600"]) == 0
     assert "td3-seed2" in capsys.readouterr().out
-    assert (tmp_path / "smoke" / "td3-seed2" / "model.zip").exists()
+    assert (tmp_path / "smoke" / "td3-seed2" / "model.safetensors").exists()
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
@@ -96,13 +96,13 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     from vinepaper.experiments.training import train_or_install
 
     run = train(_args(tmp_path / "a", algo, total_timesteps=1024 if algo == "ppo" else 700))
-    best = load_agent(algo, run / "best_model.zip", device="cpu")
-    pol = load_policy(algo, run / "policy.zip", device="cpu")
+    best = load_agent(algo, run / model_file(algo, "best_model"), device="cpu")
+    pol = load_policy(algo, run / POLICY_FILE, device="cpu")
     obs = np.random.default_rng(0).normal(0, 1, (5, 407)).astype(np.float32)
     starts = np.ones(5, bool)
     np.testing.assert_array_equal(best.predict(obs, None, starts, deterministic=True)[0],
                                   pol.predict(obs, None, starts, deterministic=True)[0])
-    assert (run / "policy.zip").stat().st_size < (run / "model.zip").stat().st_size
+    assert (run / POLICY_FILE).stat().st_size < (run / model_file(algo, "model")).stat().st_size
     from vinepaper.experiments.cli import main
 
     pre = str(tmp_path / "pre")
@@ -115,11 +115,11 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
     args = _args(tmp_path / "b", algo)
     got = train_or_install(args, use_pretrained=True, pretrained_root=tmp_path / "pre")
     assert read_episodes(got).equals(read_episodes(run))
-    assert (got / "policy.zip").read_bytes() == (run / "policy.zip").read_bytes()
+    assert (got / POLICY_FILE).read_bytes() == (run / POLICY_FILE).read_bytes()
     assert not (got / "checkpoints").exists()  # installed, not trained
     if algo == "sac":  # weights only cannot go on training
         with pytest.raises(ValueError, match="only a policy's weights"):
-            load_agent(algo, got / "policy.zip", env=object())
+            load_agent(algo, got / POLICY_FILE, env=object())
 
 
 def test_every_profile_loads_and_a_typo_is_named(tmp_path):

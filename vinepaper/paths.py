@@ -13,6 +13,9 @@ BUILD = ROOT / "build"
 NOTEBOOKS = ROOT / "notebooks"
 RUNS = ROOT / "runs"
 
+#: A finished run's policy: the weights acting needs, data only (vinepaper.agents.policyfile).
+POLICY_FILE = "policy.safetensors"
+
 #: Environment variable naming a local copy of the aerial passability map.
 AERIAL_MAP_ENV = "VINEPAPER_AERIAL_MAP"
 #: Where ``fetch_aerial_map`` keeps its download.

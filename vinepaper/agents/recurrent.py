@@ -24,7 +24,6 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger, configure
-from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
 
 from vinepaper.agents.buffers import SequenceReplayBuffer
@@ -245,18 +244,21 @@ class RecurrentOffPolicy:
 
     # ------------------------------------------------------------------------------------------ save/load
     def save(self, path) -> None:
-        """Save weights, optimiser states and settings as an SB3-style zip (no replay buffer)."""
-        params = {k: m.state_dict() for k, m in self._modules().items()}
-        params.update({f"opt_{k}": o.state_dict() for k, o in self._optimizers().items()})
-        data = {"algo": self.algo, "config": self.config.__dict__, "seed": self.seed,
+        """Save weights, optimiser states and settings (no replay buffer) as a data-only tensor file
+        (:mod:`vinepaper.agents.savefile`)."""
+        from vinepaper.agents import savefile
+
+        tree = {k: m.state_dict() for k, m in self._modules().items()}
+        tree.update({f"opt_{k}": o.state_dict() for k, o in self._optimizers().items()})
+        meta = {"kind": "agent", "algo": self.algo, "config": dict(self.config.__dict__), "seed": self.seed,
                 "num_timesteps": self.num_timesteps, "n_updates": self._n_updates, **self._extra_data()}
-        save_to_zip_file(path, data=data, params=params)
+        savefile.save(path, tree, meta)
 
     def save_policy(self, path) -> None:
-        """Save only what acting needs (the actor's weights and the settings): a small file for sharing."""
-        data = {"algo": self.algo, "config": self.config.__dict__, "seed": self.seed, "weights_only": True,
-                "num_timesteps": self.num_timesteps, "n_updates": self._n_updates}
-        save_to_zip_file(path, data=data, params={"actor": self.actor.state_dict()})
+        """Save only what acting needs (the actor's weights and the settings): a small policy file for sharing."""
+        from vinepaper.agents.policyfile import write_policy
+
+        write_policy(self, path)
 
     def _extra_data(self) -> dict:
         return {}
@@ -266,25 +268,40 @@ class RecurrentOffPolicy:
 
     @classmethod
     def load(cls, path, env=None, device: str = "auto", **_: Any):
-        data, params, _ = load_from_zip_file(path, device=device)
-        if data.get("algo") != cls.algo:
-            raise ValueError(f"{path} holds a {data.get('algo')!r} model, not {cls.algo!r}")
-        model = cls(env, OffPolicyConfig(**data["config"]), seed=data["seed"], device=device)
-        if data.get("weights_only"):
+        """An agent from :meth:`save` (to act or to train on) or a policy file from :meth:`save_policy` (to act).
+
+        Data only: SB3 zips and other files are refused before anything in them is read
+        (:func:`vinepaper.agents.savefile.load`).
+        """
+        from vinepaper.agents import savefile
+        from vinepaper.config import from_dict
+
+        meta = savefile.read_meta(path)["meta"]
+        if meta.get("algo") != cls.algo:
+            raise ValueError(f"{path} holds a {meta.get('algo')!r} model, not {cls.algo!r}")
+        if meta.get("kind") == "policy":
             if env is not None:
                 raise ValueError(f"{path} holds only a policy's weights (save_policy), which cannot train on: "
                                  "load it without env= to act, or resume from a full save or checkpoint")
-            model.actor.load_state_dict(params["actor"])
-            model.num_timesteps = data["num_timesteps"]
-            return model
-        for k, m in model._modules().items():
-            m.load_state_dict(params[k])
-        for k, o in model._optimizers().items():
-            if f"opt_{k}" in params:
-                o.load_state_dict(params[f"opt_{k}"])
-        model.num_timesteps = data["num_timesteps"]
-        model._n_updates = data["n_updates"]
-        model._load_extra(data)
+            from vinepaper.agents.policyfile import read_policy
+
+            return read_policy(cls.algo, path, device=device)
+        if meta.get("kind") != "agent":
+            raise ValueError(f"{path} holds a {meta.get('kind')!r}, not a {cls.algo} agent")
+        params, meta = savefile.load(path)
+        model = cls(env, from_dict(OffPolicyConfig, meta["config"]), seed=meta["seed"], device=device)
+        try:
+            for k, m in model._modules().items():
+                m.load_state_dict(params[k])
+            for k, o in model._optimizers().items():
+                if f"opt_{k}" in params:
+                    o.load_state_dict(params[f"opt_{k}"])
+        except (KeyError, RuntimeError, ValueError) as exc:
+            raise savefile.SaveFileError(f"{path} does not hold a {cls.algo} agent of vinepaper's shape: "
+                                         f"{str(exc).splitlines()[0]}") from None
+        model.num_timesteps = int(meta["num_timesteps"])
+        model._n_updates = int(meta["n_updates"])
+        model._load_extra(meta)
         return model
 
     # --------------------------------------------------------------------------------------------- helpers

@@ -212,44 +212,26 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
 
 
 def save_policy(model, path) -> None:
-    """Save only the weights acting needs (no optimiser state, replay buffer or target networks).
+    """Save only the weights acting needs (no optimiser state, replay buffer or target networks) as a data-only
+    policy file (:mod:`vinepaper.agents.policyfile`; ``policy.safetensors``).
 
     Recurrent SAC/TD3 keep their actor; the SB3 agents their ``policy`` (for PPO actor and critic, 0.34 M) with
-    its constructor arguments (SB3's own ``policy.save`` forgets RecurrentPPO's LSTM size).
+    the settings that rebuild it (net_arch, activation, LSTM sizes).
     """
-    if hasattr(model, "save_policy"):
-        model.save_policy(path)
-        return
-    from stable_baselines3.common.save_util import save_to_zip_file
+    from vinepaper.agents.policyfile import write_policy
 
-    policy = model.policy
-    data = policy._get_constructor_parameters()
-    if hasattr(policy, "lstm_actor"):
-        data["lstm_hidden_size"] = policy.lstm_actor.hidden_size
-        data["n_lstm_layers"] = policy.lstm_actor.num_layers
-    save_to_zip_file(path, data={"policy_data": data, "weights_only": True}, params={"policy": policy.state_dict()})
+    write_policy(model, path)
 
 
 def load_policy(algo: str, path, device: str = "auto"):
-    """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``."""
-    spec = agent_spec(algo)
-    cls = spec.load_class()
-    if spec.networks is not None:
-        return cls.load(path, device=device)
-    from stable_baselines3.common.save_util import load_from_zip_file
-    from stable_baselines3.common.utils import get_device
+    """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``.
 
-    data, params, _ = load_from_zip_file(path, device=device)
-    if not data or "policy_data" not in data:
-        raise ValueError(f"{path} is not a policy written by vinepaper.agents.save_policy (algo {algo!r})")
-    policy = cls.policy_aliases[spec.policy](**data["policy_data"])
-    try:
-        policy.load_state_dict(params["policy"])
-    except RuntimeError as exc:
-        raise ValueError(f"{path} does not hold a {algo} policy: {str(exc).splitlines()[0]}") from None
-    policy.to(get_device(device))
-    policy.set_training_mode(False)
-    return policy
+    Reads only vinepaper's data-only policy files: an SB3 zip (pickle-based) or any other file is refused with a
+    clear error before anything in it is read as code (:func:`vinepaper.agents.policyfile.read_policy`).
+    """
+    from vinepaper.agents.policyfile import read_policy
+
+    return read_policy(algo, path, device=device)
 
 
 def parameter_count(algo: str) -> int:

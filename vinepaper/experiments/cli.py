@@ -39,6 +39,13 @@ def main(argv=None) -> int:
     pub.add_argument("--profile", default="quick")
     pub.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
+    cv = sub.add_parser("convert-policy", help="convert a trusted SB3-style policy zip into a policy.safetensors",
+                        description="Reading a zip unpickles what it holds, which can run code: convert only zips "
+                        "you or vinepaper wrote. The converted policy is checked to act exactly as the zip's.")
+    cv.add_argument("path", help="the policy.zip")
+    cv.add_argument("--algo", required=True, help="the algorithm that wrote it (ppo, sac, td3, ...)")
+    cv.add_argument("--out", default=None, help="default: policy.safetensors beside the zip")
+    cv.add_argument("--trusted", action="store_true", help="say that you trust the file (required)")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
     from vinepaper.experiments.training import TrainArgs
 
@@ -63,14 +70,24 @@ def main(argv=None) -> int:
         print(f"run directory: {train(TrainArgs(**fields))}")
         return 0
 
+    if args.command == "convert-policy":
+        from vinepaper.agents.policyfile import import_sb3_zip
+
+        if not args.trusted:
+            print(f"{args.path}: converting a zip unpickles it, which can run code; add --trusted if you or "
+                  "vinepaper wrote it", file=sys.stderr)
+            return 2
+        print(f"{args.path} -> {import_sb3_zip(args.algo, args.path, args.out, trusted=True)}")
+        return 0
+
     if args.command == "publish":
         from vinepaper import paths
         from vinepaper.experiments.pretrained import pretrained_dir, publish
 
         root = Path(args.runs_dir or paths.RUNS) / args.profile
-        done = sorted(p.parent for p in root.glob("*-seed*/policy.zip"))
+        done = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
         if not done:
-            print(f"no finished runs (with policy.zip) under {root}")
+            print(f"no finished runs (with {paths.POLICY_FILE}) under {root}")
             return 1
         for run in done:
             algo, seed = run.name.rsplit("-seed", 1)

@@ -1,10 +1,11 @@
 """Pretrained agents kept in the repository (``pretrained/<profile>/<algo>-seed<seed>/``).
 
 Each holds what a reader needs to evaluate and plot without training: the weights acting needs
-(``policy.zip``, :func:`vinepaper.agents.save_policy`), the episode log (``episodes.csv.gz``), the periodic
-evaluation on the training routes (``eval.csv``), the resolved configuration, the versions that produced it, the
-run summary, and the test-scenario evaluation (``evaluation.json`` and its traces). No optimiser states,
-replay buffers or checkpoints: retraining is a choice (``vinepaper results --retrain``), not a requirement.
+(``policy.safetensors``, data only: :func:`vinepaper.agents.save_policy`), the episode log
+(``episodes.csv.gz``), the periodic evaluation on the training routes (``eval.csv``), the resolved
+configuration, the versions that produced it, the run summary, and the test-scenario evaluation
+(``evaluation.json`` and its traces). No optimiser states, replay buffers or checkpoints: retraining is a
+choice (``vinepaper results --retrain``), not a requirement.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from vinepaper import paths
 from vinepaper.io import atomic_write, copy
 
 PRETRAINED = paths.ROOT / "pretrained"
-KEEP = ("policy.zip", "eval.csv", "config.json", "versions.json", "summary.json")
+POLICY = paths.POLICY_FILE
+KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz")
 
 
@@ -26,13 +28,13 @@ def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None)
 
 
 def available(profile: str, algo: str, seed: int, root: Path | None = None) -> bool:
-    return (pretrained_dir(profile, algo, seed, root) / "policy.zip").exists()
+    return (pretrained_dir(profile, algo, seed, root) / POLICY).exists()
 
 
 def install(src: Path, run: Path) -> Path:
     """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed)."""
     src, run = Path(src), Path(run)
-    if not (src / "policy.zip").exists():
+    if not (src / POLICY).exists():
         raise FileNotFoundError(f"no pretrained policy in {src}: train it (vinepaper results --retrain, or "
                                 f"vinepaper train ...)")
     run.mkdir(parents=True, exist_ok=True)
@@ -45,15 +47,26 @@ def install(src: Path, run: Path) -> Path:
                 shutil.copyfileobj(fin, fout)
 
         atomic_write(run / "episodes.csv", gunzip)
-    copy(src / "policy.zip", run / "policy.zip")  # last: its presence marks the run complete
+    copy(src / POLICY, run / POLICY)  # last: its presence marks the run complete
     return run
 
 
 def publish(run: Path, dst: Path) -> Path:
-    """Copy a finished run's shareable files (see the module docstring) into ``dst``."""
+    """Copy a finished run's shareable files (see the module docstring) into ``dst``.
+
+    A run trained by an older vinepaper has a ``policy.zip`` instead: it is converted on the way
+    (:func:`vinepaper.agents.policyfile.import_sb3_zip`; your own run directory, so trusted).
+    """
     run, dst = Path(run), Path(dst)
-    if not (run / "policy.zip").exists():
-        raise FileNotFoundError(f"{run} has no policy.zip (vinepaper.experiments.training.export_policy writes it)")
+    if not (run / POLICY).exists() and (run / "policy.zip").exists():
+        import json
+
+        from vinepaper.agents.policyfile import import_sb3_zip
+
+        algo = json.loads((run / "config.json").read_text())["args"]["algo"]
+        import_sb3_zip(algo, run / "policy.zip", run / POLICY, trusted=True)
+    if not (run / POLICY).exists():
+        raise FileNotFoundError(f"{run} has no {POLICY} (vinepaper.experiments.training.export_policy writes it)")
     dst.mkdir(parents=True, exist_ok=True)
     for name in KEEP:
         if (run / name).exists():

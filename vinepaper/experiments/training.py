@@ -7,8 +7,10 @@ A run directory ``runs/<profile>/<algo>-seed<seed>/`` holds:
 * ``versions.json`` — Python, torch, SB3, numpy, vinepaper and its git commit;
 * ``episodes.csv`` — one row per finished episode (return, length, success, end reason, timesteps);
 * ``eval.csv`` — the periodic deterministic evaluation on the training routes;
-* ``tb/`` — TensorBoard scalars; ``checkpoints/`` — the latest checkpoint; ``model.zip`` (last) and
-  ``best_model.zip`` (best evaluation).
+* ``tb/`` — TensorBoard scalars; ``checkpoints/`` — the latest checkpoint (``latest.*``); ``model.*`` (last) and
+  ``best_model.*`` (best evaluation): data-only ``.safetensors`` for recurrent SAC and TD3, SB3's ``.zip`` for the
+  SB3 agents (written and read only by the run itself);
+* ``policy.safetensors`` — the weights acting needs (:mod:`vinepaper.agents.policyfile`), what evaluation reads.
 
 An interrupted run resumes from its last checkpoint: the episode log is cut back to the episodes the
 checkpoint had seen, so nothing is lost or written twice.
@@ -188,14 +190,14 @@ def _callbacks():
                 w.writerow([self.num_timesteps, self.episodes.n_episodes, rate, f"{mean_ret:.6g}"])
             if rate >= self.state.get("best_success", -1.0):
                 self.state["best_success"] = rate
-                _save_atomic(self.model, self.run / "best_model.zip")
+                _save_atomic(self.model, self.run / model_file(self.model, "best_model"))
 
         def checkpoint(self):
             ck = self.run / "checkpoints"
             ck.mkdir(exist_ok=True)
             if self.episodes.fh and not self.episodes.fh.closed:
                 self.episodes.fh.flush()
-            _save_atomic(self.model, ck / "latest.zip")
+            _save_atomic(self.model, ck / model_file(self.model, "latest"))
             if hasattr(self.model, "save_replay_buffer") and getattr(self.model, "replay_buffer", True) is not None:
                 self.model.save_replay_buffer(ck / _buffer_name(self.model))
             self.state.update({"timesteps": self.num_timesteps, "episodes": self.episodes.n_episodes,
@@ -209,7 +211,7 @@ def _callbacks():
 def train(args: TrainArgs | None = None, **overrides) -> Path:
     """Train ``args.algo`` with ``args.seed`` under ``args.profile``; return the run directory.
 
-    Resumes from ``checkpoints/latest.zip`` when ``args.resume`` and one exists.
+    Resumes from ``checkpoints/latest.*`` when ``args.resume`` and one exists.
     """
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
@@ -245,7 +247,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
-    ck, state_file = run / "checkpoints" / "latest.zip", run / "checkpoints" / "state.json"
+    ck, state_file = run / "checkpoints" / model_file(args.algo, "latest"), run / "checkpoints" / "state.json"
     state: dict = {}
     if args.resume and ck.exists() and state_file.exists():
         state = json.loads(state_file.read_text())
@@ -280,7 +282,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     periodic.checkpoint()
     if state.get("last_eval") != model.num_timesteps:  # the last periodic evaluation may already be this one
         periodic._eval()
-    _save_atomic(model, run / "model.zip")
+    _save_atomic(model, run / model_file(model, "model"))
     write_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
                                         "wall_s_this_session": time.perf_counter() - t0,
                                         "best_success": state.get("best_success")})
@@ -289,7 +291,23 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     return run
 
 
-POLICY_FILE = "policy.zip"
+POLICY_FILE = paths.POLICY_FILE
+
+
+def model_file(model_or_algo, stem: str) -> str:
+    """The file name of a run's full model ``stem`` (``model``, ``best_model``, ``latest``): ``.safetensors`` for
+    vinepaper's own agents (data only), ``.zip`` for SB3's (its format; a run reads only what it wrote)."""
+    from vinepaper.agents.registry import agent_spec
+
+    algo = model_or_algo if isinstance(model_or_algo, str) else (
+        getattr(model_or_algo, "algo", None) or _algo_of(model_or_algo))
+    return stem + (".safetensors" if agent_spec(algo).networks is not None else ".zip")
+
+
+def _algo_of(model) -> str:
+    from vinepaper.agents.policyfile import _sb3_algo
+
+    return _sb3_algo(model)
 
 
 def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretrained_root=None) -> Path:
@@ -304,7 +322,7 @@ def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretraine
 
 
 def export_policy(run: Path, which: str = "best") -> Path:
-    """Write ``policy.zip`` in ``run``: the weights acting needs of its best model (by the periodic evaluation
+    """Write ``policy.safetensors`` in ``run``: the weights acting needs of its best model (by the periodic evaluation
     on the training routes, never on the test scenarios) or, with ``which="last"``, of its final model.
 
     This small file is what evaluation reads and what ``pretrained/`` keeps.
@@ -314,9 +332,9 @@ def export_policy(run: Path, which: str = "best") -> Path:
     run = Path(run)
     config = json.loads((run / "config.json").read_text())
     algo = config["args"]["algo"]
-    src = run / ("best_model.zip" if which == "best" else "model.zip")
+    src = run / model_file(algo, "best_model" if which == "best" else "model")
     if which == "best" and not src.exists():
-        src = run / "model.zip"
+        src = run / model_file(algo, "model")
     if not src.exists():
         raise FileNotFoundError(f"{run} has no {src.name}: has the run finished? (vinepaper train resumes it)")
     model = load_agent(algo, src, device="cpu")

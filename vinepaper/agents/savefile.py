@@ -1,0 +1,153 @@
+"""Data-only files for weights and training state: safetensors plus a JSON header, never a pickle.
+
+A file holds a *tree* (nested dicts, lists and tuples whose leaves are tensors, numbers, strings, booleans or
+``None``: a module's ``state_dict()``, an optimiser's, a few counters) and a JSON *meta* dict. The tensors go into
+the safetensors body, named by their place in the tree; the rest of the tree, the meta and a sha256 per tensor go
+into the safetensors header as one JSON string under ``"vinepaper"``. Reading parses that JSON and the raw tensor
+bytes, checks every hash, and runs no code from the file: a crafted file can fail to load, never act.
+
+:func:`save` writes atomically (a crash leaves the old file or the new one, never half of one). :func:`load` refuses
+SB3's zip archives (which ``cloudpickle.loads`` their ``":serialized:"`` entries) before reading them, with the way
+to convert a trusted one. :mod:`vinepaper.agents.policyfile` builds the policy files on this.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from vinepaper.io import atomic_write
+
+FORMAT = "vinepaper-tensors"
+VERSION = 1
+_MAX_HEADER = 64 * 2**20  # [bytes] a header larger than this is not one of ours
+
+
+class SaveFileError(ValueError):
+    """A file that is not a readable vinepaper tensor file (the message says what is wrong and what to do)."""
+
+
+def _digest(t: torch.Tensor) -> str:
+    return hashlib.sha256(t.reshape(-1).view(torch.uint8).numpy().tobytes()).hexdigest()
+
+
+def _encode(node: Any, name: str, tensors: dict[str, torch.Tensor]) -> Any:
+    if isinstance(node, torch.Tensor):
+        tensors[name] = node.detach().to("cpu").contiguous().clone()
+        return {"__tensor__": name}
+    if isinstance(node, dict):
+        if all(isinstance(k, str) for k in node):
+            return {"__dict__": {k: _encode(v, f"{name}/{k}" if name else k, tensors) for k, v in node.items()}}
+        if all(isinstance(k, int) and not isinstance(k, bool) for k in node):  # an optimiser's per-parameter state
+            return {"__intdict__": [[k, _encode(v, f"{name}/{k}", tensors)] for k, v in node.items()]}
+        raise TypeError(f"{name or 'the tree'}: dict keys must be all str or all int")
+    if isinstance(node, list | tuple):
+        items = [_encode(v, f"{name}/{i}", tensors) for i, v in enumerate(node)]
+        return {"__tuple__": items} if isinstance(node, tuple) else items
+    if node is None or isinstance(node, bool | int | float | str):
+        return node
+    raise TypeError(f"{name or 'the tree'}: cannot store a {type(node).__name__} (tensors, numbers, strings, "
+                    "booleans, None, dicts, lists and tuples only)")
+
+
+def _decode(node: Any, tensors: dict[str, torch.Tensor], where: str) -> Any:
+    if isinstance(node, list):
+        return [_decode(v, tensors, where) for v in node]
+    if isinstance(node, dict):
+        if len(node) != 1:
+            raise SaveFileError(f"{where}: malformed tree node {sorted(node)!r}")
+        (kind, value), = node.items()
+        if kind == "__tensor__":
+            if value not in tensors:
+                raise SaveFileError(f"{where}: the header names a tensor {value!r} that the file does not hold")
+            return tensors[value]
+        if kind == "__dict__" and isinstance(value, dict):
+            return {k: _decode(v, tensors, where) for k, v in value.items()}
+        if kind == "__intdict__" and isinstance(value, list):
+            return {int(k): _decode(v, tensors, where) for k, v in value}
+        if kind == "__tuple__" and isinstance(value, list):
+            return tuple(_decode(v, tensors, where) for v in value)
+        raise SaveFileError(f"{where}: malformed tree node {kind!r}")
+    return node
+
+
+def save(path, tree: Any, meta: dict[str, Any]) -> Path:
+    """Write ``tree`` (tensors and plain values) and ``meta`` (JSON) to ``path``, atomically."""
+    from safetensors.torch import save_file
+
+    tensors: dict[str, torch.Tensor] = {}
+    skeleton = _encode(tree, "", tensors)
+    header = {"format": FORMAT, "version": VERSION, "meta": meta, "tree": skeleton,
+              "sha256": {k: _digest(t) for k, t in tensors.items()}}
+    text = json.dumps(header, sort_keys=True, allow_nan=True)
+    path = Path(path)
+    atomic_write(path, lambda tmp: save_file(tensors, str(tmp), metadata={"vinepaper": text}))
+    return path
+
+
+def _refuse_zip(path: Path) -> None:
+    raise SaveFileError(
+        f"{path} is a zip archive (Stable-Baselines3's format, which unpickles what it holds, so loading it can run "
+        "code): vinepaper loads only its own data-only files (policy.safetensors). Convert a zip you trust with "
+        "`vinepaper convert-policy --algo ALGO --trusted PATH` (vinepaper.agents.policyfile.import_sb3_zip)")
+
+
+def read_meta(path) -> dict[str, Any]:
+    """The header of a tensor file (format, meta, tree, hashes) without reading its tensors."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such file: {path}")
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+        if head[:4] == b"PK\x03\x04":
+            _refuse_zip(path)
+        if len(head) < 8:
+            raise SaveFileError(f"{path} is {size} bytes, too short for a tensor file: it is truncated or not one")
+        n = int.from_bytes(head, "little")
+        if n > min(size - 8, _MAX_HEADER):
+            raise SaveFileError(f"{path} is not a vinepaper tensor file (its header length {n} does not fit the "
+                                f"file's {size} bytes): it is truncated, corrupt or of another format")
+        raw = fh.read(n)
+    try:
+        st_header = json.loads(raw)
+        header = json.loads(st_header["__metadata__"]["vinepaper"])
+    except (ValueError, KeyError, TypeError):
+        raise SaveFileError(f"{path} is not a vinepaper tensor file (no 'vinepaper' header): write it with "
+                            "vinepaper.agents.savefile.save or convert it (vinepaper convert-policy)") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise SaveFileError(f"{path} is not a vinepaper tensor file (format {header.get('format')!r})"
+                            if isinstance(header, dict) else f"{path}: malformed header")
+    if header.get("version") != VERSION:
+        raise SaveFileError(f"{path} is version {header.get('version')!r} of the format; this vinepaper reads "
+                            f"version {VERSION}: upgrade vinepaper, or re-save the file with this one")
+    if not isinstance(header.get("meta"), dict) or not isinstance(header.get("sha256"), dict):
+        raise SaveFileError(f"{path}: malformed header (meta or sha256 missing)")
+    return header
+
+
+def load(path, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
+    """``(tree, meta)`` from a file :func:`save` wrote; every tensor's sha256 checked. Nothing is unpickled."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    header = read_meta(path)
+    try:
+        tensors = load_file(str(path), device="cpu")
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise SaveFileError(f"{path}: unreadable tensor data ({exc}): the file is truncated or corrupt") from None
+    want = header["sha256"]
+    if set(tensors) != set(want):
+        missing, extra = sorted(set(want) - set(tensors)), sorted(set(tensors) - set(want))
+        raise SaveFileError(f"{path}: the tensors do not match the header (missing {missing[:3]}, extra {extra[:3]})")
+    for k, t in tensors.items():
+        if _digest(t) != want[k]:
+            raise SaveFileError(f"{path}: tensor {k!r} fails its sha256 check: the file is corrupt or was edited")
+    if device != "cpu":
+        tensors = {k: t.to(device) for k, t in tensors.items()}
+    return _decode(header["tree"], tensors, str(path)), header["meta"]
