@@ -26,7 +26,8 @@ def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | Non
     :param data: a mapping of field names to values, an instance of ``cls`` (returned as is), or None
         (all defaults).
     :param where: a dotted prefix used in error messages for nested configs.
-    :raises ConfigError: on a key that is not a field of ``cls`` (the message suggests the closest name).
+    :raises ConfigError: on a key that is not a field of ``cls`` (the message suggests the closest name), or a
+        value of the wrong type for its field (:func:`check_value`).
     """
     if data is None:
         return cls()
@@ -49,6 +50,80 @@ def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | Non
         ftype = hints.get(key)
         if dataclasses.is_dataclass(ftype) and isinstance(value, dict | type(None)):
             value = from_dict(ftype, value, where=f"{where or cls.__name__}.{key}")
+        else:
+            check_value(f"{where or cls.__name__}.{key}", value, ftype)
         kwargs[key] = value
     return cls(**kwargs)
+
+
+_KINDS = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
+
+
+def _matches(value: Any, hint: Any) -> bool | None:
+    """Whether ``value`` is of type ``hint``; None where the hint is beyond these simple checks."""
+    import numbers
+    import types
+
+    if hint is Any or hint is None:
+        return True if hint is Any else value is None
+    if hint is type(None):
+        return value is None
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        results = [_matches(value, h) for h in typing.get_args(hint)]
+        return True if any(r is True for r in results) else (None if None in results else False)
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if origin in (tuple, list) or hint in (tuple, list):
+        if not isinstance(value, tuple | list):
+            return False
+        args = typing.get_args(hint)
+        if not args or (len(args) == 2 and args[1] is Ellipsis) or origin is list:
+            inner = args[0] if args else Any
+            results = [_matches(v, inner) for v in value]
+        elif len(args) == len(value):
+            results = [_matches(v, h) for v, h in zip(value, args, strict=True)]
+        else:
+            return False
+        return False if False in results else (None if None in results else True)
+    if origin is dict or hint is dict:
+        return isinstance(value, dict) or None
+    if isinstance(hint, type):
+        return isinstance(value, hint) or None
+    return None
+
+
+def _describe(hint: Any) -> str:
+    import types
+
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return " or ".join(_describe(h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return "null (None)"
+    if hint in _KINDS:
+        return _KINDS[hint]
+    return getattr(hint, "__name__", str(hint))
+
+
+def check_value(name: str, value: Any, hint: Any) -> None:
+    """Raise :class:`ConfigError` if ``value`` is not of the type ``hint`` (ints, floats, strings, booleans,
+    ``None``, unions, tuples and lists of them; other hints pass). A bool is not a number here, nor a number a
+    bool: ``seed=True`` or ``resume=1`` is a mistake, not a value."""
+    if hint is None:
+        return
+    if _matches(value, hint) is False:
+        raise ConfigError(f"{name}: expected {_describe(hint)}, got {value!r} ({type(value).__name__})")
+
+
+def check_fields(obj: Any) -> None:
+    """:func:`check_value` on every field of the dataclass instance ``obj`` (for ``__post_init__``)."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        check_value(f"{type(obj).__name__}.{f.name}", getattr(obj, f.name), hints.get(f.name))
 

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -139,29 +140,79 @@ class VineyardNavEnv(gym.Env):
         self.action_space = action_space(base)
         self.state: mdp.NavState | None = None
         self._last_obs: np.ndarray | None = None
+        self._ended = False
+
+    #: what ``reset(options=...)`` accepts
+    RESET_OPTIONS = ("start", "goal", "map_id", "theta")
+
+    def _reset_options(self, options) -> dict:
+        """``options`` checked: a dict of known keys, a segment index in range, finite (2,) points and heading."""
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise TypeError(f"reset options must be a dict (keys {', '.join(self.RESET_OPTIONS)}), "
+                            f"got {type(options).__name__}")
+        unknown = sorted(set(options) - set(self.RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}: use {', '.join(self.RESET_OPTIONS)}")
+        out = dict(options)
+        if "map_id" in out:
+            k, m = out["map_id"], len(self.task.segments)
+            if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= int(k) < m:
+                raise ValueError(f"map_id must be an integer in 0..{m - 1} (this task has {m} segment(s)), got {k!r}")
+            out["map_id"] = int(k)
+        for key in ("start", "goal"):
+            if key in out:
+                try:
+                    p = np.asarray(out[key], dtype=np.float64)
+                except (TypeError, ValueError):
+                    p = np.array([np.nan])
+                if p.shape != (2,) or not np.isfinite(p).all():
+                    raise ValueError(f"{key} must be two finite numbers (x, y) in m, got {out[key]!r}")
+                out[key] = p
+        if "theta" in out:
+            try:
+                th = float(out["theta"])
+            except (TypeError, ValueError):
+                th = math.nan
+            if not math.isfinite(th):
+                raise ValueError(f"theta must be a finite heading in rad, got {out['theta']!r}")
+            out["theta"] = th
+        return out
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        options = self._reset_options(options)
         k, start, goal, theta = self.task.sample(self.np_random, self.params.resolution)
         if "start" in options or "goal" in options or "map_id" in options:
-            k = int(options.get("map_id", k))
-            start = np.asarray(options.get("start", start), dtype=np.float64)
-            goal = np.asarray(options.get("goal", goal), dtype=np.float64)
-            theta = float(options.get("theta", theta))
+            k = options.get("map_id", k)
+            start = options.get("start", start)
+            goal = options.get("goal", goal)
+            theta = options.get("theta", theta)
         elif "theta" in options:
-            theta = float(options["theta"])
-        self.state = mdp.reset_state([k], start[None], goal[None], [theta], self.params)
-        obs = mdp.observe(self.state, self.task.maps, self.params)[0]
-        self._last_obs = obs
-        return obs, {"segment": self.task.segments[k].name, "start": start.copy(), "goal": goal.copy()}
+            theta = options["theta"]
+        state = mdp.reset_state([k], np.asarray(start, dtype=np.float64)[None],
+                                np.asarray(goal, dtype=np.float64)[None], [theta], self.params)
+        obs = mdp.observe(state, self.task.maps, self.params)[0]
+        self.state, self._last_obs, self._ended = state, obs, False  # only once everything has succeeded
+        return obs, {"segment": self.task.segments[k].name, "start": np.array(start, dtype=np.float64),
+                     "goal": np.array(goal, dtype=np.float64)}
 
     def step(self, action):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        tr = mdp.transition(self.state, np.asarray(action, dtype=np.float64)[None], self.task.maps, self.params)
+        if self._ended:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 4 torques in N m, got {type(action).__name__}") from None
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,) [tau_FL, tau_FR, tau_RL, tau_RR] in N m, got {a.shape}")
+        tr = mdp.transition(self.state, a[None], self.task.maps, self.params)
         self.state = tr.state
         self._last_obs = tr.obs[0]
+        self._ended = bool(tr.terminated[0] or tr.truncated[0])
         return tr.obs[0], float(tr.reward[0]), bool(tr.terminated[0]), bool(tr.truncated[0]), _info(tr, 0)
 
     def render(self):

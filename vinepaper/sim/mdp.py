@@ -162,8 +162,36 @@ def _vectors(params: MDPParams) -> tuple[np.ndarray, np.ndarray]:
     return _kernels.robot_vector(params.robot), _kernels.mdp_vector(params, DISTANCE_RATIO_MAX)
 
 
+def check_state(state: NavState, maps: MapStack, params: MDPParams) -> None:
+    """Raise ``ValueError`` unless ``state`` fits ``maps`` and ``params``: every array of N rows and the right
+    shape, each ``map_id`` an index of ``maps``, the history as long as ``params.entrapment_window``.
+
+    The compiled kernels index with these values unchecked, so this is the boundary that keeps them in bounds.
+    """
+    n = len(state.robot)
+    want = {"robot": (n, 7), "map_id": (n,), "goal": (n, 2), "d0": (n,), "d_prev": (n,), "t": (n,),
+            "history": (n, params.entrapment_window, 2)}
+    for name, shape in want.items():
+        got = np.shape(getattr(state, name))
+        if got != shape:
+            hint = (f"; the state was built with entrapment_window {got[1]} but params has "
+                    f"{params.entrapment_window}: build it with reset_state(..., params)") if name == "history" \
+                and len(got) == 3 else ""
+            raise ValueError(f"state.{name} has shape {got}, expected {shape}{hint}")
+    ids = state.map_id
+    if ids.dtype.kind not in "iu":
+        raise ValueError(f"state.map_id must be integers, got dtype {ids.dtype}")
+    if n and (ids.min() < 0 or ids.max() >= len(maps)):
+        bad = int(ids[(ids < 0) | (ids >= len(maps))][0])
+        raise ValueError(f"map_id {bad} is out of range: this task has {len(maps)} segment(s), ids 0..{len(maps) - 1}")
+
+
 def observe(state: NavState, maps: MapStack, params: MDPParams = MDPParams()) -> np.ndarray:
-    """``(N, 407)`` float32 observations of ``state`` (eqs. 4-6)."""
+    """``(N, 407)`` float32 observations of ``state`` (eqs. 4-6).
+
+    :raises ValueError: if ``state`` does not fit ``maps`` and ``params`` (:func:`check_state`).
+    """
+    check_state(state, maps, params)
     obs = np.empty((len(state), OBS_DIM), dtype=np.float32)
     _kernels.observe(state.robot, state.goal, state.d0, state.map_id, maps.stack, maps.shapes, maps.PAD,
                      _vectors(params)[1], obs)
@@ -189,14 +217,17 @@ class Transition:
 
 def check_action(action, n: int) -> np.ndarray:
     """``(N, 4)`` float64 torques from ``action``; a non-finite value raises ``ValueError``."""
-    action = np.asarray(action, dtype=np.float64)
-    if action.shape != (n, ACTION_DIM):
-        try:
-            action = np.broadcast_to(action, (n, ACTION_DIM))
-        except ValueError:
-            raise ValueError(
-                f"action must have shape ({n}, 4) [tau_FL, tau_FR, tau_RL, tau_RR] in N m, got {action.shape}"
-            ) from None
+    try:
+        action = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numbers: ({n}, 4) torques [tau_FL, tau_FR, tau_RL, tau_RR] in N m, "
+                         f"got {type(action).__name__}") from None
+    if action.shape == (ACTION_DIM,):  # one action for every robot
+        action = np.broadcast_to(action, (n, ACTION_DIM))
+    elif action.shape != (n, ACTION_DIM):  # a scalar or (1,) would silently drive all four tracks alike
+        raise ValueError(
+            f"action must have shape ({n}, 4) [tau_FL, tau_FR, tau_RL, tau_RR] in N m, got {action.shape}"
+        )
     if not np.isfinite(action).all():
         bad = np.argwhere(~np.isfinite(action))[0]
         raise ValueError(
@@ -215,9 +246,10 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     :param maps: the segments the robots' ``map_id`` index.
     :param inplace: update ``state.history`` in place instead of copying it (for shells that own their state
         and never look back at it; the result is the same).
-    :raises ValueError: on a non-finite action.
+    :raises ValueError: on a non-finite action, or a state that does not fit ``maps`` and ``params``.
     """
     n = len(state)
+    check_state(state, maps, params)
     action = np.ascontiguousarray(check_action(action, n))
     history = state.history if inplace else state.history.copy()
     new_robot = np.empty((n, 7))
