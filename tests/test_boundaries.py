@@ -138,3 +138,16 @@ def test_kernel_and_env_tests_pass_with_numba_bounds_checking(tmp_path):
                         os.path.join(here, "test_mdp.py"), os.path.join(here, "test_env.py"), __file__],
                        env=env, capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+
+
+def test_result_files_follow_the_umask(tmp_path):
+    from vinepaper.io import write_json, write_text
+
+    old = os.umask(0o027)
+    try:
+        write_text(tmp_path / "a.md", "x")
+        write_json(tmp_path / "b.json", {"x": 1})
+    finally:
+        os.umask(old)
+    for name in ("a.md", "b.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o640, oct((tmp_path / name).stat().st_mode)

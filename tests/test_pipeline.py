@@ -154,3 +154,29 @@ def test_results_notebook_summarises_a_single_agent(smoke, tmp_path):
     assert {"ppo_median", "ppo_n"} <= set(t1.columns) and "sac_median" not in t1.columns
     assert (out / "fig5_metrics_over_seeds.png").exists() and (out / "torques.csv").exists()
     assert len((out / "stats_probability_of_improvement.csv").read_text().strip().splitlines()) <= 1  # no pairs
+
+
+def test_paths_with_spaces_and_semicolons_stay_one_argument(tmp_path):
+    """A repository and output paths that contain a space and a ';': the pipeline's commands keep each path one
+    argument (Snakefile quoting), so the step runs and nothing after the ';' runs as a command."""
+    import subprocess
+    import sys
+
+    repo = tmp_path / "my repo;x"
+    for part in ("vinepaper", "notebooks", "workflow", "data"):
+        shutil.copytree(pipeline.paths.ROOT / part, repo / part,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.jpg", ".ipynb_checkpoints"))
+    figures = tmp_path / "figs;touch INJECTED;true"
+    out = tmp_path / "out dir"
+    code = ("import sys; sys.argv = ['x'] + sys.argv[1:]; from vinepaper.experiments import pipeline as p; "
+            "d = p.run_pipeline(profile='smoke', map_source='synthetic', cores=1, capture=True, log=lambda *_: None, "
+            f"out={str(out)!r}, figures={str(figures)!r}, runs={str(tmp_path / 'runs')!r}, "
+            f"workdir={str(tmp_path / 'work')!r}, extra=['--forcerun', 'robot_model', '--until', 'robot_model']); "
+            "print(d.stdout[-2000:], d.stderr[-3000:]); sys.exit(d.returncode)")
+    env = {**os.environ, "PYTHONPATH": str(repo)}
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert str(repo / "notebooks") in r.stdout + r.stderr  # the copy's notebooks ran, not the working tree's
+    assert (out / "notebooks" / "01_robot_model.ipynb").exists() and list(figures.glob("*.png"))
+    assert not list(tmp_path.rglob("INJECTED")) and not (pipeline.paths.ROOT / "INJECTED").exists()

@@ -83,3 +83,45 @@ def test_synthetic_segments_are_seeded_and_connected():
         for start, goal in sa.routes:
             scenarios.check_cell(sa.map.grid, start, "start")
             planners.weighted_astar(sa.map.grid, start, goal)  # raises if not connected
+
+
+def _spec_with(tmp_path, edit):
+    import copy
+    import json
+
+    from vinepaper.sim.scenarios import SCENARIO_FILE
+
+    spec = copy.deepcopy(json.loads(SCENARIO_FILE.read_text()))
+    edit(spec)
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(spec))
+    return path
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda s: s["test_scenarios"]["1"].pop("waypoints"), r"test_scenarios.1: missing 'waypoints'"),
+    (lambda s: s.update(training_segments=None), r"missing 'training_segments'"),
+    (lambda s: s["test_scenarios"].update({"1": None}), r"test_scenarios.1: expected an object"),
+    (lambda s: s["test_scenarios"]["1"].update(waypoints=[[1, 2], [3]]), r"waypoints: expected a list of integer"),
+    (lambda s: s["test_scenarios"]["1"].update(waypoints=[[87, 10]]), r"at least 2 waypoints"),
+    (lambda s: s["test_scenarios"]["1"].update(waypoints=[[87, 10], [87, 10]]), r"waypoints\[1\]: repeats"),
+    (lambda s: s["training_segments"]["A"].update(routes=[[[10, 18], [10, 18]]]), r"routes\[0\]: start and goal"),
+    (lambda s: s["training_segments"]["A"].update(corners=[[1, 2]]), r"A.corners: expected 4"),
+    (lambda s: s["test_scenarios"]["2"].update(straight_line_m="far"), r"straight_line_m: expected a positive"),
+])
+def test_a_broken_scenario_file_names_the_key(tmp_path, edit, message):
+    from vinepaper.sim.scenarios import load_spec
+
+    with pytest.raises(ScenarioError, match=message):
+        load_spec(_spec_with(tmp_path, edit))
+
+
+def test_a_scenario_file_that_is_not_utf8_is_named(tmp_path):
+    from vinepaper.sim.scenarios import load_spec
+
+    (tmp_path / "s.json").write_bytes(b'{"training_segments": "\xff\xfe"}')
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        load_spec(tmp_path / "s.json")
+    (tmp_path / "t.json").write_text("[1, 2]")
+    with pytest.raises(ScenarioError, match="a JSON object at the top"):
+        load_spec(tmp_path / "t.json")

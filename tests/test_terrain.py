@@ -247,3 +247,45 @@ def test_fetch_uses_env_var(tmp_path, monkeypatch, aerial_path):
     monkeypatch.setenv("VINEPAPER_AERIAL_MAP", str(tmp_path / "missing.jpg"))
     with pytest.raises(AerialMapUnavailable, match="does not exist"):
         terrain.fetch_aerial_map(url="http://127.0.0.1:9/none", cache=tmp_path / "m.jpg")
+
+
+def test_fetch_names_an_unsupported_url_instead_of_a_hash_mismatch(tmp_path, no_env):
+    with pytest.raises(AerialMapUnavailable, match="could not download.*ftp2://") as err:
+        terrain.fetch_aerial_map(url="ftp2://example.org/map.jpg", cache=tmp_path / "m.jpg")
+    assert "sha256 check" not in str(err.value)
+
+
+def test_transparent_maps_are_refused_and_opaque_alpha_is_fine(tmp_path):
+    from PIL import Image
+
+    rgba = np.zeros((20, 30, 4), np.uint8)
+    rgba[..., 3] = 255
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "opaque.png")
+    assert terrain.load_passability(tmp_path / "opaque.png").grid.max() == 0.0
+    rgba[:5, :5, 3] = 0  # transparent black
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "holes.png")
+    with pytest.raises(MapError, match="25 pixels are transparent"):
+        terrain.load_passability(tmp_path / "holes.png")
+    la = np.zeros((20, 30, 2), np.uint8)
+    la[..., 1] = 255
+    la[0, 0, 1] = 10
+    Image.fromarray(la, "LA").save(tmp_path / "la.png")
+    with pytest.raises(MapError, match="1 pixels are transparent"):
+        terrain.load_passability(tmp_path / "la.png")
+
+
+def test_decompression_bomb_and_16_bit_images(tmp_path, monkeypatch):
+    from PIL import Image
+
+    Image.fromarray(np.zeros((40, 60), np.uint8)).save(tmp_path / "big.png")
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 500)  # 2400 pixels > 2 x the limit: PIL calls it a bomb
+    with pytest.raises(MapError, match="MAX_IMAGE_PIXELS"):
+        terrain.load_passability(tmp_path / "big.png")
+    monkeypatch.undo()
+    sixteen = (np.linspace(0, 65535, 40 * 60).reshape(40, 60)).astype(np.uint16)
+    Image.fromarray(sixteen).save(tmp_path / "g16.png")  # PIL reopens this as mode I (32-bit)
+    grid = terrain.load_passability(tmp_path / "g16.png").grid
+    assert grid.min() == 0.0 and abs(grid.max() - 1.0) < 1e-6
+    Image.fromarray((np.arange(40 * 60).reshape(40, 60) * 1000).astype(np.int32), "I").save(tmp_path / "i32.tif")
+    with pytest.raises(MapError, match="32-bit integer image"):
+        terrain.load_passability(tmp_path / "i32.tif")

@@ -171,3 +171,35 @@ def test_threads_are_set_for_the_run(monkeypatch):
             set_threads(0)
     finally:
         torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--total-timesteps", "0"], "total_timesteps: must be >= 1"),
+    (["--n-envs", "0"], "n_envs: must be >= 1"),
+    (["--n-envs", "-3"], "n_envs: must be >= 1"),
+    (["--seed", "-1"], "seed: must be >= 0"),
+    (["--threads", "0"], "threads: must be >= 1"),
+    (["--device", "tpu"], "device: 'tpu' is not auto"),
+    (["--profile", "quik"], "Did you mean 'quick'"),
+    (["--algo", "ddpg"], "unknown algorithm 'ddpg'"),
+])
+def test_bad_command_line_numbers_get_one_line_and_write_nothing(tmp_path, capsys, flags, message):
+    from vinepaper.experiments.cli import main
+
+    argv = ["train", "--algo", "ppo", "--profile", "smoke", "--runs-dir", str(tmp_path), *flags]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_papermill_style_string_parameters_are_named_before_anything_is_written(tmp_path):
+    from vinepaper.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"TrainArgs.seed: expected an integer, got 'abc'"):
+        TrainArgs(algo="ppo", seed="abc", runs_dir=str(tmp_path))
+    with pytest.raises(ConfigError, match=r"TrainArgs.resume: expected true or false, got 1"):
+        TrainArgs(resume=1)
+    with pytest.raises(ConfigError, match=r"TrainArgs.n_envs: expected an integer or null"):
+        train(_args(tmp_path, "ppo"), n_envs=2.5)
+    assert list(tmp_path.iterdir()) == []

@@ -64,10 +64,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "train":
+        from vinepaper.config import ConfigError
         from vinepaper.experiments.training import train
 
         fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
-        print(f"run directory: {train(TrainArgs(**fields))}")
+        try:
+            targs = TrainArgs(**fields)
+        except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
+            print(f"vinepaper train: {exc}", file=sys.stderr)
+            return 2
+        print(f"run directory: {train(targs)}")
         return 0
 
     if args.command == "convert-policy":

@@ -54,6 +54,33 @@ class TrainArgs:
     threads: int | None = None  # CPU threads of this run (torch, numba); None: $OMP_NUM_THREADS, else every core
     # Two runs sharing 2 cores with 2 threads each run ~9x slower than with 1 each: give each its share.
 
+    def __post_init__(self) -> None:
+        """Every value checked before anything is written: one clear message naming the field and the fix."""
+        from vinepaper.config import ConfigError, check_fields
+        from vinepaper.profiles import profile_names
+        from vinepaper.sim.terrain import MAP_CHOICES
+
+        check_fields(self)
+        check_algo(self.algo)
+        if self.seed < 0:
+            raise ConfigError(f"TrainArgs.seed: must be >= 0, got {self.seed}")
+        for name in ("n_envs", "total_timesteps", "threads"):
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ConfigError(f"TrainArgs.{name}: must be >= 1 (or None for the default), got {v}")
+        if self.map_source not in MAP_CHOICES:
+            raise ConfigError(f"TrainArgs.map_source: {self.map_source!r} is not one of {', '.join(MAP_CHOICES)}")
+        if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
+            raise ConfigError(f"TrainArgs.device: {self.device!r} is not auto, cpu, cuda or cuda:N")
+        names = profile_names()
+        if self.profile not in names:
+            import difflib
+
+            close = difflib.get_close_matches(self.profile, names, n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"TrainArgs.profile: unknown profile {self.profile!r}.{hint} "
+                              f"Use one of {', '.join(names)} (data/profiles.json)")
+
 
 def available_cores() -> int:
     """The CPU cores this process may run on (its affinity mask, else the machine's count)."""
@@ -229,8 +256,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     check_algo(args.algo)
     prof = load_profile(args.profile)
     spec = prof.budget(args.algo)
-    n_envs = args.n_envs or prof.n_envs
-    total = args.total_timesteps or spec.total_timesteps
+    n_envs = args.n_envs if args.n_envs is not None else prof.n_envs
+    total = args.total_timesteps if args.total_timesteps is not None else spec.total_timesteps
     max_episodes = spec.total_episodes
     threads = set_threads(args.threads)
     run = run_dir(args)

@@ -82,21 +82,72 @@ def check_cell(grid: np.ndarray, cell, what: str) -> None:
 
 
 def _cells(value, what: str) -> np.ndarray:
-    arr = np.asarray(value)
+    try:
+        arr = np.asarray(value)
+    except ValueError:  # ragged
+        raise ScenarioError(f"{what}: expected a list of integer [row, col] cells, got a ragged list") from None
     if arr.ndim < 1 or arr.shape[-1] != 2 or not np.issubdtype(arr.dtype, np.integer):
         raise ScenarioError(f"{what}: expected integer (row, col) cells, got {value!r}")
     return arr.astype(np.int64)
 
 
+def _need(entry, key: str, where: str):
+    if not isinstance(entry, dict):
+        raise ScenarioError(f"{where}: expected an object with {key!r}, got {type(entry).__name__}")
+    if key not in entry or entry[key] is None:
+        raise ScenarioError(f"{where}: missing {key!r}")
+    return entry[key]
+
+
+def _check_schema(spec, path) -> None:
+    """Every key the loaders read, with its shape, so a broken file fails here with the key's name."""
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{path}: expected a JSON object at the top, got {type(spec).__name__}")
+    for section in ("training_segments", "test_scenarios"):
+        entries = _need(spec, section, str(path))
+        if not isinstance(entries, dict) or not entries:
+            raise ScenarioError(f"{path}: {section!r} must be a non-empty object of named entries")
+    for name, entry in spec["training_segments"].items():
+        where = f"{path}: training_segments.{name}"
+        corners = _cells(_need(entry, "corners", where), f"{where}.corners")
+        if corners.shape != (4, 2):
+            raise ScenarioError(f"{where}.corners: expected 4 [row, col] corners, got shape {corners.shape}")
+        routes = _cells(_need(entry, "routes", where), f"{where}.routes")
+        if routes.ndim != 3 or routes.shape[1:] != (2, 2) or len(routes) < 1:
+            raise ScenarioError(f"{where}.routes: expected a list of [[row, col], [row, col]] start-goal pairs")
+        for k, (a, b) in enumerate(routes):
+            if (a == b).all():
+                raise ScenarioError(f"{where}.routes[{k}]: start and goal are the same cell {tuple(a)}")
+    for name, entry in spec["test_scenarios"].items():
+        where = f"{path}: test_scenarios.{name}"
+        corners = _cells(_need(entry, "corners", where), f"{where}.corners")
+        if corners.shape != (4, 2):
+            raise ScenarioError(f"{where}.corners: expected 4 [row, col] corners, got shape {corners.shape}")
+        wps = _cells(_need(entry, "waypoints", where), f"{where}.waypoints")
+        if wps.ndim != 2 or len(wps) < 2:
+            raise ScenarioError(f"{where}.waypoints: a scenario needs at least 2 waypoints (a start and a goal), "
+                                f"got {len(wps) if wps.ndim == 2 else 0}")
+        same = np.flatnonzero((wps[1:] == wps[:-1]).all(axis=1))
+        if len(same):
+            raise ScenarioError(f"{where}.waypoints[{same[0] + 1}]: repeats the waypoint before it "
+                                f"{tuple(wps[same[0]])}")
+        length = _need(entry, "straight_line_m", where)
+        if isinstance(length, bool) or not isinstance(length, int | float) or not length > 0:
+            raise ScenarioError(f"{where}.straight_line_m: expected a positive length in m, got {length!r}")
+        if not isinstance(entry.get("choice", ""), str):
+            raise ScenarioError(f"{where}.choice: expected text")
+
+
 def load_spec(path: str | Path = SCENARIO_FILE) -> dict:
-    """The raw scenario specification (JSON), checked for its top-level keys."""
+    """The raw scenario specification (JSON, UTF-8), checked against the schema the loaders read."""
     try:
-        spec = json.loads(Path(path).read_text())
+        spec = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from exc
-    missing = {"training_segments", "test_scenarios"} - set(spec)
-    if missing:
-        raise ScenarioError(f"{path}: missing {sorted(missing)}")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); save the scenario file as UTF-8 "
+                            "JSON") from None
+    _check_schema(spec, path)
     return spec
 
 

@@ -115,6 +115,37 @@ def rgb_to_passability(rgb: np.ndarray) -> np.ndarray:
     return (gray / 255.0).astype(np.float32)
 
 
+def _image_grid(im, path) -> np.ndarray:
+    """The passability grid of an opened PIL image (see :func:`load_passability`)."""
+    if "A" in im.getbands() or (im.mode == "P" and "transparency" in im.info):
+        alpha = np.asarray(im.convert("RGBA").getchannel("A"))
+        if (alpha < 255).any():
+            raise MapError(f"{path}: {int((alpha < 255).sum())} pixels are transparent (an alpha channel), and "
+                           "passability is read from the gray values alone, so transparent black would read as "
+                           "free ground: flatten the image onto the colour its transparent parts mean (white: "
+                           "impassable, black: free) and save it without alpha")
+        im = im.convert("RGB") if im.mode != "LA" else im.convert("L")
+    if im.mode == "P":
+        im = im.convert("RGB")
+    if im.mode in ("L", "I;16", "I", "F", "1"):
+        if im.mode == "1":
+            im = im.convert("L")
+        arr = np.asarray(im)
+        if arr.dtype == np.uint8:
+            return arr / np.float32(255.0)
+        if arr.dtype == np.uint16 or im.mode == "I;16":
+            return arr / np.float32(65535.0)
+        if im.mode == "I":  # PIL opens 16-bit PNGs as 32-bit integers
+            lo, hi = int(arr.min()), int(arr.max())
+            if lo >= 0 and hi <= 65535:
+                return arr / np.float32(65535.0)
+            raise MapError(f"{path}: a 32-bit integer image with values {lo}..{hi}: save the map as 8-bit "
+                           "grayscale (0 free .. 255 impassable) or 16-bit (0..65535), or as a .npy of floats "
+                           "in [0, 1]")
+        return arr.astype(np.float32)
+    return rgb_to_passability(np.asarray(im.convert("RGB")))
+
+
 def load_passability(path: str | os.PathLike) -> PassabilityMap:
     """Load a passability grid from an image (JPEG, PNG, ...) or a ``.npy`` array.
 
@@ -123,7 +154,8 @@ def load_passability(path: str | os.PathLike) -> PassabilityMap:
     or floats in [0, 1].
 
     :raises FileNotFoundError: when ``path`` does not exist.
-    :raises MapError: on an empty, corrupt or non-image file, NaNs, or values outside [0, 1].
+    :raises MapError: on an empty, corrupt or non-image file, a transparent one (alpha below 255 anywhere), an
+        image too large for PIL's decompression-bomb limit, NaNs, or values outside [0, 1].
     """
     path = Path(path)
     if not path.exists():
@@ -145,23 +177,17 @@ def load_passability(path: str | os.PathLike) -> PassabilityMap:
     try:
         with Image.open(path) as im:
             im.load()
-            if im.mode in ("L", "I;16", "I", "F", "1", "LA"):
-                if im.mode == "1":
-                    im = im.convert("L")
-                arr = np.asarray(im.convert("L") if im.mode == "LA" else im)
-                if arr.dtype == np.uint8:
-                    grid = arr / np.float32(255.0)
-                elif arr.dtype == np.uint16 or im.mode == "I;16":
-                    grid = arr / np.float32(65535.0)
-                else:
-                    grid = arr.astype(np.float32)
-            else:
-                grid = rgb_to_passability(np.asarray(im.convert("RGB")))
+            grid = _image_grid(im, path)
+    except Image.DecompressionBombError as exc:
+        raise MapError(f"{path}: {exc}. A passability map is about 1600 x 882 pixels; if this one really is that "
+                       "large, raise PIL.Image.MAX_IMAGE_PIXELS before loading it") from None
     except UnidentifiedImageError as exc:
         raise MapError(
             f"{path}: not an image file PIL can read; expected a PNG/JPEG or a .npy passability grid"
         ) from exc
     except (OSError, SyntaxError, ValueError) as exc:
+        if isinstance(exc, MapError):
+            raise
         raise MapError(f"{path}: the image is corrupt or truncated ({exc})") from exc
     return PassabilityMap(validate_grid(grid, what=str(path)), source=path.name)
 
@@ -277,8 +303,12 @@ def fetch_aerial_map(
             path=cache.parent,
             downloader=pooch.HTTPDownloader(timeout=timeout, progressbar=False),
         )
-    except ValueError as exc:  # pooch: hash mismatch
-        raise MapError(f"downloaded aerial map failed its sha256 check: {exc}") from exc
+    except ValueError as exc:  # pooch: a hash mismatch, or a URL it cannot fetch (an unknown scheme, say)
+        if "hash" in str(exc).lower() and "match" in str(exc).lower():
+            raise MapError(f"downloaded aerial map failed its sha256 check: {exc}") from exc
+        raise AerialMapUnavailable(
+            f"could not download the aerial map from {url!r}: {exc}.\nCopy the file (sha256 {sha256}) to {cache}, "
+            f"or set ${paths.AERIAL_MAP_ENV} to a local copy.") from exc
     except Exception as exc:  # requests: connection refused, DNS failure, timeout, HTTP errors
         raise AerialMapUnavailable(
             f"could not download the aerial map from {url} ({type(exc).__name__}: {exc}).\n"
