@@ -22,9 +22,12 @@ def _args(tmp_path, algo, **kw):
 
 def test_a_run_writes_everything(tmp_path):
     run = train(_args(tmp_path, "ppo"))
-    for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.zip", "best_model.zip",
-                 "summary.json", "checkpoints/latest.zip", "checkpoints/state.json", "policy.safetensors"):
+    for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.safetensors",
+                 "best_model.safetensors", "summary.json", "checkpoints/state.json", "policy.safetensors"):
         assert (run / name).exists(), name
+    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted([state["checkpoint"], "state.json"])
+    assert not list(run.rglob("*.zip")) and not list(run.rglob("*.pkl"))  # nothing pickle-based
     assert list((run / "tb").glob("events.out.tfevents.*"))
     config = json.loads((run / "config.json").read_text())
     assert config["profile"] == "smoke" and config["args"]["algo"] == "ppo" and config["n_envs"] == 4
@@ -203,3 +206,103 @@ def test_papermill_style_string_parameters_are_named_before_anything_is_written(
     with pytest.raises(ConfigError, match=r"TrainArgs.n_envs: expected an integer or null"):
         train(_args(tmp_path, "ppo"), n_envs=2.5)
     assert list(tmp_path.iterdir()) == []
+
+
+class _Crash(Exception):
+    """Stands in for a kill: raised right after a checkpoint, nothing cleaned up."""
+
+
+def _weights(path):
+    from vinepaper.agents import savefile
+
+    tree, _ = savefile.load(path)
+    flat = {}
+
+    def walk(node, name):
+        if hasattr(node, "shape") and hasattr(node, "dtype"):
+            flat[name] = node
+        elif isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{name}/{k}")
+        elif isinstance(node, list | tuple):
+            for k, v in enumerate(node):
+                walk(v, f"{name}/{k}")
+
+    walk(tree, "")
+    return flat
+
+
+@pytest.mark.parametrize("algo, steps", [("ppo", 3072), ("sac", 1800)])
+def test_killed_and_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, monkeypatch, algo, steps):
+    import torch
+
+    from vinepaper.experiments import training
+
+    whole = train(_args(tmp_path / "whole", algo, total_timesteps=steps))
+    calls = []
+
+    def crash(run, state):
+        calls.append(state["timesteps"])
+        raise _Crash
+
+    monkeypatch.setattr(training, "_after_checkpoint", crash)
+    with pytest.raises(_Crash):
+        train(_args(tmp_path / "cut", algo, total_timesteps=steps))
+    monkeypatch.undo()
+    cut = tmp_path / "cut" / "smoke" / f"{algo}-seed0"
+    assert calls and 0 < calls[0] < steps and not (cut / "summary.json").exists()
+    with open(cut / "episodes.csv", "a", newline="") as fh:  # what a killed run logged after its checkpoint
+        csv.writer(fh).writerow([10**6, 10**6, 0, -1, 1, 0, "collision"])
+    resumed = train(_args(tmp_path / "cut", algo, total_timesteps=steps))
+    assert _rows(resumed / "episodes.csv") == _rows(whole / "episodes.csv")
+    assert _rows(resumed / "eval.csv") == _rows(whole / "eval.csv")
+    a, b = _weights(whole / "model.safetensors"), _weights(resumed / "model.safetensors")
+    assert a.keys() == b.keys() and len(a) > 10
+    assert all(torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k])) for k in a), \
+        [k for k in a if not torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k]))][:5]
+
+
+def test_a_finished_run_reruns_as_a_no_op_and_rewrites_a_missing_policy(tmp_path):
+    run = train(_args(tmp_path, "sac", total_timesteps=700))
+    before = {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.is_file()}
+    (run / POLICY_FILE).unlink()
+    assert train(_args(tmp_path, "sac", total_timesteps=700)) == run
+    assert (run / POLICY_FILE).exists()
+    after = {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.is_file()}
+    assert {k: v for k, v in after.items() if k != POLICY_FILE.split("/")[-1]} == \
+        {k: v for k, v in before.items() if k != POLICY_FILE}
+
+
+def test_a_run_killed_after_its_final_checkpoint_completes(tmp_path):
+    run = train(_args(tmp_path, "ppo", total_timesteps=1024))
+    episodes = _rows(run / "episodes.csv")
+    for name in ("summary.json", "model.safetensors", POLICY_FILE):
+        (run / name).unlink()
+    assert train(_args(tmp_path, "ppo", total_timesteps=1024)) == run
+    assert (run / POLICY_FILE).exists() and (run / "summary.json").exists()
+    assert _rows(run / "episodes.csv") == episodes
+
+
+def test_a_checkpoint_with_a_missing_file_is_refused_and_nothing_deleted(tmp_path):
+    from vinepaper.experiments import training
+
+    class Stop(Exception):
+        pass
+
+    def stop(run, state):
+        raise Stop
+
+    import pytest as _pytest
+
+    mp = _pytest.MonkeyPatch()
+    mp.setattr(training, "_after_checkpoint", stop)
+    with pytest.raises(Stop):
+        train(_args(tmp_path, "sac", total_timesteps=1600))
+    mp.undo()
+    run = tmp_path / "smoke" / "sac-seed0"
+    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    (run / "checkpoints" / state["checkpoint"] / "model.safetensors").unlink()
+    rows = _rows(run / "episodes.csv")
+    with pytest.raises(RuntimeError, match=r"model.safetensors is missing: restore the file"):
+        train(_args(tmp_path, "sac", total_timesteps=1600))
+    assert _rows(run / "episodes.csv") == rows  # the logs were not deleted

@@ -199,7 +199,8 @@ class RecurrentOffPolicy:
             self.num_timesteps += n
             step += 1
             ready = len(self.buffer) >= n * (cfg.seq_len + 2)
-            if self.num_timesteps >= cfg.learning_starts and ready and step % cfg.train_freq == 0:
+            # the update phase counts the run's vector steps, not this call's: a resumed run keeps its rhythm
+            if self.num_timesteps >= cfg.learning_starts and ready and (self.num_timesteps // n) % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
                     stats = self._update(self.buffer.sample(cfg.batch_size, self.rng))
                     self._n_updates += 1
@@ -259,6 +260,23 @@ class RecurrentOffPolicy:
         from vinepaper.agents.policyfile import write_policy
 
         write_policy(self, path)
+
+    def get_runtime(self) -> dict:
+        """The learning loop's state beyond weights and buffer (last observation, episode starts, LSTM state,
+        exploration noise, generator, counters), for an exact resume; :meth:`set_runtime` puts it back."""
+        return {"last_obs": self._last_obs, "starts": self._starts,
+                "state": None if self._state is None else self._state.lstm, "ou": self._ou,
+                "rng": self.rng.bit_generator.state, "num_timesteps": self.num_timesteps,
+                "n_updates": self._n_updates}
+
+    def set_runtime(self, data: dict) -> None:
+        arr = lambda v: None if v is None else np.array(v)  # noqa: E731
+        self._last_obs, self._starts, self._ou = arr(data["last_obs"]), arr(data["starts"]), arr(data["ou"])
+        self.rng.bit_generator.state = data["rng"]
+        self.num_timesteps, self._n_updates = int(data["num_timesteps"]), int(data["n_updates"])
+        st = data["state"]
+        self._state = None if st is None else RecurrentState(
+            tuple(tuple(t.to(self.device) for t in pair) for pair in st))
 
     def _extra_data(self) -> dict:
         return {}

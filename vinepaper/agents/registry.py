@@ -207,8 +207,11 @@ def _plain(mapping) -> dict:
 
 
 def load_agent(algo: str, path, env=None, device: str = "auto"):
-    """Load a saved agent of ``algo`` (weights and settings; attach ``env`` to keep training)."""
-    return agent_class(algo).load(path, env=env, device=device)
+    """Load a saved agent of ``algo`` (weights and settings; attach ``env`` to keep training) from a data-only
+    file (:func:`vinepaper.agents.agentfile.load_agent`; SB3 zips are refused)."""
+    from vinepaper.agents.agentfile import load_agent as _load
+
+    return _load(algo, path, env=env, device=device)
 
 
 def save_policy(model, path) -> None:

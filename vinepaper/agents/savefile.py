@@ -1,10 +1,11 @@
 """Data-only files for weights and training state: safetensors plus a JSON header, never a pickle.
 
-A file holds a *tree* (nested dicts, lists and tuples whose leaves are tensors, numbers, strings, booleans or
-``None``: a module's ``state_dict()``, an optimiser's, a few counters) and a JSON *meta* dict. The tensors go into
-the safetensors body, named by their place in the tree; the rest of the tree, the meta and a sha256 per tensor go
-into the safetensors header as one JSON string under ``"vinepaper"``. Reading parses that JSON and the raw tensor
-bytes, checks every hash, and runs no code from the file: a crafted file can fail to load, never act.
+A file holds a *tree* (nested dicts, lists and tuples whose leaves are tensors, numpy arrays, numbers, strings,
+booleans or ``None``: a module's ``state_dict()``, an optimiser's, a few counters) and a JSON *meta* dict. The
+tensors go into the safetensors body, named by their place in the tree; the rest of the tree, the meta and a
+sha256 per tensor go into the safetensors header as one JSON string under ``"vinepaper"``. Reading parses that
+JSON and the raw tensor bytes, checks every hash, and runs no code from the file: a crafted file can fail to
+load, never act.
 
 :func:`save` writes atomically (a crash leaves the old file or the new one, never half of one). :func:`load` refuses
 SB3's zip archives (which ``cloudpickle.loads`` their ``":serialized:"`` entries) before reading them, with the way
@@ -18,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from vinepaper.io import atomic_write
@@ -39,6 +41,11 @@ def _encode(node: Any, name: str, tensors: dict[str, torch.Tensor]) -> Any:
     if isinstance(node, torch.Tensor):
         tensors[name] = node.detach().to("cpu").contiguous().clone()
         return {"__tensor__": name}
+    if isinstance(node, np.ndarray):  # kept as a tensor, given back as the same numpy array
+        tensors[name] = torch.from_numpy(np.array(node, copy=True, order="C"))
+        return {"__ndarray__": name}
+    if isinstance(node, np.generic):
+        return node.item()
     if isinstance(node, dict):
         if all(isinstance(k, str) for k in node):
             return {"__dict__": {k: _encode(v, f"{name}/{k}" if name else k, tensors) for k, v in node.items()}}
@@ -61,10 +68,10 @@ def _decode(node: Any, tensors: dict[str, torch.Tensor], where: str) -> Any:
         if len(node) != 1:
             raise SaveFileError(f"{where}: malformed tree node {sorted(node)!r}")
         (kind, value), = node.items()
-        if kind == "__tensor__":
+        if kind in ("__tensor__", "__ndarray__"):
             if value not in tensors:
                 raise SaveFileError(f"{where}: the header names a tensor {value!r} that the file does not hold")
-            return tensors[value]
+            return tensors[value] if kind == "__tensor__" else tensors[value].numpy()
         if kind == "__dict__" and isinstance(value, dict):
             return {k: _decode(v, tensors, where) for k, v in value.items()}
         if kind == "__intdict__" and isinstance(value, list):

@@ -112,6 +112,24 @@ class VineyardVecEnv(VecEnv):
     def close(self) -> None:
         return None
 
+    # -- exact resume -----------------------------------------------------------------------------------
+    def get_runtime(self) -> dict:
+        """Everything this env's future depends on (the robots' MDP state, each robot's generator, pending
+        seeds), as plain data and arrays, for a checkpoint; :meth:`set_runtime` puts it back."""
+        state = None if self.state is None else {k: np.array(getattr(self.state, k))
+                                                 for k in mdp.NavState.__dataclass_fields__}
+        return {"state": state, "rngs": [g.bit_generator.state for g in self._rngs],
+                "pending_seeds": list(self._pending_seeds)}
+
+    def set_runtime(self, data: dict) -> None:
+        if len(data["rngs"]) != self.num_envs:
+            raise ValueError(f"a checkpoint of {len(data['rngs'])} robots cannot resume an env of {self.num_envs}")
+        for g, st in zip(self._rngs, data["rngs"], strict=True):
+            g.bit_generator.state = st
+        self._pending_seeds = list(data["pending_seeds"])
+        st = data["state"]
+        self.state = None if st is None else mdp.NavState(**{k: np.array(v) for k, v in st.items()})
+
     # The robots share one environment object (one task, one set of parameters), so an attribute or a method
     # is the same for every robot: the lists below hold one entry per requested robot.
     def _indices(self, indices) -> list[int]:

@@ -73,7 +73,17 @@ def main(argv=None) -> int:
         except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
             print(f"vinepaper train: {exc}", file=sys.stderr)
             return 2
-        print(f"run directory: {train(targs)}")
+        from vinepaper.experiments.training import TrainingInterrupted, resume_command
+
+        try:
+            print(f"run directory: {train(targs)}")
+        except TrainingInterrupted as exc:
+            print(f"vinepaper train: {exc}", file=sys.stderr)
+            return 130
+        except KeyboardInterrupt:
+            print(f"vinepaper train: stopped. The last checkpoint is kept; resume with: {resume_command(targs)}",
+                  file=sys.stderr)
+            return 130
         return 0
 
     if args.command == "convert-policy":

@@ -7,13 +7,14 @@ A run directory ``runs/<profile>/<algo>-seed<seed>/`` holds:
 * ``versions.json`` — Python, torch, SB3, numpy, vinepaper and its git commit;
 * ``episodes.csv`` — one row per finished episode (return, length, success, end reason, timesteps);
 * ``eval.csv`` — the periodic deterministic evaluation on the training routes;
-* ``tb/`` — TensorBoard scalars; ``checkpoints/`` — the latest checkpoint (``latest.*``); ``model.*`` (last) and
-  ``best_model.*`` (best evaluation): data-only ``.safetensors`` for recurrent SAC and TD3, SB3's ``.zip`` for the
-  SB3 agents (written and read only by the run itself);
+* ``tb/`` — TensorBoard scalars; ``checkpoints/`` — the latest checkpoint (:mod:`.checkpoint`: agent, runtime
+  state, replay buffer; ``state.json`` names it); ``model.safetensors`` (last) and ``best_model.safetensors``
+  (best evaluation), all data only;
 * ``policy.safetensors`` — the weights acting needs (:mod:`vinepaper.agents.policyfile`), what evaluation reads.
 
-An interrupted run resumes from its last checkpoint: the episode log is cut back to the episodes the
-checkpoint had seen, so nothing is lost or written twice.
+An interrupted run resumes from its last checkpoint exactly: the episode log is cut back to the episodes the
+checkpoint had seen and the run goes on as if it had never stopped, so nothing is lost, written twice or
+changed.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from vinepaper import paths
-from vinepaper.agents.registry import check_algo, load_agent, make_agent
+from vinepaper.agents.registry import check_algo, make_agent
 from vinepaper.io import atomic_write, write_json
 from vinepaper.profiles import load_profile
 
@@ -137,8 +138,14 @@ def versions() -> dict:
             "vinepaper": __version__, "git_commit": commit, "git_dirty": dirty, "machine": platform.machine()}
 
 
-def _save_atomic(model, path: Path) -> None:
-    atomic_write(path, model.save)
+def _save_atomic(model, path: Path, hyper: dict) -> None:
+    from vinepaper.experiments.checkpoint import save_agent
+
+    save_agent(model, path, hyper)  # atomic itself (vinepaper.agents.savefile.save)
+
+
+def _after_checkpoint(run: Path, state: dict) -> None:
+    """Called after every checkpoint (a seam for tests that simulate a crash there)."""
 
 
 # ------------------------------------------------------------------------------------------- callbacks
@@ -152,6 +159,7 @@ def _callbacks():
             super().__init__()
             self.path, self.n_episodes, self.max_episodes = path, start_episode, max_episodes
             self.fh = None
+            self.ret = self.len = None  # each robot's running episode return and length (restored on resume)
 
         def _on_training_start(self) -> None:
             new = not self.path.exists() or self.path.stat().st_size == 0
@@ -160,7 +168,8 @@ def _callbacks():
             if new:
                 self.writer.writerow(EPISODE_FIELDS)
             n = self.training_env.num_envs
-            self.ret, self.len = np.zeros(n), np.zeros(n, dtype=np.int64)
+            if self.ret is None:
+                self.ret, self.len = np.zeros(n), np.zeros(n, dtype=np.int64)
 
         def _on_step(self) -> bool:
             rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
@@ -184,22 +193,48 @@ def _callbacks():
                 self.fh.close()
 
     class Periodic(BaseCallback):
-        """Every ``every`` timesteps: evaluate (keep the best model) and checkpoint (with the episode count)."""
+        """Every ``every`` timesteps: evaluate (keep the best model) and checkpoint (with the episode count).
 
-        def __init__(self, every_eval, every_ckpt, run: Path, evaluate, episodes: EpisodeLog, state: dict):
+        An on-policy agent (PPO) checkpoints at the start of its next rollout, where nothing of a half-collected
+        rollout is lost; the others at once. After a first Ctrl-C (:attr:`interrupted`) the run checkpoints at the
+        next such point and stops.
+        """
+
+        def __init__(self, every_eval, every_ckpt, run: Path, evaluate, episodes: EpisodeLog, state: dict,
+                     env, hyper: dict):
             super().__init__()
             self.every_eval, self.every_ckpt, self.run, self.evaluate = every_eval, every_ckpt, run, evaluate
-            self.episodes, self.state = episodes, state
+            self.episodes, self.state, self.env, self.hyper = episodes, state, env, hyper
             self.next_eval = state.get("next_eval", every_eval)
             self.next_ckpt = state.get("next_ckpt", every_ckpt)
+            self.pending = False  # an on-policy checkpoint waits for the next rollout's start
+            self.interrupted = False
+            self.stop = False
+
+        def _on_policy(self) -> bool:
+            return hasattr(self.model, "rollout_buffer")
+
+        def _on_rollout_start(self) -> None:
+            if self.pending:
+                self.pending = False
+                self.checkpoint()
+                self.stop = self.interrupted
 
         def _on_step(self) -> bool:
+            if self.stop:
+                return False
             if self.num_timesteps >= self.next_eval:
                 self.next_eval += self.every_eval
                 self._eval()
-            if self.num_timesteps >= self.next_ckpt:
-                self.next_ckpt += self.every_ckpt
-                self.checkpoint()
+            if self.num_timesteps >= self.next_ckpt or self.interrupted:
+                if self.num_timesteps >= self.next_ckpt:
+                    self.next_ckpt += self.every_ckpt
+                if self._on_policy():
+                    self.pending = True
+                else:
+                    self.checkpoint()
+                    if self.interrupted:
+                        return False
             return True
 
         def _eval(self):
@@ -217,33 +252,69 @@ def _callbacks():
                 w.writerow([self.num_timesteps, self.episodes.n_episodes, rate, f"{mean_ret:.6g}"])
             if rate >= self.state.get("best_success", -1.0):
                 self.state["best_success"] = rate
-                _save_atomic(self.model, self.run / model_file(self.model, "best_model"))
+                _save_atomic(self.model, self.run / model_file(self.model, "best_model"), self.hyper)
 
         def checkpoint(self):
+            from vinepaper.agents import savefile
+            from vinepaper.experiments import checkpoint as ckpt
+
             ck = self.run / "checkpoints"
             ck.mkdir(exist_ok=True)
             if self.episodes.fh and not self.episodes.fh.closed:
                 self.episodes.fh.flush()
-            _save_atomic(self.model, ck / model_file(self.model, "latest"))
-            if hasattr(self.model, "save_replay_buffer") and getattr(self.model, "replay_buffer", True) is not None:
-                self.model.save_replay_buffer(ck / _buffer_name(self.model))
-            self.state.update({"timesteps": self.num_timesteps, "episodes": self.episodes.n_episodes,
-                               "next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
-            write_json(ck / "state.json", self.state)
+            name = ckpt.write(ck, self.model, self.env, self.hyper)
+            extra = {"episode_ret": self.episodes.ret, "episode_len": self.episodes.len}
+            savefile.save(ck / name / "callbacks.safetensors", extra, {"kind": "callbacks"})
+            self.state.update({"checkpoint": name, "timesteps": self.num_timesteps,
+                               "episodes": self.episodes.n_episodes, "next_eval": self.next_eval,
+                               "next_ckpt": self.next_ckpt})
+            write_json(ck / "state.json", self.state)  # last: from now on this checkpoint is the one
+            ckpt.prune(ck, name)
+            _after_checkpoint(self.run, self.state)
 
     return EpisodeLog, Periodic
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a training run after it saved a checkpoint; :attr:`command` resumes it."""
+
+    def __init__(self, run: Path, timesteps: int, command: str) -> None:
+        super().__init__(f"interrupted at {timesteps:,} timesteps; checkpoint saved in {run / 'checkpoints'}. "
+                         f"Resume with: {command}")
+        self.run, self.timesteps, self.command = run, timesteps, command
+
+
+def resume_command(args: TrainArgs) -> str:
+    """The ``vinepaper train`` command that continues the run of ``args``."""
+    import shlex
+
+    parts = ["vinepaper", "train", "--algo", args.algo, "--seed", str(args.seed), "--profile", args.profile,
+             "--map", args.map_source]
+    for name in ("n_envs", "total_timesteps", "threads", "runs_dir"):
+        v = getattr(args, name)
+        if v is not None:
+            parts += ["--" + name.replace("_", "-"), str(v)]
+    if args.device != "auto":
+        parts += ["--device", args.device]
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 # ------------------------------------------------------------------------------------------------- train
 def train(args: TrainArgs | None = None, **overrides) -> Path:
     """Train ``args.algo`` with ``args.seed`` under ``args.profile``; return the run directory.
 
-    Resumes from ``checkpoints/latest.*`` when ``args.resume`` and one exists.
+    Resumes from the last checkpoint when ``args.resume`` and one exists, exactly: the resumed run writes the
+    same episode log and reaches the same weights as one never interrupted (:mod:`.checkpoint`). A finished run
+    is left as it is (its ``policy.safetensors`` written if it is missing). The first Ctrl-C saves a checkpoint
+    at the next safe point and raises :class:`TrainingInterrupted`, whose message says how to resume.
     """
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
+    from vinepaper.agents import savefile
+    from vinepaper.agents.registry import agent_spec
     from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.experiments import checkpoint as ckpt
     from vinepaper.experiments.evaluation import evaluate_on_routes
     from vinepaper.sim.env import make_task
     from vinepaper.sim.mdp import MDPParams
@@ -259,14 +330,34 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     n_envs = args.n_envs if args.n_envs is not None else prof.n_envs
     total = args.total_timesteps if args.total_timesteps is not None else spec.total_timesteps
     max_episodes = spec.total_episodes
-    threads = set_threads(args.threads)
     run = run_dir(args)
+    ck, state_file = run / "checkpoints", run / "checkpoints" / "state.json"
+    state: dict = json.loads(state_file.read_text()) if args.resume and state_file.exists() else {}
+    aspec = agent_spec(args.algo)
+    needs_buffer = aspec.networks is not None or "buffer_size" in aspec.defaults
+    if state:  # refuse an incomplete checkpoint before anything is changed
+        if "checkpoint" in state:
+            ck_dir = ckpt.check(ck, state, needs_buffer)
+        else:
+            raise RuntimeError(f"{state_file} is from an older vinepaper (no 'checkpoint' entry), whose checkpoints "
+                               "cannot resume exactly: finish the run with that version, or delete "
+                               f"{ck} and the run's episodes.csv and eval.csv to start it over")
+    finished = (run / "summary.json").exists() and (run / model_file(args.algo, "model")).exists()
+    threads = set_threads(args.threads)
     run.mkdir(parents=True, exist_ok=True)
     params = MDPParams(max_steps=prof.max_steps)
     task = make_task(args.map_source)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
               "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.hyper,
               "mdp": asdict(params), "task": task.name, "threads": threads}
+    if finished and args.resume and (run / "config.json").exists():
+        old = json.loads((run / "config.json").read_text())
+        same = {k: old.get(k) for k in ("total_timesteps", "total_episodes", "hyper", "n_envs", "task")} == \
+            {k: config[k] for k in ("total_timesteps", "total_episodes", "hyper", "n_envs", "task")}
+        if same:  # a finished run: nothing to do but what a kill after the final save left undone
+            if not (run / POLICY_FILE).exists():
+                export_policy(run)
+            return run
     write_json(run / "config.json", config)
     write_json(run / "versions.json", versions())
 
@@ -274,20 +365,17 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
-    ck, state_file = run / "checkpoints" / model_file(args.algo, "latest"), run / "checkpoints" / "state.json"
-    state: dict = {}
-    if args.resume and ck.exists() and state_file.exists():
-        state = json.loads(state_file.read_text())
-        model = load_agent(args.algo, ck, env=env, device=args.device)
-        buf = ck.parent / _buffer_name(model)
-        if hasattr(model, "load_replay_buffer") and buf.exists():
-            model.load_replay_buffer(buf)
+    hyper = dict(spec.hyper)
+    if state:
+        model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
+        if needs_buffer:
+            ckpt.load_buffer(model, ck_dir / ckpt.BUFFER)
         _truncate_episode_log(run / "episodes.csv", state["episodes"])
         _truncate_eval_log(run / "eval.csv", state["timesteps"])
     else:
         for stale in ("episodes.csv", "eval.csv"):
             (run / stale).unlink(missing_ok=True)
-        model = make_agent(args.algo, env, spec.hyper, seed=args.seed, device=args.device)
+        model = make_agent(args.algo, env, hyper, seed=args.seed, device=args.device)
     if getattr(model, "warmup_policy", "n/a") is None and model.config.warmup == "tracker":
         from vinepaper.experiments.demos import TrackerWarmup
 
@@ -300,16 +388,28 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     def evaluate(m):
         return evaluate_on_routes(m, task, params, episodes_per_route=prof.eval_episodes_per_route)
 
-    periodic = Periodic(prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state)
+    periodic = Periodic(prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state, env, hyper)
+    if state:  # last: loading the model reseeded the generators
+        extra, _ = savefile.load(ck_dir / "callbacks.safetensors")
+        episodes.ret, episodes.len = np.array(extra["episode_ret"]), np.array(extra["episode_len"])
+        ckpt.restore(model, env, savefile.load(ck_dir / ckpt.RUNTIME)[0])
     budget = (total - model.num_timesteps) if total else 10**12
     t0 = time.perf_counter()
-    if budget > 0 and (max_episodes is None or episodes.n_episodes < max_episodes):
-        model.learn(budget, callback=[episodes, periodic], reset_num_timesteps=False,
-                    progress_bar=args.progress_bar)
-    periodic.checkpoint()
+    trained = budget > 0 and (max_episodes is None or episodes.n_episodes < max_episodes)
+    if trained:
+        with _first_ctrl_c(periodic):
+            model.learn(budget, callback=[episodes, periodic], reset_num_timesteps=False,
+                        progress_bar=args.progress_bar)
+        if periodic.interrupted:
+            env.close()
+            raise TrainingInterrupted(run, model.num_timesteps, resume_command(args))
+        periodic.checkpoint()
+    else:
+        periodic.init_callback(model)
+        episodes.init_callback(model)
     if state.get("last_eval") != model.num_timesteps:  # the last periodic evaluation may already be this one
         periodic._eval()
-    _save_atomic(model, run / model_file(model, "model"))
+    _save_atomic(model, run / model_file(model, "model"), hyper)
     write_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
                                         "wall_s_this_session": time.perf_counter() - t0,
                                         "best_success": state.get("best_success")})
@@ -318,23 +418,44 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     return run
 
 
+class _first_ctrl_c:
+    """While training: the first SIGINT asks ``periodic`` to checkpoint and stop at the next safe point; a second
+    one interrupts at once (the default). Outside the main thread (no signals there) it does nothing."""
+
+    def __init__(self, periodic) -> None:
+        self.periodic, self.old = periodic, None
+
+    def _handler(self, signum, frame):
+        import signal
+
+        self.periodic.interrupted = True
+        print("\nCtrl-C: saving a checkpoint at the next safe point, then stopping (Ctrl-C again to stop now)",
+              flush=True)
+        signal.signal(signal.SIGINT, self.old or signal.default_int_handler)
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self.old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        import threading
+
+        if self.old is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, self.old)
+
+
 POLICY_FILE = paths.POLICY_FILE
 
 
 def model_file(model_or_algo, stem: str) -> str:
-    """The file name of a run's full model ``stem`` (``model``, ``best_model``, ``latest``): ``.safetensors`` for
-    vinepaper's own agents (data only), ``.zip`` for SB3's (its format; a run reads only what it wrote)."""
-    from vinepaper.agents.registry import agent_spec
-
-    algo = model_or_algo if isinstance(model_or_algo, str) else (
-        getattr(model_or_algo, "algo", None) or _algo_of(model_or_algo))
-    return stem + (".safetensors" if agent_spec(algo).networks is not None else ".zip")
-
-
-def _algo_of(model) -> str:
-    from vinepaper.agents.policyfile import _sb3_algo
-
-    return _sb3_algo(model)
+    """The file name of a run's full model ``stem`` (``model``, ``best_model``): a data-only ``.safetensors``
+    (:func:`vinepaper.experiments.checkpoint.save_agent`) for every algorithm."""
+    return stem + ".safetensors"
 
 
 def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretrained_root=None) -> Path:
@@ -364,15 +485,12 @@ def export_policy(run: Path, which: str = "best") -> Path:
         src = run / model_file(algo, "model")
     if not src.exists():
         raise FileNotFoundError(f"{run} has no {src.name}: has the run finished? (vinepaper train resumes it)")
+    from vinepaper.experiments.checkpoint import load_agent
+
     model = load_agent(algo, src, device="cpu")
     dst = run / POLICY_FILE
     atomic_write(dst, lambda tmp: save_policy(model, tmp))
     return dst
-
-
-def _buffer_name(model) -> str:
-    """SB3 saves its replay buffers as pickles, ours as .npz."""
-    return "replay_buffer.npz" if hasattr(model, "_ensure_buffer") else "replay_buffer.pkl"
 
 
 def _keep_rows(path: Path, keep) -> None:
