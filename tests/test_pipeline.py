@@ -180,3 +180,58 @@ def test_paths_with_spaces_and_semicolons_stay_one_argument(tmp_path):
     assert str(repo / "notebooks") in r.stdout + r.stderr  # the copy's notebooks ran, not the working tree's
     assert (out / "notebooks" / "01_robot_model.ipynb").exists() and list(figures.glob("*.png"))
     assert not list(tmp_path.rglob("INJECTED")) and not (pipeline.paths.ROOT / "INJECTED").exists()
+
+
+def _start(root, log):
+    """The pipeline (PPO only) in a process of its own, as a user's terminal would run it."""
+    import json
+    import subprocess
+    import sys
+
+    kw = {k: str(v) for k, v in _dirs(root).items()}
+    code = ("import sys; from vinepaper.experiments import pipeline as p; "
+            "sys.exit(p.run_pipeline(profile='smoke', map_source='synthetic', cores=2, algos=['ppo'], "
+            f"**{json.dumps(kw)}))")
+    return subprocess.Popen([sys.executable, "-c", code], stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def _wait_for(path_glob_root, pattern, timeout=300):
+    t0 = time.perf_counter()
+    while not list(path_glob_root.rglob(pattern)):
+        assert time.perf_counter() - t0 < timeout, f"no {pattern} after {timeout} s"
+        time.sleep(0.5)
+
+
+def test_an_interrupted_pipeline_continues_with_the_same_command(smoke, tmp_path):
+    """Ctrl-C (SIGINT) and a kill of everything (SIGKILL) at two points; the same command then finishes, with the
+    same runs and evaluations as the uninterrupted pipeline."""
+    import signal
+
+    ref, _ = smoke
+    root = tmp_path / "cut"
+    # 1. Ctrl-C while the first notebooks run: the runner forwards it, Snakemake stops its jobs, exit 130
+    p = _start(root, tmp_path / "1.log")
+    _wait_for(root, "*.ipynb.*partial*", timeout=120)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=120) == 130, (tmp_path / "1.log").read_text()[-3000:]
+    # 2. everything killed (a crash) while the agent trains: the lock and the incomplete markers stay behind
+    p = _start(root, tmp_path / "2.log")
+    _wait_for(root / "runs", "episodes.csv", timeout=300)
+    pid = int((root / "work" / ".snakemake" / pipeline.PIDFILE).read_text())
+    for group in (os.getpgid(pid), os.getpgid(p.pid)):
+        os.killpg(group, signal.SIGKILL)
+    p.wait(timeout=30)
+    assert list((root / "work" / ".snakemake" / "locks").iterdir())  # a stale lock is left
+    # 3. the same command finishes
+    p = _start(root, tmp_path / "3.log")
+    assert p.wait(timeout=900) == 0, (tmp_path / "3.log").read_text()[-3000:]
+    for rel in ("runs/smoke/ppo-seed0/episodes.csv", "runs/smoke/ppo-seed0/eval.csv",
+                "runs/smoke/ppo-seed0/evaluation.json", "figures/03_baselines_metrics.csv"):
+        if rel.endswith("metrics.csv"):  # the planners' runtimes differ run to run
+            a, b = pd.read_csv(ref / rel), pd.read_csv(root / rel)
+            cols = [c for c in a.columns if "time" not in c and "runtime" not in c]
+            pd.testing.assert_frame_equal(a[cols], b[cols])
+        else:
+            assert (root / rel).read_bytes() == (ref / rel).read_bytes(), rel
+    assert "Nothing to be done" in _run(root, "--dry-run", algos=["ppo"])

@@ -306,3 +306,31 @@ def test_a_checkpoint_with_a_missing_file_is_refused_and_nothing_deleted(tmp_pat
     with pytest.raises(RuntimeError, match=r"model.safetensors is missing: restore the file"):
         train(_args(tmp_path, "sac", total_timesteps=1600))
     assert _rows(run / "episodes.csv") == rows  # the logs were not deleted
+
+
+def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_the_resumed_run_is_the_same(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    steps = 4000
+    whole = train(_args(tmp_path / "whole", "sac", total_timesteps=steps))
+    cmd = [sys.executable, "-m", "vinepaper.experiments.cli", "train", "--algo", "sac", "--profile", "smoke",
+           "--map", "synthetic", "--runs-dir", str(tmp_path / "cut"), "--no-progress-bar",
+           "--total-timesteps", str(steps)]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = tmp_path / "cut" / "smoke" / "sac-seed0"
+    t0 = time.perf_counter()
+    while not ((run / "episodes.csv").exists() and len(_rows(run / "episodes.csv")) > 3):
+        assert p.poll() is None and time.perf_counter() - t0 < 120
+        time.sleep(0.1)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-2000:]
+    assert "Resume with: vinepaper train --algo sac --seed 0 --profile smoke" in err and "Traceback" not in err
+    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    assert 0 < state["timesteps"] < steps and not (run / "summary.json").exists()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert _rows(run / "episodes.csv") == _rows(whole / "episodes.csv")

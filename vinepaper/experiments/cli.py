@@ -118,9 +118,13 @@ def main(argv=None) -> int:
         resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
         how = "retraining every agent" if args.retrain else "pretrained policies where committed"
         print(f"profile {args.profile}, map {resolved}, {how}")
-        rc = run_pipeline(profile=args.profile, map_source=resolved, retrain=args.retrain, cores=args.cores,
-                          out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
-                          algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
+        try:
+            rc = run_pipeline(profile=args.profile, map_source=resolved, retrain=args.retrain, cores=args.cores,
+                              out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
+                              algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
+        except RuntimeError as exc:  # another pipeline holds this directory
+            print(f"vinepaper results: {exc}", file=sys.stderr)
+            return 2
         if rc:
             print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
             return rc

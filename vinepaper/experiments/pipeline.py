@@ -94,19 +94,85 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     exe = Path(sys.executable).with_name("snakemake")
     cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE),
            "--directory", str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores),
-           "--config", *config, "--rerun-triggers", "mtime", "input", "--printshellcmds", "--show-failed-logs"]
+           "--config", *config, "--rerun-triggers", "mtime", "input", "--printshellcmds", "--show-failed-logs",
+           "--rerun-incomplete"]  # a step an interruption cut short is simply run again
     return cmd + list(extra)
 
 
+PIDFILE = "vinepaper-pipeline.pid"  # in <workdir>/.snakemake/: the Snakemake process of the running pipeline
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (exited, not yet reaped) is not alive
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ")[-1][:1] != "Z"
+    except OSError:
+        return True
+
+
+def _clear_stale_lock(cmd: list[str], cwd: Path, env: dict, log) -> None:
+    """If a pipeline in this directory was killed, its Snakemake lock is left behind: remove it when the process
+    that held it is gone; refuse when it is still running."""
+    meta = cwd / ".snakemake"
+    locks = meta / "locks"
+    pidfile = meta / PIDFILE
+    pid = int(pidfile.read_text().strip() or 0) if pidfile.exists() else 0
+    if pid and _alive(pid):
+        raise RuntimeError(f"another vinepaper pipeline (Snakemake pid {pid}) is running in {cwd}: wait for it, or "
+                           f"stop it (kill -INT {pid}) and run the same command again")
+    if locks.exists() and any(locks.iterdir()):
+        log(f"removing the lock a stopped pipeline left in {locks}")
+        subprocess.run([c for c in cmd if c not in ("--printshellcmds", "--show-failed-logs", "--rerun-incomplete")]
+                       + ["--unlock"], cwd=cwd, env=env, capture_output=True, text=True, check=False)
+    pidfile.unlink(missing_ok=True)
+
+
 def run_pipeline(*, log=print, capture: bool = False, **kwargs):
-    """Run :func:`snakemake_command`; returns its exit status (or the CompletedProcess when ``capture``)."""
+    """Run :func:`snakemake_command`; returns its exit status (or the CompletedProcess when ``capture``).
+
+    Snakemake runs in a session of its own: Ctrl-C here is forwarded to it (and its jobs) once, as SIGINT, and
+    this waits while it stops them and cleans up (a second Ctrl-C sends SIGTERM, a third SIGKILL). A rerun of
+    the same command then continues: a lock whose owner is gone is removed, and steps cut short rerun
+    (``--rerun-incomplete``). Returns 130 after an interruption.
+    """
+    import signal
+
     cmd = snakemake_command(**kwargs)
     log("$ " + " ".join(cmd))
     env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND="Agg")
     cwd = Path(kwargs.get("workdir") or paths.ROOT)
     cwd.mkdir(parents=True, exist_ok=True)
-    done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=capture, text=True)
-    return done if capture else done.returncode
+    _clear_stale_lock(cmd, cwd, env, log)
+    pipe = subprocess.PIPE if capture else None
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True, start_new_session=True)
+    pidfile = cwd / ".snakemake" / PIDFILE
+    pidfile.parent.mkdir(parents=True, exist_ok=True)
+    pidfile.write_text(str(proc.pid))
+    interrupts, out, err = 0, "", ""
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+    while True:
+        try:
+            out, err = proc.communicate()
+            break
+        except KeyboardInterrupt:
+            sig = sigs[min(interrupts, len(sigs) - 1)]
+            interrupts += 1
+            log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+    pidfile.unlink(missing_ok=True)
+    rc = 130 if interrupts else proc.returncode
+    if capture:
+        return subprocess.CompletedProcess(cmd, rc, out, err)
+    return rc
 
 
 def main(argv=None) -> int:
