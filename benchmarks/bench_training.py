@@ -4,6 +4,7 @@ networks allow on this machine, and policy inference cost per control step (batc
     python benchmarks/bench_training.py                 # ~20 s of training per algorithm
     python benchmarks/bench_training.py --seconds 2 --algos ppo sac   # tiny (CI)
     python benchmarks/bench_training.py --profile paper --algos td3  # the paper's batch of 2048 sequences
+    python benchmarks/bench_training.py --side-by-side --algos td3   # one run alone vs two at once, by threads
 
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
@@ -95,6 +96,39 @@ def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> floa
     return (time.perf_counter() - t0) / repeats * 1e6
 
 
+def _worker(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int) -> None:
+    """One timing in this process (the side-by-side children): a JSON line on stdout."""
+    r = bench_algo(algo, seconds, n_envs, "cpu", learning_starts, profile)
+    print("RESULT " + json.dumps({**r, "threads": torch.get_num_threads()}), flush=True)
+
+
+def side_by_side(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int) -> list[dict]:
+    """Environment steps/s of one training alone and of two at once, with one thread each and with the
+    defaults (every core each): what sharing the cores costs, measured in one go."""
+    import os
+    import subprocess
+    import sys
+
+    cores = os.cpu_count() or 1
+    rows = []
+    for threads in (1, None):
+        for together in (1, 2):
+            env = dict(os.environ)
+            for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+                env.pop(var, None)
+                if threads is not None:
+                    env[var] = str(threads)
+            cmd = [sys.executable, __file__, "--worker", "--algos", algo, "--seconds", str(seconds), "--n-envs",
+                   str(n_envs), "--profile", profile, "--learning-starts", str(learning_starts)]
+            procs = [subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True) for _ in range(together)]
+            outs = [p.communicate()[0] for p in procs]
+            rates = [json.loads(line[7:])["env_steps_per_s"] for out in outs for line in out.splitlines()
+                     if line.startswith("RESULT ")]
+            rows.append({"threads": threads or cores, "runs": together, "env_steps_per_s_each": float(np.mean(rates)),
+                         "env_steps_per_s_total": float(np.sum(rates))})
+    return rows
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=20.0, help="training wall time per algorithm")
@@ -105,7 +139,28 @@ def main(argv=None) -> None:
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     ap.add_argument("--learning-starts", type=int, default=2000, help="off-policy warm-up before timing")
     ap.add_argument("--repeats", type=int, default=300, help="predict calls per inference figure")
+    ap.add_argument("--side-by-side", action="store_true",
+                    help="time one run alone and two at once, with one thread each and with the defaults")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts)
+        return
+    if args.side_by_side:
+        print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")
+        print(f"{'threads':>8s} {'runs':>5s} {'env steps/s each':>17s} {'total':>8s} {'each vs alone':>14s}")
+        rows = side_by_side(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts)
+        alone = {r["threads"]: r["env_steps_per_s_each"] for r in rows if r["runs"] == 1}
+        for r in rows:
+            print(f"{r['threads']:8d} {r['runs']:5d} {r['env_steps_per_s_each']:17,.0f} "
+                  f"{r['env_steps_per_s_total']:8,.0f} {r['env_steps_per_s_each'] / alone[r['threads']]:14.2f}")
+        two = {r["threads"]: r["env_steps_per_s_each"] for r in rows if r["runs"] == 2}
+        print(f"two runs at once: one thread each {max(two.values()) / min(two.values()):.1f}x faster each than "
+              f"{max(alone)} threads each" if two[1] >= two[max(alone)] else "two runs at once: the defaults win")
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"side_by_side": rows}, fh, indent=2)
+        return
     from stable_baselines3.common.utils import get_device
 
     device = str(get_device(args.device))

@@ -57,3 +57,14 @@ def test_bench_training_runs_tiny(capsys):
         env_steps, grad_steps, gflop, achieved, allowed, infer1, infer64 = row
         assert env_steps > 0 and grad_steps > 0 and gflop > 0 and allowed > 0 and infer1 > 0 and infer64 > 0
         assert achieved == pytest.approx(grad_steps * gflop, rel=0.02, abs=0.02)
+
+
+@pytest.mark.slow
+def test_bench_training_side_by_side_runs_tiny(capsys):
+    """Four timings in child processes (1 thread / the defaults, alone / two at once), each printed."""
+    _load("bench_training").main(["--side-by-side", "--seconds", "0.1", "--algos", "ppo", "--n-envs", "2"])
+    out = capsys.readouterr().out
+    rows = [[float(x.replace(",", "")) for x in NUMBER.findall(line)] for line in out.splitlines()
+            if re.match(r"^\s+\d+\s+[12]\s", line)]
+    assert len(rows) == 4 and all(r[2] > 0 and r[3] >= r[2] for r in rows), out
+    assert [r[1] for r in rows] == [1, 2, 1, 2] and "two runs at once" in out
