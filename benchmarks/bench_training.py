@@ -5,6 +5,7 @@ networks allow on this machine, and policy inference cost per control step (batc
     python benchmarks/bench_training.py --seconds 2 --algos ppo sac   # tiny (CI)
     python benchmarks/bench_training.py --profile paper --algos td3  # the paper's batch of 2048 sequences
     python benchmarks/bench_training.py --side-by-side --algos td3   # one run alone vs two at once, by threads
+    python benchmarks/bench_training.py --precision --algos sac td3  # fp32 against bf16 updates, same run
 
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
@@ -49,7 +50,7 @@ def flops_per_update(algo: str, hyper: dict) -> float:
 
 
 def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_starts: int = 2000,
-               profile: str = "quick") -> dict:
+               profile: str = "quick", precision: str | None = None) -> dict:
     from vinepaper.agents import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.profiles import load_profile
@@ -59,6 +60,8 @@ def bench_algo(algo: str, seconds: float, n_envs: int, device: str, learning_sta
     hyper.pop("buffer_size", None)
     if algo in ("sac", "td3", "sac_ff", "td3_ff"):
         hyper.update(buffer_size=200_000, learning_starts=learning_starts)
+    if precision is not None:
+        hyper["precision"] = precision
     env = VineyardVecEnv(n_envs, make_task("auto"), seed=0)
     model = make_agent(algo, env, hyper, seed=0, device=device)
     model.learn(2048 if algo in ("ppo", "recurrent_ppo") else learning_starts + 16 * n_envs,  # warm-up
@@ -141,10 +144,27 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=300, help="predict calls per inference figure")
     ap.add_argument("--side-by-side", action="store_true",
                     help="time one run alone and two at once, with one thread each and with the defaults")
+    ap.add_argument("--precision", action="store_true",
+                    help="time recurrent SAC/TD3 with fp32 and with bf16 updates, one after the other in this run")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts)
+        return
+    if args.precision:
+        print(f"precision: recurrent agents' updates in float32 and in bfloat16 autocast, profile {args.profile}, "
+              f"{args.n_envs} robots, {args.seconds} s each, {torch.get_num_threads()} threads")
+        print(f"{'algo':6s} {'fp32 env steps/s':>17s} {'bf16 env steps/s':>17s} {'speed-up':>9s}")
+        out = []
+        for algo in [a for a in args.algos if a in ("sac", "td3")]:
+            fp32, bf16 = (bench_algo(algo, args.seconds, args.n_envs, "cpu", args.learning_starts, args.profile, p)
+                          for p in ("fp32", "bf16"))
+            ratio = bf16["env_steps_per_s"] / fp32["env_steps_per_s"]
+            out.append({"algo": algo, "fp32": fp32, "bf16": bf16, "speedup": ratio})
+            print(f"{algo:6s} {fp32['env_steps_per_s']:17,.0f} {bf16['env_steps_per_s']:17,.0f} {ratio:9.2f}")
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"precision": out}, fh, indent=2)
         return
     if args.side_by_side:
         print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")

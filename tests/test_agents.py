@@ -231,3 +231,26 @@ def test_td3_bc_batch_draws_demonstrations_only():
         make_agent("td3", env, {"bc_batch": 8})
     with pytest.raises(ValueError, match="bc_batch must be >= 0"):
         make_agent("td3", env, {"bc_batch": -1, "bc_weight": 1.0, "warmup": "tracker"})
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
+    import torch
+
+    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.vecenv import VineyardVecEnv
+
+    def run():
+        env = VineyardVecEnv(4, "synthetic", seed=0)
+        m = make_agent(algo, env, {"batch_size": 8, "buffer_size": 5000, "learning_starts": 200,
+                                   "precision": "bf16"}, seed=0, device="cpu")
+        m.learn(400)
+        return m, m._update(m.buffer.sample(8, m.rng))
+
+    a, stats = run()
+    b, _ = run()
+    assert all(np.isfinite(v) for v in stats.values())
+    assert all(p.dtype == torch.float32 for p in a.actor.parameters())
+    assert all(torch.equal(p, q) for p, q in zip(a.actor.parameters(), b.actor.parameters(), strict=True))
+    with pytest.raises(ValueError, match="precision must be 'fp32' or 'bf16'"):
+        make_agent(algo, VineyardVecEnv(2, "synthetic", seed=0), {"precision": "fp16"})

@@ -68,3 +68,11 @@ def test_bench_training_side_by_side_runs_tiny(capsys):
             if re.match(r"^\s+\d+\s+[12]\s", line)]
     assert len(rows) == 4 and all(r[2] > 0 and r[3] >= r[2] for r in rows), out
     assert [r[1] for r in rows] == [1, 2, 1, 2] and "two runs at once" in out
+
+
+def test_bench_training_precision_runs_tiny(capsys):
+    _load("bench_training").main(["--precision", "--seconds", "0.1", "--algos", "sac", "--n-envs", "4",
+                                  "--learning-starts", "100"])
+    (row,) = _rows(capsys.readouterr().out, "sac ")
+    fp32, bf16, ratio = row
+    assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, rel=0.02, abs=0.01)

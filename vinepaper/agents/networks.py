@@ -23,6 +23,15 @@ def _mlp(sizes, act=nn.ReLU, last_act=True):
     return nn.Sequential(*layers)
 
 
+def head(layer: nn.Linear, h: torch.Tensor) -> torch.Tensor:
+    """An output layer in float32 even inside bf16 autocast (``precision="bf16"``): Q-values and action means
+    keep full precision where they enter the losses; a no-op in float32."""
+    if h.dtype == torch.float32:
+        return layer(h)
+    with torch.autocast(h.device.type, enabled=False):
+        return layer(h.float())
+
+
 class RecurrentBlock(nn.Module):
     """A chain of (Linear + ReLU) and LSTM layers, e.g. ``["fc128", "lstm128", "fc64"]``."""
 
@@ -72,8 +81,8 @@ class SACActor(nn.Module):
 
     def forward(self, obs, state=None):
         h, state = self.body(obs, state)
-        mean = torch.tanh(self.mean(h)) * self.scale
-        std = nn.functional.softplus(self.std(h)) + 1e-4
+        mean = torch.tanh(head(self.mean, h)) * self.scale
+        std = nn.functional.softplus(head(self.std, h)) + 1e-4
         return mean, std, state
 
 
@@ -89,7 +98,7 @@ class SACCritic(nn.Module):
 
     def forward(self, obs, act, state=None):
         h, state = self.trunk(self.obs_fc(obs) + self.act_fc(act), state)
-        return self.q(h).squeeze(-1), state
+        return head(self.q, h).squeeze(-1), state
 
 
 class TD3Actor(nn.Module):
@@ -103,7 +112,7 @@ class TD3Actor(nn.Module):
 
     def forward(self, obs, state=None):
         h, state = self.body(obs, state)
-        return torch.tanh(self.out(h)) * self.scale, state
+        return torch.tanh(head(self.out, h)) * self.scale, state
 
 
 class TD3Critic(nn.Module):
@@ -124,7 +133,7 @@ class TD3Critic(nn.Module):
         ho, so = self.obs_branch(obs, so)
         ha, sa = self.act_branch(act, sa)
         h, st = self.trunk(ho + ha, st)
-        return self.q(h).squeeze(-1), (so, sa, st)
+        return head(self.q, h).squeeze(-1), (so, sa, st)
 
 
 def count(module: nn.Module) -> int:

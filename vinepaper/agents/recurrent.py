@@ -202,7 +202,9 @@ class RecurrentOffPolicy:
             # the update phase counts the run's vector steps, not this call's: a resumed run keeps its rhythm
             if self.num_timesteps >= cfg.learning_starts and ready and (self.num_timesteps // n) % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
-                    stats = self._update(self.buffer.sample(cfg.batch_size, self.rng))
+                    batch = self.buffer.sample(cfg.batch_size, self.rng)
+                    with self._precision():
+                        stats = self._update(batch)
                     self._n_updates += 1
                 if self._n_updates % 100 == 0:
                     for k, v in stats.items():
@@ -237,6 +239,10 @@ class RecurrentOffPolicy:
     def _explore(self, obs, state, starts):
         action, state = self.predict(obs, state, starts, deterministic=False)
         return action.astype(np.float32), state
+
+    def _precision(self):
+        """The updates' autocast context (``config.precision``): bfloat16 matmuls and LSTMs, or nothing."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.config.precision == "bf16")
 
     @staticmethod
     def _clip_grad_step(opt, params, max_norm):

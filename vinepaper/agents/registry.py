@@ -42,6 +42,8 @@ class OffPolicyConfig:
     train_freq: int = 1  # vector-env steps between updates
     gradient_steps: int = 1  # updates per train_freq
     max_grad_norm: float = 1.0
+    precision: str = "fp32"  # the updates' arithmetic: "fp32" (the paper's) or "bf16" (autocast: matmuls and LSTMs in
+    # bfloat16, output layers, losses and weights in float32; fast where the CPU has AMX/AVX-512 BF16 or on a GPU)
     action_scale: float = ACTION_LIMIT  # [N m] the env clips to +-action_scale (eq. 7)
     # SAC
     target_entropy: float = -4.0
@@ -79,6 +81,8 @@ class OffPolicyConfig:
             raise ValueError(f"bc_batch must be >= 0, got {self.bc_batch!r}")
         if self.bc_batch and not (self.bc_weight > 0 and self.warmup == "tracker"):
             raise ValueError("bc_batch needs demonstrations to imitate: set bc_weight > 0 and warmup='tracker'")
+        if self.precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision must be 'fp32' or 'bf16', got {self.precision!r}")
         if self.warmup not in ("random", "tracker"):
             raise ValueError(f"warmup must be 'random' or 'tracker', got {self.warmup!r}")
 
