@@ -334,3 +334,37 @@ def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_the_resumed_run_is_the
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert _rows(run / "episodes.csv") == _rows(whole / "episodes.csv")
+
+
+def test_a_checkpoint_inside_the_tracker_warm_up_resumes_exactly(tmp_path):
+    """The labelled TD3 variant's demonstrations are part of the run's state too."""
+    import numpy as np
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from vinepaper.agents import make_agent, savefile
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.experiments import checkpoint as ckpt
+    from vinepaper.experiments.demos import TrackerWarmup
+
+    hyper = {"batch_size": 8, "buffer_size": 20000, "learning_starts": 800, "warmup": "tracker"}
+
+    def fresh():
+        env = VecMonitor(VineyardVecEnv(4, "synthetic", seed=0))
+        m = make_agent("td3", env, hyper, seed=0, device="cpu")
+        m.warmup_policy = TrackerWarmup()
+        return m, env
+
+    m, env = fresh()
+    m.learn(400)  # inside the warm-up
+    name = ckpt.write(tmp_path, m, env, hyper)
+    m.learn(800)
+    m2, env2 = fresh()
+    m2 = ckpt.load_agent("td3", tmp_path / name / ckpt.MODEL, env=env2, device="cpu")
+    m2.warmup_policy = TrackerWarmup()
+    ckpt.load_buffer(m2, tmp_path / name / ckpt.BUFFER)
+    ckpt.restore(m2, env2, savefile.load(tmp_path / name / ckpt.RUNTIME)[0])
+    m2.learn(800)
+    assert m2.num_timesteps == m.num_timesteps == 1200
+    assert all(torch.equal(p, q) for p, q in zip(m.actor.parameters(), m2.actor.parameters(), strict=True))
+    np.testing.assert_array_equal(m.buffer.actions, m2.buffer.actions)

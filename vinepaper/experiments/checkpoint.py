@@ -101,7 +101,9 @@ def capture(model, env) -> dict:
     monitor = None if mon is None else {"returns": mon.episode_returns, "lengths": mon.episode_lengths,
                                         "count": int(mon.episode_count)}
     loop = model.get_runtime() if _is_own(model) else _sb3_loop(model)
-    return {"env": inner.get_runtime(), "monitor": monitor, "loop": loop, "rngs": _global_rngs()}
+    warm = getattr(model, "warmup_policy", None)
+    warmup = warm.get_runtime() if hasattr(warm, "get_runtime") else None
+    return {"env": inner.get_runtime(), "monitor": monitor, "loop": loop, "warmup": warmup, "rngs": _global_rngs()}
 
 
 def restore(model, env, data: dict) -> None:
@@ -114,6 +116,9 @@ def restore(model, env, data: dict) -> None:
         mon.episode_lengths = np.array(data["monitor"]["lengths"])
         mon.episode_count = int(data["monitor"]["count"])
     (model.set_runtime if _is_own(model) else lambda d: _set_sb3_loop(model, d))(data["loop"])
+    warm = getattr(model, "warmup_policy", None)
+    if data.get("warmup") is not None and hasattr(warm, "set_runtime"):
+        warm.set_runtime(data["warmup"])
     _set_global_rngs(data["rngs"])
 
 

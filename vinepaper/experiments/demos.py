@@ -35,6 +35,15 @@ class TrackerWarmup:
         self.episodes = 0
         self.failed = 0
 
+    def get_runtime(self) -> dict:
+        """Each robot's replay queue and position in it (for an exact resume inside the warm-up)."""
+        return {"queue": list(self._queue), "t": self._t, "episodes": self.episodes, "failed": self.failed}
+
+    def set_runtime(self, data: dict) -> None:
+        self._queue = [np.array(q) for q in data["queue"]]
+        self._t = None if data["t"] is None else np.array(data["t"])
+        self.episodes, self.failed = int(data["episodes"]), int(data["failed"])
+
     def _path(self, seg, start_m, goal_m) -> np.ndarray | None:
         res = seg.map.resolution
         a = tuple(int(v) for v in np.floor(np.asarray(start_m) / res + 0.5))
