@@ -254,3 +254,36 @@ def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
     assert all(torch.equal(p, q) for p, q in zip(a.actor.parameters(), b.actor.parameters(), strict=True))
     with pytest.raises(ValueError, match="precision must be 'fp32' or 'bf16'"):
         make_agent(algo, VineyardVecEnv(2, "synthetic", seed=0), {"precision": "fp16"})
+
+
+@pytest.mark.parametrize("algo, hyper, message", [
+    ("ppo", {"n_epochs": "10"}, "n_epochs must be a whole number"),
+    ("ppo", {"n_epochs": 0}, "n_epochs must be >= 1"),
+    ("ppo", {"gamma": 2.0}, r"gamma must be in \(0.0, 1.0\]"),
+    ("ppo", {"horizon": -100}, "horizon must be >= 2"),
+    ("ppo", {"clip_range": -0.2}, "clip_range must be > 0.0"),
+    ("sac", {"batch_size": 0}, "batch_size must be >= 1"),
+    ("sac", {"seq_len": 0}, "seq_len must be >= 1"),
+    ("sac", {"gamma": 1.5}, r"gamma must be in \(0.0, 1.0\]"),
+    ("sac", {"tau": 2.0}, r"tau must be in"),
+    ("sac", {"learning_starts": -5}, "learning_starts must be >= 0"),
+    ("td3", {"learning_rate": -1.0}, "learning_rate must be a positive"),
+    ("td3", {"batch_size": "32"}, "OffPolicyConfig.batch_size: expected an integer"),
+    ("sac_ff", {"buffer_size": "big"}, "buffer_size must be a whole number"),
+])
+def test_hyperparameters_out_of_range_are_named(vec, algo, hyper, message):
+    from vinepaper.agents.registry import make_agent
+
+    with pytest.raises(ValueError, match=message):
+        make_agent(algo, vec, hyper)
+
+
+def test_make_agent_names_a_wrong_env_hyper_or_seed(vec):
+    from vinepaper.agents.registry import make_agent
+
+    with pytest.raises(TypeError, match="env must be an SB3 VecEnv"):
+        make_agent("ppo", None)
+    with pytest.raises(TypeError, match="hyper must be a dict"):
+        make_agent("ppo", vec, [1, 2])
+    with pytest.raises(ValueError, match="seed must be a whole number"):
+        make_agent("ppo", vec, {}, seed="abc")

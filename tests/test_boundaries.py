@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -151,3 +152,88 @@ def test_result_files_follow_the_umask(tmp_path):
         os.umask(old)
     for name in ("a.md", "b.json"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o640, oct((tmp_path / name).stat().st_mode)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "seeds_ppo"], "--set takes KEY=VALUE"),
+    (["--set", "fooo=1"], "unknown workflow setting 'fooo'"),
+    (["--set", "profile=paper"], "use --profile"),
+    (["--set", "train_threads=abc"], "train_threads must be a whole number"),
+    (["--set", "seeds_ppo=abc"], "seeds_ppo must be comma-separated seed numbers"),
+    (["--set", "seeds_ppx=0"], "unknown algorithm 'ppx'"),
+    (["--seeds", "7"], r"seed\(s\) \[7\] are not among profile 'smoke'"),
+    (["--seeds", "-1"], r"seed\(s\) \[-1\]"),
+    (["--algos", "ppo,sacc"], "unknown algorithm 'sacc'"),
+    (["--algos", ","], "algos is empty"),
+    (["--cores", "0"], "cores must be a whole number >= 1"),
+    (["--profile", "smok"], "Did you mean 'smoke'"),
+])
+def test_bad_pipeline_requests_get_one_line_before_anything_runs(tmp_path, capsys, argv, message):
+    from vinepaper.experiments.cli import main
+
+    base = ["results", "--profile", "smoke", "--map", "synthetic", "--build-dir", str(tmp_path / "b"),
+            "--runs-dir", str(tmp_path / "r"), "--figures-dir", str(tmp_path / "f")]
+    if "--profile" in argv:
+        base = base[:1] + base[3:]
+    assert main(base + argv) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and "Traceback" not in err and "run the same command" not in err, err
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_file_where_a_directory_belongs_is_named(tmp_path, capsys):
+    from vinepaper.experiments.cli import main
+
+    (tmp_path / "f").write_text("x")
+    assert main(["results", "--profile", "smoke", "--map", "synthetic", "--figures-dir", str(tmp_path / "f")]) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+def test_reset_routes_off_the_segment_in_collision_or_at_the_goal_are_refused(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="lies off segment"):
+        env.reset(options={"start": [1000.0, 1000.0], "map_id": 0})
+    with pytest.raises(ValueError, match="goal .* lies off segment"):
+        env.reset(options={"goal": [-500.0, 3.0], "map_id": 0})
+    grid = env.task.segments[0].map.grid
+    r, c = np.argwhere(grid >= 1.0)[0]
+    with pytest.raises(ValueError, match="impassable|in collision"):
+        env.reset(options={"start": [r * 0.1, c * 0.1], "map_id": 0})
+    k, a, b, _ = env.task.sample(np.random.default_rng(0))
+    with pytest.raises(ValueError, match="within the goal radius"):
+        env.reset(options={"start": a, "goal": a, "map_id": k})
+    env.reset(options={"start": a, "goal": b, "map_id": k})  # a route of the task itself is fine
+    with pytest.raises(ValueError, match="action must be 4 torques"):
+        env.step([True, False, True, False])
+
+
+def test_bad_constructor_values_are_named():
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.sim.mdp import MDPParams, RewardParams
+    from vinepaper.sim.robot import RobotParams
+    from vinepaper.sim.terrain import load_passability
+
+    for n in (0, -2, "4", 2.5):
+        with pytest.raises(ValueError, match="num_envs"):
+            VineyardVecEnv(n, "synthetic")
+    for kw, msg in (({"collision_cells": 26}, "collision_cells"), ({"dt": math.inf}, "dt"),
+                    ({"resolution": -0.1}, "resolution"), ({"entrapment_distance": -1}, "entrapment_distance"),
+                    ({"entrapment_after": -5}, "entrapment_after"), ({"v_norm": 0.0}, "v_norm"),
+                    ({"max_steps": "10"}, "expected an integer")):
+        with pytest.raises(ValueError, match=msg):
+            MDPParams(**kw)
+    for kw, msg in (({"goal_radius": 0.0}, "goal_radius"), ({"goal_reward": math.nan}, "goal_reward"),
+                    ({"failure_penalty": -500.0}, "failure_penalty")):
+        with pytest.raises(ValueError, match=msg):
+            RewardParams(**kw)
+    for kw, msg in (({"z_cmd": -5.0}, "z_cmd"), ({"eta_drive": 5.0}, "eta_drive"), ({"m": "40"}, "expected a number")):
+        with pytest.raises(ValueError, match=msg):
+            RobotParams(**kw)
+    from vinepaper.config import ConfigError, from_dict
+
+    with pytest.raises(ConfigError, match="MDPParams.robot: expected RobotParams"):
+        from_dict(MDPParams, {"robot": "heavy"})
+    with pytest.raises(ConfigError, match="setting names must be strings"):
+        from_dict(MDPParams, {1: 2})
+    with pytest.raises(TypeError, match="must be a file path"):
+        load_passability(None)

@@ -94,3 +94,13 @@ def test_saved_evaluation_round_trips(tmp_path):
     assert len(trace.segment_paths(tmp_path, "open")) == 2
     table = tr.table()
     assert set(table) == set(trace.TRACE_FIELDS) and all(len(v) == len(tr) for v in table.values())
+
+
+def test_bad_rollout_counts_are_named_before_anything_runs():
+    from vinepaper.experiments.evaluation import evaluate_agent
+
+    for bad in (-1, 0, "many", 1.5, True):
+        with pytest.raises(ValueError, match="n_per_leg must be a whole number >= 1"):
+            evaluate_agent(object(), [], n_per_leg=bad)
+    with pytest.raises(ValueError, match="seed must be a whole number >= 0"):
+        evaluate_agent(object(), [], seed=-3)

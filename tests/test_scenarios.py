@@ -125,3 +125,24 @@ def test_a_scenario_file_that_is_not_utf8_is_named(tmp_path):
     (tmp_path / "t.json").write_text("[1, 2]")
     with pytest.raises(ScenarioError, match="a JSON object at the top"):
         load_spec(tmp_path / "t.json")
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda s: s["test_scenarios"]["2"].update(straight_line_m=float("inf")), "straight_line_m: expected a positive"),
+    (lambda s: s["test_scenarios"]["2"].update(straight_line=99), r"unknown key\(s\) \['straight_line'\]"),
+    (lambda s: s.update(resolution_m=0.5), "resolution_m is 0.5"),
+    (lambda s: s.update(scenarios={}), r"unknown key\(s\) \['scenarios'\]"),
+])
+def test_typos_and_odd_values_in_a_scenario_file_are_named(tmp_path, edit, message):
+    from vinepaper.sim.scenarios import load_spec
+
+    with pytest.raises(ScenarioError, match=message):
+        load_spec(_spec_with(tmp_path, edit))
+
+
+def test_the_loaders_name_a_missing_map():
+    from vinepaper.sim.scenarios import held_out_scenarios, training_segments
+
+    for f in (held_out_scenarios, training_segments):
+        with pytest.raises(TypeError, match="expected the aerial PassabilityMap"):
+            f("aerial")

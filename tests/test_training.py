@@ -368,3 +368,35 @@ def test_a_checkpoint_inside_the_tracker_warm_up_resumes_exactly(tmp_path):
     assert m2.num_timesteps == m.num_timesteps == 1200
     assert all(torch.equal(p, q) for p, q in zip(m.actor.parameters(), m2.actor.parameters(), strict=True))
     np.testing.assert_array_equal(m.buffer.actions, m2.buffer.actions)
+
+
+def test_no_resume_keeps_the_previous_run_and_reruns_refuse_what_they_cannot_continue(tmp_path):
+    run = train(_args(tmp_path, "ppo", total_timesteps=1024))
+    rows = _rows(run / "episodes.csv")
+    with pytest.raises(RuntimeError, match=r"at 1,024 timesteps, beyond the budget of 512"):
+        train(_args(tmp_path, "ppo", total_timesteps=512))
+    state_file = run / "checkpoints" / "state.json"
+    good = state_file.read_text()
+    state_file.write_text("{garbage")
+    with pytest.raises(RuntimeError, match="state.json is unreadable"):
+        train(_args(tmp_path, "ppo", total_timesteps=2048))
+    state_file.write_text(json.dumps({**json.loads(good), "episodes": 10**9}))
+    with pytest.raises(RuntimeError, match=r"has \d+ episodes but the checkpoint .* saw 1000000000"):
+        train(_args(tmp_path, "ppo", total_timesteps=2048))
+    state_file.write_text(good)
+    (run / "episodes.csv").rename(tmp_path / "moved.csv")
+    with pytest.raises(RuntimeError, match="resuming would leave a gap"):
+        train(_args(tmp_path, "ppo", total_timesteps=2048))
+    (tmp_path / "moved.csv").rename(run / "episodes.csv")
+    again = train(_args(tmp_path, "ppo", total_timesteps=1024, resume=False))
+    kept = [p for p in run.parent.iterdir() if p.name.startswith("ppo-seed0.previous-")]
+    assert again == run and len(kept) == 1 and _rows(kept[0] / "episodes.csv") == rows
+    with pytest.raises(TypeError, match="train\\(\\) takes a TrainArgs"):
+        train("smoke")
+    from vinepaper.config import ConfigError
+
+    with pytest.raises(ConfigError, match="cuda:x"):
+        TrainArgs(device="cuda:x")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ConfigError, match="is a file, not a directory"):
+        TrainArgs(runs_dir=str(tmp_path / "afile"))

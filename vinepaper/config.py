@@ -36,6 +36,9 @@ def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | Non
     if not isinstance(data, dict):
         raise ConfigError(f"{where or cls.__name__}: expected a mapping of settings, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    bad_keys = [k for k in data if not isinstance(k, str)]
+    if bad_keys:
+        raise ConfigError(f"{where or cls.__name__}: setting names must be strings, got {bad_keys[0]!r}")
     unknown = [k for k in data if k not in fields]
     if unknown:
         key = unknown[0]
@@ -94,6 +97,8 @@ def _matches(value: Any, hint: Any) -> bool | None:
         return False if False in results else (None if None in results else True)
     if origin is dict or hint is dict:
         return isinstance(value, dict) or None
+    if dataclasses.is_dataclass(hint):  # a nested config: an instance (a dict is built by from_dict)
+        return isinstance(value, hint)
     if isinstance(hint, type):
         return isinstance(value, hint) or None
     return None

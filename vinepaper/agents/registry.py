@@ -20,6 +20,7 @@ an algorithm's name stays cheap.
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -69,6 +70,25 @@ class OffPolicyConfig:
     # demonstration steps that happen to be in the TD mini-batch
 
     def __post_init__(self) -> None:
+        from vinepaper.config import check_fields
+
+        check_fields(self)
+        for name in ("batch_size", "seq_len", "buffer_size", "train_freq", "gradient_steps", "policy_delay"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.learning_starts < 0:
+            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts!r}")
+        for name, lo, hi in (("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+            if not lo < getattr(self, name) <= hi:
+                raise ValueError(f"{name} must be in ({lo}, {hi}], got {getattr(self, name)!r}")
+        for name in ("learning_rate", "max_grad_norm", "action_scale", "actor_scale", "init_alpha"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        for name in ("noise_std", "noise_decay", "noise_min", "target_noise", "target_noise_clip"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         if self.noise_type not in ("gaussian", "ou"):
             raise ValueError(f"noise_type must be 'gaussian' or 'ou', got {self.noise_type!r}")
         if not 0.0 < self.ou_theta <= 1.0:
@@ -188,6 +208,13 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     Unknown hyperparameter names are rejected (by the dataclass config or by SB3's constructor).
     """
     spec = agent_spec(algo)
+    if hyper is not None and not isinstance(hyper, dict):
+        raise TypeError(f"hyper must be a dict of hyperparameters, got {type(hyper).__name__}")
+    if not (hasattr(env, "num_envs") and hasattr(env, "observation_space")):
+        raise TypeError(f"env must be an SB3 VecEnv (vinepaper.agents.vecenv.VineyardVecEnv(n, 'synthetic'), or "
+                        f"stable_baselines3.common.env_util.make_vec_env), got {type(env).__name__}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
     cls = spec.load_class()
     hyper = dict(hyper or {})
     if spec.networks is not None:
@@ -195,12 +222,46 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
 
         return cls(env, from_dict(OffPolicyConfig, hyper), seed=seed, device=device, tensorboard_log=tensorboard_log)
     act = _activation(hyper.pop("activation", "relu"))
+    _check_sb3_hyper(algo, hyper)
     kw = {**spec.defaults, **hyper}
     if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
         kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
     policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
     return cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
                tensorboard_log=tensorboard_log, verbose=0, **kw)
+
+
+#: the SB3 agents' hyperparameters vinepaper's profiles set, with their kinds and ranges (others go to SB3 as they are)
+_SB3_CHECKS = {
+    "horizon": (int, 2, None), "n_steps": (int, 2, None), "batch_size": (int, 1, None), "n_epochs": (int, 1, None),
+    "buffer_size": (int, 1, None), "learning_starts": (int, 0, None), "train_freq": (int, 1, None),
+    "gradient_steps": (int, 1, None), "gamma": (float, 0.0, 1.0), "gae_lambda": (float, 0.0, 1.0),
+    "tau": (float, 0.0, 1.0), "learning_rate": (float, 0.0, None), "clip_range": (float, 0.0, None),
+    "ent_coef": (float, 0.0, None), "vf_coef": (float, 0.0, None), "max_grad_norm": (float, 0.0, None),
+}
+
+
+def _check_sb3_hyper(algo: str, hyper: dict) -> None:
+    import numbers
+
+    zero_ok = ("ent_coef", "vf_coef")
+    for key, value in hyper.items():
+        if key not in _SB3_CHECKS:
+            continue
+        kind, lo, hi = _SB3_CHECKS[key]
+        if key == "ent_coef" and algo == "sac_ff" and isinstance(value, str) and value.startswith("auto"):
+            continue  # SAC's learned entropy coefficient
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral if kind is int else numbers.Real):
+            raise ValueError(f"{algo} hyperparameter {key} must be {'a whole number' if kind is int else 'a number'}"
+                             f", got {value!r}")
+        if kind is int:
+            ok, want = value >= lo, f">= {lo}"
+        else:
+            ok = (value > lo or (key in zero_ok and value == lo)) and (hi is None or value <= hi) \
+                and math.isfinite(value)
+            want = f"in ({lo}, {hi}]" if hi is not None else (f">= {lo}" if key in zero_ok else f"> {lo}")
+        if not ok:
+            raise ValueError(f"{algo} hyperparameter {key} must be {want}, got {value!r}")
 
 
 def _plain(mapping) -> dict:

@@ -39,6 +39,8 @@ class VineyardVecEnv(VecEnv):
                  render_mode: str | None = None) -> None:
         from vinepaper.config import from_dict
 
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs (robots) must be a whole number >= 1, got {num_envs!r}")
         self.params = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
         self.task = make_task(map_source, seed=task_seed)
         self.render_mode = render_mode

@@ -27,9 +27,10 @@ def main(argv=None) -> int:
     res.add_argument("--retrain", action="store_true",
                      help="train every agent instead of installing the committed pretrained policies")
     res.add_argument("--cores", type=int, default=os.cpu_count() or 1)
-    res.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=None,
+    res.add_argument("--seeds", type=lambda v: [x for x in v.split(",") if x], default=None,
                      help="comma-separated subset of the profile's seeds")
-    res.add_argument("--algos", type=lambda v: v.split(","), default=None, help="comma-separated, default sac,td3,ppo")
+    res.add_argument("--algos", type=lambda v: [x for x in v.split(",") if x], default=None,
+                     help="comma-separated, default sac,td3,ppo")
     res.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="more workflow config, e.g. --set seeds_td3=0,1 (see workflow/Snakefile)")
     res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")
@@ -89,6 +90,9 @@ def main(argv=None) -> int:
     if args.command == "convert-policy":
         from vinepaper.agents.policyfile import import_sb3_zip
 
+        if not Path(args.path).is_file():
+            print(f"vinepaper convert-policy: no such file: {args.path}", file=sys.stderr)
+            return 2
         if not args.trusted:
             print(f"{args.path}: converting a zip unpickles it, which can run code; add --trusted if you or "
                   "vinepaper wrote it", file=sys.stderr)
@@ -115,6 +119,21 @@ def main(argv=None) -> int:
         from vinepaper.sim.terrain import resolve_map
 
         t0 = time.perf_counter()
+        bad = [kv for kv in args.set if "=" not in kv]
+        if bad:
+            print(f"vinepaper results: --set takes KEY=VALUE, got {bad[0]!r}", file=sys.stderr)
+            return 2
+        from vinepaper.config import ConfigError
+        from vinepaper.experiments.pipeline import snakemake_command
+
+        try:  # every value checked before anything runs
+            snakemake_command(profile=args.profile, map_source=args.map_source if args.map_source != "auto"
+                              else "synthetic", cores=args.cores, out=args.build_dir, figures=args.figures_dir,
+                              runs=args.runs_dir, seeds=args.seeds, algos=args.algos,
+                              settings=dict(kv.split("=", 1) for kv in args.set))
+        except (ValueError, ConfigError) as exc:
+            print(f"vinepaper results: {exc}", file=sys.stderr)
+            return 2
         resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
         how = "retraining every agent" if args.retrain else "pretrained policies where committed"
         print(f"profile {args.profile}, map {resolved}, {how}")

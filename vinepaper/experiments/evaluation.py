@@ -214,10 +214,19 @@ def evaluate_scenario(policy, scenario: Scenario, **kwargs) -> Evaluation:
     return Evaluation(scenario.name, trace, m)
 
 
+def _check_counts(**values) -> None:
+    """Whole numbers where counts belong (``n_per_leg >= 1``, ``seed >= 0``, ``max_steps >= 1``), named if not."""
+    low = {"n_per_leg": 1, "seed": 0, "max_steps": 1}
+    for name, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low[name]:
+            raise ValueError(f"{name} must be a whole number >= {low[name]}, got {v!r}")
+
+
 def segment_rollouts(policy, scenario: Scenario, *, n_per_leg: int = 1, seed: int = 0,
                      max_steps: int = 1000, params: mdp.MDPParams | None = None) -> list[Trace]:
     """Fig. 3's rollouts: every leg of the scenario on its own, from its first waypoint with a heading drawn
     uniformly in [-pi, pi) (``seed`` fixes the draws), until its goal or ``max_steps``."""
+    _check_counts(n_per_leg=n_per_leg, seed=seed, max_steps=max_steps)
     rng = np.random.default_rng(seed)
     wps = scenario.waypoints_m
     out = []
@@ -236,6 +245,7 @@ def evaluate_agent(policy, scenarios, *, n_per_leg: int = 1, seed: int = 0, **kw
 
     :return: ``{"evaluations": [Evaluation], "segments": {scenario: [Trace]}}``.
     """
+    _check_counts(n_per_leg=n_per_leg, seed=seed)  # before any rollout, so nothing is written on a bad value
     evals = [evaluate_scenario(policy, sc, **kwargs) for sc in scenarios]
     segs = {sc.name: segment_rollouts(policy, sc, n_per_leg=n_per_leg, seed=seed) for sc in scenarios}
     return {"evaluations": evals, "segments": segs}

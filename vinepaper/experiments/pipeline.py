@@ -69,6 +69,61 @@ def _value(text: str):
         return text
 
 
+#: workflow settings ``settings=`` (``vinepaper results --set KEY=VALUE``) may give; the rest have flags
+SETTINGS = ("train_threads", "code")
+
+
+def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos, settings) -> None:
+    """Every value of a pipeline request checked before Snakemake starts: one clear ``ValueError``."""
+    from vinepaper.agents.registry import check_algo
+    from vinepaper.profiles import load_profile
+    from vinepaper.sim.terrain import MAP_CHOICES
+
+    prof = load_profile(profile)
+    if map_source not in MAP_CHOICES:
+        raise ValueError(f"map {map_source!r} is not one of {', '.join(MAP_CHOICES)}")
+    if isinstance(cores, bool) or not isinstance(cores, int) or cores < 1:
+        raise ValueError(f"cores must be a whole number >= 1, got {cores!r}")
+    for name, value in (("out", out), ("figures", figures), ("runs", runs)):
+        if value is not None and Path(value).exists() and not Path(value).is_dir():
+            raise ValueError(f"{name} directory {str(value)!r} is a file")
+    for a in algos or ():
+        check_algo(a)
+    if algos is not None and not algos:
+        raise ValueError("algos is empty: name at least one algorithm (e.g. ppo)")
+    budgets = set(prof.algos)
+    missing = [a for a in (algos or ("sac", "td3", "ppo")) if a not in budgets]
+    if missing:
+        raise ValueError(f"profile {profile!r} has no budget for {', '.join(missing)} (it trains "
+                         f"{', '.join(sorted(budgets))})")
+
+    def seed_list(value, what):
+        try:
+            out = [int(x) for x in (value.split(",") if isinstance(value, str) else value)]
+        except (TypeError, ValueError):
+            raise ValueError(f"{what} must be comma-separated seed numbers, got {value!r}") from None
+        bad = [x for x in out if x not in prof.seeds]
+        if bad:
+            raise ValueError(f"{what}: seed(s) {bad} are not among profile {profile!r}'s seeds {list(prof.seeds)}")
+        return out
+
+    if seeds is not None:
+        seed_list(seeds, "seeds")
+    for key, value in settings.items():
+        if key.startswith("seeds_"):
+            check_algo(key[len("seeds_"):])
+            seed_list(value, key)
+        elif key == "train_threads":
+            if not str(value).isdigit() or int(value) < 1:
+                raise ValueError(f"train_threads must be a whole number >= 1, got {value!r}")
+        elif key not in SETTINGS:
+            flags = {"profile": "--profile", "map": "--map", "retrain": "--retrain", "seeds": "--seeds",
+                     "algos": "--algos", "out": "--build-dir", "figures": "--figures-dir", "runs": "--runs-dir"}
+            hint = f" (use {flags[key]})" if key in flags else ""
+            raise ValueError(f"unknown workflow setting {key!r}{hint}: --set takes "
+                             f"{', '.join(SETTINGS)} or seeds_<algo>")
+
+
 def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retrain: bool = False, cores: int = 2,
                       out: Path | None = None, figures: Path | None = None, runs: Path | None = None,
                       seeds=None, algos=None, workdir: Path | None = None, settings: dict | None = None,
@@ -79,6 +134,7 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     :param workdir: where Snakemake keeps its bookkeeping (``.snakemake/``); every path the workflow writes
         is absolute, so this only separates concurrent pipelines (default: the repository).
     """
+    _check_request(profile, map_source, cores, out, figures, runs, seeds, algos, settings or {})
     config = [f"profile={profile}", f"map={map_source}", f"retrain={bool(retrain)}"]
     for key, value in (("out", out), ("figures", figures), ("runs", runs)):
         if value is not None:

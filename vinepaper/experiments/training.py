@@ -71,8 +71,11 @@ class TrainArgs:
                 raise ConfigError(f"TrainArgs.{name}: must be >= 1 (or None for the default), got {v}")
         if self.map_source not in MAP_CHOICES:
             raise ConfigError(f"TrainArgs.map_source: {self.map_source!r} is not one of {', '.join(MAP_CHOICES)}")
-        if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
+        if not (self.device in ("auto", "cpu", "cuda") or (self.device.startswith("cuda:")
+                                                            and self.device[5:].isdigit())):
             raise ConfigError(f"TrainArgs.device: {self.device!r} is not auto, cpu, cuda or cuda:N")
+        if self.runs_dir is not None and Path(self.runs_dir).exists() and not Path(self.runs_dir).is_dir():
+            raise ConfigError(f"TrainArgs.runs_dir: {self.runs_dir!r} is a file, not a directory")
         names = profile_names()
         if self.profile not in names:
             import difflib
@@ -320,6 +323,9 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from vinepaper.sim.mdp import MDPParams
 
     args = args or TrainArgs()
+    if not isinstance(args, TrainArgs):
+        raise TypeError(f"train() takes a TrainArgs (or keyword overrides), got {type(args).__name__}: "
+                        "train(TrainArgs(profile='smoke')) or train(profile='smoke')")
     if overrides:
         from vinepaper.config import from_dict
 
@@ -332,12 +338,17 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     max_episodes = spec.total_episodes
     run = run_dir(args)
     ck, state_file = run / "checkpoints", run / "checkpoints" / "state.json"
-    state: dict = json.loads(state_file.read_text()) if args.resume and state_file.exists() else {}
+    if not args.resume and run.exists() and any(run.iterdir()):  # start over, keeping what was there
+        kept = run.with_name(f"{run.name}.previous-{time.strftime('%Y%m%d-%H%M%S')}")
+        run.rename(kept)
+        print(f"--no-resume: the previous run in {run} was moved to {kept}")
+    state = _read_state(state_file) if args.resume and state_file.exists() else {}
     aspec = agent_spec(args.algo)
     needs_buffer = aspec.networks is not None or "buffer_size" in aspec.defaults
     if state:  # refuse an incomplete checkpoint before anything is changed
         if "checkpoint" in state:
             ck_dir = ckpt.check(ck, state, needs_buffer)
+            _check_logs(run, state, total)
         else:
             raise RuntimeError(f"{state_file} is from an older vinepaper (no 'checkpoint' entry), whose checkpoints "
                                "cannot resume exactly: finish the run with that version, or delete "
@@ -418,6 +429,41 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     return run
 
 
+def _read_state(path: Path) -> dict:
+    """``checkpoints/state.json``, checked: what resuming needs, of the right kinds."""
+    try:
+        state = json.loads(path.read_text())
+    except (ValueError, OSError) as exc:
+        raise RuntimeError(f"{path} is unreadable ({exc}): restore it, or delete {path.parent} and the run's "
+                           "episodes.csv and eval.csv to start the run over") from None
+    if not isinstance(state, dict):
+        raise RuntimeError(f"{path} is not a checkpoint record (a JSON object); restore it or start over")
+    for key in ("timesteps", "episodes", "next_eval", "next_ckpt"):
+        v = state.get(key)
+        if "checkpoint" in state and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+            raise RuntimeError(f"{path}: {key!r} must be a count >= 0, got {v!r}; restore the file or start over")
+    return state
+
+
+def _check_logs(run: Path, state: dict, total: int | None) -> None:
+    """The logs a checkpoint continues: an episode log at least as long as the checkpoint saw, and a budget
+    not below what the run already did."""
+    n = state["episodes"]
+    log = run / "episodes.csv"
+    have = max(len(_read_rows(log)) - 1, 0) if log.exists() else 0
+    if have < n:
+        raise RuntimeError(f"{log} has {have} episodes but the checkpoint {state['checkpoint']!r} saw {n}: restore "
+                           "the log (resuming would leave a gap), or delete the run directory to start over")
+    if total is not None and state["timesteps"] > total:
+        raise RuntimeError(f"the run in {run} is at {state['timesteps']:,} timesteps, beyond the budget of "
+                           f"{total:,} asked for: ask for at least that many, or train into another --runs-dir")
+
+
+def _read_rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as fh:
+        return list(csv.reader(fh))
+
+
 class _first_ctrl_c:
     """While training: the first SIGINT asks ``periodic`` to checkpoint and stop at the next safe point; a second
     one interrupts at once (the default). Outside the main thread (no signals there) it does nothing."""
@@ -463,6 +509,8 @@ def train_or_install(args: TrainArgs, *, use_pretrained: bool = False, pretraine
     policy of this (profile, algo, seed) exists, else trained (resuming an interrupted run)."""
     from vinepaper.experiments import pretrained
 
+    if not isinstance(use_pretrained, bool):
+        raise TypeError(f"use_pretrained must be True or False, got {use_pretrained!r}")
     if use_pretrained and pretrained.available(args.profile, args.algo, args.seed, pretrained_root):
         return pretrained.install(pretrained.pretrained_dir(args.profile, args.algo, args.seed, pretrained_root),
                                   run_dir(args))

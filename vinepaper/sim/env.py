@@ -180,6 +180,25 @@ class VineyardNavEnv(gym.Env):
             out["theta"] = th
         return out
 
+    def _check_route(self, k: int, start: np.ndarray, goal: np.ndarray) -> None:
+        """A start and goal given in reset options: on segment ``k``, the start not in collision, apart."""
+        from vinepaper.sim.scenarios import ScenarioError, check_cell
+
+        seg = self.task.segments[k]
+        res = self.params.resolution
+        rows, cols = seg.map.grid.shape
+        for what, p in (("start", start), ("goal", goal)):
+            if not (0 <= p[0] < rows * res and 0 <= p[1] < cols * res):
+                raise ValueError(f"{what} {tuple(p)} m lies off segment {seg.name!r} (0..{rows * res:g} x "
+                                 f"0..{cols * res:g} m)")
+        try:
+            check_cell(seg.map.grid, np.floor(start / res + 0.5).astype(int), f"start {tuple(start)} m:")
+        except ScenarioError as exc:
+            raise ValueError(str(exc)) from None
+        if np.hypot(*(goal - start)) <= self.params.reward.goal_radius:
+            raise ValueError(f"start {tuple(start)} and goal {tuple(goal)} m are within the goal radius "
+                             f"({self.params.reward.goal_radius} m): the episode would end before it begins")
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = self._reset_options(options)
@@ -191,6 +210,8 @@ class VineyardNavEnv(gym.Env):
             theta = options.get("theta", theta)
         elif "theta" in options:
             theta = options["theta"]
+        if "start" in options or "goal" in options:
+            self._check_route(k, np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64))
         state = mdp.reset_state([k], np.asarray(start, dtype=np.float64)[None],
                                 np.asarray(goal, dtype=np.float64)[None], [theta], self.params)
         obs = mdp.observe(state, self.task.maps, self.params)[0]
@@ -204,9 +225,12 @@ class VineyardNavEnv(gym.Env):
         if self._ended:
             raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be 4 torques in N m, got {type(action).__name__}") from None
+            raw = np.asarray(action)
+            if raw.dtype == bool or raw.dtype.kind not in "iuf":
+                raise TypeError
+            a = raw.astype(np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"action must be 4 torques in N m (numbers), got {action!r:.60}") from None
         if a.shape != (4,):
             raise ValueError(f"action must have shape (4,) [tau_FL, tau_FR, tau_RL, tau_RR] in N m, got {a.shape}")
         tr = mdp.transition(self.state, a[None], self.task.maps, self.params)

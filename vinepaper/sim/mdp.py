@@ -74,6 +74,21 @@ class RewardParams:
     speed_weight: float = 5.0  # [s^2/m^2] (eq. 12)
     v_safe_max: float = 2.0  # [m/s] safe speed on free ground (eq. 13)
 
+    def __post_init__(self) -> None:
+        from vinepaper.config import check_fields
+
+        check_fields(self)
+        for name, value in self.__dict__.items():
+            if not math.isfinite(value):
+                raise ValueError(f"RewardParams.{name} must be a finite number, got {value!r}")
+        for name in ("goal_radius", "v_safe_max", "progress_gate"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"RewardParams.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("goal_reward", "failure_penalty", "progress_weight", "heading_weight", "speed_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"RewardParams.{name} is a magnitude (its sign is in eqs. 8-13): must be >= 0, "
+                                 f"got {getattr(self, name)!r}")
+
 
 @dataclass(frozen=True)
 class MDPParams:
@@ -94,10 +109,26 @@ class MDPParams:
     resolution: float = RESOLUTION  # [m] per map cell
 
     def __post_init__(self) -> None:
-        if self.max_steps < 1 or self.entrapment_window < 1:
-            raise ValueError("max_steps and entrapment_window must be positive")
-        if not (self.action_limit > 0 and self.dt > 0):
-            raise ValueError("action_limit and dt must be positive")
+        from vinepaper.config import check_fields
+
+        check_fields(self)
+        for name in ("max_steps", "entrapment_window"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"MDPParams.{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.entrapment_after < 0:
+            raise ValueError(f"MDPParams.entrapment_after must be >= 0, got {self.entrapment_after!r}")
+        if not 1 <= self.collision_cells <= 25:
+            raise ValueError(f"MDPParams.collision_cells counts cells of the 5 x 5 hitbox: 1..25, "
+                             f"got {self.collision_cells!r}")
+        for name in ("dt", "action_limit", "v_norm", "omega_norm", "resolution"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"MDPParams.{name} must be a positive finite number, got {value!r}")
+        if self.dt > 1.0:
+            raise ValueError(f"MDPParams.dt is the control step in s (the paper's 0.05): {self.dt!r} is not one")
+        if not (math.isfinite(self.entrapment_distance) and self.entrapment_distance >= 0):
+            raise ValueError(f"MDPParams.entrapment_distance must be a finite distance >= 0 m, "
+                             f"got {self.entrapment_distance!r}")
 
 
 @dataclass(frozen=True)

@@ -73,14 +73,19 @@ class RobotParams:
     omega_eps: float = 1e-6  # [rad/s] below this |omega| the pose integrates along a straight line
 
     def __post_init__(self) -> None:
+        from vinepaper.config import check_fields
+
+        check_fields(self)  # numbers, not strings: a clear message before any comparison
         for name in ("m", "J_z", "y_offset", "r_s", "mu", "eta_drive", "g", "v_max"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"RobotParams.{name} must be a positive finite number, got {value!r}")
-        for name in ("b_v", "b_omega", "k_s", "c_s", "k_p", "k_d", "omega_eps"):
+        for name in ("b_v", "b_omega", "k_s", "c_s", "k_p", "k_d", "omega_eps", "z_eq", "z_cmd"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"RobotParams.{name} must be a non-negative finite number, got {value!r}")
+        if self.eta_drive > 1:
+            raise ValueError(f"RobotParams.eta_drive is an efficiency in (0, 1], got {self.eta_drive!r}")
 
     @property
     def F_max(self) -> float:

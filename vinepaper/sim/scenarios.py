@@ -103,12 +103,27 @@ def _check_schema(spec, path) -> None:
     """Every key the loaders read, with its shape, so a broken file fails here with the key's name."""
     if not isinstance(spec, dict):
         raise ScenarioError(f"{path}: expected a JSON object at the top, got {type(spec).__name__}")
+    known = {"resolution_m", "training_segments", "test_scenarios"}
+    extra = sorted(k for k in spec if k not in known and not str(k).startswith("_"))
+    if extra:
+        raise ScenarioError(f"{path}: unknown key(s) {extra} (known: {sorted(known)}; '_'-prefixed keys are comments)")
+    res = spec.get("resolution_m", RESOLUTION)
+    if res != RESOLUTION:
+        raise ScenarioError(f"{path}: resolution_m is {res!r}, but the model's cells are {RESOLUTION} m "
+                            "(docs/model.md#frames): the scenarios must be given on that grid")
     for section in ("training_segments", "test_scenarios"):
         entries = _need(spec, section, str(path))
         if not isinstance(entries, dict) or not entries:
             raise ScenarioError(f"{path}: {section!r} must be a non-empty object of named entries")
+    def no_extras(entry, allowed, where):
+        bad = sorted(k for k in entry if k not in allowed and not str(k).startswith("_"))
+        if bad:
+            raise ScenarioError(f"{where}: unknown key(s) {bad} (known: {sorted(allowed)})")
+
     for name, entry in spec["training_segments"].items():
         where = f"{path}: training_segments.{name}"
+        if isinstance(entry, dict):
+            no_extras(entry, {"corners", "routes"}, where)
         corners = _cells(_need(entry, "corners", where), f"{where}.corners")
         if corners.shape != (4, 2):
             raise ScenarioError(f"{where}.corners: expected 4 [row, col] corners, got shape {corners.shape}")
@@ -120,6 +135,8 @@ def _check_schema(spec, path) -> None:
                 raise ScenarioError(f"{where}.routes[{k}]: start and goal are the same cell {tuple(a)}")
     for name, entry in spec["test_scenarios"].items():
         where = f"{path}: test_scenarios.{name}"
+        if isinstance(entry, dict):
+            no_extras(entry, {"corners", "waypoints", "straight_line_m", "choice"}, where)
         corners = _cells(_need(entry, "corners", where), f"{where}.corners")
         if corners.shape != (4, 2):
             raise ScenarioError(f"{where}.corners: expected 4 [row, col] corners, got shape {corners.shape}")
@@ -132,7 +149,7 @@ def _check_schema(spec, path) -> None:
             raise ScenarioError(f"{where}.waypoints[{same[0] + 1}]: repeats the waypoint before it "
                                 f"{tuple(wps[same[0]])}")
         length = _need(entry, "straight_line_m", where)
-        if isinstance(length, bool) or not isinstance(length, int | float) or not length > 0:
+        if isinstance(length, bool) or not isinstance(length, int | float) or not 0 < length < float("inf"):
             raise ScenarioError(f"{where}.straight_line_m: expected a positive length in m, got {length!r}")
         if not isinstance(entry.get("choice", ""), str):
             raise ScenarioError(f"{where}.choice: expected text")
@@ -151,8 +168,15 @@ def load_spec(path: str | Path = SCENARIO_FILE) -> dict:
     return spec
 
 
+def _need_map(aerial) -> None:
+    if not isinstance(aerial, PassabilityMap):
+        raise TypeError(f"expected the aerial PassabilityMap (vinepaper.sim.terrain.load_aerial_map()), got "
+                        f"{type(aerial).__name__}")
+
+
 def training_segments(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[Segment]:
     """The paper's training segments A and B cut from ``aerial``, with their routes, validated."""
+    _need_map(aerial)
     out = []
     for name, entry in load_spec(path)["training_segments"].items():
         seg_map = aerial.segment(entry["corners"], name=name)
@@ -166,6 +190,7 @@ def training_segments(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) 
 
 def held_out_scenarios(aerial: PassabilityMap, path: str | Path = SCENARIO_FILE) -> list[Scenario]:
     """The two held-out test scenarios cut from ``aerial``, validated."""
+    _need_map(aerial)
     out = []
     for name, entry in load_spec(path)["test_scenarios"].items():
         seg_map = aerial.segment(entry["corners"], name=f"test{name}")

@@ -157,6 +157,8 @@ def load_passability(path: str | os.PathLike) -> PassabilityMap:
     :raises MapError: on an empty, corrupt or non-image file, a transparent one (alpha below 255 anywhere), an
         image too large for PIL's decompression-bomb limit, NaNs, or values outside [0, 1].
     """
+    if not isinstance(path, str | os.PathLike):
+        raise TypeError(f"the passability map must be a file path (str or Path), got {type(path).__name__}")
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(
