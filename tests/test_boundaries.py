@@ -237,3 +237,31 @@ def test_bad_constructor_values_are_named():
         from_dict(MDPParams, {1: 2})
     with pytest.raises(TypeError, match="must be a file path"):
         load_passability(None)
+
+
+def test_the_remaining_odd_inputs_are_named():
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.sim.scenarios import ScenarioError, synthetic_segments
+    from vinepaper.sim.terrain import MapError, PassabilityMap
+
+    for res in (-1.0, 0.0, math.nan):
+        with pytest.raises(MapError, match="resolution must be a positive cell size"):
+            PassabilityMap(np.zeros((4, 4)), resolution=res)
+    with pytest.raises(MapError, match="not a rectangular 2-D array"):
+        PassabilityMap([[0.1, 0.2], [0.3]])
+    with pytest.raises(ScenarioError, match="n_segments must be a whole number >= 1"):
+        synthetic_segments(n_segments=0)
+    with pytest.raises(ValueError, match="task_seed must be a whole number"):
+        make_task("synthetic", seed=-1)
+    p = mdp.MDPParams()
+    with pytest.raises(ValueError, match="start must be finite"):
+        mdp.reset_state([0], [[math.nan, 1.0]], [[2.0, 2.0]], [0.0], p)
+    with pytest.raises(ValueError, match="3 starts but 3 goals, 2 map ids"):
+        mdp.reset_state([0, 0], np.ones((3, 2)), np.ones((3, 2)) * 2, [0.0], p)
+    state = mdp.reset_state([0], [[5.0, 5.0]], [[8.0, 5.0]], [0.0], p)
+    with pytest.raises(TypeError, match="params must be an MDPParams"):
+        mdp.transition(state, np.zeros((1, 4)), make_task("synthetic").maps, {"max_steps": 5})
+    with pytest.raises(ValueError, match="set a finite goal"):
+        mdp.observe(mdp.set_goal(state, [math.nan, math.nan]), make_task("synthetic").maps, p)
+    with pytest.raises(ValueError, match="not a VineyardVecEnv runtime record"):
+        VineyardVecEnv(2, "synthetic").set_runtime({})

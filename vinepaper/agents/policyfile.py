@@ -113,6 +113,10 @@ def read_policy(algo: str, path, device: str = "auto"):
         raise savefile.SaveFileError(f"{path} holds a {meta.get('algo')!r} policy, not {spec.name!r}: "
                                      f"load it with algo={meta.get('algo')!r}")
     _check_spaces(meta, path)
+    for key in ("seed", "num_timesteps"):
+        v = meta.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
+            raise savefile.SaveFileError(f"{path}: malformed header ({key} {v!r} is not a whole number)")
     from stable_baselines3.common.utils import get_device
 
     dev = get_device(device)

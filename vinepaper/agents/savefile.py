@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +76,10 @@ def _decode(node: Any, tensors: dict[str, torch.Tensor], where: str) -> Any:
         if kind == "__dict__" and isinstance(value, dict):
             return {k: _decode(v, tensors, where) for k, v in value.items()}
         if kind == "__intdict__" and isinstance(value, list):
-            return {int(k): _decode(v, tensors, where) for k, v in value}
+            try:
+                return {int(k): _decode(v, tensors, where) for k, v in value}
+            except (TypeError, ValueError):
+                raise SaveFileError(f"{where}: malformed tree node (an int-keyed table)") from None
         if kind == "__tuple__" and isinstance(value, list):
             return tuple(_decode(v, tensors, where) for v in value)
         raise SaveFileError(f"{where}: malformed tree node {kind!r}")
@@ -105,6 +109,8 @@ def _refuse_zip(path: Path) -> None:
 
 def read_meta(path) -> dict[str, Any]:
     """The header of a tensor file (format, meta, tree, hashes) without reading its tensors."""
+    if not isinstance(path, str | os.PathLike):
+        raise TypeError(f"expected a file path (str or Path), got {type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")

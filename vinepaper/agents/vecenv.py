@@ -124,6 +124,8 @@ class VineyardVecEnv(VecEnv):
                 "pending_seeds": list(self._pending_seeds)}
 
     def set_runtime(self, data: dict) -> None:
+        if not isinstance(data, dict) or not {"rngs", "pending_seeds", "state"} <= set(data):
+            raise ValueError("not a VineyardVecEnv runtime record (get_runtime() writes one)")
         if len(data["rngs"]) != self.num_envs:
             raise ValueError(f"a checkpoint of {len(data['rngs'])} robots cannot resume an env of {self.num_envs}")
         for g, st in zip(self._rngs, data["rngs"], strict=True):

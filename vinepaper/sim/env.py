@@ -31,6 +31,8 @@ def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0
     """
     from vinepaper.sim.scenarios import synthetic_segments, training_segments
 
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"task_seed must be a whole number >= 0, got {seed!r}")
     if isinstance(map_source, Task):
         return map_source
     if isinstance(map_source, PassabilityMap):

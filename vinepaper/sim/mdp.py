@@ -161,6 +161,12 @@ def reset_state(map_id, start, goal, theta, params: MDPParams = MDPParams()) -> 
     start = np.asarray(start, dtype=np.float64).reshape(-1, 2)
     goal = np.asarray(goal, dtype=np.float64).reshape(-1, 2)
     n = len(start)
+    if len(goal) != n or np.size(map_id) not in (1, n) or np.size(theta) not in (1, n):
+        raise ValueError(f"reset_state: {n} starts but {len(goal)} goals, {np.size(map_id)} map ids and "
+                         f"{np.size(theta)} headings (give one each, or one map id / heading for all)")
+    for what, arr in (("start", start), ("goal", goal), ("theta", np.asarray(theta, dtype=np.float64))):
+        if not np.isfinite(arr).all():
+            raise ValueError(f"reset_state: {what} must be finite, got {arr.tolist()!r:.80}")
     theta = np.broadcast_to(np.asarray(theta, dtype=np.float64), (n,))
     state = robot_model.initial_state(start[:, 0], start[:, 1], theta)
     d0 = np.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
@@ -199,6 +205,9 @@ def check_state(state: NavState, maps: MapStack, params: MDPParams) -> None:
 
     The compiled kernels index with these values unchecked, so this is the boundary that keeps them in bounds.
     """
+    if not isinstance(params, MDPParams):
+        raise TypeError(f"params must be an MDPParams (vinepaper.config.from_dict(MDPParams, {{...}}) builds one from a"
+                        f" dict), got {type(params).__name__}")
     n = len(state.robot)
     want = {"robot": (n, 7), "map_id": (n,), "goal": (n, 2), "d0": (n,), "d_prev": (n,), "t": (n,),
             "history": (n, params.entrapment_window, 2)}
@@ -209,6 +218,11 @@ def check_state(state: NavState, maps: MapStack, params: MDPParams) -> None:
                     f"{params.entrapment_window}: build it with reset_state(..., params)") if name == "history" \
                 and len(got) == 3 else ""
             raise ValueError(f"state.{name} has shape {got}, expected {shape}{hint}")
+    for name in ("goal", "d0"):  # (a non-finite robot state is an episode end, NON_FINITE, not an error)
+        arr = getattr(state, name)
+        if not np.isfinite(arr).all():
+            bad = int(np.argwhere(~np.isfinite(arr))[0][0])
+            raise ValueError(f"state.{name} of robot {bad} is not finite ({arr[bad]!r}): set a finite goal")
     ids = state.map_id
     if ids.dtype.kind not in "iu":
         raise ValueError(f"state.map_id must be integers, got dtype {ids.dtype}")

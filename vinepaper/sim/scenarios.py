@@ -225,6 +225,9 @@ def synthetic_segments(seed: int = 0, n_segments: int = 2, shape=(121, 121), n_r
     """
     from vinepaper.sim.terrain import synthetic_vineyard
 
+    for name, v, lo in (("seed", seed, 0), ("n_segments", n_segments, 1), ("n_routes", n_routes, 1)):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
+            raise ScenarioError(f"synthetic segments: {name} must be a whole number >= {lo}, got {v!r}")
     rng = np.random.default_rng(seed)
     out = []
     for k in range(n_segments):

@@ -16,6 +16,7 @@ Conventions (docs/model.md#frames, #local-window, #hitbox)
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,6 +60,13 @@ class PassabilityMap:
     offset: tuple[int, int] = (0, 0)
 
     def __post_init__(self) -> None:
+        if isinstance(self.resolution, bool) or not (isinstance(self.resolution, int | float)
+                                                     and math.isfinite(self.resolution) and self.resolution > 0):
+            raise MapError(f"resolution must be a positive cell size in m, got {self.resolution!r}")
+        try:
+            np.asarray(self.grid, dtype=np.float32)
+        except (ValueError, TypeError):
+            raise MapError(f"{self.source or 'passability grid'}: not a rectangular 2-D array of numbers") from None
         grid = validate_grid(self.grid, what=self.source or "passability grid")
         grid.setflags(write=False)
         object.__setattr__(self, "grid", grid)
