@@ -104,8 +104,8 @@ def read_policy(algo: str, path, device: str = "auto"):
     import torch
 
     spec = agent_spec(algo)
+    header = savefile.read_meta(path)  # names a path that is not one
     path = Path(path)
-    header = savefile.read_meta(path)
     meta = header["meta"]
     if meta.get("kind") != "policy":
         raise savefile.SaveFileError(f"{path} holds a {meta.get('kind')!r}, not a policy")
