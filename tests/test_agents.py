@@ -287,3 +287,20 @@ def test_make_agent_names_a_wrong_env_hyper_or_seed(vec):
         make_agent("ppo", vec, [1, 2])
     with pytest.raises(ValueError, match="seed must be a whole number"):
         make_agent("ppo", vec, {}, seed="abc")
+
+
+def test_the_labelled_td3_variant_is_its_own_algorithm_with_its_departures(vec, tmp_path):
+    from vinepaper.agents import load_policy, save_policy
+    from vinepaper.agents.registry import make_agent
+
+    paper = make_agent("td3", vec, {"buffer_size": 100})
+    variant = make_agent("td3_bc", vec, {"buffer_size": 100})
+    assert (paper.config.warmup, paper.config.bc_weight, paper.config.learning_starts) == ("random", 0.0, 5000)
+    cfg = variant.config
+    assert (cfg.warmup, cfg.bc_weight, cfg.bc_batch, cfg.learning_starts) == ("tracker", 2.5, 32, 100_000)
+    assert (cfg.actor_scale, cfg.noise_std, cfg.batch_size) == (paper.config.actor_scale, paper.config.noise_std,
+                                                                 paper.config.batch_size)
+    save_policy(variant, tmp_path / "p.safetensors")
+    assert load_policy("td3_bc", tmp_path / "p.safetensors").algo == "td3_bc"
+    with pytest.raises(ValueError, match="holds a 'td3_bc' policy, not 'td3'"):
+        load_policy("td3", tmp_path / "p.safetensors")

@@ -27,8 +27,12 @@ class Budget:
     total_timesteps: int | None = None  # [steps] all robots together
     total_episodes: int | None = None  # [episodes] the paper's budgets are in episodes
     hyper: dict = field(default_factory=dict)
+    eval_every: int | None = None  # [steps] this algorithm's evaluation interval (None: the profile's)
 
     def __post_init__(self) -> None:
+        if self.eval_every is not None and (isinstance(self.eval_every, bool) or not isinstance(self.eval_every, int)
+                                            or self.eval_every <= 0):
+            raise ConfigError(f"eval_every must be a positive integer, got {self.eval_every!r}")
         if self.total_timesteps is None and self.total_episodes is None:
             raise ConfigError("a budget needs total_timesteps or total_episodes")
         for name in ("total_timesteps", "total_episodes"):

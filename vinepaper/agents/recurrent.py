@@ -523,3 +523,11 @@ class RecurrentTD3(RecurrentOffPolicy):
         stats["noise_std"] = self.noise_std
         return stats
 
+
+class RecurrentTD3BC(RecurrentTD3):
+    """The labelled TD3 variant (``td3_bc``): the paper's recurrent TD3 (networks, MDP, noise, x20 actor) with the
+    tracker's demonstrations in the warm-up and TD3+BC's imitation term; its defaults are in
+    :data:`vinepaper.agents.registry.AGENTS` (``td3_bc``)."""
+
+    algo = "td3_bc"
+

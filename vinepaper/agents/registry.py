@@ -110,6 +110,10 @@ class OffPolicyConfig:
 #: The paper's PPO settings (docs/model.md#agents); ``horizon`` (3000 transitions) is split over the robots.
 _PPO = {"horizon": 3000, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95,
         "clip_range": 0.2, "ent_coef": 0.01, "max_grad_norm": 1.0}
+#: The labelled TD3 variant's departures from the paper's TD3 (docs/model.md#exploration; the sweep's winner,
+#: data/profiles.json quick-td3-demobc2): 100 k steps of weighted A* + pure-pursuit demonstrations in the warm-up,
+#: and TD3+BC's imitation term with weight 2.5 on a demonstration mini-batch of 32 sequences at every actor update.
+_TD3_BC = {"warmup": "tracker", "learning_starts": 100_000, "bc_weight": 2.5, "bc_batch": 32}
 #: SB3's feed-forward SAC and TD3 (ablations) with the paper's shared settings.
 _OFF = {"learning_rate": 3e-4, "gamma": 0.99, "tau": 0.005, "batch_size": 256, "buffer_size": 1_000_000,
         "learning_starts": 5000}
@@ -160,6 +164,9 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           _offpolicy_defaults(), networks=("SACActor", "SACCritic")),
     _spec("td3", "recurrent TD3 (the paper's)", "vinepaper.agents.recurrent:RecurrentTD3", True,
           _offpolicy_defaults(), networks=("TD3Actor", "TD3Critic")),
+    _spec("td3_bc", "recurrent TD3 with demonstrations and TD3+BC (vinepaper's labelled variant, issue 13)",
+          "vinepaper.agents.recurrent:RecurrentTD3BC", True,
+          {**_offpolicy_defaults(), **_TD3_BC}, networks=("TD3Actor", "TD3Critic")),
     _spec("sac_ff", "SAC, feed-forward (ablation)", "stable_baselines3:SAC", False, _OFF, policy="MlpPolicy",
           policy_kwargs={"net_arch": [256, 256]}),
     _spec("td3_ff", "TD3, feed-forward (ablation)", "stable_baselines3:TD3", False, _OFF, policy="MlpPolicy",
@@ -220,7 +227,8 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     if spec.networks is not None:
         from vinepaper.config import from_dict
 
-        return cls(env, from_dict(OffPolicyConfig, hyper), seed=seed, device=device, tensorboard_log=tensorboard_log)
+        return cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
+                   tensorboard_log=tensorboard_log)
     act = _activation(hyper.pop("activation", "relu"))
     _check_sb3_hyper(algo, hyper)
     kw = {**spec.defaults, **hyper}

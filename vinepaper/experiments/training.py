@@ -399,7 +399,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     def evaluate(m):
         return evaluate_on_routes(m, task, params, episodes_per_route=prof.eval_episodes_per_route)
 
-    periodic = Periodic(prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state, env, hyper)
+    periodic = Periodic(spec.eval_every or prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state,
+                        env, hyper)
     if state:  # last: loading the model reseeded the generators
         extra, _ = savefile.load(ck_dir / "callbacks.safetensors")
         episodes.ret, episodes.len = np.array(extra["episode_ret"]), np.array(extra["episode_len"])
