@@ -400,3 +400,18 @@ def test_no_resume_keeps_the_previous_run_and_reruns_refuse_what_they_cannot_con
     (tmp_path / "afile").write_text("x")
     with pytest.raises(ConfigError, match="is a file, not a directory"):
         TrainArgs(runs_dir=str(tmp_path / "afile"))
+
+
+def test_train_help_lists_every_flag_with_its_help_and_default(capsys):
+    from vinepaper.experiments.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    out = capsys.readouterr().out
+    for name in TrainArgs().__dict__:
+        flag = "--map" if name == "map_source" else "--" + name.replace("_", "-")
+        assert flag in out, flag
+    assert "fixes the whole run" in out and "(default: quick)" in out and "td3_bc" in out
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.startswith("vinepaper ")

@@ -13,7 +13,10 @@ from vinepaper.sim.terrain import MAP_CHOICES
 
 
 def main(argv=None) -> int:
+    from vinepaper import __version__
+
     parser = argparse.ArgumentParser(prog="vinepaper", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"vinepaper {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     res = sub.add_parser("results", help="regenerate every notebook, figure and table (the Snakemake pipeline)",
                          description="Run workflow/Snakefile: baselines, train[algo, seed] (or install the "
@@ -47,18 +50,26 @@ def main(argv=None) -> int:
     cv.add_argument("--algo", required=True, help="the algorithm that wrote it (ppo, sac, td3, ...)")
     cv.add_argument("--out", default=None, help="default: policy.safetensors beside the zip")
     cv.add_argument("--trusted", action="store_true", help="say that you trust the file (required)")
-    tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)")
-    from vinepaper.experiments.training import TrainArgs
+    tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
+                        description="Train one agent for one seed; rerunning the same command resumes it exactly.",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    from vinepaper.agents.registry import ALGOS
+    from vinepaper.experiments.training import TrainArgs, field_help
+    from vinepaper.profiles import profile_names
 
+    helps = field_help(TrainArgs)  # the choices are named, not enforced here: TrainArgs' messages suggest the fix
+    helps["algo"] = f"one of {', '.join(ALGOS)}"
+    helps["profile"] = f"one of {', '.join(profile_names())} (data/profiles.json)"
     for name, default in TrainArgs().__dict__.items():
         flag = "--" + name.replace("_", "-")
+        kw = {"default": default, "help": helps.get(name, "")}
         if isinstance(default, bool):
-            tr.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+            tr.add_argument(flag, action=argparse.BooleanOptionalAction, **kw)
         elif name == "map_source":
-            tr.add_argument("--map", flag, dest=name, choices=MAP_CHOICES, default=default)
+            tr.add_argument("--map", flag, dest=name, choices=MAP_CHOICES, **kw)
         else:
             kind = int if name in ("seed", "n_envs", "total_timesteps", "threads") else str
-            tr.add_argument(flag, type=kind, default=default)
+            tr.add_argument(flag, type=kind, **kw)
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1 :] if "--" in argv else []
     argv = argv[: argv.index("--")] if "--" in argv else argv

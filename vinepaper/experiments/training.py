@@ -42,7 +42,7 @@ EPISODE_FIELDS = ("episode", "timesteps", "robot", "return", "length", "success"
 class TrainArgs:
     """Arguments of one training run (every field is also a papermill parameter of notebook 04)."""
 
-    algo: str = "ppo"  # ppo, sac, td3, sac_ff, td3_ff or recurrent_ppo
+    algo: str = "ppo"  # ppo, sac, td3 (the paper's), td3_bc (the labelled TD3 variant), sac_ff, td3_ff, recurrent_ppo
     seed: int = 0  # fixes the whole run: networks, exploration, episode draws
     profile: str = "quick"  # smoke, quick or paper (data/profiles.json)
     map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.terrain.MAP_CHOICES)
@@ -84,6 +84,20 @@ class TrainArgs:
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ConfigError(f"TrainArgs.profile: unknown profile {self.profile!r}.{hint} "
                               f"Use one of {', '.join(names)} (data/profiles.json)")
+
+
+def field_help(cls) -> dict[str, str]:
+    """Each field's comment in the source of dataclass ``cls`` (``name: type = default  # comment``): the help
+    text of the command line generated from it."""
+    import inspect
+    import re
+
+    out = {}
+    for line in inspect.getsource(cls).splitlines():
+        m = re.match(r"\s+(\w+): [^=]+=.*?#\s*(.+)$", line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
 
 
 def available_cores() -> int:
