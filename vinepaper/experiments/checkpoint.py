@@ -25,16 +25,12 @@ import numpy as np
 import torch
 
 from vinepaper.agents import savefile
-from vinepaper.agents.agentfile import load_agent, save_agent
+from vinepaper.agents.agentfile import _is_own, load_agent, save_agent
 
 __all__ = ["MODEL", "RUNTIME", "BUFFER", "save_agent", "load_agent", "capture", "restore", "save_buffer",
            "load_buffer", "write", "prune", "check"]
 
 MODEL, RUNTIME, BUFFER = "model.safetensors", "runtime.safetensors", "replay_buffer.npz"
-
-
-def _is_own(model) -> bool:
-    return hasattr(model, "get_runtime")  # vinepaper's recurrent SAC / TD3
 
 
 # ------------------------------------------------------------------------------------------ runtime state
