@@ -21,7 +21,7 @@
 # Everything computed here comes from `vinepaper.sim.robot`; the notebook only sets up experiments and plots.
 
 # %% tags=["parameters"]
-figures_dir = "../figures"  # where the figures are written
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 t_end = 20.0  # [s] horizon of the step responses
 reference_substeps = 100  # fine-step reference: dt / reference_substeps
 turn_seconds = 10.0  # [s] length of the integration-error manoeuvre
@@ -33,9 +33,12 @@ import pandas as pd
 from IPython.display import Markdown
 
 from vinepaper.analysis.plotting import plot_saturation, plot_series, save_figure
+from vinepaper.paths import figures_out
 from vinepaper.sim import robot
 from vinepaper.sim.layout import ACTION_LIMIT
 
+fig_dir = figures_out(figures_dir)
+print(f"figures go to {fig_dir}")
 P = robot.RobotParams()
 DT = robot.DT
 n_steps = int(round(t_end / DT))
@@ -72,7 +75,7 @@ Markdown(f"With the robot's {P.m:g} kg and $\\mu = {P.mu:g}$, $F_{{max}}$ = **{P
 fig, ax = plt.subplots(figsize=(6, 3.5))
 plot_saturation(P, ax=ax)
 ax.set_title("Track force saturates at $F_{max}$ = %.2f N (|M| = %.2f N m)" % (P.F_max, P.saturation_torque))
-save_figure(fig, "01_traction_saturation", figures_dir, note="vinepaper notebook 01; robot constants of docs/model.md")
+save_figure(fig, "01_traction_saturation", fig_dir, note="vinepaper notebook 01; robot constants of docs/model.md")
 plt.show()
 
 # %% [markdown]
@@ -108,7 +111,7 @@ axes[0].set_title("Step response in v (all four tracks equal)")
 plot_series(t, spins, ylabel="yaw rate ω [rad/s]", ax=axes[1])
 axes[1].set_yscale("symlog", linthresh=1)
 axes[1].set_title("Step response in ω (left back, right forward)")
-save_figure(fig, "01_step_responses", figures_dir, note="vinepaper notebook 01")
+save_figure(fig, "01_step_responses", fig_dir, note="vinepaper notebook 01")
 plt.show()
 
 # %% [markdown]
@@ -147,7 +150,7 @@ axes[1].set_xlabel("y [m]")
 axes[1].set_ylabel("x [m] (down the rows)")
 axes[1].legend(fontsize=8)
 axes[1].set_title("differential steering, %g s from rest" % t_end, fontsize=9)
-save_figure(fig, "01_turning", figures_dir, note="vinepaper notebook 01")
+save_figure(fig, "01_turning", fig_dir, note="vinepaper notebook 01")
 plt.show()
 
 # %% [markdown]
@@ -165,7 +168,7 @@ fig, ax = plt.subplots(figsize=(6, 3))
 plot_series(np.arange(41) * DT, {"z": zs[:, robot.Z]}, ylabel="chassis height z [m]", ax=ax)
 ax.axhline(P.z_static, color="C3", ls="--", lw=0.8)
 ax.set_title("vertical sub-model from z = 0: settles at %.4f m" % zs[-1, robot.Z])
-save_figure(fig, "01_vertical_model", figures_dir, note="vinepaper notebook 01")
+save_figure(fig, "01_vertical_model", fig_dir, note="vinepaper notebook 01")
 plt.show()
 
 # %% [markdown]
@@ -198,7 +201,7 @@ for ax, (name, out) in zip(axes, studies.items(), strict=True):
                 ylabel="position error vs. reference [m]", ax=ax)
     ax.set_title(name, fontsize=10)
     summary.append((name, out["err_arc"].max(), out["err_euler"].max()))
-save_figure(fig, "01_integration_error", figures_dir, note=f"vinepaper notebook 01; reference dt = {DT}/{reference_substeps} s")
+save_figure(fig, "01_integration_error", fig_dir, note=f"vinepaper notebook 01; reference dt = {DT}/{reference_substeps} s")
 plt.show()
 pd.DataFrame(summary, columns=["manoeuvre", "max error, arc [m]", "max error, Euler [m]"])
 
@@ -226,5 +229,5 @@ ax.set_xlabel("dt [s]")
 ax.set_ylabel("max position error [m]")
 ax.legend()
 ax.set_title("manoeuvre from rest: both first order in dt", fontsize=10)
-save_figure(fig, "01_integration_error_vs_dt", figures_dir, note="vinepaper notebook 01")
+save_figure(fig, "01_integration_error_vs_dt", fig_dir, note="vinepaper notebook 01")
 plt.show()

@@ -24,7 +24,7 @@
 
 # %% tags=["parameters"]
 map_source = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
-figures_dir = "../figures"  # where the figures are written
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 seed = 0  # seeds the synthetic map (if used), the sample episode and the random policy
 n_random_episodes = 300  # episodes of the random policy
 n_robots = 64  # robots stepped together by the VecEnv
@@ -48,11 +48,13 @@ from vinepaper.analysis.plotting import (
     save_figure,
 )
 from vinepaper.experiments.evaluation import batch_episodes, task_episode
+from vinepaper.paths import figures_out
 from vinepaper.sim import mdp, terrain
 from vinepaper.sim.world import World
 
 world = World(map_source, seed=seed)
-print(world)
+fig_dir = figures_out(figures_dir)
+print(world, f"| figures go to {fig_dir}")
 print(world.note)
 
 # %% [markdown]
@@ -80,7 +82,7 @@ else:
         ax.set_title(f"synthetic training segment {s.name}")
 ax.set_xlabel("column (y / 0.1 m)")
 ax.set_ylabel("row (x / 0.1 m)")
-save_figure(fig, "fig1_map", figures_dir, note=world.note)
+save_figure(fig, "fig1_map", fig_dir, note=world.note)
 plt.show()
 
 # %% [markdown]
@@ -99,7 +101,7 @@ for ax, (name, seg_map, lines) in zip(np.atleast_1d(axes), panels, strict=True):
         ax.plot(line[:, 1], line[:, 0], "o-", color=f"C{k}", ms=4, lw=1.2)
         ax.plot(line[0, 1], line[0, 0], "s", color=f"C{k}", ms=7)
     ax.set_title(f"{name} ({seg_map.shape[0]} x {seg_map.shape[1]})")
-save_figure(fig, "02_segments_routes", figures_dir, note=world.note)
+save_figure(fig, "02_segments_routes", fig_dir, note=world.note)
 plt.show()
 
 # %% [markdown]
@@ -124,7 +126,7 @@ axes[0].set_title(f"(a) window cut from segment {seg.name}", fontsize=10)
 plot_window(win, ax=axes[1])
 hb = terrain.hitbox_of(win)
 axes[1].set_title("(b) window; dashed: hitbox (T_diff = %.3f, %d cells at 1.0)" % (hb.mean(), (hb >= 1).sum()), fontsize=10)
-save_figure(fig, "fig2_window_hitbox", figures_dir, note=world.note)
+save_figure(fig, "fig2_window_hitbox", fig_dir, note=world.note)
 plt.show()
 
 # %% [markdown]
@@ -158,7 +160,7 @@ axes[0].plot(goal[1] / segment.map.resolution, goal[0] / segment.map.resolution,
 axes[0].set_title(f"heading controller on segment {segment.name}: {ep.end_reason}")
 plot_reward_terms(ep.terms, ax=axes[1])
 axes[1].set_title("reward terms per step (eqs. 9-12)")
-save_figure(fig, "02_reward_terms", figures_dir, note=world.note + "; policy: heading controller")
+save_figure(fig, "02_reward_terms", fig_dir, note=world.note + "; policy: heading controller")
 plt.show()
 {k: round(float(v.sum()), 2) for k, v in ep.terms.items() if k in mdp.REWARD_TERMS}
 
@@ -184,7 +186,7 @@ for k, (name, res) in enumerate(results.items()):
     axes[2].hist(res["returns"], bins=30, alpha=0.6, label=name, color=f"C{k}")
 axes[2].set_xlabel("episode return")
 axes[2].legend(fontsize=8)
-save_figure(fig, "02_random_episodes", figures_dir, note=world.note + f"; {n_random_episodes} episodes, seed {seed}")
+save_figure(fig, "02_random_episodes", fig_dir, note=world.note + f"; {n_random_episodes} episodes, seed {seed}")
 plt.show()
 {name: dict(Counter(res["reasons"])) | {"mean return": round(float(res["returns"].mean()), 1),
                                        "mean length": round(float(res["lengths"].mean()), 1)}

@@ -23,7 +23,7 @@
 
 # %% tags=["parameters"]
 map_source = "auto"  # "auto" (aerial if available, else synthetic), "aerial" or "synthetic"
-figures_dir = "../figures"  # where the figures are written
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 seed = 0  # seeds CHOMP's kicks, STOMP's rollouts, the synthetic map and the sweep's routes
 chomp_iterations = 1000  # the paper's 1000
 stomp_iterations = 200  # the paper's 200
@@ -38,11 +38,13 @@ from vinepaper.agents import networks
 from vinepaper.analysis import paper
 from vinepaper.analysis.plotting import plot_map, plot_trajectory, save_figure
 from vinepaper.analysis.tables import save_table
+from vinepaper.paths import figures_out
 from vinepaper.planners import baselines, querycost
 from vinepaper.sim.world import World
 
 world = World(map_source, seed=seed)
-print(world.note)
+fig_dir = figures_out(figures_dir)
+print(world.note, f"| figures go to {fig_dir}")
 settings = {"chomp": {"n_iter": chomp_iterations}, "stomp": {"n_iter": stomp_iterations}}
 runs = {s.name: baselines.run_baselines(s, planner_kwargs=settings, seed=seed) for s in world.tests}
 
@@ -71,7 +73,7 @@ for ax, scen in zip(np.atleast_1d(axes), world.tests, strict=True):
     ax.plot(scen.waypoints[:, 1], scen.waypoints[:, 0], "o", color="yellow", mec="k", ms=7, label="waypoints")
     ax.set_title(f"Scenario {scen.name}: planned routes")
     ax.legend(fontsize=8, loc="lower right")
-save_figure(fig, "03_planned_routes", figures_dir, note=world.note)
+save_figure(fig, "03_planned_routes", fig_dir, note=world.note)
 plt.show()
 
 # %% [markdown]
@@ -94,7 +96,7 @@ for ax, scen in zip(np.atleast_1d(axes), world.tests, strict=True):
     ax.plot(scen.waypoints[:, 1], scen.waypoints[:, 0], "o", color="yellow", mec="k", ms=7)
     ax.set_title(f"Scenario {scen.name}: trajectories the robot drives")
     ax.legend(fontsize=8, loc="lower right")
-save_figure(fig, "03_executed_routes", figures_dir, note=world.note + "; pure-pursuit tracker")
+save_figure(fig, "03_executed_routes", fig_dir, note=world.note + "; pure-pursuit tracker")
 plt.show()
 
 # %% [markdown]
@@ -111,7 +113,7 @@ cols = ["scenario", "planner", "runtime_s", "evaluations", "geo_path_length_m", 
         "geo_max_impassability_pct", "geo_collision_steps", "exec_path_length_m", "exec_avg_impassability_pct",
         "exec_max_impassability_pct", "exec_n_steps", "exec_collision_steps", "exec_reached"]
 table = table[[c for c in cols if c in table]]
-save_table(table.round(4), "03_baselines_metrics", figures_dir, note=world.note)
+save_table(table.round(4), "03_baselines_metrics", fig_dir, note=world.note)
 table.round(3)
 
 # %% [markdown]
@@ -138,7 +140,7 @@ for scen in world.tests:
                             "vinepaper": getattr(run.geometric, metric), "paper": ref})
 compare = pd.DataFrame(compare)
 compare["difference"] = compare["vinepaper"] - compare["paper"]
-save_table(compare.round(3), "03_table1_baselines_vs_paper", figures_dir,
+save_table(compare.round(3), "03_table1_baselines_vs_paper", fig_dir,
            note=world.note + "; the paper's test maps are not published, so the test crops differ")
 compare.round(2)
 
@@ -191,9 +193,9 @@ axes[1].set_ylabel("cost evaluations per query")
 for ax in axes:
     ax.legend(fontsize=8)
 axes[0].set_title("time before the robot can move (planners) vs. spread over the drive (policy)", fontsize=9)
-save_figure(fig, "03_query_cost", figures_dir, note=world.note + f"; sweep seed {seed}")
+save_figure(fig, "03_query_cost", fig_dir, note=world.note + f"; sweep seed {seed}")
 plt.show()
-save_table(sweep.round(5), "03_query_cost", figures_dir, note=world.note + f"; sweep seed {seed}")
+save_table(sweep.round(5), "03_query_cost", fig_dir, note=world.note + f"; sweep seed {seed}")
 sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(4)
 
 # %% [markdown]
@@ -206,7 +208,7 @@ sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(
 # %%
 scen = world.tests[-1]
 replan = pd.DataFrame(querycost.replanning_cost(scen.map.grid, scen.waypoints, seed=seed))
-save_table(replan.round(5), "03_replanning_cost", figures_dir, note=world.note + f"; scenario {scen.name}")
+save_table(replan.round(5), "03_replanning_cost", fig_dir, note=world.note + f"; scenario {scen.name}")
 replan.round(4)
 
 # %% [markdown]

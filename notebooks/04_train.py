@@ -31,7 +31,7 @@ n_envs = None  # parallel robots (None: the profile's)
 device = "auto"  # auto (CUDA when present), cpu or cuda
 runs_dir = None  # where runs go (None: runs/)
 total_timesteps = None  # override the profile's budget (None: the profile's)
-figures_dir = "../figures"  # where the figures are written
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 use_pretrained = False  # True: install the committed pretrained/<profile>/ policy where one exists, else train
 progress_bar = True  # a progress bar with rate and ETA
 threads = None  # CPU threads of this run (None: every core this process may use); the pipeline gives each its share
@@ -46,10 +46,12 @@ from vinepaper.agents import parameter_count
 from vinepaper.analysis.plotting import plot_counts, save_figure
 from vinepaper.analysis.results import read_episodes
 from vinepaper.experiments.training import TrainArgs, train_or_install
+from vinepaper.paths import figures_out
 
 args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device,
                  runs_dir=runs_dir, total_timesteps=total_timesteps, progress_bar=progress_bar, threads=threads)
-print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics)")
+fig_dir = figures_out(figures_dir)
+print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics); figures go to {fig_dir}")
 
 # %% [markdown]
 # ## Train
@@ -88,6 +90,6 @@ axes[1].legend(fontsize=8)
 plot_counts(episodes["end_reason"].value_counts().to_dict(), ax=axes[2],
             order=["goal", "collision", "off_map", "entrapment", "step_limit"])
 axes[2].set_title("how training episodes ended", fontsize=10)
-save_figure(fig, f"04_train_{profile}_{algo}_seed{seed}", figures_dir, note=note)
+save_figure(fig, f"04_train_{profile}_{algo}_seed{seed}", fig_dir, note=note)
 plt.show()
 evals.tail()

@@ -22,11 +22,11 @@
 # %% tags=["parameters"]
 profile = "smoke"  # the profile whose runs are summarised
 map_source = "auto"  # auto, aerial or synthetic: the map the runs were trained and evaluated on
-runs_dir = None  # where runs are (None: runs/)
-figures_dir = "../figures"  # where the figures and tables are written
-baselines_table = "../figures/03_table1_baselines_vs_paper.csv"  # notebook 03's Table 1 rows (W-A*, straight)
-algos = ["sac", "td3", "ppo"]  # the agents, in the paper's order
-seeds = None  # None: the profile's seeds; a list for every agent, or {"sac": [0, 1], ...} per agent
+runs_dir = None  # where runs are (None: runs/ if it holds evaluated runs of the profile, else the committed pretrained/)
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
+baselines_table = None  # notebook 03's Table 1 rows (W-A*, straight); None: figures_dir's, else the committed one
+algos = None  # the agents, e.g. ["sac", "td3", "ppo"] (the paper's order); None: every agent with evaluated runs
+seeds = None  # None: each agent's evaluated seeds; a list for every agent, or {"sac": [0, 1], ...} per agent
 bootstrap_reps = 2000  # stratified bootstrap resamples (rliable)
 max_lag = 60  # [steps] of the lagged speed/impassability correlation
 animate = True  # write and show one GIF per agent (first seed, scenario 1)
@@ -53,16 +53,22 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.plotting import animate as write_gif
 from vinepaper.analysis.tables import save_table, to_markdown
+from vinepaper.paths import FIGURES, figures_out
 from vinepaper.profiles import load_profile
 from vinepaper.sim import trace
 from vinepaper.sim.world import World
 
 prof = load_profile(profile)
-seed_map = results.seed_sets(algos, seeds if seeds is not None else list(prof.seeds))
-root = Path(runs_dir or "../runs") / profile
+root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
+agents = list(seed_map)
+fig_dir = figures_out(figures_dir)
+baselines_csv = baselines_table or next(p for p in (fig_dir / "03_table1_baselines_vs_paper.csv",
+                                                   FIGURES / "03_table1_baselines_vs_paper.csv") if p.exists())
 world = World(map_source)
 note = results.provenance(profile, seed_map, world.note)
-df = results.collect(root, algos, seed_map)
+df = results.collect(root, agents, seed_map)
+print(found)
+print(f"figures go to {fig_dir}; baselines from {baselines_csv}")
 print(note)
 print(f"{len(df)} evaluations: " + ", ".join(f"{a.upper()} {len(v)} seeds" for a, v in seed_map.items())
       + f" x {df['scenario'].nunique()} scenarios")
@@ -77,15 +83,15 @@ print(f"{len(df)} evaluations: " + ", ".join(f"{a.upper()} {len(v)} seeds" for a
 # below has every seed.
 
 # %%
-t1 = results.table1(df, results.baseline_values(baselines_table), algos)
-shown = results.table1_display(t1, algos)
-save_table(t1, "table1_numbers", figures_dir, note=note)
-save_table(shown, "table1", figures_dir, note=note)
+t1 = results.table1(df, results.baseline_values(baselines_csv), agents)
+shown = results.table1_display(t1, agents)
+save_table(t1, "table1_numbers", fig_dir, note=note)
+save_table(shown, "table1", fig_dir, note=note)
 display(Markdown(to_markdown(shown)))
 
 # %%
-completed = results.success_table(df, algos)
-save_table(completed, "table1_completion", figures_dir, note=note)
+completed = results.success_table(df, agents)
+save_table(completed, "table1_completion", fig_dir, note=note)
 completed
 
 # %% [markdown]
@@ -97,7 +103,7 @@ completed
 for sc in world.tests:
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     plot_map(sc.map, ax=ax)
-    for algo in algos:
+    for algo in agents:
         for s in seed_map[algo]:
             for f in trace.segment_paths(root / results.run_name(algo, s), sc.name):
                 tr = trace.load_trace(f)
@@ -106,7 +112,7 @@ for sc in world.tests:
     plot_waypoints(sc.waypoints, ax=ax)
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"Fig. 3: single-leg rollouts, scenario {sc.name}")
-    save_figure(fig, f"fig3_trajectories_scenario{sc.name}", figures_dir, note=note)
+    save_figure(fig, f"fig3_trajectories_scenario{sc.name}", fig_dir, note=note)
     plt.show()
 
 # %% [markdown]
@@ -117,12 +123,12 @@ for sc in world.tests:
 
 # %%
 all_traces = {(a, s, sc.name): trace.load_trace(trace.trace_path(root / results.run_name(a, s), sc.name))
-              for a in algos for s in seed_map[a] for sc in world.tests}
-first = {a: seed_map[a][0] for a in algos}
-traces = {(a, sc.name): all_traces[(a, first[a], sc.name)] for a in algos for sc in world.tests}
+              for a in agents for s in seed_map[a] for sc in world.tests}
+first = {a: seed_map[a][0] for a in agents}
+traces = {(a, sc.name): all_traces[(a, first[a], sc.name)] for a in agents for sc in world.tests}
 fig, axes = plt.subplots(2, len(world.tests), figsize=(7 * len(world.tests), 6), squeeze=False, sharex="col")
 for k, sc in enumerate(world.tests):
-    for algo in algos:
+    for algo in agents:
         tr = traces[(algo, sc.name)]
         t = np.arange(1, len(tr) + 1)
         plot_series(t, {algo.upper(): tr.states[1:, 3]}, ylabel="forward speed [m/s]", ax=axes[0, k],
@@ -133,14 +139,14 @@ for k, sc in enumerate(world.tests):
     axes[0, k].set_xlabel("")
     axes[0, k].set_title(f"scenario {sc.name} (first seed of each agent)")
     axes[1, k].set_xlabel("control step")
-save_figure(fig, "fig4_speed_impassability", figures_dir, note=note)
+save_figure(fig, "fig4_speed_impassability", fig_dir, note=note)
 plt.show()
 speed = results.speed_terrain_summary(traces, max_lag)
-save_table(speed, "fig4_speed_terrain_correlation", figures_dir, note=note)
+save_table(speed, "fig4_speed_terrain_correlation", fig_dir, note=note)
 
 fig, axes = plt.subplots(1, len(world.tests), figsize=(6 * len(world.tests), 3.2), squeeze=False)
 for k, sc in enumerate(world.tests):
-    for algo in algos:
+    for algo in agents:
         tr = traces[(algo, sc.name)]
         lags, r = results.lagged_correlation(tr.states[1:, 3], tr.impassability[1:], max_lag)
         axes[0, k].plot(lags, r, color=AGENT_COLORS.get(algo), label=algo.upper())
@@ -150,7 +156,7 @@ for k, sc in enumerate(world.tests):
     axes[0, k].set_ylabel("correlation")
     axes[0, k].set_title(f"scenario {sc.name}")
     axes[0, k].legend(fontsize=8)
-save_figure(fig, "fig4_lagged_correlation", figures_dir, note=note)
+save_figure(fig, "fig4_lagged_correlation", fig_dir, note=note)
 plt.show()
 speed
 
@@ -164,7 +170,7 @@ speed
 
 # %%
 torques = results.torque_summary(all_traces)  # every seed's test rollouts, loaded for Fig. 4 above
-save_table(torques, "torques", figures_dir, note=note)
+save_table(torques, "torques", fig_dir, note=note)
 torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_torque_fl", "mean_torque_fr",
                                        "mean_torque_rl", "mean_torque_rr"]].median().round(2)
 
@@ -175,23 +181,23 @@ torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_
 # says how many of the agent's seeds finished.
 
 # %%
-base = results.baseline_values(baselines_table)
+base = results.baseline_values(baselines_csv)
 labels = results.METRIC_LABELS
 scen = sorted(df["scenario"].astype(str).unique())
 fig, axes = plt.subplots(len(scen), 3, figsize=(13, 3.8 * len(scen)), squeeze=False)
 for i, s in enumerate(scen):
     sub = df[df["scenario"].astype(str) == s]
     finished = sub[sub["success"].astype(bool)]
-    ticks = [f"{a.upper()}\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in algos]
+    ticks = [f"{a.upper()}\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in agents]
     for j, metric in enumerate(stats.METRICS):
         ref = {"W-A*": base.get((s, metric), {}).get("weighted_astar", np.nan)}
         if metric == "path_length_m":
             ref["straight"] = base.get((s, metric), {}).get("straight_line", np.nan)
-        plot_box_seeds(finished, metric, order=algos, ax=axes[i, j], reference=ref, ylabel=labels[metric])
-        axes[i, j].set_xticks(range(len(algos)), ticks, fontsize=8)
+        plot_box_seeds(finished, metric, order=agents, ax=axes[i, j], reference=ref, ylabel=labels[metric])
+        axes[i, j].set_xticks(range(len(agents)), ticks, fontsize=8)
         axes[i, j].set_title(f"scenario {s}", fontsize=10)
 fig.tight_layout()
-save_figure(fig, "fig5_metrics_over_seeds", figures_dir, note=note)
+save_figure(fig, "fig5_metrics_over_seeds", fig_dir, note=note)
 plt.show()
 
 # %% [markdown]
@@ -201,14 +207,14 @@ plt.show()
 # budget (the profile's where it sets one in episodes, else each run's own episode count).
 
 # %%
-budgets = {a: prof.budget(a).total_episodes for a in algos}
-_, curves = results.training_curves(root, algos, seed_map, budgets=budgets)
+budgets = {a: prof.budget(a).total_episodes for a in agents}
+_, curves = results.training_curves(root, agents, seed_map, budgets=budgets)
 fig, axes = plt.subplots(1, 2, figsize=(13, 4))
 plot_training_curves(curves, ax=axes[0])
 axes[0].set_title("full range")
 plot_training_curves(curves, ax=axes[1], ylim=(-800, 1100))
 axes[1].set_title("detail")
-save_figure(fig, "fig6_training_curves", figures_dir, note=note)
+save_figure(fig, "fig6_training_curves", fig_dir, note=note)
 plt.show()
 
 # %% [markdown]
@@ -218,13 +224,13 @@ plt.show()
 # policy each run keeps for the test scenarios is its best one here (selected on training routes only).
 
 # %%
-evals = results.eval_curves(root, algos, seed_map)
+evals = results.eval_curves(root, agents, seed_map)
 fig, ax = plt.subplots(figsize=(8, 4))
 plot_eval_success(evals, ax=ax)
-save_figure(fig, "learning_success_training_routes", figures_dir, note=note)
+save_figure(fig, "learning_success_training_routes", fig_dir, note=note)
 plt.show()
 learned = results.training_success_table(evals)
-save_table(learned, "learning_success_training_routes", figures_dir, note=note)
+save_table(learned, "learning_success_training_routes", fig_dir, note=note)
 learned
 
 # %% [markdown]
@@ -237,17 +243,17 @@ learned
 # does not finish is scored on what it drove: read these beside the completion table.
 
 # %%
-results.save_scores(Path(figures_dir) / "scores.csv", df)
+results.save_scores(Path(fig_dir) / "scores.csv", df)
 iqm_rows, poi_rows = [], []
 for metric in stats.METRICS:
-    scores = results.score_matrix(df, metric, algos)
+    scores = results.score_matrix(df, metric, agents)
     for algo, (p, lo, hi) in stats.iqm_with_ci(scores, reps=bootstrap_reps).items():
         iqm_rows.append({"metric": metric, "algo": algo, "iqm": p, "ci_lo": lo, "ci_hi": hi})
     for r in stats.improvement_matrix(scores, reps=bootstrap_reps):
         poi_rows.append({"metric": metric, **r})
 iqm_table, poi_table = pd.DataFrame(iqm_rows), pd.DataFrame(poi_rows)
-save_table(iqm_table, "stats_iqm", figures_dir, note=note)
-save_table(poi_table, "stats_probability_of_improvement", figures_dir, note=note)
+save_table(iqm_table, "stats_iqm", fig_dir, note=note)
+save_table(poi_table, "stats_probability_of_improvement", fig_dir, note=note)
 
 fig, axes = plt.subplots(1, 3, figsize=(14, 3.2))
 for ax, metric in zip(axes, stats.METRICS, strict=True):
@@ -258,7 +264,7 @@ for ax, metric in zip(axes, stats.METRICS, strict=True):
     ax.set_yticks(range(len(sub)), [a.upper() for a in sub["algo"]])
     ax.set_xlabel(f"IQM of {labels[metric]} (95 % CI)")
 fig.tight_layout()
-save_figure(fig, "stats_iqm", figures_dir, note=note)
+save_figure(fig, "stats_iqm", fig_dir, note=note)
 plt.show()
 poi_table.pivot_table(index=["metric", "x"], columns="y", values="p") if len(poi_table) else poi_table  # one agent: none
 
@@ -272,10 +278,10 @@ poi_table.pivot_table(index=["metric", "x"], columns="y", values="p") if len(poi
 if animate:
     sc = world.tests[0]
     wps = sc.waypoints_m
-    for algo in algos:
+    for algo in agents:
         tr = traces[(algo, sc.name)]
         goals = wps[np.concatenate([[1], tr.waypoint])]
-        gif = write_gif(sc.map.grid, tr.states, goals, Path(figures_dir) / f"anim_{algo}_scenario{sc.name}.gif",
+        gif = write_gif(sc.map.grid, tr.states, goals, Path(fig_dir) / f"anim_{algo}_scenario{sc.name}.gif",
                         every=4)
         print(algo.upper(), gif)
         display(Image(filename=str(gif)))
@@ -288,6 +294,6 @@ if animate:
 # claim needs is missing (for example a ranking that includes an agent with no finished run).
 
 # %%
-claims = pd.DataFrame(results.findings(t1, completed, speed, algos))
-save_table(claims, "findings", figures_dir, note=note)
+claims = pd.DataFrame(results.findings(t1, completed, speed, agents))
+save_table(claims, "findings", fig_dir, note=note)
 display(Markdown(to_markdown(claims)))

@@ -39,3 +39,31 @@ def aerial(aerial_path):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def make_clean_clone(dest: Path) -> Path:
+    """A copy of the repository as a clean clone would have it (tracked and not-ignored files of the working
+    tree), committed into a fresh git repository, so ``git status`` there shows what a run changed."""
+    import shutil
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True,
+                           capture_output=True).stdout.decode().split("\0")
+    for rel in filter(None, files):
+        src = ROOT / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+    subprocess.run([*git, "init", "-q"], cwd=dest, check=True)
+    subprocess.run([*git, "add", "-A"], cwd=dest, check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "clone"], cwd=dest, check=True)
+    return dest
+
+
+def clone_env(clone: Path, **extra) -> dict:
+    """The environment of a new user's shell in ``clone``: its package first on the path, no aerial map (nothing
+    downloads offline), and no MPLBACKEND (JupyterLab's kernels draw inline)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("VINEPAPER_AERIAL_MAP", "MPLBACKEND")}
+    env.update(PYTHONPATH=str(clone), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1", **extra)
+    return env

@@ -98,3 +98,34 @@ def test_resolve_map_without_the_aerial_map(monkeypatch, tmp_path):
     monkeypatch.setenv("VINEPAPER_AERIAL_MAP", str(tmp_path / "here.jpg"))
     (tmp_path / "here.jpg").write_bytes(b"x")
     assert resolve_map("auto", log=said.append) == "aerial" and len(said) == 1
+
+
+@pytest.mark.slow
+def test_notebooks_with_their_defaults_leave_a_clean_clone_clean(tmp_path):
+    """Every notebook run as a user would (papermill with its defaults, from notebooks/, in a clean clone, no
+    aerial map) writes to build/interactive/, never to a committed file; 04 -> 05 -> 06 chain with their
+    defaults (06 summarises the run 04 trained and 05 evaluated); and the executed copies keep their figures."""
+    import subprocess
+    import sys
+
+    from conftest import clone_env, make_clean_clone
+
+    clone = make_clean_clone(tmp_path / "clone")
+    env = clone_env(clone)
+    images = {}
+    for script in SCRIPTS:
+        out = tmp_path / f"{script.stem}.ipynb"
+        r = subprocess.run([sys.executable, "-m", "papermill", f"{script.stem}.ipynb", str(out), "-k", "python3",
+                            "--log-level", "ERROR"], cwd=clone / "notebooks", env=env, capture_output=True,
+                           text=True, timeout=900)
+        assert r.returncode == 0, (script.stem, r.stdout[-2000:], r.stderr[-3000:])
+        nb = nbformat.read(out, as_version=4)
+        images[script.stem] = sum("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
+    status = subprocess.run(["git", "status", "--porcelain"], cwd=clone, capture_output=True, text=True).stdout
+    assert status == "", f"a notebook with its defaults changed the clone:\n{status}"
+    scratch = clone / "build" / "interactive" / "figures"
+    assert {"01_step_responses.png", "fig1_map.png", "03_planned_routes.png", "table1.md"} <= {
+        p.name for p in scratch.iterdir()}
+    assert (clone / "runs" / "smoke" / "ppo-seed0" / "evaluation.json").exists()  # 04 trained, 05 evaluated
+    assert "ppo" in (scratch / "table1.md").read_text().lower()  # and 06 summarised that run
+    assert all(n > 0 for n in images.values()), images

@@ -12,6 +12,10 @@ FIGURES = ROOT / "figures"
 BUILD = ROOT / "build"
 NOTEBOOKS = ROOT / "notebooks"
 RUNS = ROOT / "runs"
+PRETRAINED = ROOT / "pretrained"
+#: Where a notebook run by hand (JupyterLab, or papermill with its defaults) writes its figures and tables:
+#: git-ignored scratch, so trying a notebook never changes a committed result. Only the pipeline writes FIGURES.
+SCRATCH = BUILD / "interactive"
 
 #: A finished run's policy: the weights acting needs, data only (vinepaper.agents.policyfile).
 POLICY_FILE = "policy.safetensors"
@@ -31,3 +35,11 @@ def aerial_map_path() -> Path | None:
     if env:
         return Path(env).expanduser()
     return AERIAL_MAP_CACHE if AERIAL_MAP_CACHE.exists() else None
+
+
+def figures_out(figures_dir=None) -> Path:
+    """The folder a notebook writes its figures and tables to: ``figures_dir`` when one is given (the pipeline
+    passes ``figures/``), else the scratch folder ``build/interactive/figures/``. Created if missing."""
+    out = SCRATCH / "figures" if figures_dir is None else Path(figures_dir).expanduser()
+    out.mkdir(parents=True, exist_ok=True)
+    return out

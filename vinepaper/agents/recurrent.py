@@ -161,9 +161,9 @@ class RecurrentOffPolicy:
         if isinstance(callback, list):
             callback = CallbackList(callback)
         if progress_bar:
-            from stable_baselines3.common.callbacks import ProgressBarCallback
+            from vinepaper.agents.progress import ProgressBar
 
-            callback = CallbackList([c for c in (callback, ProgressBarCallback()) if c is not None])
+            callback = CallbackList([c for c in (callback, ProgressBar()) if c is not None])
         if callback is not None:
             callback.init_callback(self)
         if self._last_obs is None:

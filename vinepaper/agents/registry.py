@@ -239,6 +239,39 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
                tensorboard_log=tensorboard_log, verbose=0, **kw)
 
 
+def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
+    """Reject hyperparameters ``algo`` does not have, or values of the wrong kind or range, before anything is
+    built or written (the same checks :func:`make_agent` makes).
+
+    :raises ConfigError: naming the key and, for an unknown one, the closest known name.
+    """
+    import difflib
+    import inspect
+
+    from vinepaper.config import ConfigError, from_dict
+
+    spec = agent_spec(algo)
+    if not isinstance(hyper, dict) or not all(isinstance(k, str) for k in hyper):
+        raise ConfigError(f"hyperparameters of {algo} must be a dict with names as keys, got {hyper!r}")
+    if spec.networks is not None:
+        from_dict(OffPolicyConfig, {**spec.defaults, **hyper})  # unknown keys, kinds and ranges
+        return
+    hyper = dict(hyper)
+    if "activation" in hyper:
+        _activation(hyper.pop("activation"))
+    known = set(inspect.signature(spec.load_class().__init__).parameters) - {"self", "policy", "env"}
+    known |= {"horizon"}
+    for key in hyper:
+        if key not in known:
+            close = difflib.get_close_matches(key, sorted(known), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{algo} has no hyperparameter {key!r}.{hint}")
+    try:
+        _check_sb3_hyper(algo, hyper)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
+
+
 #: the SB3 agents' hyperparameters vinepaper's profiles set, with their kinds and ranges (others go to SB3 as they are)
 _SB3_CHECKS = {
     "horizon": (int, 2, None), "n_steps": (int, 2, None), "batch_size": (int, 1, None), "n_epochs": (int, 1, None),

@@ -29,10 +29,61 @@ def run_name(algo: str, seed: int) -> str:
 
 
 def read_episodes(run):
-    """The episode log of a run (``episodes.csv``: one row per finished training episode) as a DataFrame."""
+    """The episode log of a run (``episodes.csv``: one row per finished training episode) as a DataFrame;
+    a committed pretrained run keeps it as ``episodes.csv.gz``."""
     import pandas as pd
 
-    return pd.read_csv(Path(run) / "episodes.csv")
+    run = Path(run)
+    path = run / "episodes.csv"
+    return pd.read_csv(path if path.exists() or not (run / "episodes.csv.gz").exists() else run / "episodes.csv.gz")
+
+
+#: Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations.
+KNOWN_ALGOS = ("sac", "td3", "td3_bc", "ppo", "sac_ff", "td3_ff", "recurrent_ppo")
+
+
+def evaluated(root, algo: str) -> list[int]:
+    """The seeds of ``algo`` with an ``evaluation.json`` under ``root`` (``<algo>-seed<seed>/``), sorted."""
+    import re
+
+    root = Path(root)
+    pat = re.compile(rf"^{re.escape(algo)}-seed(\d+)$")
+    return sorted(int(m.group(1)) for d in (root.iterdir() if root.is_dir() else ())
+                  if (m := pat.match(d.name)) and (d / "evaluation.json").exists())
+
+
+def discover(profile: str, runs_dir=None, algos=None, seeds=None):
+    """Where notebook 06 reads its runs, and which: ``(root, {algo: [seeds]}, note)``.
+
+    With ``runs_dir`` given, its ``<profile>/`` folder. Without, ``runs/<profile>/`` when it holds any evaluated
+    run (04 and 05 run with their defaults put one there), else the committed ``pretrained/<profile>/``. ``algos``
+    None: every known agent with an evaluated seed there. ``seeds`` None: each agent's evaluated seeds; a list
+    or ``{algo: [...]}``: exactly those (a missing one is an error in :func:`collect`).
+
+    :raises FileNotFoundError: nothing evaluated for ``profile`` anywhere (naming where it looked, and the fix).
+    """
+    from vinepaper import paths
+
+    if runs_dir is not None:
+        roots = [Path(runs_dir).expanduser() / profile]
+    else:
+        roots = [paths.RUNS / profile, paths.PRETRAINED / profile]
+    found = None
+    for root in roots:
+        have = {a: evaluated(root, a) for a in (algos or KNOWN_ALGOS)}
+        if any(have.values()):
+            found = root, have
+            break
+    if found is None:
+        raise FileNotFoundError(
+            f"no evaluated runs of profile {profile!r} in {' or '.join(str(r) for r in roots)}: run notebooks 04 and "
+            f"05 (or `vinepaper results --profile {profile}`), or pick a profile with committed runs (quick)")
+    root, have = found
+    algos = list(algos) if algos is not None else [a for a in KNOWN_ALGOS if have[a]]
+    seed_map = seed_sets(algos, seeds) if seeds is not None else {a: have[a] for a in algos}
+    where = "committed pretrained runs" if root == paths.PRETRAINED / profile else "runs"
+    note = f"{where} in {root}: " + ", ".join(f"{a} seeds {seed_map[a]}" for a in algos)
+    return root, seed_map, note
 
 
 def seed_sets(algos, seeds) -> dict[str, list[int]]:

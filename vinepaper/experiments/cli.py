@@ -50,6 +50,15 @@ def main(argv=None) -> int:
     cv.add_argument("--algo", required=True, help="the algorithm that wrote it (ppo, sac, td3, ...)")
     cv.add_argument("--out", default=None, help="default: policy.safetensors beside the zip")
     cv.add_argument("--trusted", action="store_true", help="say that you trust the file (required)")
+    st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
+                        "does it itself)", description="Every executed notebook as a page with its figures, "
+                        "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
+    st.add_argument("--profile", default="quick")
+    st.add_argument("--map", dest="map_source", default="aerial", help="the map the results used (for the stamp)")
+    st.add_argument("--seeds", default="{}", help='JSON {"algo": [seeds]} (for the stamp)')
+    st.add_argument("--notebooks", default=None, help="executed notebooks (default build/<profile>/notebooks)")
+    st.add_argument("--figures", default=None, help="default figures/ (quick) or build/<profile>/figures")
+    st.add_argument("--out", default=None, help="default build/<profile>/site")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -63,7 +72,12 @@ def main(argv=None) -> int:
     for name, default in TrainArgs().__dict__.items():
         flag = "--" + name.replace("_", "-")
         kw = {"default": default, "help": helps.get(name, "")}
-        if isinstance(default, bool):
+        if name == "hyper":
+            tr.add_argument(flag, action="append", metavar="KEY=VALUE", default=None,
+                            help="a hyperparameter over the profile's, checked before anything runs (repeatable; "
+                            "the value is read as JSON, else as text): --hyper learning_rate=1e-4 --hyper "
+                            "batch_size=512")
+        elif isinstance(default, bool):
             tr.add_argument(flag, action=argparse.BooleanOptionalAction, **kw)
         elif name == "map_source":
             tr.add_argument("--map", flag, dest=name, choices=MAP_CHOICES, **kw)
@@ -81,6 +95,7 @@ def main(argv=None) -> int:
 
         fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
         try:
+            fields["hyper"] = _key_values(args.hyper, "--hyper")
             targs = TrainArgs(**fields)
         except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
             print(f"vinepaper train: {exc}", file=sys.stderr)
@@ -96,6 +111,30 @@ def main(argv=None) -> int:
             print(f"vinepaper train: stopped. The last checkpoint is kept; resume with: {resume_command(targs)}",
                   file=sys.stderr)
             return 130
+        return 0
+
+    if args.command == "site":
+        import json
+
+        from vinepaper import paths
+        from vinepaper.experiments.site import build_site
+
+        build = paths.BUILD / args.profile
+        try:
+            seeds = json.loads(args.seeds)
+            if not isinstance(seeds, dict):
+                raise ValueError
+        except ValueError:
+            print(f'vinepaper site: --seeds takes JSON like {{"ppo": [0, 1]}}, got {args.seeds!r}', file=sys.stderr)
+            return 2
+        figures = args.figures or (paths.FIGURES if args.profile == "quick" else build / "figures")
+        try:
+            index = build_site(args.notebooks or build / "notebooks", figures, args.out or build / "site",
+                               profile=args.profile, map_source=args.map_source, seeds=seeds)
+        except FileNotFoundError as exc:
+            print(f"vinepaper site: {exc}", file=sys.stderr)
+            return 2
+        print(index)
         return 0
 
     if args.command == "convert-policy":
@@ -163,6 +202,25 @@ def main(argv=None) -> int:
         else:
             print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
     return 0
+
+
+
+def _key_values(items, flag: str) -> dict | None:
+    """``["lr=1e-4", "net=[64, 64]"]`` as ``{"lr": 0.0001, "net": [64, 64]}`` (JSON values, else text)."""
+    import json
+
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ValueError(f"{flag} takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
 
 
 if __name__ == "__main__":

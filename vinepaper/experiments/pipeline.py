@@ -155,6 +155,8 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     return cmd + list(extra)
 
 
+#: matplotlib backend of the notebooks' kernels (ipykernel's own inline backend).
+INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
 PIDFILE = "vinepaper-pipeline.pid"  # in <workdir>/.snakemake/: the Snakemake process of the running pipeline
 
 
@@ -201,7 +203,8 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
 
     cmd = snakemake_command(**kwargs)
     log("$ " + " ".join(cmd))
-    env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND="Agg")
+    # the notebooks' kernels draw inline, so the executed copies keep their figures (Agg would leave them empty)
+    env = dict(os.environ, PYTHONHASHSEED=os.environ.get("PYTHONHASHSEED", "0"), MPLBACKEND=INLINE_BACKEND)
     cwd = Path(kwargs.get("workdir") or paths.ROOT)
     cwd.mkdir(parents=True, exist_ok=True)
     _clear_stale_lock(cmd, cwd, env, log)

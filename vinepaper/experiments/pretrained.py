@@ -17,7 +17,7 @@ from pathlib import Path
 from vinepaper import paths
 from vinepaper.io import atomic_write, copy
 
-PRETRAINED = paths.ROOT / "pretrained"
+PRETRAINED = paths.PRETRAINED
 POLICY = paths.POLICY_FILE
 KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz")

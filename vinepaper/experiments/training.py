@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from vinepaper import paths
-from vinepaper.agents.registry import check_algo, make_agent
+from vinepaper.agents.registry import check_algo, check_hyper, make_agent
 from vinepaper.io import atomic_write, write_json
 from vinepaper.profiles import load_profile
 
@@ -54,6 +54,7 @@ class TrainArgs:
     progress_bar: bool = True  # a tqdm bar with rate and ETA
     threads: int | None = None  # CPU threads of this run (torch, numba); None: $OMP_NUM_THREADS, else every core
     # Two runs sharing 2 cores with 2 threads each run ~9x slower than with 1 each: give each its share.
+    hyper: dict | None = None  # hyperparameter overrides over the profile's, checked (e.g. {"learning_rate": 1e-4})
 
     def __post_init__(self) -> None:
         """Every value checked before anything is written: one clear message naming the field and the fix."""
@@ -76,6 +77,10 @@ class TrainArgs:
             raise ConfigError(f"TrainArgs.device: {self.device!r} is not auto, cpu, cuda or cuda:N")
         if self.runs_dir is not None and Path(self.runs_dir).exists() and not Path(self.runs_dir).is_dir():
             raise ConfigError(f"TrainArgs.runs_dir: {self.runs_dir!r} is a file, not a directory")
+        if self.hyper is not None:
+            from vinepaper.agents.registry import check_hyper
+
+            check_hyper(self.algo, self.hyper)
         names = profile_names()
         if self.profile not in names:
             import difflib
@@ -347,6 +352,9 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     check_algo(args.algo)
     prof = load_profile(args.profile)
     spec = prof.budget(args.algo)
+    hyper = {**spec.hyper, **(args.hyper or {})}  # the profile's, then the run's own overrides
+    if args.hyper:
+        check_hyper(args.algo, hyper)
     n_envs = args.n_envs if args.n_envs is not None else prof.n_envs
     total = args.total_timesteps if args.total_timesteps is not None else spec.total_timesteps
     max_episodes = spec.total_episodes
@@ -359,6 +367,13 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     state = _read_state(state_file) if args.resume and state_file.exists() else {}
     aspec = agent_spec(args.algo)
     needs_buffer = aspec.networks is not None or "buffer_size" in aspec.defaults
+    if state and (run / "config.json").exists():  # a resume continues the run it was, or says so
+        was = json.loads((run / "config.json").read_text()).get("hyper")
+        if was is not None and was != json.loads(json.dumps(hyper)):
+            from vinepaper.config import ConfigError
+
+            raise ConfigError(f"{run} was started with hyperparameters {was}, not {hyper}: resume it with the same "
+                              "--hyper, or start it over with --no-resume")
     if state:  # refuse an incomplete checkpoint before anything is changed
         if "checkpoint" in state:
             ck_dir = ckpt.check(ck, state, needs_buffer)
@@ -373,7 +388,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     params = MDPParams(max_steps=prof.max_steps)
     task = make_task(args.map_source)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
-              "total_timesteps": total, "total_episodes": max_episodes, "hyper": spec.hyper,
+              "total_timesteps": total, "total_episodes": max_episodes, "hyper": hyper,
               "mdp": asdict(params), "task": task.name, "threads": threads}
     if finished and args.resume and (run / "config.json").exists():
         old = json.loads((run / "config.json").read_text())
@@ -390,7 +405,6 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
-    hyper = dict(spec.hyper)
     if state:
         model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
         if needs_buffer:
@@ -424,8 +438,10 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     trained = budget > 0 and (max_episodes is None or episodes.n_episodes < max_episodes)
     if trained:
         with _first_ctrl_c(periodic):
-            model.learn(budget, callback=[episodes, periodic], reset_num_timesteps=False,
-                        progress_bar=args.progress_bar)
+            from vinepaper.agents.progress import ProgressBar
+
+            bar = [ProgressBar(f"{args.algo} seed {args.seed}")] if args.progress_bar else []
+            model.learn(budget, callback=[episodes, periodic, *bar], reset_num_timesteps=False)
         if periodic.interrupted:
             env.close()
             raise TrainingInterrupted(run, model.num_timesteps, resume_command(args))

@@ -1,0 +1,162 @@
+"""The static site of one profile's results: every executed notebook as a page with its figures, Table 1, the
+findings and the figures, each page stamped with the profile, map and seeds behind it.
+
+``vinepaper results`` builds it into ``build/<profile>/site/`` (the pipeline's ``site`` step); open
+``index.html`` in any browser, offline. By hand::
+
+    vinepaper site --profile quick --map aerial --seeds '{"ppo": [0, 1, 2]}'
+
+Why nbconvert's HTML exporter, not Jupyter Book: the pages are the pipeline's executed notebooks, already run,
+and nbconvert turns each into one self-contained page exactly as JupyterLab shows it (figures embedded), with no
+build system, configuration or theme of its own; it is already in the lock (JupyterLab and papermill use it).
+Jupyter Book would add a Sphinx build and a theme for pages that hold nothing but executed notebooks.
+
+The pages work offline: the template drops the scripts nbconvert's ``lab`` template fetches from CDNs
+(RequireJS, MathJax, Mermaid, the widget manager), and the notebooks' TeX is rendered to MathML, which browsers
+draw natively (``latex2mathml``).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+import shutil
+from pathlib import Path
+
+from vinepaper.io import atomic_write
+
+TEMPLATE_DIR = Path(__file__).resolve().parent / "site_template"
+FIGURE_SUFFIXES = (".png", ".gif", ".svg", ".jpg")
+_DISPLAY = re.compile(r"\$\$(.+?)\$\$", re.S)
+_INLINE = re.compile(r"(?<![\\$\w])\$(?!\s)([^$\n]+?)(?<!\s)\$(?![\w$])")
+_CODE = re.compile(r"(```.*?```|`[^`\n]*`)", re.S)
+
+
+def tex_to_mathml(markdown: str) -> str:
+    """``markdown`` with its ``$...$`` and ``$$...$$`` math turned into MathML (code spans left alone; TeX that
+    latex2mathml cannot read stays as written)."""
+    from latex2mathml.converter import convert
+
+    def conv(m, display):
+        try:
+            return convert(m.group(1).strip(), display="block" if display else "inline")
+        except Exception:  # noqa: BLE001 - an unreadable formula is shown as its source, not an error
+            return m.group(0)
+
+    parts = _CODE.split(markdown)
+    for i in range(0, len(parts), 2):  # even parts are outside code
+        parts[i] = _INLINE.sub(lambda m: conv(m, False), _DISPLAY.sub(lambda m: conv(m, True), parts[i]))
+    return "".join(parts)
+
+
+def stamp_text(profile: str, map_source: str, seeds: dict, version: str | None = None) -> str:
+    """The one line every page carries: ``vinepaper 0.1.0 · profile quick · map aerial · seeds SAC 0-4, ...``."""
+    from vinepaper import __version__
+
+    def span(v):
+        v = sorted(int(x) for x in v)
+        return f"{v[0]}-{v[-1]}" if v and v == list(range(v[0], v[-1] + 1)) and len(v) > 2 else ", ".join(map(str, v))
+
+    per = "; ".join(f"{a} {span(s)}" for a, s in seeds.items()) or "none"
+    return f"vinepaper {version or __version__} · profile {profile} · map {map_source} · seeds {per}"
+
+
+def notebook_page(nb_path: Path, stamp: str) -> str:
+    """One executed notebook as a self-contained HTML page (figures embedded, no external scripts)."""
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    nb = nbformat.read(nb_path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type == "markdown":
+            cell.source = tex_to_mathml(cell.source)
+    nb.metadata.pop("widgets", None)  # widget views need the widget manager's script from a CDN
+    exporter = HTMLExporter(template_name="vinepaper-site", extra_template_basedirs=[str(TEMPLATE_DIR)])
+    body, _ = exporter.from_notebook_node(nb, resources={"vinepaper_stamp": stamp, "metadata": {"name": nb_path.stem}})
+    return body
+
+
+def _page(title: str, stamp: str, body: str) -> str:
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<link rel="icon" href="data:,">\n<title>{html.escape(title)}</title>\n'
+            f'<link rel="stylesheet" href="site.css">\n</head>\n<body>\n<div class="vp-stamp">{html.escape(stamp)}</div>\n'
+            f"<main>\n{body}\n</main>\n</body>\n</html>\n")
+
+
+def _markdown(text: str) -> str:
+    import mistune
+
+    return mistune.create_markdown(plugins=["table"])(text)
+
+
+def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str, seeds: dict,
+               log=print) -> Path:
+    """Render ``notebooks_dir/*.ipynb`` (the pipeline's executed copies) and ``figures_dir`` into the site
+    ``out/`` (``index.html``, ``notebooks/<name>.html``, ``figures/``). Built beside ``out`` and swapped in
+    whole, so an interrupted build leaves the previous site. Returns ``out/index.html``.
+
+    :raises FileNotFoundError: no executed notebooks in ``notebooks_dir`` (run ``vinepaper results`` first).
+    """
+    from tqdm.auto import tqdm
+
+    notebooks_dir, figures_dir, out = Path(notebooks_dir), Path(figures_dir), Path(out)
+    notebooks = sorted(notebooks_dir.glob("*.ipynb"))
+    if not notebooks:
+        raise FileNotFoundError(f"no executed notebooks in {notebooks_dir}: run `vinepaper results --profile "
+                                f"{profile}` first (it builds the site itself)")
+    stamp = stamp_text(profile, map_source, seeds)
+    tmp = out.with_name(out.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "notebooks").mkdir(parents=True)
+    (tmp / "figures").mkdir()
+    css = (TEMPLATE_DIR / "site.css").read_text()
+    (tmp / "site.css").write_text(css)
+    (tmp / "notebooks" / "site.css").write_text(css)
+    for nb in tqdm(notebooks, desc="site pages", unit="page", disable=log is None):
+        (tmp / "notebooks" / f"{nb.stem}.html").write_text(notebook_page(nb, stamp), encoding="utf-8")
+    figures = sorted(p for p in figures_dir.glob("*") if p.suffix in FIGURE_SUFFIXES) if figures_dir.is_dir() else []
+    for f in figures:
+        shutil.copy2(f, tmp / "figures" / f.name)
+
+    parts = [f"<h1>vinepaper results — profile {html.escape(profile)}</h1>",
+             "<p>The executed notebooks of the results pipeline, with every figure and table they wrote. "
+             "Regenerate with <code>vinepaper results --profile " + html.escape(profile) + "</code>.</p>",
+             "<h2>Notebooks</h2>", "<ul>"]
+    for nb in notebooks:
+        title = _title(nb)
+        parts.append(f'<li><a href="notebooks/{html.escape(nb.stem)}.html">{html.escape(nb.stem)}</a>'
+                     f"{' — ' + html.escape(title) if title else ''}</li>")
+    parts.append("</ul>")
+    for name, heading in (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
+                          ("findings.md", "The paper's findings, checked")):
+        if (figures_dir / name).exists():
+            parts += [f'<h2 id="{name[:-3]}">{heading}</h2>', _markdown((figures_dir / name).read_text())]
+    if figures:
+        parts.append("<h2>Figures</h2>")
+        parts += [f'<figure><img src="figures/{html.escape(f.name)}" alt="{html.escape(f.stem)}" loading="lazy">'
+                  f"<figcaption>{html.escape(f.name)}</figcaption></figure>" for f in figures]
+    (tmp / "index.html").write_text(_page(f"vinepaper results ({profile})", stamp, "\n".join(parts)), encoding="utf-8")
+    atomic_write(tmp / "site.json", lambda p: Path(p).write_text(json.dumps(
+        {"profile": profile, "map": map_source, "seeds": seeds, "stamp": stamp,
+         "pages": [nb.stem for nb in notebooks], "figures": [f.name for f in figures]}, indent=1)))
+    old = out.with_name(out.name + ".old")
+    shutil.rmtree(old, ignore_errors=True)
+    if out.exists():
+        out.rename(old)
+    tmp.rename(out)
+    shutil.rmtree(old, ignore_errors=True)
+    if log:
+        log(f"site: {out / 'index.html'} ({len(notebooks)} notebooks, {len(figures)} figures)")
+    return out / "index.html"
+
+
+def _title(nb_path: Path) -> str:
+    """The first markdown heading of a notebook (its title), or ''."""
+    import nbformat
+
+    for cell in nbformat.read(nb_path, as_version=4).cells:
+        if cell.cell_type == "markdown":
+            m = re.search(r"^#\s+(.+)$", cell.source, re.M)
+            if m:
+                return m.group(1).strip()
+    return ""
