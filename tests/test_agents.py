@@ -304,3 +304,53 @@ def test_the_labelled_td3_variant_is_its_own_algorithm_with_its_departures(vec, 
     assert load_policy("td3_bc", tmp_path / "p.safetensors").algo == "td3_bc"
     with pytest.raises(ValueError, match="holds a 'td3_bc' policy, not 'td3'"):
         load_policy("td3", tmp_path / "p.safetensors")
+
+
+# --- the recurrent agents behave like SB3 algorithms (issue 12) ------------------------------------------------
+TINY = {"learning_starts": 30, "batch_size": 4, "seq_len": 4, "buffer_size": 500, "train_freq": 4}
+
+
+def test_recurrent_agents_take_a_gym_env_and_sb3s_callbacks(tmp_path):
+    """A plain ``gymnasium.make`` env is wrapped (Monitor + DummyVecEnv) as SB3 does; SB3's EvalCallback and
+    CheckpointCallback run inside learn(), and what they save loads and acts like the agent."""
+    import gymnasium
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+
+    import vinepaper
+    from vinepaper.agents.recurrent import RecurrentSAC
+    from vinepaper.agents.registry import OffPolicyConfig
+
+    def make():
+        return gymnasium.make(vinepaper.ENV_ID, map_source="synthetic", max_steps=30)
+
+    model = RecurrentSAC(make(), OffPolicyConfig(**TINY), seed=0)
+    assert model.n_envs == 1 and model.get_vec_normalize_env() is None
+    ev = EvalCallback(make(), eval_freq=40, n_eval_episodes=1, best_model_save_path=str(tmp_path), verbose=0)
+    ck = CheckpointCallback(save_freq=40, save_path=str(tmp_path), name_prefix="sac")
+    model.learn(80, callback=[ev, ck])
+    assert np.isfinite(ev.last_mean_reward) and np.isfinite(ev.best_mean_reward) and ev.n_calls == 80
+    assert (tmp_path / "best_model").exists() and (tmp_path / "sac_80_steps.zip").exists()
+    loaded = RecurrentSAC.load(tmp_path / "sac_80_steps.zip")
+    obs = make().reset(seed=3)[0]
+    a, _ = model.predict(obs, deterministic=True)
+    b, _ = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(TypeError, match="gymnasium env, an env id or an SB3 VecEnv"):
+        RecurrentSAC(object(), OffPolicyConfig(**TINY))
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_progress_bar_counts_the_run_across_learn_calls(algo, vec):
+    """Two learn() calls: the bar ends at the run's steps out of the run's total each time (SB3's own bar shows
+    300/-500 on a recurrent agent's second call)."""
+    from vinepaper.agents.progress import ProgressBar
+
+    hyper = TINY if algo == "sac" else {"horizon": 64, "batch_size": 32, "n_epochs": 1}
+    model = make_agent(algo, vec, hyper, seed=0)
+    n = 64 if algo == "ppo" else 40
+    bar = ProgressBar()
+    model.learn(n, callback=bar, reset_num_timesteps=False)
+    first = bar.last
+    model.learn(n, callback=bar, reset_num_timesteps=False)
+    assert first[0] == first[1] > 0
+    assert bar.last == (model.num_timesteps, model.num_timesteps) and bar.last[0] > first[0]

@@ -235,3 +235,49 @@ def test_an_interrupted_pipeline_continues_with_the_same_command(smoke, tmp_path
         else:
             assert (root / rel).read_bytes() == (ref / rel).read_bytes(), rel
     assert "Nothing to be done" in _run(root, "--dry-run", algos=["ppo"])
+
+
+def test_executed_notebooks_keep_their_figures_and_the_site_holds_every_page(smoke):
+    """The pipeline's executed copies hold their figures inline (the kernel draws with the inline backend, not
+    Agg), and its site step renders each into a page stamped with profile, map and seeds."""
+    import json
+
+    import nbformat
+
+    root, _ = smoke
+    d = _dirs(root)
+    for name in NOTEBOOKS:
+        nb = nbformat.read(d["out"] / "notebooks" / f"{name}.ipynb", as_version=4)
+        assert any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", [])), name
+    site = d["out"] / "site"
+    meta = json.loads((site / "site.json").read_text())
+    assert sorted(meta["pages"]) == sorted(NOTEBOOKS) and meta["profile"] == "smoke" and meta["map"] == "synthetic"
+    stamp = "profile smoke · map synthetic · seeds sac 0; td3 0; ppo 0"
+    for name in NOTEBOOKS:
+        page = (site / "notebooks" / f"{name}.html").read_text()
+        assert stamp in page and "data:image/png;base64," in page, name
+        assert "<script src=" not in page and "cdnjs" not in page and "mathjax" not in page.lower(), name
+    index = (site / "index.html").read_text()
+    assert stamp in index and "Table 1" in index and all(f"notebooks/{n}.html" in index for n in NOTEBOOKS)
+    assert set(meta["figures"]) >= {f for f in FIGURES if f.endswith((".png", ".gif"))}
+    assert "<math" in (site / "notebooks" / "01_robot_model.html").read_text()  # TeX arrives as MathML
+
+
+def test_site_renders_in_a_real_browser(smoke):
+    """Headless Chromium loads the index and every notebook page from a local server: every <img> renders
+    (naturalWidth > 0), and the console shows no errors (no request leaves the machine)."""
+    from browser import broken_images, browser_page, serve
+
+    root, _ = smoke
+    site = _dirs(root)["out"] / "site"
+    with serve(site) as base, browser_page() as (page, problems):
+        page.goto(f"{base}/index.html")
+        assert broken_images(page) == [] and page.evaluate("document.images.length") >= 10
+        links = page.eval_on_selector_all("a[href^='notebooks/']", "as => as.map(a => a.getAttribute('href'))")
+        assert len(links) == len(NOTEBOOKS)
+        for link in links:
+            page.goto(f"{base}/{link}")
+            assert page.evaluate("document.images.length") > 0, link
+            assert broken_images(page) == [], link
+            assert "profile smoke" in page.inner_text(".vp-stamp"), link
+        assert problems == []

@@ -21,6 +21,8 @@ class ProgressBar(BaseCallback):
         super().__init__()
         self.desc = desc
         self.bar = None
+        #: ``(steps, total)`` the bar showed when the last ``learn()`` call ended
+        self.last: tuple[int, int] | None = None
 
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
@@ -30,12 +32,19 @@ class ProgressBar(BaseCallback):
         self.bar = tqdm(total=max(target, start), initial=start, desc=self.desc, unit="step", unit_scale=True,
                         dynamic_ncols=True, smoothing=0.05)
 
+    def _advance(self) -> None:
+        now = int(self.model.num_timesteps)
+        if now > self.bar.total:  # the last vector step (or rollout) overshoots the target by under one batch
+            self.bar.total = now
+        self.bar.update(now - self.bar.n)
+
     def _on_step(self) -> bool:
-        self.bar.update(int(self.model.num_timesteps) - self.bar.n)
+        self._advance()
         return True
 
     def _on_training_end(self) -> None:
         if self.bar is not None:
-            self.bar.update(int(self.model.num_timesteps) - self.bar.n)
+            self._advance()
+            self.last = (int(self.bar.n), int(self.bar.total))
             self.bar.close()
             self.bar = None

@@ -64,6 +64,27 @@ def _zero_tuple(s, keep):
     return tuple(_zero_tuple(x, keep) for x in s)
 
 
+def _wrap_env(env):
+    """``env`` as the VecEnv the learning loop steps: a VecEnv as it is; a gymnasium env (or an env id, made with
+    ``gymnasium.make``) in a ``Monitor`` and a one-env ``DummyVecEnv``, as SB3's algorithms wrap one."""
+    if env is None:
+        return None
+    from stable_baselines3.common.vec_env import VecEnv
+
+    if isinstance(env, VecEnv):
+        return env
+    import gymnasium as gym
+
+    if isinstance(env, str):
+        env = gym.make(env)
+    if not isinstance(env, gym.Env):
+        raise TypeError(f"env must be a gymnasium env, an env id or an SB3 VecEnv, got {type(env).__name__}")
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    return DummyVecEnv([lambda: Monitor(env)])
+
+
 class RecurrentOffPolicy:
     """What recurrent SAC and TD3 share: acting with state, the sequence buffer, the learning loop, save/load.
 
@@ -80,7 +101,7 @@ class RecurrentOffPolicy:
         self.config = config or OffPolicyConfig()
         self.seed = seed
         self.device = get_device(device)
-        self.env = env
+        self.env = _wrap_env(env)
         self.num_timesteps = 0
         self._n_updates = 0
         self.tensorboard_log = tensorboard_log
@@ -110,8 +131,19 @@ class RecurrentOffPolicy:
         return self.env
 
     def set_env(self, env) -> None:
-        self.env = env
+        """Train on ``env`` from now on (a VecEnv, a gymnasium env or an env id, wrapped as SB3 does)."""
+        self.env = _wrap_env(env)
         self._last_obs = None
+
+    @property
+    def n_envs(self) -> int:
+        return self.env.num_envs
+
+    def get_vec_normalize_env(self):
+        """The ``VecNormalize`` wrapper of the training env, if any (SB3's ``EvalCallback`` asks)."""
+        from stable_baselines3.common.vec_env import unwrap_vec_normalize
+
+        return None if self.env is None else unwrap_vec_normalize(self.env)
 
     # -------------------------------------------------------------------------------------- to override
     def _build(self) -> None:
@@ -160,6 +192,10 @@ class RecurrentOffPolicy:
         self._ensure_buffer()
         if isinstance(callback, list):
             callback = CallbackList(callback)
+        elif callable(callback) and not isinstance(callback, BaseCallback):
+            from stable_baselines3.common.callbacks import ConvertCallback
+
+            callback = ConvertCallback(callback)
         if progress_bar:
             from vinepaper.agents.progress import ProgressBar
 
@@ -174,6 +210,7 @@ class RecurrentOffPolicy:
         if reset_num_timesteps:
             self.num_timesteps = 0
         end = self.num_timesteps + total_timesteps
+        total_timesteps = end  # as SB3 after _setup_learn: callbacks (SB3's progress bar) read the absolute target
         if callback is not None:
             callback.on_training_start(locals(), globals())
         t0 = time.perf_counter()
