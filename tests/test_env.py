@@ -177,3 +177,75 @@ def test_step_rejects_nan_action(syn_task):
     env.reset(seed=0)
     with pytest.raises(ValueError, match="non-finite action"):
         env.step(np.array([np.nan, 0, 0, 0]))
+
+
+# --- gymnasium's front doors (issue 12) ----------------------------------------------------------------------
+def test_make_vec_gives_the_native_batched_env_step_for_step_like_single_envs():
+    """gymnasium.make_vec returns VineyardVectorEnv (the vector entry point), and it equals a SyncVectorEnv of N
+    single envs seeded the same way, with the same autoreset, step for step: observations, rewards,
+    terminations, truncations, final observations."""
+    import gymnasium
+
+    import vinepaper
+    from vinepaper.agents.vecenv import VineyardVectorEnv
+
+    n, kw = 3, {"map_source": "synthetic", "max_steps": 25}
+    vec = gymnasium.make_vec(vinepaper.ENV_ID, num_envs=n, **kw)
+    assert isinstance(vec.unwrapped, VineyardVectorEnv) and vec.num_envs == n
+    ref = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make(vinepaper.ENV_ID, **kw) for _ in range(n)],
+                                         autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP)
+    o1, _ = vec.reset(seed=7)
+    o2, _ = ref.reset(seed=7)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(80):
+        a = rng.uniform(-10, 10, (n, 4))
+        r1, r2 = vec.step(a), ref.step(a)
+        for x, y in zip(r1[:4], r2[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        if r2[3].any() or r2[2].any():
+            mask = r2[4]["_final_obs"]
+            np.testing.assert_array_equal(r1[4]["_final_obs"], mask)
+            for i in np.flatnonzero(mask):
+                np.testing.assert_array_equal(r1[4]["final_obs"][i], r2[4]["final_obs"][i])
+                assert r1[4]["end_reason"][i] == r2[4]["final_info"]["end_reason"][i]
+            ended += int(mask.sum())
+    assert ended >= n  # every robot ended at least one episode on the way
+    assert vec.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
+    with pytest.raises(ValueError, match=r"shape \(3, 4\)"):
+        vec.step(np.zeros(4))
+
+
+def test_gym_make_with_the_module_prefix_needs_no_import():
+    """``gymnasium.make("vinepaper:vinepaper/VineyardNav-v0")`` in a fresh interpreter that never imported
+    vinepaper (gymnasium imports the module before the id)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, gymnasium; assert 'vinepaper' not in sys.modules; "
+            "env = gymnasium.make('vinepaper:vinepaper/VineyardNav-v0', map_source='synthetic'); "
+            "obs, _ = env.reset(seed=0); print(obs.shape, type(env.unwrapped).__name__)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "(407,) VineyardNavEnv" in r.stdout
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    """gymnasium's RecordVideo (moviepy, in the lock) records an episode of the env as an MP4."""
+    import gymnasium
+    from gymnasium.wrappers import RecordVideo
+
+    import vinepaper
+
+    env = RecordVideo(gymnasium.make(vinepaper.ENV_ID, map_source="synthetic", render_mode="rgb_array", max_steps=30),
+                      str(tmp_path), episode_trigger=lambda k: True, disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        done = term or trunc
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+    assert videos[0].read_bytes()[4:8] == b"ftyp"  # an MP4 container

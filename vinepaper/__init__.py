@@ -1,7 +1,9 @@
 """vinepaper: the reproducible companion to *Dynamics-aware local trajectory control of a tracked vineyard
 robot via deep reinforcement learning*.
 
-``import vinepaper`` registers the gymnasium environment ``vinepaper/VineyardNav-v0``.
+``import vinepaper`` registers the gymnasium environment ``vinepaper/VineyardNav-v0``
+(``gymnasium.make("vinepaper:vinepaper/VineyardNav-v0")`` imports it on the way); ``gymnasium.make_vec`` of it
+gives the native batched env, :class:`vinepaper.agents.vecenv.VineyardVectorEnv`.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -10,4 +12,6 @@ __version__ = "0.1.0"
 
 ENV_ID = "vinepaper/VineyardNav-v0"
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="vinepaper.sim.env:VineyardNavEnv", disable_env_checker=False)
+    # gymnasium.make gives one robot; gymnasium.make_vec(ENV_ID, num_envs=N) the native batched env
+    register(id=ENV_ID, entry_point="vinepaper.sim.env:VineyardNavEnv",
+             vector_entry_point="vinepaper.agents.vecenv:VineyardVectorEnv", disable_env_checker=False)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
@@ -84,32 +85,43 @@ class VineyardVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
 
-    def step_wait(self):
+    def step_batch(self, actions) -> tuple[mdp.Transition, np.ndarray, np.ndarray, np.ndarray]:
+        """One step of every robot, the robots whose episode ended reset in the same step (the core of both
+        shells, this SB3 VecEnv and gymnasium's :class:`VineyardVectorEnv`).
+
+        :return: ``(transition, obs, ended, final_obs)``: the MDP transition, the observations after the resets,
+            the indices of the robots that ended, and their final observations (a copy, one row each).
+        """
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        tr = mdp.transition(self.state, self._actions, self.task.maps, self.params, inplace=True)
+        tr = mdp.transition(self.state, actions, self.task.maps, self.params, inplace=True)
         done = tr.terminated | tr.truncated
         obs = tr.obs
-        infos: list[dict] = [{} for _ in range(self.num_envs)]
         state = tr.state
-        if done.any():
-            idx = np.flatnonzero(done)
+        idx = np.flatnonzero(done)
+        final = obs[idx].copy()
+        if idx.size:
             fresh = self._draw(idx)
             # goal, d0 and map_id are shared with the previous state: copy before writing rows into them
             state = mdp.NavState(state.robot, state.map_id.copy(), state.goal.copy(), state.d0.copy(),
                                  state.d_prev, state.t, state.history)
-            for i in idx:
-                infos[i] = {
-                    "terminal_observation": obs[i].copy(),
-                    "TimeLimit.truncated": bool(tr.truncated[i] and not tr.terminated[i]),
-                    "end_reason": REASONS[int(tr.reason[i])],
-                    "is_success": bool(tr.reason[i] == mdp.GOAL),
-                }
             mdp.assign(state, idx, fresh)
             obs[idx] = mdp.observe(fresh, self.task.maps, self.params)
         self.state = state
         self.last_terms = tr.terms
-        return obs, tr.reward.astype(np.float32), done, infos
+        return tr, obs, idx, final
+
+    def step_wait(self):
+        tr, obs, ended, final = self.step_batch(self._actions)
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        for j, i in enumerate(ended):
+            infos[i] = {
+                "terminal_observation": final[j],
+                "TimeLimit.truncated": bool(tr.truncated[i] and not tr.terminated[i]),
+                "end_reason": REASONS[int(tr.reason[i])],
+                "is_success": bool(tr.reason[i] == mdp.GOAL),
+            }
+        return obs, tr.reward.astype(np.float32), tr.terminated | tr.truncated, infos
 
     def close(self) -> None:
         return None
@@ -174,3 +186,78 @@ class VineyardVecEnv(VecEnv):
         s = self.state
         return [render_frame(self.task.segments[int(s.map_id[i])].map.grid, s.robot[i], s.goal[i])
                 for i in range(self.num_envs)]
+
+
+class VineyardVectorEnv(gym.vector.VectorEnv):
+    """gymnasium's vector API over the same batched step: ``gymnasium.make_vec("vinepaper/VineyardNav-v0",
+    num_envs=N)`` returns one. Robot ``i`` reset with ``seed`` behaves step for step like a
+    :class:`~vinepaper.sim.env.VineyardNavEnv` reset with ``seed + i`` (as ``SyncVectorEnv`` seeds its envs).
+
+    Autoreset: ``SAME_STEP`` (a robot whose episode ended starts its next one in the same step), declared in
+    ``metadata["autoreset_mode"]``. At those robots ``infos`` holds ``final_obs``, ``end_reason`` and
+    ``is_success``, each with its ``_<key>`` mask, as gymnasium's vector envs report them.
+
+    :param num_envs: number of robots.
+    :param map_source, params, task_seed, render_mode, overrides: as for
+        :class:`~vinepaper.sim.env.VineyardNavEnv` (``overrides``: fields of :class:`MDPParams`).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20,
+                "autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int = 1, map_source: str | PassabilityMap | Task = "auto", *,
+                 render_mode: str | None = None, params: MDPParams | dict | None = None, task_seed: int = 0,
+                 **overrides) -> None:
+        from gymnasium.vector.utils import batch_space
+
+        from vinepaper.config import from_dict
+        from vinepaper.sim.env import _shallow
+
+        base = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
+        if overrides:
+            base = from_dict(MDPParams, {**_shallow(base), **overrides})
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
+        self.batch = VineyardVecEnv(num_envs, map_source, params=base, task_seed=task_seed)
+        self.num_envs, self.render_mode, self.params = int(num_envs), render_mode, base
+        self.single_observation_space = observation_space(base)
+        self.single_action_space = action_space(base)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if options:
+            raise ValueError("VineyardVectorEnv.reset takes no options (a start or goal is per robot: use "
+                             "gymnasium.make for one robot with options)")
+        if seed is not None:
+            seeds = [int(seed) + i for i in range(self.num_envs)] if isinstance(seed, int | np.integer) else list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset(seed=...) needs one seed or {self.num_envs}, got {len(seeds)}")
+            self.batch._pending_seeds = seeds
+        return self.batch.reset(), {}
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs, 4):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 4) (robots x torques in N m), got {a.shape}")
+        tr, obs, ended, final_obs = self.batch.step_batch(a)
+        infos: dict[str, Any] = {}
+        if ended.size:
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[ended] = True
+            final = np.full(self.num_envs, None, dtype=object)
+            for j, i in enumerate(ended):
+                final[i] = final_obs[j]
+            reasons = np.full(self.num_envs, "", dtype=object)
+            reasons[ended] = [REASONS[int(r)] for r in tr.reason[ended]]
+            infos = {"final_obs": final, "_final_obs": mask, "end_reason": reasons, "_end_reason": mask,
+                     "is_success": tr.reason == mdp.GOAL, "_is_success": mask}
+        return obs, tr.reward.astype(np.float64), tr.terminated.copy(), tr.truncated.copy(), infos
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.batch.state is None:
+            return None
+        return tuple(self.batch.get_images())
+
+    def close_extras(self, **kwargs) -> None:
+        self.batch.close()
