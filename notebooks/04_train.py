@@ -25,7 +25,7 @@
 # %% tags=["parameters"]
 algo = "ppo"  # ppo, sac, td3 (the paper's) or sac_ff, td3_ff, recurrent_ppo (ablations)
 seed = 0  # one seed fixes the run
-profile = "smoke"  # smoke, quick or paper (data/profiles.json)
+profile = "smoke"  # smoke (seconds: the default here, so a run by hand finishes while you watch), quick (the CLI's default, ~30 min), paper
 map_source = "auto"  # auto (aerial if available, else synthetic), aerial or synthetic
 n_envs = None  # parallel robots (None: the profile's)
 device = "auto"  # auto (CUDA when present), cpu or cuda
@@ -34,6 +34,7 @@ total_timesteps = None  # override the profile's budget (None: the profile's)
 figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 use_pretrained = False  # True: install the committed pretrained/<profile>/ policy where one exists, else train
 progress_bar = True  # a progress bar with rate and ETA
+hyper = None  # hyperparameter overrides over the profile's, checked, e.g. {"learning_rate": 1e-4}
 threads = None  # CPU threads of this run (None: every core this process may use); the pipeline gives each its share
 
 # %%
@@ -49,7 +50,8 @@ from vinepaper.experiments.training import TrainArgs, train_or_install
 from vinepaper.paths import figures_out
 
 args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device,
-                 runs_dir=runs_dir, total_timesteps=total_timesteps, progress_bar=progress_bar, threads=threads)
+                 runs_dir=runs_dir, total_timesteps=total_timesteps, progress_bar=progress_bar, threads=threads,
+                 hyper=hyper)
 fig_dir = figures_out(figures_dir)
 print(f"{algo}: {parameter_count(algo):,} trainable parameters (actor + critics); figures go to {fig_dir}")
 

@@ -104,7 +104,8 @@ def jupyter_lab(root: Path, env: dict, timeout: float = 120):
                 break
             except OSError:
                 if proc.poll() is not None or time.monotonic() - t0 > timeout:
-                    raise RuntimeError("jupyter lab did not start:\n" + (root / "jupyter-lab.log").read_text()[-3000:])
+                    log_text = (root / "jupyter-lab.log").read_text()[-3000:]
+                    raise RuntimeError("jupyter lab did not start:\n" + log_text) from None
                 time.sleep(0.5)
         yield base, token
     finally:

@@ -23,6 +23,9 @@ ALLOWED = {
     "profiles": {"agents.registry"},
 }
 NO_TORCH = ("sim", "planners", "analysis")
+#: what the package itself re-exports from the rooms, imported lazily (in its module ``__getattr__``), so that
+#: ``import vinepaper`` stays cheap: the one-liner ``vinepaper.load_pretrained("sac", seed=0)``
+FACADE = {"vinepaper.experiments.pretrained"}
 HEAVY = ("torch", "stable_baselines3", "sb3_contrib")
 
 
@@ -78,8 +81,10 @@ def test_every_module_lives_in_a_room_or_the_base():
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: _module(p))
 def test_imports_point_down(path):
     me = _room(_module(path))
-    if me is None:  # the base imports nothing of vinepaper but itself
-        bad = [(m, n) for m, n in _imports(path) if m.startswith("vinepaper.") and _room(m) is not None]
+    if me is None:  # the base imports nothing of vinepaper but itself (the package: its lazy facade too)
+        facade = FACADE if _module(path) == "vinepaper" else set()
+        bad = [(m, n) for m, n in _imports(path) if m.startswith("vinepaper.") and _room(m) is not None
+               and m not in facade and m.rsplit(".", 1)[0] not in facade]
         assert bad == [], f"{_module(path)} (base) imports {bad}"
         return
     allowed = ALLOWED[me] | {me}
@@ -126,3 +131,11 @@ def test_reading_profiles_and_results_does_not_import_torch(code):
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, cwd=paths.ROOT)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_the_facade_is_lazy():
+    """``import vinepaper`` imports none of the rooms its facade re-exports (nor torch)."""
+    code = ("import sys, vinepaper; bad = [m for m in sys.modules if m.startswith('vinepaper.experiments') "
+            "or m in ('torch', 'stable_baselines3')]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr

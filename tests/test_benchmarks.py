@@ -75,4 +75,5 @@ def test_bench_training_precision_runs_tiny(capsys):
                                   "--learning-starts", "100"])
     (row,) = _rows(capsys.readouterr().out, "sac ")
     fp32, bf16, ratio = row
-    assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, rel=0.02, abs=0.01)
+    # the printed rates are rounded to whole steps/s (tiny at this size), the ratio is not: allow their rounding
+    assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, abs=0.01 + 0.5 * (1 / fp32 + 1 / bf16) * ratio)

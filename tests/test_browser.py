@@ -25,7 +25,8 @@ def _idle(page, timeout=300):
     while time.monotonic() - t0 < timeout:
         busy = page.evaluate("() => { const w = window.jupyterapp.shell.currentWidget;"
                              " return w.sessionContext.session.kernel.status !== 'idle' ||"
-                             " [...document.querySelectorAll('.jp-InputPrompt')].some(p => p.textContent.includes('*')) }")
+                             " [...document.querySelectorAll('.jp-InputPrompt')]"
+                             ".some(p => p.textContent.includes('*')) }")
         if not busy:
             return
         time.sleep(0.5)
@@ -54,7 +55,8 @@ def test_jupyterlab_runs_a_notebook_and_shows_figures_and_a_progress_bar(tmp_pat
                                        ":text('Traceback')")
 
         _open_and_run_all(page, base, token, "progress.ipynb")
-        page.wait_for_selector(".jp-OutputArea-output .widget-hprogress", timeout=180_000)  # tqdm.auto: an ipywidgets bar
+        # tqdm.auto in JupyterLab: an ipywidgets progress bar, not the 'install ipywidgets' note
+        page.wait_for_selector(".jp-OutputArea-output .widget-hprogress", timeout=180_000)
         _idle(page)
         text = page.evaluate("window.jupyterapp.shell.currentWidget.node.innerText")
         assert "trained ppo-seed0" in text and "ipywidgets" not in text

@@ -138,3 +138,22 @@ def test_every_committed_policy_is_a_policy_file():
                                                                            if f.suffix != ".safetensors"]
     for f in policies[:3] + policies[-3:]:
         load_policy(f.parent.name.rsplit("-seed", 1)[0], f, device="cpu")
+
+
+def test_load_pretrained_is_one_line_and_names_what_is_committed():
+    import gymnasium
+
+    import vinepaper
+
+    policy = vinepaper.load_pretrained("ppo", seed=0)
+    env = gymnasium.make(vinepaper.ENV_ID, map_source="synthetic")
+    obs, _ = env.reset(seed=0)
+    action, state = policy.predict(obs, None, episode_start=True, deterministic=True)
+    assert action.shape == (4,) and np.isfinite(action).all()
+    sac = vinepaper.load_pretrained("sac", seed=0)
+    _, state = sac.predict(obs, None, episode_start=True, deterministic=True)
+    assert state is not None  # the recurrent agent hands back its LSTM state
+    with pytest.raises(FileNotFoundError, match=r"no committed ppo policy for seed 99 .*seeds \[0, 1"):
+        vinepaper.load_pretrained("ppo", seed=99)
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        vinepaper.load_pretrained("ddpg")

@@ -185,6 +185,10 @@ def test_threads_are_set_for_the_run(monkeypatch):
     (["--device", "tpu"], "device: 'tpu' is not auto"),
     (["--profile", "quik"], "Did you mean 'quick'"),
     (["--algo", "ddpg"], "unknown algorithm 'ddpg'"),
+    (["--hyper", "learning_rat=1e-4"], "no hyperparameter 'learning_rat'. Did you mean 'learning_rate'?"),
+    (["--hyper", "n_epochs=0"], "n_epochs must be >= 1, got 0"),
+    (["--hyper", "batch_size"], "--hyper takes KEY=VALUE, got 'batch_size'"),
+    (["--algo", "sac", "--hyper", "seq_len=-2"], "seq_len"),
 ])
 def test_bad_command_line_numbers_get_one_line_and_write_nothing(tmp_path, capsys, flags, message):
     from vinepaper.experiments.cli import main
@@ -415,3 +419,28 @@ def test_train_help_lists_every_flag_with_its_help_and_default(capsys):
     with pytest.raises(SystemExit):
         main(["--version"])
     assert capsys.readouterr().out.startswith("vinepaper ")
+
+
+def test_hyper_overrides_reach_the_agent_and_a_resume_keeps_them(tmp_path, capsys):
+    """``--hyper`` goes over the profile's hyperparameters into the agent and config.json; resuming with other
+    values is refused with the fix, not silently mixed."""
+    import json
+
+    from vinepaper.config import ConfigError
+    from vinepaper.experiments.cli import main
+
+    argv = ["train", "--algo", "ppo", "--profile", "smoke", "--map", "synthetic", "--runs-dir", str(tmp_path),
+            "--no-progress-bar", "--hyper", "n_epochs=1", "--hyper", "learning_rate=1e-4", "--total-timesteps", "512"]
+    assert main(argv) == 0
+    run = tmp_path / "smoke" / "ppo-seed0"
+    config = json.loads((run / "config.json").read_text())
+    assert config["hyper"]["n_epochs"] == 1 and config["hyper"]["learning_rate"] == 1e-4
+    assert config["hyper"]["horizon"] == 256  # the profile's own stay
+    from vinepaper.agents.agentfile import load_agent
+
+    model = load_agent("ppo", run / "model.safetensors")
+    assert model.n_epochs == 1 and model.learning_rate == 1e-4
+    (run / "summary.json").unlink()  # make it a run to continue
+    with pytest.raises(ConfigError, match="was started with hyperparameters"):
+        train(TrainArgs(algo="ppo", profile="smoke", map_source="synthetic", runs_dir=str(tmp_path),
+                        progress_bar=False, hyper={"n_epochs": 2}, total_timesteps=1024))

@@ -31,6 +31,28 @@ def available(profile: str, algo: str, seed: int, root: Path | None = None) -> b
     return (pretrained_dir(profile, algo, seed, root) / POLICY).exists()
 
 
+def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device: str = "cpu", root: Path | None = None):
+    """A committed policy, ready to act: ``vinepaper.load_pretrained("sac", seed=0)``.
+
+    Returns the object :func:`vinepaper.agents.load_policy` gives (``predict(obs, state, episode_start,
+    deterministic) -> (action, state)``; the recurrent agents carry their LSTM state in ``state``).
+
+    :raises FileNotFoundError: no such policy, naming the seeds of ``algo`` that are committed under ``profile``.
+    """
+    from vinepaper.agents import load_policy
+    from vinepaper.agents.registry import check_algo
+
+    check_algo(algo)
+    path = pretrained_dir(profile, algo, seed, root) / POLICY
+    if not path.exists():
+        base = Path(root or PRETRAINED) / profile
+        have = sorted(int(p.parent.name.rsplit("-seed", 1)[1]) for p in base.glob(f"{algo}-seed*/{POLICY}"))
+        there = (f"seeds {have} are there" if have else f"none of {algo} is committed for profile {profile!r} "
+                 f"(train one: vinepaper train --algo {algo} --profile {profile})")
+        raise FileNotFoundError(f"no committed {algo} policy for seed {seed} under {base}: {there}")
+    return load_policy(algo, path, device=device)
+
+
 def install(src: Path, run: Path) -> Path:
     """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed)."""
     src, run = Path(src), Path(run)

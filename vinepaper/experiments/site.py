@@ -78,9 +78,10 @@ def notebook_page(nb_path: Path, stamp: str) -> str:
 
 
 def _page(title: str, stamp: str, body: str) -> str:
-    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<link rel="icon" href="data:,">\n<title>{html.escape(title)}</title>\n'
-            f'<link rel="stylesheet" href="site.css">\n</head>\n<body>\n<div class="vp-stamp">{html.escape(stamp)}</div>\n'
-            f"<main>\n{body}\n</main>\n</body>\n</html>\n")
+    head = ('<meta charset="utf-8">\n<link rel="icon" href="data:,">\n'
+            f"<title>{html.escape(title)}</title>\n" '<link rel="stylesheet" href="site.css">')
+    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n{head}\n</head>\n<body>\n'
+            f'<div class="vp-stamp">{html.escape(stamp)}</div>\n<main>\n{body}\n</main>\n</body>\n</html>\n')
 
 
 def _markdown(text: str) -> str:

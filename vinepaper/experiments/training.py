@@ -44,7 +44,7 @@ class TrainArgs:
 
     algo: str = "ppo"  # ppo, sac, td3 (the paper's), td3_bc (the labelled TD3 variant), sac_ff, td3_ff, recurrent_ppo
     seed: int = 0  # fixes the whole run: networks, exploration, episode draws
-    profile: str = "quick"  # smoke, quick or paper (data/profiles.json)
+    profile: str = "quick"  # smoke, quick or paper (data/profiles.json); notebook 04 defaults to smoke (seconds)
     map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.terrain.MAP_CHOICES)
     n_envs: int | None = None  # parallel robots (None: the profile's)
     device: str = "auto"  # auto (CUDA when present), cpu or cuda
