@@ -42,6 +42,7 @@ from IPython.display import Image, Markdown, display
 from vinepaper.analysis import results, stats
 from vinepaper.analysis.plotting import (
     AGENT_COLORS,
+    agent_label,
     plot_box_seeds,
     plot_eval_success,
     plot_map,
@@ -70,7 +71,7 @@ df = results.collect(root, agents, seed_map)
 print(found)
 print(f"figures go to {fig_dir}; baselines from {baselines_csv}")
 print(note)
-print(f"{len(df)} evaluations: " + ", ".join(f"{a.upper()} {len(v)} seeds" for a, v in seed_map.items())
+print(f"{len(df)} evaluations: " + ", ".join(f"{agent_label(a)} {len(v)} seeds" for a, v in seed_map.items())
       + f" x {df['scenario'].nunique()} scenarios")
 
 # %% [markdown]
@@ -108,7 +109,7 @@ for sc in world.tests:
             for f in trace.segment_paths(root / results.run_name(algo, s), sc.name):
                 tr = trace.load_trace(f)
                 plot_trajectory(tr.states, ax=ax, color=AGENT_COLORS.get(algo), lw=0.9, alpha=0.7)
-        ax.plot([], [], color=AGENT_COLORS.get(algo), label=algo.upper())
+        ax.plot([], [], color=AGENT_COLORS.get(algo), label=agent_label(algo))
     plot_waypoints(sc.waypoints, ax=ax)
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"Fig. 3: single-leg rollouts, scenario {sc.name}")
@@ -131,9 +132,9 @@ for k, sc in enumerate(world.tests):
     for algo in agents:
         tr = traces[(algo, sc.name)]
         t = np.arange(1, len(tr) + 1)
-        plot_series(t, {algo.upper(): tr.states[1:, 3]}, ylabel="forward speed [m/s]", ax=axes[0, k],
+        plot_series(t, {agent_label(algo): tr.states[1:, 3]}, ylabel="forward speed [m/s]", ax=axes[0, k],
                     color=AGENT_COLORS.get(algo), lw=1)
-        plot_series(t, {algo.upper(): tr.impassability[1:]}, ylabel="impassability [%]", ax=axes[1, k],
+        plot_series(t, {agent_label(algo): tr.impassability[1:]}, ylabel="impassability [%]", ax=axes[1, k],
                     color=AGENT_COLORS.get(algo), lw=1)
     axes[0, k].legend(fontsize=8)
     axes[0, k].set_xlabel("")
@@ -149,7 +150,7 @@ for k, sc in enumerate(world.tests):
     for algo in agents:
         tr = traces[(algo, sc.name)]
         lags, r = results.lagged_correlation(tr.states[1:, 3], tr.impassability[1:], max_lag)
-        axes[0, k].plot(lags, r, color=AGENT_COLORS.get(algo), label=algo.upper())
+        axes[0, k].plot(lags, r, color=AGENT_COLORS.get(algo), label=agent_label(algo))
     axes[0, k].axhline(0, color="0.5", lw=0.7)
     axes[0, k].axvline(0, color="0.5", lw=0.7, ls=":")
     axes[0, k].set_xlabel("lag [steps] (> 0: speed follows impassability)")
@@ -188,7 +189,8 @@ fig, axes = plt.subplots(len(scen), 3, figsize=(13, 3.8 * len(scen)), squeeze=Fa
 for i, s in enumerate(scen):
     sub = df[df["scenario"].astype(str) == s]
     finished = sub[sub["success"].astype(bool)]
-    ticks = [f"{a.upper()}\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in agents]
+    ticks = [agent_label(a).replace(" (", "\n(")
+             + f"\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in agents]
     for j, metric in enumerate(stats.METRICS):
         ref = {"W-A*": base.get((s, metric), {}).get("weighted_astar", np.nan)}
         if metric == "path_length_m":
@@ -261,7 +263,7 @@ for ax, metric in zip(axes, stats.METRICS, strict=True):
     for k, r in sub.iterrows():
         ax.errorbar(r["iqm"], k, xerr=[[r["iqm"] - r["ci_lo"]], [r["ci_hi"] - r["iqm"]]], fmt="o",
                     color=AGENT_COLORS.get(r["algo"]), capsize=4)
-    ax.set_yticks(range(len(sub)), [a.upper() for a in sub["algo"]])
+    ax.set_yticks(range(len(sub)), [agent_label(a) for a in sub["algo"]])
     ax.set_xlabel(f"IQM of {labels[metric]} (95 % CI)")
 fig.tight_layout()
 save_figure(fig, "stats_iqm", fig_dir, note=note)
@@ -283,7 +285,7 @@ if animate:
         goals = wps[np.concatenate([[1], tr.waypoint])]
         gif = write_gif(sc.map.grid, tr.states, goals, Path(fig_dir) / f"anim_{algo}_scenario{sc.name}.gif",
                         every=4)
-        print(algo.upper(), gif)
+        print(agent_label(algo), gif)
         display(Image(filename=str(gif)))
 
 # %% [markdown]
@@ -294,6 +296,22 @@ if animate:
 # claim needs is missing (for example a ranking that includes an agent with no finished run).
 
 # %%
-claims = pd.DataFrame(results.findings(t1, completed, speed, agents))
+paper_agents = [a for a in agents if a in results.AGENTS]  # the claims are about the paper's three agents
+claims = pd.DataFrame(results.findings(t1, completed, speed, paper_agents))
 save_table(claims, "findings", fig_dir, note=note)
 display(Markdown(to_markdown(claims)))
+
+# %% [markdown]
+# The paper-faithful TD3 rarely finishes a route at the quick budget, so the claims that rank or compare TD3 are
+# judged once more with vinepaper's labelled variant, TD3 (demonstrations + BC), standing in for it
+# (`results.stand_in`; its departures from the paper's settings are in `docs/model.md`).
+
+# %%
+if "td3_bc" in agents and {"sac", "ppo"} <= set(agents):
+    t1_v, steps_v = results.stand_in(t1, completed)
+    claims_v = pd.DataFrame(results.findings(t1_v, steps_v, speed, ["sac", "td3", "ppo"]))
+    save_table(claims_v, "findings_td3_variant", fig_dir,
+               note=note + "; TD3 = TD3 (demonstrations + BC), vinepaper's labelled variant")
+    display(Markdown(to_markdown(claims_v)))
+else:
+    print("no td3_bc runs here: the variant's check of the claims is skipped")

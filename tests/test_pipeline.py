@@ -17,14 +17,16 @@ from vinepaper.experiments import pipeline
 pytestmark = pytest.mark.slow
 
 NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "04_train-td3-seed0",
-             "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0", "05_evaluate-ppo-seed0",
-             "06_results"]
+             "04_train-td3_bc-seed0", "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0",
+             "05_evaluate-td3_bc-seed0", "05_evaluate-ppo-seed0", "06_results"]
 FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario1.png",
            "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig4_lagged_correlation.png",
            "fig5_metrics_over_seeds.png",
            "fig6_training_curves.png", "stats_iqm.png", "anim_sac_scenario1.gif", "anim_td3_scenario1.gif",
-           "anim_ppo_scenario1.gif", "table1.csv", "table1.md", "table1_numbers.csv", "scores.csv",
-           "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "03_baselines_metrics.csv",
+           "anim_ppo_scenario1.gif", "anim_td3_bc_scenario1.gif", "table1.csv", "table1.md", "table1_numbers.csv",
+           "scores.csv",
+           "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "findings_td3_variant.md",
+           "03_baselines_metrics.csv",
            "torques.csv"]
 
 
@@ -79,7 +81,7 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
     policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / pipeline.paths.POLICY_FILE
     later = time.time() + 5
     os.utime(policy, (later, later))
-    assert _planned(root) == {"evaluate": 1, "results": 1, "all": 1}
+    assert _planned(root) == {"evaluate": 1, "results": 1, "site": 1, "all": 1}
     nb = pipeline.paths.NOTEBOOKS / "06_results.ipynb"
     out = _dirs(root)["out"] / "notebooks" / "06_results.ipynb"
     assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
@@ -88,8 +90,9 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
 def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke):
     root, _ = smoke
     _run(root)  # bring the previous test's change up to date
-    for module, expected in (("analysis/stats.py", {"results": 1, "all": 1}),
-                             ("sim/metrics.py", {"evaluate": 3, "results": 1, "all": 1})):
+    for module, expected in (("analysis/stats.py", {"results": 1, "site": 1, "all": 1}),
+                             ("sim/metrics.py", {"evaluate": 4, "results": 1, "site": 1, "all": 1}),
+                             ("experiments/site.py", {"site": 1, "all": 1})):
         # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
         # file back byte for byte and with its old modification time (in the package's copy: see _run)
         path = root / "code" / module
@@ -252,7 +255,7 @@ def test_executed_notebooks_keep_their_figures_and_the_site_holds_every_page(smo
     site = d["out"] / "site"
     meta = json.loads((site / "site.json").read_text())
     assert sorted(meta["pages"]) == sorted(NOTEBOOKS) and meta["profile"] == "smoke" and meta["map"] == "synthetic"
-    stamp = "profile smoke · map synthetic · seeds sac 0; td3 0; ppo 0"
+    stamp = "profile smoke · map synthetic · seeds sac 0; td3 0; td3_bc 0; ppo 0"
     for name in NOTEBOOKS:
         page = (site / "notebooks" / f"{name}.html").read_text()
         assert stamp in page and "data:image/png;base64," in page, name

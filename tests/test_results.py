@@ -176,3 +176,40 @@ def test_fig5_box_plot_is_the_same_figure_for_the_same_data():
     (p1, png1), (p2, png2) = render(), render()
     assert png1 == png2
     assert sum(len(p) for p in p1) == len(_df()) and all((a == b).all() for a, b in zip(p1, p2, strict=True))
+
+
+def test_the_td3_variant_gets_its_own_labelled_column_and_stands_in_for_td3_in_the_claims():
+    """Table 1 names "TD3 (paper settings)" and "TD3 (demonstrations + BC)" apart (the variant has no published
+    column); stand_in judges the paper's TD3 claims on the variant, leaving the paper's numbers as they are."""
+    df = _df()
+    bc = df[df["algo"] == "td3"].assign(algo="td3_bc", path_length_m=lambda d: d["path_length_m"] + 100)
+    df.loc[df["algo"] == "td3", "success"] = False  # the paper's TD3 finishes nothing
+    df = pd.concat([df, bc], ignore_index=True)
+    algos = ["sac", "td3", "td3_bc", "ppo"]
+    t1 = results.table1(df, {}, algos)
+    shown = results.table1_display(t1, algos)
+    assert {"SAC", "TD3 (paper settings)", "TD3 (demonstrations + BC)", "PPO", "TD3 paper"} <= set(shown.columns)
+    assert "TD3_BC paper" not in shown.columns
+    assert shown.iloc[0]["TD3 (paper settings)"] == "not finished (0/4)"
+    t_v, steps_v = results.stand_in(t1, results.success_table(df, algos))
+    r = t_v[(t_v["scenario"] == "1") & (t_v["metric"] == "path_length_m")].iloc[0]
+    assert r["td3_median"] == 124.5 and r["td3_n"] == 4 and r["paper_td3"] == t1.iloc[0]["paper_td3"]
+    assert not any(c.startswith("td3_bc") for c in t_v.columns)
+    assert set(steps_v["algo"]) == {"sac", "td3", "ppo"}
+    found = results.check_claims(t_v, steps_v)
+    assert found["ppo_in_the_middle"].holds is not None  # judged now that "TD3" has medians
+
+
+def test_discover_finds_runs_or_the_committed_ones(tmp_path, monkeypatch):
+    from vinepaper import paths
+
+    monkeypatch.setattr(paths, "RUNS", tmp_path / "runs")
+    root, seeds, note = results.discover("quick")  # nothing in runs/: the committed pretrained/quick/
+    assert root == paths.PRETRAINED / "quick" and seeds["ppo"][:3] == [0, 1, 2] and "committed" in note
+    run = tmp_path / "runs" / "quick" / "ppo-seed4"
+    run.mkdir(parents=True)
+    (run / "evaluation.json").write_text("{}")
+    root, seeds, _ = results.discover("quick")
+    assert root == tmp_path / "runs" / "quick" and seeds == {"ppo": [4]}
+    with pytest.raises(FileNotFoundError, match="no evaluated runs of profile 'nope'"):
+        results.discover("nope")

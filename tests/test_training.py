@@ -135,7 +135,7 @@ def test_every_profile_loads_and_a_typo_is_named(tmp_path):
         prof = load_profile(name)
         assert isinstance(prof, Profile) and prof.name == name and prof.algos
     quick = load_profile("quick")
-    assert quick.seeds == (0, 1, 2) and quick.budget("sac").total_timesteps == 800_000
+    assert quick.seeds == tuple(range(10)) and quick.budget("sac").total_timesteps == 800_000
     assert quick.budget("sac").hyper["batch_size"] == 32
     with pytest.raises(ConfigError, match="gives 'td3_ff' no budget; it trains td3"):
         load_profile("quick-td3-x10").budget("td3_ff")
@@ -444,3 +444,16 @@ def test_hyper_overrides_reach_the_agent_and_a_resume_keeps_them(tmp_path, capsy
     with pytest.raises(ConfigError, match="was started with hyperparameters"):
         train(TrainArgs(algo="ppo", profile="smoke", map_source="synthetic", runs_dir=str(tmp_path),
                         progress_bar=False, hyper={"n_epochs": 2}, total_timesteps=1024))
+
+
+def test_a_budget_can_name_its_own_seeds():
+    """quick: ten seeds for the profile, three for the paper-faithful TD3 (issue 13); a bad list is named."""
+    from vinepaper.config import ConfigError, from_dict
+    from vinepaper.profiles import Budget, load_profile
+
+    prof = load_profile("quick")
+    assert prof.seeds_for("ppo") == list(range(10)) and prof.seeds_for("td3") == [0, 1, 2]
+    assert set(prof.seeds_for("td3_bc")) <= set(prof.seeds)
+    for bad in ([], [-1], ["0"]):
+        with pytest.raises(ConfigError, match="seeds must be a non-empty list"):
+            from_dict(Budget, {"total_timesteps": 10, "seeds": bad})

@@ -28,8 +28,12 @@ class Budget:
     total_episodes: int | None = None  # [episodes] the paper's budgets are in episodes
     hyper: dict = field(default_factory=dict)
     eval_every: int | None = None  # [steps] this algorithm's evaluation interval (None: the profile's)
+    seeds: list | None = None  # this algorithm's seeds (None: the profile's), e.g. the paper-faithful TD3's three
 
     def __post_init__(self) -> None:
+        if self.seeds is not None and (not isinstance(self.seeds, list | tuple) or not self.seeds or not all(
+                isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds)):
+            raise ConfigError(f"seeds must be a non-empty list of integers >= 0 (or left out), got {self.seeds!r}")
         if self.eval_every is not None and (isinstance(self.eval_every, bool) or not isinstance(self.eval_every, int)
                                             or self.eval_every <= 0):
             raise ConfigError(f"eval_every must be a positive integer, got {self.eval_every!r}")
@@ -80,6 +84,11 @@ class Profile:
         except KeyError:
             raise ConfigError(f"profile {self.name!r} gives {algo!r} no budget; it trains "
                               f"{', '.join(self.algos)} (data/profiles.json)") from None
+
+    def seeds_for(self, algo: str) -> list[int]:
+        """The seeds the pipeline trains and evaluates for ``algo``: its budget's own, else the profile's."""
+        own = self.algos[algo].seeds if algo in self.algos else None
+        return [int(s) for s in (own if own is not None else self.seeds)]
 
     def to_json(self) -> dict[str, Any]:
         """The profile as plain data (for a run's ``config.json``)."""

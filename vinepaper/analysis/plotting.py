@@ -142,7 +142,16 @@ def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
 
 
 # ------------------------------------------------------------------------------------------ results plots
-AGENT_COLORS = {"sac": "C0", "td3": "C1", "ppo": "C2"}  # the paper's: SAC blue, TD3 orange, PPO green
+AGENT_COLORS = {"sac": "C0", "td3": "C1", "ppo": "C2",  # the paper's: SAC blue, TD3 orange, PPO green
+                "td3_bc": "C4"}  # vinepaper's TD3 variant: purple
+#: How tables and figures name each agent: the paper's TD3 and vinepaper's labelled variant side by side (issue 13).
+AGENT_LABELS = {"sac": "SAC", "td3": "TD3 (paper settings)", "td3_bc": "TD3 (demonstrations + BC)", "ppo": "PPO",
+                "sac_ff": "SAC (feed-forward)", "td3_ff": "TD3 (feed-forward)", "recurrent_ppo": "PPO (LSTM)"}
+
+
+def agent_label(algo: str) -> str:
+    """The name tables and figures give ``algo`` (:data:`AGENT_LABELS`; else the name in capitals)."""
+    return AGENT_LABELS.get(algo, algo.upper())
 
 
 def plot_waypoints(waypoints_cells, *, ax=None, **kw):
@@ -188,7 +197,7 @@ def plot_training_curves(agg, *, ax=None, xlim=None, ylim=None):
     ax = _ax(ax)
     for algo, sub in agg.groupby("algo", sort=False):
         c = AGENT_COLORS.get(algo)
-        ax.plot(sub["pct"], sub["mean"], color=c, label=algo.upper())
+        ax.plot(sub["pct"], sub["mean"], color=c, label=agent_label(algo))
         ax.fill_between(sub["pct"], sub["lo"], sub["hi"], color=c, alpha=0.15, lw=0)
     ax.set_xlabel("% of the episode budget")
     ax.set_ylabel("mean training return")
@@ -229,7 +238,7 @@ def plot_eval_success(curves, *, ax=None):
     for (algo, seed), sub in curves.groupby(["algo", "seed"], sort=False):
         first = seed == curves[curves["algo"] == algo]["seed"].iloc[0]
         ax.plot(sub["timesteps"] / 1e6, sub["success_rate"], "o-", ms=3, lw=1, color=AGENT_COLORS.get(algo),
-                alpha=0.8, label=algo.upper() if first else None)
+                alpha=0.8, label=agent_label(algo) if first else None)
     ax.set_xlabel("environment steps [M] (all robots)")
     ax.set_ylabel("success on the training routes")
     ax.set_ylim(-0.03, 1.03)

@@ -15,11 +15,13 @@ import numpy as np
 
 from vinepaper.analysis import stats
 from vinepaper.analysis.paper import CLAIMS, paper_entry, paper_value
+from vinepaper.analysis.plotting import agent_label
 from vinepaper.io import atomic_write
 from vinepaper.sim.robot import TORQUE_FIELDS
 from vinepaper.sim.trace import load_results
 
 AGENTS = ("sac", "td3", "ppo")  # the paper's order
+PAPER_AGENTS = frozenset(AGENTS)
 METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impass. (%)",
                  "max_impassability_pct": "max impass. (%)", "n_steps": "steps"}
 
@@ -194,9 +196,11 @@ def table1_display(t1, algos=AGENTS):
     for r in t1.to_dict("records"):
         out = {"scen.": r["scenario"], "metric": METRIC_LABELS.get(r["metric"], r["metric"])}
         for algo in algos:
-            paper = paper_entry(r["scenario"], r["metric"], algo)
-            out[algo.upper()] = r[algo]
-            out[f"{algo.upper()} paper"] = "" if paper is None else f"{paper[0]:.2f} [{paper[1]:.2f}-{paper[2]:.2f}]"
+            out[agent_label(algo)] = r[algo]
+            if algo in PAPER_AGENTS:  # vinepaper's own variants have no published column
+                paper = paper_entry(r["scenario"], r["metric"], algo)
+                cell = "" if paper is None else f"{paper[0]:.2f} [{paper[1]:.2f}-{paper[2]:.2f}]"
+                out[f"{algo.upper()} paper"] = cell
         for method, label in (("weighted_astar", "W-A*"), ("straight_line", "straight")):
             v, p = r[method], r[f"paper_{method}"]
             out[label] = "-" if np.isnan(v) else f"{v:.2f}"
@@ -497,6 +501,18 @@ def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Finding]
         if f is not None:
             out[cid] = f
     return out
+
+
+def stand_in(t1, steps=None, variant: str = "td3_bc", role: str = "td3"):
+    """``(t1, steps)`` with ``variant``'s results under ``role``'s name (its own dropped), so that the paper's
+    claims about ``role`` can be judged on vinepaper's variant: the paper's TD3 claims on ``td3_bc``, whose
+    departures from the paper's TD3 are stated in docs/model.md. The paper's published columns stay."""
+    own = [c for c in t1.columns if c == role or (c.startswith(f"{role}_") and not c.startswith(f"{variant}"))]
+    t = t1.drop(columns=own)
+    t = t.rename(columns={c: role + c[len(variant):] for c in t.columns if c == variant or c.startswith(f"{variant}_")})
+    if steps is not None:
+        steps = steps[steps["algo"] != role].replace({"algo": {variant: role}})
+    return t, steps
 
 
 def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:

@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     res.add_argument("--seeds", type=lambda v: [x for x in v.split(",") if x], default=None,
                      help="comma-separated subset of the profile's seeds")
     res.add_argument("--algos", type=lambda v: [x for x in v.split(",") if x], default=None,
-                     help="comma-separated, default sac,td3,ppo")
+                     help="comma-separated, default sac,td3,td3_bc,ppo")
     res.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="more workflow config, e.g. --set seeds_td3=0,1 (see workflow/Snakefile)")
     res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")

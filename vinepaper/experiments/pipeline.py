@@ -92,7 +92,7 @@ def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos,
     if algos is not None and not algos:
         raise ValueError("algos is empty: name at least one algorithm (e.g. ppo)")
     budgets = set(prof.algos)
-    missing = [a for a in (algos or ("sac", "td3", "ppo")) if a not in budgets]
+    missing = [a for a in (algos or PIPELINE_ALGOS) if a not in budgets]
     if missing:
         raise ValueError(f"profile {profile!r} has no budget for {', '.join(missing)} (it trains "
                          f"{', '.join(sorted(budgets))})")
@@ -102,9 +102,10 @@ def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos,
             out = [int(x) for x in (value.split(",") if isinstance(value, str) else value)]
         except (TypeError, ValueError):
             raise ValueError(f"{what} must be comma-separated seed numbers, got {value!r}") from None
-        bad = [x for x in out if x not in prof.seeds]
+        known = sorted(set(prof.seeds).union(*(prof.seeds_for(a) for a in prof.algos)))
+        bad = [x for x in out if x not in known]
         if bad:
-            raise ValueError(f"{what}: seed(s) {bad} are not among profile {profile!r}'s seeds {list(prof.seeds)}")
+            raise ValueError(f"{what}: seed(s) {bad} are not among profile {profile!r}'s seeds {known}")
         return out
 
     if seeds is not None:
@@ -155,6 +156,8 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     return cmd + list(extra)
 
 
+#: the agents the pipeline trains and evaluates unless told otherwise: the paper's three and the TD3 variant
+PIPELINE_ALGOS = ("sac", "td3", "td3_bc", "ppo")
 #: matplotlib backend of the notebooks' kernels (ipykernel's own inline backend).
 INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
 PIDFILE = "vinepaper-pipeline.pid"  # in <workdir>/.snakemake/: the Snakemake process of the running pipeline
