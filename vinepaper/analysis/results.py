@@ -349,7 +349,7 @@ def provenance(profile: str, seeds, note: str) -> str:
     if isinstance(seeds, dict) and len({tuple(v) for v in seeds.values()}) == 1:
         seeds = next(iter(seeds.values()))
     if isinstance(seeds, dict):
-        per = ", ".join(f"{a.upper()} {list(v)}" for a, v in seeds.items())
+        per = ", ".join(f"{agent_label(a)} {list(v)}" for a, v in seeds.items())
         return f"profile {profile}, seeds {per}; {note}"
     return f"profile {profile}, seeds {list(seeds)}; {note}"
 
