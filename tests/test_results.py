@@ -135,7 +135,8 @@ def test_seeds_per_agent():
     with pytest.raises(ValueError, match="no seeds given for td3"):
         results.seed_sets(["sac", "td3"], {"sac": [0]})
     assert "seeds [0, 1];" in results.provenance("quick", {"sac": [0, 1], "ppo": [0, 1]}, "map")
-    assert "SAC [0, 1, 2], TD3 (paper settings) [0, 1]" in results.provenance("quick", {"sac": [0, 1, 2], "td3": [0, 1]}, "map")
+    line = results.provenance("quick", {"sac": [0, 1, 2], "td3": [0, 1]}, "map")
+    assert "SAC [0, 1, 2], TD3 (paper settings) [0, 1]" in line
 
 
 def test_torque_summary_counts_steps_at_the_clip():
