@@ -284,3 +284,18 @@ def test_site_renders_in_a_real_browser(smoke):
             assert broken_images(page) == [], link
             assert "profile smoke" in page.inner_text(".vp-stamp"), link
         assert problems == []
+
+
+def test_a_site_built_by_hand_stamps_the_runs_it_shows(smoke, tmp_path, capsys):
+    """`vinepaper site` without --seeds reads the agents and seeds from the executed training notebooks; a
+    missing build is one line and exit 2."""
+    from vinepaper.experiments.cli import main
+
+    root, _ = smoke
+    d = _dirs(root)
+    args = ["site", "--profile", "smoke", "--map", "synthetic", "--notebooks", str(d["out"] / "notebooks"),
+            "--figures", str(d["figures"]), "--out", str(tmp_path / "site")]
+    assert main(args) == 0
+    assert "seeds sac 0; td3 0; td3_bc 0; ppo 0" in (tmp_path / "site" / "index.html").read_text()
+    assert main(["site", "--profile", "smoke", "--notebooks", str(tmp_path / "none")]) == 2
+    assert "no executed notebooks" in capsys.readouterr().err

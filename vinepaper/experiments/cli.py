@@ -55,7 +55,8 @@ def main(argv=None) -> int:
                         "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
     st.add_argument("--profile", default="quick")
     st.add_argument("--map", dest="map_source", default="aerial", help="the map the results used (for the stamp)")
-    st.add_argument("--seeds", default="{}", help='JSON {"algo": [seeds]} (for the stamp)')
+    st.add_argument("--seeds", default=None, help='JSON {"algo": [seeds]} for the stamp (default: the executed '
+                    "training notebooks' agents and seeds)")
     st.add_argument("--notebooks", default=None, help="executed notebooks (default build/<profile>/notebooks)")
     st.add_argument("--figures", default=None, help="default figures/ (quick) or build/<profile>/figures")
     st.add_argument("--out", default=None, help="default build/<profile>/site")
@@ -117,11 +118,12 @@ def main(argv=None) -> int:
         import json
 
         from vinepaper import paths
-        from vinepaper.experiments.site import build_site
+        from vinepaper.experiments.site import build_site, seeds_of
 
         build = paths.BUILD / args.profile
+        notebooks = args.notebooks or build / "notebooks"
         try:
-            seeds = json.loads(args.seeds)
+            seeds = seeds_of(notebooks) if args.seeds is None else json.loads(args.seeds)
             if not isinstance(seeds, dict):
                 raise ValueError
         except ValueError:
@@ -129,7 +131,7 @@ def main(argv=None) -> int:
             return 2
         figures = args.figures or (paths.FIGURES if args.profile == "quick" else build / "figures")
         try:
-            index = build_site(args.notebooks or build / "notebooks", figures, args.out or build / "site",
+            index = build_site(notebooks, figures, args.out or build / "site",
                                profile=args.profile, map_source=args.map_source, seeds=seeds)
         except FileNotFoundError as exc:
             print(f"vinepaper site: {exc}", file=sys.stderr)

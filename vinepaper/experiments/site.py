@@ -62,6 +62,20 @@ def stamp_text(profile: str, map_source: str, seeds: dict, version: str | None =
     return f"vinepaper {version or __version__} · profile {profile} · map {map_source} · seeds {per}"
 
 
+def seeds_of(notebooks_dir) -> dict[str, list[int]]:
+    """``{algo: [seeds]}`` from the pipeline's executed training notebooks (``04_train-<algo>-seed<N>.ipynb``), for
+    the stamp of a site built by hand."""
+    out: dict[str, list[int]] = {}
+    for p in sorted(Path(notebooks_dir).glob("04_train-*-seed*.ipynb")):
+        m = re.match(r"^04_train-(.+)-seed(\d+)$", p.stem)
+        if m:
+            out.setdefault(m.group(1), []).append(int(m.group(2)))
+    from vinepaper.analysis.results import KNOWN_ALGOS
+
+    order = {a: i for i, a in enumerate(KNOWN_ALGOS)}
+    return {a: sorted(out[a]) for a in sorted(out, key=lambda a: (order.get(a, len(order)), a))}
+
+
 def notebook_page(nb_path: Path, stamp: str) -> str:
     """One executed notebook as a self-contained HTML page (figures embedded, no external scripts)."""
     import nbformat
