@@ -210,14 +210,9 @@ class VineyardVectorEnv(gym.vector.VectorEnv):
                  **overrides) -> None:
         from gymnasium.vector.utils import batch_space
 
-        from vinepaper.config import from_dict
-        from vinepaper.sim.env import _shallow
+        from vinepaper.sim.env import mdp_params
 
-        base = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
-        if overrides:
-            base = from_dict(MDPParams, {**_shallow(base), **overrides})
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
+        base = mdp_params(params, overrides, render_mode)
         self.batch = VineyardVecEnv(num_envs, map_source, params=base, task_seed=task_seed)
         self.num_envs, self.render_mode, self.params = int(num_envs), render_mode, base
         self.single_observation_space = observation_space(base)
@@ -229,8 +224,10 @@ class VineyardVectorEnv(gym.vector.VectorEnv):
         if options:
             raise ValueError("VineyardVectorEnv.reset takes no options (a start or goal is per robot: use "
                              "gymnasium.make for one robot with options)")
-        if seed is not None:
-            seeds = [int(seed) + i for i in range(self.num_envs)] if isinstance(seed, int | np.integer) else list(seed)
+        if isinstance(seed, int | np.integer):
+            self.batch.seed(int(seed))  # robot i: seed + i, as SyncVectorEnv seeds its envs
+        elif seed is not None:
+            seeds = [int(s) for s in seed]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset(seed=...) needs one seed or {self.num_envs}, got {len(seeds)}")
             self.batch._pending_seeds = seeds

@@ -128,13 +128,7 @@ class VineyardNavEnv(gym.Env):
 
     def __init__(self, map_source: str | PassabilityMap | Task = "auto", *, render_mode: str | None = None,
                  params: MDPParams | dict | None = None, task_seed: int = 0, **overrides) -> None:
-        from vinepaper.config import from_dict
-
-        base = from_dict(MDPParams, params) if not isinstance(params, MDPParams) else params
-        if overrides:
-            base = from_dict(MDPParams, {**_shallow(base), **overrides})
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
+        base = mdp_params(params, overrides, render_mode)
         self.params = base
         self.task = make_task(map_source, seed=task_seed)
         self.render_mode = render_mode
@@ -248,6 +242,17 @@ class VineyardNavEnv(gym.Env):
 
         s = self.state
         return render_frame(self.task.segments[int(s.map_id[0])].map.grid, s.robot[0], s.goal[0])
+
+
+def mdp_params(params: MDPParams | dict | None, overrides: dict, render_mode: str | None = None) -> MDPParams:
+    """The MDP parameters of an env shell: ``params`` (or a dict of them) with ``overrides`` (fields of
+    :class:`MDPParams`, unknown names rejected), after checking ``render_mode``."""
+    from vinepaper.config import from_dict
+
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"unknown render_mode {render_mode!r}: use None or 'rgb_array'")
+    base = params if isinstance(params, MDPParams) else from_dict(MDPParams, params)
+    return from_dict(MDPParams, {**_shallow(base), **overrides}) if overrides else base
 
 
 def _shallow(params: MDPParams) -> dict:
