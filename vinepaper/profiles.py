@@ -61,6 +61,7 @@ class Profile:
     max_steps: int = 1000  # [steps] the episode step limit in training (docs/model.md#episode-end)
     bootstrap_reps: int = 2000  # resamples of notebook 06's bootstrap intervals
     notebooks: dict = field(default_factory=dict)  # notebook -> {papermill parameter: value}
+    task: str = "paper"  # paper: the paper's five routes; general: routes across the training region (issue 14)
     comment: str = ""
 
     def __post_init__(self) -> None:
@@ -71,6 +72,8 @@ class Profile:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 raise ConfigError(f"profile {self.name!r}: {name} must be a positive integer, got {v!r}")
+        if self.task not in ("paper", "general"):
+            raise ConfigError(f"profile {self.name!r}: task must be 'paper' or 'general', got {self.task!r}")
         if not self.seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
             raise ConfigError(f"profile {self.name!r}: seeds must be a non-empty list of integers >= 0")
         for algo in self.algos:
@@ -95,6 +98,7 @@ class Profile:
         return {"seeds": list(self.seeds), "n_envs": self.n_envs, "eval_every": self.eval_every,
                 "eval_episodes_per_route": self.eval_episodes_per_route, "checkpoint_every": self.checkpoint_every,
                 "max_steps": self.max_steps, "bootstrap_reps": self.bootstrap_reps,
+                **({"task": self.task} if self.task != "paper" else {}),
                 "algos": {a: {k: v for k, v in vars(b).items() if v is not None and v != {}}
                           for a, b in self.algos.items()}}
 

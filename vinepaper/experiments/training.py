@@ -137,6 +137,20 @@ def set_threads(n: int | None) -> int:
     return n
 
 
+def general_eval_task(task, n_segments: int = 20):
+    """The periodic evaluation of a ``general`` run: the first route of ``n_segments`` of its pool's segments,
+    spread evenly over the pool (half aerial crops, half synthetic vineyards in the default pool), so an
+    evaluation costs about what the paper profile's does rather than the whole pool's 768 routes."""
+    from dataclasses import replace as _replace
+
+    from vinepaper.sim.mdp import Task
+
+    segs = task.segments
+    pick = np.unique(np.linspace(0, len(segs) - 1, min(n_segments, len(segs))).round().astype(int))
+    return Task(f"{task.name}[eval {len(pick)} routes]", tuple(_replace(segs[i], routes=segs[i].routes[:1])
+                                                              for i in pick))
+
+
 def run_dir(args: TrainArgs) -> Path:
     return Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
 
@@ -386,7 +400,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     threads = set_threads(args.threads)
     run.mkdir(parents=True, exist_ok=True)
     params = MDPParams(max_steps=prof.max_steps)
-    task = make_task(args.map_source)
+    task = make_task(args.map_source, kind=prof.task)
+    eval_task = task if prof.task == "paper" else general_eval_task(task)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
               "total_timesteps": total, "total_episodes": max_episodes, "hyper": hyper,
               "mdp": asdict(params), "task": task.name, "threads": threads}
@@ -425,7 +440,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     episodes = EpisodeLog(run / "episodes.csv", state.get("episodes", 0), max_episodes)
 
     def evaluate(m):
-        return evaluate_on_routes(m, task, params, episodes_per_route=prof.eval_episodes_per_route)
+        return evaluate_on_routes(m, eval_task, params, episodes_per_route=prof.eval_episodes_per_route)
 
     periodic = Periodic(spec.eval_every or prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state,
                         env, hyper)

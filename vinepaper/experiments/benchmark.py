@@ -1,0 +1,331 @@
+"""Agents, planners and the hybrid controller on the scenario benchmark (issue 14; ``docs/model.md#benchmark``).
+
+**The leg protocol.** Every leg of every scenario is driven on its own, like one leg of the paper's test
+protocol (:mod:`vinepaper.experiments.evaluation`): from its first waypoint, at rest, heading pi/2, a fresh
+recurrent state, greedy actions, until the robot is within the acceptance radius of the leg's goal, leaves the
+crop, reaches a non-finite state, or after :data:`LEG_STEPS` control steps (the training episodes' limit).
+Collisions and entrapment are recorded and the robot drives on. A leg is *finished* when its goal is reached; a
+scenario is a *success* when every leg is. Legs run independently, so one pinned leg does not fail the rest.
+
+**Controllers** (:data:`CONTROLLERS`):
+
+* ``"raw"`` — the agent drives straight at the leg's goal, as in the paper;
+* ``"hybrid"`` — weighted A* plans the leg once; its path is thinned into intermediate waypoints every ``k``
+  metres (:func:`thin_path`) and the agent drives between them, each reached waypoint making the next one active
+  (``d0`` restarts, the recurrent state is reset: the test protocol's waypoint switch);
+* ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03 (:func:`vinepaper.planners.tracking.
+  track_path`), no learning.
+
+All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
+one batched policy call per control step (a scripted policy gives exactly the single-leg rollouts; a network's
+batched matmuls may round differently in the last float32 bit).
+
+**Compute per query** follows notebook 03's cost-per-query terms: planning time (weighted A*'s measured
+runtime) plus inference time (control steps x the policy's measured single-robot time per step).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vinepaper.planners import PlanningError, weighted_astar
+from vinepaper.planners.tracking import TrackerParams, track_path
+from vinepaper.sim import mdp, metrics
+from vinepaper.sim.scenarios import Scenario
+from vinepaper.sim.terrain import MapStack
+
+LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md#episode-end)
+HEADING = math.pi / 2  # [rad] the test protocol's initial heading
+CONTROLLERS = ("raw", "hybrid", "tracker")
+K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
+LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure", "path_length_m",
+               "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps", "plan_ms",
+               "inference_ms", "n_waypoints")
+
+
+@dataclass(frozen=True)
+class LegRun:
+    """One leg driven: its positions and how it ended."""
+
+    scenario: str
+    leg: int
+    points: np.ndarray  # (T + 1, 2) [m]
+    thetas: np.ndarray  # (T + 1,) [rad]
+    finished: bool
+    end_reason: str  # goal, step_limit, off_map, non_finite
+    n_waypoints: int  # waypoints driven through (2 for a raw leg)
+    plan_ms: float = 0.0
+
+
+def thin_path(points_m, k_m: float) -> np.ndarray:
+    """``points_m`` ``(n, 2)`` [m] thinned to waypoints every ``k_m`` metres of arc length, the path's end last
+    (its start is not repeated). A path shorter than ``1.5 k_m`` keeps only its end."""
+    if not (isinstance(k_m, int | float) and math.isfinite(k_m) and k_m > 0):
+        raise ValueError(f"k_m must be a positive spacing in metres, got {k_m!r}")
+    p = np.asarray(points_m, dtype=np.float64).reshape(-1, 2)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    marks = np.arange(k_m, s[-1] - 0.5 * k_m, k_m)
+    mids = np.stack([np.interp(marks, s, p[:, 0]), np.interp(marks, s, p[:, 1])], axis=1)
+    return np.concatenate([mids, p[-1:]])
+
+
+def plan_leg(grid, a, b) -> tuple[np.ndarray | None, float]:
+    """Weighted A*'s path ``(n, 2)`` [m] from cell ``a`` to cell ``b`` and its runtime [ms] (None if none)."""
+    try:
+        res = weighted_astar(grid, tuple(int(v) for v in a), tuple(int(v) for v in b))
+    except PlanningError:
+        return None, 0.0
+    return res.points, 1000.0 * res.runtime_s
+
+
+def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS, theta0: float = HEADING,
+          params: mdp.MDPParams | None = None) -> list[dict]:
+    """Drive N robots at once, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on map
+    ``map_ids[i]`` of ``maps``, by the leg protocol; returns per robot ``{points, thetas, finished, end_reason}``.
+
+    Each control step is one batched policy call and one :func:`~vinepaper.sim.mdp.transition`; a robot that
+    has ended is parked at its start with zero torque (its rows are ignored).
+    """
+    params = replace(params or mdp.MDPParams(), max_steps=max_steps + 1)
+    chains = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in chains]
+    n = len(chains)
+    if n == 0:
+        return []
+    map_ids = np.asarray(map_ids, dtype=np.int64)
+    starts = np.stack([c[0] for c in chains])
+    active = np.ones(n, dtype=np.int64)
+    state = mdp.reset_state(map_ids, starts, np.stack([c[1] for c in chains]), theta0, params)
+    parked = state
+    obs = mdp.observe(state, maps, params)
+    parked_obs = obs.copy()
+    done = np.zeros(n, dtype=bool)
+    finished = np.zeros(n, dtype=bool)
+    end = np.array(["step_limit"] * n, dtype=object)
+    last = np.full(n, max_steps, dtype=np.int64)
+    xs = np.empty((max_steps + 1, n, 3))
+    xs[0] = state.robot[:, :3]
+    rstate, start = None, np.ones(n, dtype=bool)
+    lim = params.action_limit
+    n_last = np.array([len(c) for c in chains])
+    for t in range(max_steps):
+        action, rstate = policy.predict(obs, rstate, start, deterministic=True)
+        action = np.clip(np.asarray(action, dtype=np.float64).reshape(n, mdp.ACTION_DIM), -lim, lim)
+        action[done] = 0.0
+        tr = mdp.transition(state, action, maps, params)
+        state, obs = tr.state, tr.obs
+        xs[t + 1] = state.robot[:, :3]
+        start = np.zeros(n, dtype=bool)
+        reason = tr.reason
+        goal = (reason == mdp.REASONS.index("goal")) & ~done
+        if goal.any():
+            active[goal] += 1
+            last_wp = goal & (active == n_last)
+            finished |= last_wp
+            end[last_wp] = "goal"
+            more = goal & ~last_wp
+            if more.any():
+                nxt = np.stack([chains[i][min(active[i], n_last[i] - 1)] for i in range(n)])
+                state = mdp.set_goal(state, nxt, more)
+                obs = np.where(more[:, None], mdp.observe(state, maps, params), obs)
+                start = more.copy()
+            newly = last_wp
+        else:
+            newly = np.zeros(n, dtype=bool)
+        for name in ("off_map", "non_finite"):
+            hit = (reason == mdp.REASONS.index(name)) & ~done & ~newly
+            end[hit] = name
+            newly = newly | hit
+        last[newly] = t + 1
+        done |= newly
+        if done.all():
+            break
+        if newly.any():  # park the ended robots where nothing can go wrong
+            idx = np.flatnonzero(done)
+            rows = mdp.NavState(*(getattr(parked, f)[idx] for f in mdp.NavState.__dataclass_fields__))
+            state = mdp.NavState(*(getattr(state, f).copy() for f in mdp.NavState.__dataclass_fields__))
+            mdp.assign(state, idx, rows)
+            obs = obs.copy()
+            obs[idx] = parked_obs[idx]
+    return [{"points": xs[: last[i] + 1, i, :2].copy(), "thetas": xs[: last[i] + 1, i, 2].copy(),
+             "finished": bool(finished[i]), "end_reason": str(end[i])} for i in range(n)]
+
+
+def _legs(scenarios):
+    for si, sc in enumerate(scenarios):
+        for k in range(len(sc.waypoints) - 1):
+            yield si, sc, k, sc.waypoints[k], sc.waypoints[k + 1]
+
+
+def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, max_steps: int = LEG_STEPS,
+             params: mdp.MDPParams | None = None) -> list[LegRun]:
+    """Every leg of ``scenarios`` driven by ``controller`` (:data:`CONTROLLERS`); ``policy`` is unused by
+    ``"tracker"``. A leg weighted A* cannot plan (never the case on the benchmark) is driven raw by
+    ``"hybrid"`` and not finished by ``"tracker"``."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}: use one of {', '.join(CONTROLLERS)}")
+    scenarios = list(scenarios)
+    maps = MapStack([sc.map.grid for sc in scenarios])
+    res = scenarios[0].map.resolution if scenarios else 0.1
+    legs = list(_legs(scenarios))
+    plans = [plan_leg(sc.map.grid, a, b) if controller != "raw" else (None, 0.0) for _, sc, _, a, b in legs]
+    if controller == "tracker":
+        out = []
+        tp = TrackerParams(max_steps=max_steps)
+        for (si, sc, k, a, b), (path, ms) in zip(legs, plans, strict=True):
+            if path is None:
+                pts = np.asarray(a, dtype=np.float64)[None] * res
+                out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
+                continue
+            r = track_path(path, HEADING, grid=sc.map.grid, params=tp)
+            out.append(LegRun(sc.name, k, r.points, r.states[:, 2], bool(r.reached),
+                              "goal" if r.reached else "step_limit", 2, ms))
+        return out
+    chains = []
+    for (si, sc, k, a, b), (path, _) in zip(legs, plans, strict=True):
+        a_m, b_m = np.asarray(a) * res, np.asarray(b) * res
+        if controller == "hybrid" and path is not None:
+            mids = thin_path(path, k_m)
+            mids[-1] = b_m
+            chains.append(np.concatenate([a_m[None], mids]))
+        else:
+            chains.append(np.stack([a_m, b_m]))
+    runs = drive(policy, maps, [si for si, *_ in legs], chains, max_steps=max_steps, params=params)
+    return [LegRun(sc.name, k, r["points"], r["thetas"], r["finished"], r["end_reason"], len(c), ms)
+            for (si, sc, k, a, b), r, c, (_, ms) in zip(legs, runs, chains, plans, strict=True)]
+
+
+def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
+    """Why a leg was not finished, from its last ``window`` steps: ``"left the crop"`` (off the map),
+    ``"spinning"`` (turned through more than two full turns while moving less than 1 m), ``"pinned"`` (in
+    collision on more than half of them), else ``"stalled or wandering"``; ``""`` for a finished leg."""
+    if run.finished:
+        return ""
+    if run.end_reason == "off_map":
+        return "left the crop"
+    pts, th = run.points[-window:], run.thetas[-window:]
+    turned = float(np.abs(np.diff(th)).sum()) if len(th) > 1 else 0.0
+    moved = float(np.hypot(*(pts.max(axis=0) - pts.min(axis=0))))
+    if turned > 4 * math.pi and moved < 1.0:
+        return "spinning"
+    if len(pts) > 1 and metrics.collision_series(grid, pts).mean() > 0.5:
+        return "pinned"
+    return "stalled or wandering"
+
+
+def step_time_ms(policy, *, n: int = 200, seed: int = 0) -> float:
+    """The policy's single-robot inference time per control step [ms] (median of ``n`` timed calls on random
+    observations, the recurrent state carried)."""
+    rng = np.random.default_rng(seed)
+    obs = rng.random((n, mdp.OBS_DIM)).astype(np.float32)
+    rstate, times = None, []
+    for i in range(n):
+        t0 = time.perf_counter()
+        _, rstate = policy.predict(obs[i], rstate, np.array([i == 0]), deterministic=True)
+        times.append(time.perf_counter() - t0)
+    return 1000.0 * float(np.median(times))
+
+
+def leg_rows(runs: list[LegRun], scenarios, *, ms_per_step: float = 0.0) -> list[dict]:
+    """One table row per leg (:data:`LEG_COLUMNS`): the leg's metrics on the executed positions
+    (:func:`vinepaper.sim.metrics.route_metrics`), its failure mode and compute per query."""
+    by_name = {sc.name: sc for sc in scenarios}
+    rows = []
+    for r in runs:
+        sc = by_name[r.scenario]
+        m = metrics.route_metrics(sc.map.grid, r.points)
+        kinds = getattr(sc, "leg_kinds", ())
+        rows.append({"scenario": r.scenario, "kind": getattr(sc, "kind", "paper"), "leg": r.leg,
+                     "leg_kind": kinds[r.leg] if r.leg < len(kinds) else "", "finished": r.finished,
+                     "end_reason": r.end_reason, "failure": failure_mode(r, sc.map.grid), **m.as_dict(),
+                     "plan_ms": r.plan_ms, "inference_ms": ms_per_step * m.n_steps, "n_waypoints": r.n_waypoints})
+    return rows
+
+
+def planner_rows(scenarios) -> list[dict]:
+    """Weighted A*'s and the straight line's geometric metrics per leg (paths, not driven)."""
+    rows = []
+    for _, sc, k, a, b in _legs(scenarios):
+        res = sc.map.resolution
+        path, ms = plan_leg(sc.map.grid, a, b)
+        straight = np.stack([np.asarray(a), np.asarray(b)]) * res
+        for name, pts in (("weighted_astar", path), ("straight_line", straight)):
+            row = {"scenario": sc.name, "kind": getattr(sc, "kind", "paper"), "leg": k, "planner": name,
+                   "ok": pts is not None, "plan_ms": ms if name == "weighted_astar" else 0.0}
+            if pts is not None:
+                dense = pts if name == "weighted_astar" else np.linspace(straight[0], straight[1], 50)
+                m = metrics.route_metrics(sc.map.grid, dense)
+                row.update({"path_length_m": m.path_length_m, "avg_impassability_pct": m.avg_impassability_pct,
+                            "max_impassability_pct": m.max_impassability_pct})
+            rows.append(row)
+    return rows
+
+
+def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
+    """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
+    leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""
+    import pandas as pd
+
+    legs = pd.DataFrame(legs)
+    keys = [c for c in legs.columns if c not in LEG_COLUMNS or c in ("scenario", "kind")]
+    g = legs.groupby(keys, sort=False)
+    out = g.agg(legs=("finished", "size"), legs_finished=("finished", "sum"),
+                path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
+                max_impassability_pct=("max_impassability_pct", "max"), n_steps=("n_steps", "sum"),
+                collision_steps=("collision_steps", "sum"), plan_ms=("plan_ms", "sum"),
+                inference_ms=("inference_ms", "sum")).reset_index()
+    out["success"] = out["legs_finished"] == out["legs"]
+    return out
+
+
+def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
+    """Share of legs finished [%] with a bootstrap interval over scenarios and seeds.
+
+    ``table``: leg rows of one agent and controller with ``scenario``, ``seed`` and ``finished``. Each resample
+    draws scenarios with replacement and, independently, seeds with replacement, and pools the chosen
+    (seed, scenario) cells' legs; the interval is the resamples' central ``level`` share.
+    """
+    import pandas as pd
+
+    t = pd.DataFrame(table)
+    if "seed" not in t:
+        t = t.assign(seed=0)
+    cell = t.groupby(["seed", "scenario"])["finished"].agg(["sum", "size"])
+    seeds = sorted(t["seed"].unique())
+    scen = sorted(t["scenario"].unique())
+    fin = cell["sum"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    tot = cell["size"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    point = 100.0 * np.nansum(fin) / np.nansum(tot)
+    rng = np.random.default_rng(seed)
+    si = rng.integers(len(seeds), size=(reps, len(seeds)))
+    ci = rng.integers(len(scen), size=(reps, len(scen)))
+    f = np.nan_to_num(fin)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    n = np.nan_to_num(tot)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    boot = 100.0 * f / np.maximum(n, 1)
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return float(point), float(lo), float(hi)
+
+
+def benchmark_policy(policy, scenarios, *, controllers=("raw",), k_sweep=K_SWEEP, max_steps: int = LEG_STEPS,
+                     params: mdp.MDPParams | None = None) -> list[dict]:
+    """Leg rows of ``policy`` under each of ``controllers`` (the hybrid once per ``k`` of ``k_sweep``), each row
+    tagged with ``controller`` and ``k_m``."""
+    ms = step_time_ms(policy)
+    rows = []
+    for c in controllers:
+        for k in (k_sweep if c == "hybrid" else (None,)):
+            runs = run_legs(policy, scenarios, c, k_m=k or 2.0, max_steps=max_steps, params=params)
+            for row in leg_rows(runs, scenarios, ms_per_step=ms if c != "tracker" else 0.0):
+                rows.append({"controller": c, "k_m": k if k is not None else float("nan"), **row})
+    return rows
+
+
+def _check(scenarios) -> list[Scenario]:
+    scenarios = list(scenarios)
+    if not scenarios or not all(isinstance(s, Scenario) for s in scenarios):
+        raise TypeError("scenarios must be a non-empty list of vinepaper Scenario objects "
+                        "(vinepaper.sim.benchmark.load_benchmark(...))")
+    return scenarios

@@ -1,0 +1,501 @@
+"""The scenario benchmark beyond the paper's two test crops (issue 14; ``docs/model.md#benchmark``).
+
+The paper trains on five routes of segments A and B and tests on two crops. Two scenarios cannot tell whether
+an agent has learned the task or its routes, so this module builds more, by a seeded, documented procedure,
+and stores them in ``data/benchmark.json`` (regenerated bit for bit by :func:`generate`; a test checks it):
+
+* **A spatial split of the aerial map** (:class:`Split`): the held-out region is the southern row band
+  (rows >= 580) and the eastern column band (columns >= 1205) of the 882 x 1600 map; the rest is the training
+  region. Segments A and B lie in the training region; the paper's two test crops and every benchmark crop lie in
+  the held-out region. Training that generalises (the ``general`` profile) draws its routes only from the
+  training region (:func:`training_pool`).
+* **Aerial crops** of 101 x 101 and 121 x 121 cells inside the held-out region and the surveyed field, sharing
+  no cell with the test crops (nor segments A and B) and at most a quarter of their cells with the other
+  benchmark crops (each crop's overlap with everything else is recorded, in cells).
+* **Synthetic vineyards** from :func:`vinepaper.sim.terrain.synthetic_vineyard` spanning row spacing, row
+  angle, gaps, clutter density and texture, with the generator parameters recorded per scenario.
+* **Waypoints by rule** (:func:`place_waypoints`): on a passable cell whose 5 x 5 hitbox holds no impassable
+  cell, at least 0.5 m from the crop's edge; legs of 3-10 m, alternating along-row and cross-row moves where
+  the crop has a dominant row direction (:func:`row_orientation`); every leg connected by weighted A*; 4-6 legs.
+
+Pure numpy/scipy; no torch. Evaluation on the benchmark is
+:mod:`vinepaper.experiments.benchmark`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vinepaper import paths
+from vinepaper.io import write_text
+from vinepaper.sim.scenarios import (Scenario, ScenarioError, Segment, _connectivity, check_cell,
+                                      held_out_scenarios, load_spec)
+from vinepaper.sim.terrain import PassabilityMap, surveyed_mask, synthetic_vineyard
+
+BENCHMARK_FILE = paths.DATA / "benchmark.json"
+FORMAT = 1
+KINDS = ("aerial", "synthetic")
+SIZES = (101, 121)  # [cells] crop sides
+LEG_M = (3.0, 10.0)  # [m] leg lengths
+N_LEGS = (4, 6)  # legs per scenario, inclusive
+EDGE_CELLS = 5  # [cells] waypoints keep 0.5 m from the crop's edge
+ALONG_DEG, CROSS_DEG = 30.0, 60.0  # [deg] a leg within 30 deg of the rows runs along them, beyond 60 across
+MAX_SHARED = 0.25  # a crop may share at most a quarter of its cells with the crops kept before it
+COHERENT = 0.15  # structure-tensor coherence above which a crop has a dominant row direction
+
+
+# ------------------------------------------------------------------------------------------------ the split
+@dataclass(frozen=True)
+class Split:
+    """The spatial split of the aerial map (0-based cells): held out = rows >= ``row_min`` or cols >= ``col_min``.
+
+    The L-shaped held-out region (a southern band and an eastern band) is the simplest split that keeps segments
+    A (rows 279-399, cols 399-519) and B (rows 474-574, cols 1099-1199) out of it and both test crops (rows
+    698-798, cols 498-598; rows 500-620, cols 1227-1347) in it: no single band of rows or of columns separates
+    them. It holds 52 % of the surveyed field (5 rows and 5 columns of margin beyond segment B).
+    """
+
+    row_min: int = 580  # [cell] first held-out row (the southern band)
+    col_min: int = 1205  # [cell] first held-out column (the eastern band)
+
+    def held_out(self, shape) -> np.ndarray:
+        """``(rows, cols)`` bool mask of the held-out region."""
+        rr, cc = np.indices(shape)
+        return (rr >= self.row_min) | (cc >= self.col_min)
+
+    def training(self, shape) -> np.ndarray:
+        """``(rows, cols)`` bool mask of the training region (the complement)."""
+        return ~self.held_out(shape)
+
+    def to_json(self) -> dict:
+        return {"row_min": self.row_min, "col_min": self.col_min}
+
+
+def crop_box(corners) -> tuple[int, int, int, int]:
+    """0-based half-open ``(r0, c0, r1, c1)`` of 1-based inclusive axis-aligned ``corners`` (4, 2)."""
+    c = np.asarray(corners, dtype=np.int64).reshape(4, 2)
+    return int(c[:, 0].min()) - 1, int(c[:, 1].min()) - 1, int(c[:, 0].max()), int(c[:, 1].max())
+
+
+def box_corners(r0: int, c0: int, size: int) -> list[list[int]]:
+    """1-based inclusive corners (the scenario files' convention) of the crop with 0-based top-left (r0, c0)."""
+    r1, c1 = r0 + size, c0 + size
+    return [[r0 + 1, c0 + 1], [r0 + 1, c1], [r1, c1], [r1, c0 + 1]]
+
+
+def box_mask(shape, box) -> np.ndarray:
+    m = np.zeros(shape, dtype=bool)
+    r0, c0, r1, c1 = box
+    m[max(r0, 0):r1, max(c0, 0):c1] = True
+    return m
+
+
+def overlap_cells(a, b) -> int:
+    """Cells shared by two half-open boxes ``(r0, c0, r1, c1)``."""
+    dr = min(a[2], b[2]) - max(a[0], b[0])
+    dc = min(a[3], b[3]) - max(a[1], b[1])
+    return max(dr, 0) * max(dc, 0)
+
+
+def paper_boxes(path=None) -> dict[str, tuple]:
+    """The boxes of the paper's training segments (``"A"``, ``"B"``) and test crops (``"test1"``, ``"test2"``)."""
+    spec = load_spec(path) if path else load_spec()
+    out = {name: crop_box(e["corners"]) for name, e in spec["training_segments"].items()}
+    out.update({f"test{name}": crop_box(e["corners"]) for name, e in spec["test_scenarios"].items()})
+    return out
+
+
+# ------------------------------------------------------------------------------------------- row direction
+def row_orientation(grid) -> tuple[float, float]:
+    """The dominant direction of the vine rows on ``grid`` and how dominant it is.
+
+    From the structure tensor of the smoothed grid: gradients point across the rows, so the rows run
+    perpendicular to the dominant gradient direction.
+
+    :return: ``(angle_deg, coherence)``: the rows' direction in the world frame (x = row, y = column), in
+        [0, 180) degrees from +x; coherence in [0, 1] (0: no preferred direction, 1: perfectly parallel rows).
+    """
+    from scipy.ndimage import gaussian_filter, sobel
+
+    g = gaussian_filter(np.asarray(grid, dtype=np.float64), 1.5)
+    gx, gy = sobel(g, axis=0), sobel(g, axis=1)  # x = rows, y = columns
+    jxx, jyy, jxy = float((gx * gx).sum()), float((gy * gy).sum()), float((gx * gy).sum())
+    grad = 0.5 * math.atan2(2.0 * jxy, jxx - jyy)  # the dominant gradient direction
+    tr = jxx + jyy
+    coherence = math.hypot(jxx - jyy, 2.0 * jxy) / tr if tr > 0 else 0.0
+    return float(np.degrees(grad + math.pi / 2) % 180.0), float(coherence)
+
+
+def leg_kind(a, b, row_angle_deg: float | None) -> str:
+    """``"along"``, ``"cross"`` or ``"oblique"`` for the leg a -> b ((row, col) cells) against the rows'
+    direction; ``"any"`` where the crop has no dominant row direction (``row_angle_deg`` None)."""
+    if row_angle_deg is None:
+        return "any"
+    d = np.asarray(b, dtype=np.float64) - np.asarray(a, dtype=np.float64)
+    ang = math.degrees(math.atan2(d[1], d[0])) % 180.0
+    diff = abs(ang - row_angle_deg) % 180.0
+    diff = min(diff, 180.0 - diff)
+    return "along" if diff <= ALONG_DEG else "cross" if diff >= CROSS_DEG else "oblique"
+
+
+# --------------------------------------------------------------------------------------------- waypoints
+def free_cells(grid, edge: int = EDGE_CELLS) -> np.ndarray:
+    """``(k, 2)`` cells below 1.0 whose 5 x 5 hitbox holds no impassable cell, ``edge`` cells from the border."""
+    from scipy.ndimage import maximum_filter
+
+    grid = np.asarray(grid)
+    clear = maximum_filter((grid >= 1.0).astype(np.uint8), size=5, mode="constant", cval=1) == 0
+    clear[:edge] = clear[-edge:] = False
+    clear[:, :edge] = clear[:, -edge:] = False
+    return np.argwhere(clear)
+
+
+def place_waypoints(grid, rng: np.random.Generator, *, n_legs: int, row_angle_deg: float | None,
+                    leg_m=LEG_M, resolution: float = 0.1, tries: int = 400) -> tuple[np.ndarray, list[str]] | None:
+    """A chain of ``n_legs + 1`` waypoints on ``grid`` by the benchmark's rule, or None if ``tries`` fail.
+
+    The first waypoint is a random free cell (:func:`free_cells`). Each next one is a free cell ``leg_m``
+    metres away whose leg has the wanted kind: along the rows, then across, alternating (any kind where
+    ``row_angle_deg`` is None), and that weighted A* connects to the previous one (it blocks cells at 1.0 and
+    moves to the 8 neighbours, so it connects exactly the pairs of one 8-connected free component; the tests
+    plan every leg with :func:`vinepaper.planners.weighted_astar`). If no cell of the wanted
+    kind works, the leg takes any kind (so crops where cross-row moves are blocked still get legs).
+    """
+    free = free_cells(grid)
+    if len(free) < 2:
+        return None
+    connected = _connectivity(grid)  # exactly the cell pairs weighted A* joins (8-connected cells below 1.0)
+    lo, hi = leg_m[0] / resolution, leg_m[1] / resolution
+    for _ in range(tries):
+        wps = [free[rng.integers(len(free))]]
+        kinds: list[str] = []
+        for k in range(n_legs):
+            d = np.hypot(*(free - wps[-1]).T)
+            ring = free[(d >= lo) & (d <= hi)]
+            if not len(ring):
+                break
+            want = None if row_angle_deg is None else ("along", "cross")[k % 2]
+            order = rng.permutation(len(ring))
+            chosen = None
+            for strict in ((True, False) if want else (False,)):
+                for i in order[:60]:
+                    cand = ring[i]
+                    kind = leg_kind(wps[-1], cand, row_angle_deg)
+                    if strict and kind != want:
+                        continue
+                    if len(wps) >= 2 and np.hypot(*(cand - wps[-2])) < lo:  # no straight back
+                        continue
+                    if connected(wps[-1], cand):
+                        chosen = cand
+                        break
+                if chosen is not None:
+                    break
+            if chosen is None:
+                break
+            kinds.append(leg_kind(wps[-1], chosen, row_angle_deg))
+            wps.append(chosen)
+        if len(wps) == n_legs + 1:
+            return np.asarray(wps, dtype=np.int64), kinds
+    return None
+
+
+# ----------------------------------------------------------------------------------------------- scenarios
+@dataclass(frozen=True)
+class BenchmarkScenario(Scenario):
+    """A benchmark scenario: a :class:`~vinepaper.sim.scenarios.Scenario` and how it was made.
+
+    :param kind: ``"aerial"`` or ``"synthetic"``.
+    :param generator: the synthetic generator's parameters (empty for aerial crops).
+    :param row_angle_deg: [deg] the rows' direction (None: no dominant direction).
+    :param leg_kinds: per leg, ``"along"``, ``"cross"``, ``"oblique"`` or ``"any"``.
+    :param overlap: cells shared with the test crops, the training region and the other benchmark crops.
+    """
+
+    kind: str = "aerial"
+    generator: dict = field(default_factory=dict)
+    row_angle_deg: float | None = None
+    leg_kinds: tuple = ()
+    overlap: dict = field(default_factory=dict)
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.waypoints) - 1
+
+
+def _straight(wps, resolution: float = 0.1) -> float:
+    return round(float(np.hypot(*np.diff(np.asarray(wps), axis=0).T).sum() * resolution), 2)
+
+
+def _orientation(grid) -> float | None:
+    angle, coherence = row_orientation(grid)
+    return round(angle, 1) if coherence >= COHERENT else None
+
+
+def aerial_candidates(aerial: PassabilityMap, split: Split, sizes=SIZES, stride: int = 10) -> list[tuple]:
+    """Every crop ``(r0, c0, size)`` on a ``stride`` lattice inside the held-out region and the surveyed field
+    that shares no cell with the paper's segments or test crops."""
+    grid = aerial.grid
+    held = split.held_out(grid.shape) & surveyed_mask(grid)
+    # summed-area table: a crop is valid where all of its cells are held out and surveyed
+    sat = np.pad(held.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    boxes = list(paper_boxes().values())
+    out = []
+    for size in sizes:
+        for r0 in range(0, grid.shape[0] - size + 1, stride):
+            for c0 in range(0, grid.shape[1] - size + 1, stride):
+                n = sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0]
+                if n != size * size:
+                    continue
+                box = (r0, c0, r0 + size, c0 + size)
+                if any(overlap_cells(box, b) for b in boxes):
+                    continue
+                out.append((r0, c0, size))
+    return out
+
+
+def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split: Split = Split()) -> dict:
+    """``n`` aerial crops by the benchmark's procedure (seeded): candidates from :func:`aerial_candidates` in a
+    seeded order, alternating the two sizes, each kept if at most :data:`MAX_SHARED` of its cells lie in crops
+    kept before it and :func:`place_waypoints` succeeds on it. (The held-out region holds only about 21
+    disjoint crops of these sizes, so crops may share a margin; the file states each crop's overlaps.)"""
+    rng = np.random.default_rng(seed)
+    cands = aerial_candidates(aerial, split)
+    by_size = {s: [c for c in cands if c[2] == s] for s in SIZES}
+    orders = {s: list(rng.permutation(len(by_size[s]))) for s in SIZES}
+    kept: list[tuple] = []
+    taken = np.zeros(aerial.shape, dtype=bool)
+    entries: dict[str, dict] = {}
+    turn = 0
+    while len(kept) < n and any(orders.values()):
+        size = SIZES[turn % len(SIZES)]
+        turn += 1
+        if not orders[size]:
+            continue
+        r0, c0, _ = by_size[size][orders[size].pop(0)]
+        box = (r0, c0, r0 + size, c0 + size)
+        shared = box_mask(aerial.shape, box) & taken
+        if shared.sum() > MAX_SHARED * size * size:
+            continue
+        crop = aerial.grid[r0:r0 + size, c0:c0 + size]
+        angle = _orientation(crop)
+        placed = place_waypoints(crop, rng, n_legs=int(rng.integers(N_LEGS[0], N_LEGS[1] + 1)),
+                                 row_angle_deg=angle)
+        if placed is None:
+            continue
+        wps, kinds = placed
+        kept.append((r0, c0, size))
+        taken |= box_mask(aerial.shape, box)
+        entries[f"aerial-{len(kept):02d}"] = {
+            "corners": box_corners(r0, c0, size), "waypoints": wps.tolist(), "leg_kinds": kinds,
+            "row_angle_deg": angle, "straight_line_m": _straight(wps)}
+    if len(kept) < n:
+        raise ScenarioError(f"benchmark: found only {len(kept)} of {n} aerial crops; lower n or change the split")
+    # each crop's overlap with everything else, in cells
+    boxes = paper_boxes()
+    train = split.training(aerial.shape)
+    for name, e in entries.items():
+        box = crop_box(e["corners"])
+        others = [crop_box(o["corners"]) for k, o in entries.items() if k != name]
+        e["overlap_cells"] = {
+            "test1": overlap_cells(box, boxes["test1"]), "test2": overlap_cells(box, boxes["test2"]),
+            "segments_A_B": overlap_cells(box, boxes["A"]) + overlap_cells(box, boxes["B"]),
+            "training_region": int((box_mask(aerial.shape, box) & train).sum()),
+            "other_benchmark_crops": int(sum(overlap_cells(box, o) for o in others))}
+    return entries
+
+
+def synthetic_parameters(rng: np.random.Generator) -> dict:
+    """One draw of the synthetic generator's parameters spanning the benchmark's range (rounded, so the file
+    states them exactly)."""
+    return {
+        "row_spacing": round(float(rng.uniform(1.8, 3.2)), 2),  # [m]
+        "row_width": round(float(rng.uniform(0.35, 0.7)), 2),  # [m]
+        "angle_deg": round(float(rng.uniform(0.0, 180.0)), 1),  # [deg]
+        "gap_fraction": round(float(rng.uniform(0.0, 0.25)), 3),
+        "gap_length": round(float(rng.uniform(0.8, 2.0)), 2),  # [m]
+        "headland": round(float(rng.uniform(1.0, 2.5)), 2),  # [m]
+        "n_trees": int(rng.integers(0, 9)),  # clutter: 0-8 blobs per crop
+        "texture": round(float(rng.uniform(0.05, 0.4)), 3),
+    }
+
+
+def synthetic_map(entry: dict) -> PassabilityMap:
+    """The synthetic vineyard of a benchmark entry (its ``shape``, ``map_seed`` and ``generator``)."""
+    return synthetic_vineyard(tuple(entry["shape"]), seed=int(entry["map_seed"]), **entry["generator"])
+
+
+def generate_synthetic(*, seed: int = 0, n: int = 24) -> dict:
+    """``n`` synthetic scenarios: generator parameters drawn by :func:`synthetic_parameters`, sizes alternating
+    101 and 121, waypoints by :func:`place_waypoints` (the rows' direction is known from ``angle_deg``)."""
+    rng = np.random.default_rng(1_000_003 + seed)
+    entries: dict[str, dict] = {}
+    for attempt in range(20 * n):
+        if len(entries) == n:
+            break
+        size = SIZES[len(entries) % len(SIZES)]
+        entry = {"shape": [size, size], "map_seed": int(rng.integers(2**31)), "generator": synthetic_parameters(rng)}
+        grid = synthetic_map(entry).grid
+        # angle_deg rotates the rows: along-row direction (sin a, cos a) in (row, col)
+        a = math.radians(entry["generator"]["angle_deg"])
+        angle = round(math.degrees(math.atan2(math.cos(a), math.sin(a))) % 180.0, 1)
+        placed = place_waypoints(grid, rng, n_legs=int(rng.integers(N_LEGS[0], N_LEGS[1] + 1)),
+                                 row_angle_deg=angle)
+        if placed is None:
+            continue
+        wps, kinds = placed
+        entries[f"synthetic-{len(entries) + 1:02d}"] = {
+            **entry, "waypoints": wps.tolist(), "leg_kinds": kinds, "row_angle_deg": angle,
+            "straight_line_m": _straight(wps)}
+    if len(entries) < n:
+        raise ScenarioError(f"benchmark: placed waypoints on only {len(entries)} of {n} synthetic vineyards")
+    return entries
+
+
+def generate(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 24, n_synthetic: int = 24,
+             split: Split = Split()) -> dict:
+    """The whole benchmark specification (what ``data/benchmark.json`` holds). Without the aerial map only the
+    synthetic part is generated (``"aerial"`` is then empty)."""
+    spec = {
+        "_comment": "The scenario benchmark (vinepaper.sim.benchmark; docs/model.md#benchmark). Regenerate with "
+                    "`python -m vinepaper.sim.benchmark`. Corners are 1-based inclusive [row, col] of the aerial map;"
+                    " waypoints 0-based (row, col) cells of the crop; angles in degrees from +x (the row axis).",
+        "format": FORMAT, "seed": seed, "split": split.to_json(),
+        "rules": {"sizes": list(SIZES), "leg_m": list(LEG_M), "legs": list(N_LEGS), "edge_cells": EDGE_CELLS,
+                  "along_deg": ALONG_DEG, "cross_deg": CROSS_DEG, "coherent": COHERENT},
+        "aerial": generate_aerial(aerial, seed=seed, n=n_aerial, split=split) if aerial is not None else {},
+        "synthetic": generate_synthetic(seed=seed, n=n_synthetic),
+    }
+    return spec
+
+
+def dumps(spec: dict) -> str:
+    """The benchmark file's text: JSON with one waypoint list per line, so diffs stay readable."""
+    return json.dumps(spec, indent=1, sort_keys=False) + "\n"
+
+
+def write_benchmark(spec: dict, path: str | Path = BENCHMARK_FILE) -> Path:
+    path = Path(path)
+    write_text(path, dumps(spec))
+    return path
+
+
+def read_spec(path: str | Path = BENCHMARK_FILE) -> dict:
+    path = Path(path)
+    try:
+        spec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{path}: cannot read the benchmark file ({exc}); regenerate it with "
+                            "`python -m vinepaper.sim.benchmark`") from exc
+    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
+        raise ScenarioError(f"{path}: not a vinepaper benchmark file of format {FORMAT}; regenerate it with "
+                            "`python -m vinepaper.sim.benchmark`")
+    return spec
+
+
+def load_benchmark(aerial: PassabilityMap | None = None, *, kinds=KINDS, path: str | Path = BENCHMARK_FILE
+                   ) -> list[BenchmarkScenario]:
+    """The benchmark's scenarios of ``kinds``, each waypoint checked (:func:`vinepaper.sim.scenarios.check_cell`).
+
+    :param aerial: the aerial map (needed for ``"aerial"``; without it pass ``kinds=("synthetic",)``).
+    """
+    kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
+    bad = [k for k in kinds if k not in KINDS]
+    if bad:
+        raise ValueError(f"unknown benchmark kind(s) {bad}: use {', '.join(KINDS)}")
+    if "aerial" in kinds and not isinstance(aerial, PassabilityMap):
+        raise ScenarioError("the benchmark's aerial scenarios need the aerial map (vinepaper.sim.terrain."
+                            "load_aerial_map()); without it load kinds=('synthetic',)")
+    spec = read_spec(path)
+    out = []
+    for kind in kinds:
+        for name, e in spec[kind].items():
+            seg = aerial.segment(e["corners"], name=name) if kind == "aerial" else synthetic_map(e)
+            wps = np.asarray(e["waypoints"], dtype=np.int64)
+            for k, w in enumerate(wps):
+                check_cell(seg.grid, w, f"benchmark {name} waypoint {k}")
+            out.append(BenchmarkScenario(
+                name, seg, np.asarray(e["corners"]) if kind == "aerial" else None, wps, float(e["straight_line_m"]),
+                "benchmark", kind=kind, generator=dict(e.get("generator", {})), row_angle_deg=e["row_angle_deg"],
+                leg_kinds=tuple(e["leg_kinds"]), overlap=dict(e.get("overlap_cells", {}))))
+    return out
+
+
+def paper_test_scenarios(aerial: PassabilityMap) -> list[Scenario]:
+    """The paper's two test scenarios (for side-by-side tables)."""
+    return held_out_scenarios(aerial)
+
+
+# ------------------------------------------------------------------------------------- training pool
+def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 40, n_synthetic: int = 24,
+                  routes_per_map: int = 12, split: Split = Split()) -> list[Segment]:
+    """The ``general`` profile's training segments: 121 x 121 crops of the aerial map's training region and
+    synthetic vineyards from the same generator family, each with ``routes_per_map`` start/goal pairs drawn by
+    the benchmark's waypoint rule (free, 3-10 m, connected by weighted A*).
+
+    No crop shares a cell with the held-out region (a test checks the masks); the synthetic maps use seeds
+    drawn from another stream than the benchmark's.
+    """
+    rng = np.random.default_rng(7_000_001 + seed)
+    out: list[Segment] = []
+    size = 121
+    if aerial is not None:
+        grid = aerial.grid
+        ok = split.training(grid.shape) & surveyed_mask(grid)
+        sat = np.pad(ok.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+        cands = [(r0, c0) for r0 in range(0, grid.shape[0] - size + 1, 10)
+                 for c0 in range(0, grid.shape[1] - size + 1, 10)
+                 if sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0] == size * size]
+        for i in rng.permutation(len(cands)):
+            if sum(s.corners is not None for s in out) == n_aerial:
+                break
+            r0, c0 = cands[i]
+            corners = box_corners(r0, c0, size)
+            seg_map = aerial.segment(corners, name=f"train-{r0}-{c0}")
+            routes = _routes(seg_map.grid, rng, routes_per_map)
+            if routes is not None:
+                out.append(Segment(f"train-{r0}-{c0}", seg_map, np.asarray(corners), routes))
+    for k in range(n_synthetic):
+        for _ in range(20):
+            entry = {"shape": [size, size], "map_seed": int(rng.integers(2**31)), "generator": synthetic_parameters(rng)}
+            seg_map = synthetic_map(entry)
+            routes = _routes(seg_map.grid, rng, routes_per_map)
+            if routes is not None:
+                out.append(Segment(f"synthetic-train-{k:02d}", seg_map, None, routes))
+                break
+    return out
+
+
+def _routes(grid, rng, n: int, tries: int = 40):
+    """``(n, 2, 2)`` start/goal cells: one-leg chains of :func:`place_waypoints` (any direction)."""
+    routes = []
+    for _ in range(tries * n):
+        placed = place_waypoints(grid, rng, n_legs=1, row_angle_deg=None, tries=3)
+        if placed is not None:
+            routes.append(placed[0])
+            if len(routes) == n:
+                return np.asarray(routes, dtype=np.int64)
+    return None
+
+
+def main(argv=None) -> int:
+    """Regenerate ``data/benchmark.json`` (needs the aerial map: ``VINEPAPER_AERIAL_MAP`` or ``data/``)."""
+    import argparse
+
+    from vinepaper.sim.terrain import load_aerial_map
+
+    p = argparse.ArgumentParser(prog="python -m vinepaper.sim.benchmark", description=main.__doc__)
+    p.add_argument("--out", default=str(BENCHMARK_FILE))
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    path = write_benchmark(generate(load_aerial_map(), seed=a.seed), a.out)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
