@@ -201,7 +201,8 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
 def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
     """Why a leg was not finished, from its last ``window`` steps: ``"left the crop"`` (off the map),
     ``"spinning"`` (turned through more than two full turns while moving less than 1 m), ``"pinned"`` (in
-    collision on more than half of them), else ``"stalled or wandering"``; ``""`` for a finished leg."""
+    collision on more than half of them), ``"stalled"`` (moved less than 0.5 m), else ``"wandering"`` (still
+    driving when the step limit came); ``""`` for a finished leg."""
     if run.finished:
         return ""
     if run.end_reason == "off_map":
@@ -213,7 +214,7 @@ def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
         return "spinning"
     if len(pts) > 1 and metrics.collision_series(grid, pts).mean() > 0.5:
         return "pinned"
-    return "stalled or wandering"
+    return "stalled" if moved < 0.5 else "wandering"
 
 
 def step_time_ms(policy, *, n: int = 200, seed: int = 0) -> float:
@@ -271,7 +272,7 @@ def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
 
     legs = pd.DataFrame(legs)
     keys = [c for c in legs.columns if c not in LEG_COLUMNS or c in ("scenario", "kind")]
-    g = legs.groupby(keys, sort=False)
+    g = legs.groupby(keys, sort=False, dropna=False)
     out = g.agg(legs=("finished", "size"), legs_finished=("finished", "sum"),
                 path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
                 max_impassability_pct=("max_impassability_pct", "max"), n_steps=("n_steps", "sum"),

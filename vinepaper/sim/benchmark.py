@@ -164,7 +164,8 @@ def place_waypoints(grid, rng: np.random.Generator, *, n_legs: int, row_angle_de
     ``row_angle_deg`` is None), and that weighted A* connects to the previous one (it blocks cells at 1.0 and
     moves to the 8 neighbours, so it connects exactly the pairs of one 8-connected free component; the tests
     plan every leg with :func:`vinepaper.planners.weighted_astar`). If no cell of the wanted
-    kind works, the leg takes any kind (so crops where cross-row moves are blocked still get legs).
+    kind works, the leg takes any kind; a chain with rows but without both an along-row and a cross-row leg
+    is drawn again.
     """
     free = free_cells(grid)
     if len(free) < 2:
@@ -199,7 +200,8 @@ def place_waypoints(grid, rng: np.random.Generator, *, n_legs: int, row_angle_de
                 break
             kinds.append(leg_kind(wps[-1], chosen, row_angle_deg))
             wps.append(chosen)
-        if len(wps) == n_legs + 1:
+        mixed = row_angle_deg is None or {"along", "cross"} <= set(kinds)
+        if len(wps) == n_legs + 1 and mixed:
             return np.asarray(wps, dtype=np.int64), kinds
     return None
 

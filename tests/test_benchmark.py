@@ -1,0 +1,238 @@
+"""The scenario benchmark: regenerated bit for bit, split masks, waypoint rules, the batched leg protocol, the
+hybrid controller and the legs-finished statistics (issue 14)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vinepaper import planners
+from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.experiments import benchmark as eb
+from vinepaper.experiments.evaluation import rollout
+from vinepaper.sim import benchmark as bm
+from vinepaper.sim.scenarios import ScenarioError, held_out_scenarios, training_segments
+from vinepaper.sim.terrain import synthetic_vineyard
+
+SPEC = bm.read_spec()
+
+
+def _box_in(mask, box) -> bool:
+    r0, c0, r1, c1 = box
+    return bool(mask[r0:r1, c0:c1].all())
+
+
+def test_benchmark_file_regenerates(aerial):
+    """The committed file is exactly what the documented, seeded procedure writes."""
+    assert bm.dumps(bm.generate(aerial, seed=SPEC["seed"])) == bm.BENCHMARK_FILE.read_text()
+
+
+def test_synthetic_part_regenerates_without_the_map():
+    assert bm.generate(None)["synthetic"] == SPEC["synthetic"]
+
+
+def test_sizes_and_counts():
+    assert len(SPEC["aerial"]) >= 24 and len(SPEC["synthetic"]) >= 24
+    sizes = {e["corners"][2][0] - e["corners"][0][0] + 1 for e in SPEC["aerial"].values()}
+    assert sizes == {101, 121}
+    assert {e["shape"][0] for e in SPEC["synthetic"].values()} == {101, 121}
+    params = [e["generator"] for e in SPEC["synthetic"].values()]
+    for key in ("row_spacing", "angle_deg", "gap_fraction", "n_trees", "texture"):  # the generator is spanned
+        vals = [p[key] for p in params]
+        assert len(set(vals)) > 5, key
+
+
+def test_split_masks_keep_training_and_held_out_apart(aerial):
+    split = bm.Split(**SPEC["split"])
+    train = split.training(aerial.shape)
+    boxes = bm.paper_boxes()
+    assert _box_in(train, boxes["A"]) and _box_in(train, boxes["B"])
+    assert not train[boxes["test1"][0]:boxes["test1"][2], boxes["test1"][1]:boxes["test1"][3]].any()
+    assert not train[boxes["test2"][0]:boxes["test2"][2], boxes["test2"][1]:boxes["test2"][3]].any()
+    for name, e in SPEC["aerial"].items():
+        box = bm.crop_box(e["corners"])
+        assert not train[box[0]:box[2], box[1]:box[3]].any(), name
+        assert e["overlap_cells"]["test1"] == e["overlap_cells"]["test2"] == 0
+        assert e["overlap_cells"]["training_region"] == 0
+        assert bm.overlap_cells(box, boxes["test1"]) == bm.overlap_cells(box, boxes["test2"]) == 0
+
+
+def test_general_training_pool_never_sees_a_held_out_cell(aerial):
+    """The general profile's aerial crops lie wholly in the training region; its synthetic vineyards are not
+    the benchmark's."""
+    from vinepaper.sim.env import make_task
+
+    task = make_task(aerial, kind="general")
+    train = bm.Split(**SPEC["split"]).training(aerial.shape)
+    aerial_segs = [s for s in task.segments if s.corners is not None]
+    assert len(aerial_segs) == 40 and len(task.segments) == 64
+    for s in aerial_segs:
+        assert _box_in(train, bm.crop_box(s.corners)), s.name
+    bench = {bm.synthetic_map(e).grid.tobytes() for e in SPEC["synthetic"].values()}
+    assert not any(s.map.grid.tobytes() in bench for s in task.segments if s.corners is None)
+    for s in task.segments:  # routes by the benchmark's rule: 3-10 m
+        d = np.hypot(*(s.routes[:, 1] - s.routes[:, 0]).T) * 0.1
+        assert (d >= 3.0).all() and (d <= 10.0).all()
+
+
+def test_waypoints_follow_the_rules(aerial):
+    scenarios = bm.load_benchmark(aerial)
+    for sc in scenarios:
+        wps = sc.waypoints
+        assert sc.n_legs >= 4
+        free = {tuple(c) for c in bm.free_cells(sc.map.grid)}
+        assert all(tuple(w) in free for w in wps), sc.name
+        legs = np.hypot(*np.diff(wps, axis=0).T) * 0.1
+        assert (legs >= 3.0).all() and (legs <= 10.0).all(), sc.name
+        for a, b in zip(wps[:-1], wps[1:], strict=True):  # "reachable by weighted A*", planned for real
+            planners.weighted_astar(sc.map.grid, tuple(a), tuple(b))
+        if sc.row_angle_deg is not None:
+            assert {"along", "cross"} <= set(sc.leg_kinds), sc.name
+            assert list(sc.leg_kinds) == [bm.leg_kind(a, b, sc.row_angle_deg)
+                                          for a, b in zip(wps[:-1], wps[1:], strict=True)]
+
+
+def test_row_orientation_recovers_a_synthetic_vineyards_rows():
+    for angle in (0.0, 35.0, 90.0, 140.0):
+        m = synthetic_vineyard((121, 121), seed=3, angle_deg=angle, n_trees=0, gap_fraction=0.0)
+        est, coherence = bm.row_orientation(m.grid)
+        a = math.radians(angle)
+        truth = math.degrees(math.atan2(math.cos(a), math.sin(a))) % 180.0
+        err = abs(est - truth) % 180.0
+        assert min(err, 180 - err) < 4.0, (angle, est, truth)
+        assert coherence > 0.5
+    flat = np.zeros((101, 101))
+    assert bm.row_orientation(flat)[1] == 0.0
+
+
+def test_load_benchmark_errors_name_the_fix(tmp_path):
+    with pytest.raises(ScenarioError, match="kinds=\\('synthetic',\\)"):
+        bm.load_benchmark(None)
+    with pytest.raises(ValueError, match="unknown benchmark kind"):
+        bm.load_benchmark(None, kinds=("forest",))
+    bad = tmp_path / "b.json"
+    bad.write_text(json.dumps({"format": 99}))
+    with pytest.raises(ScenarioError, match="regenerate it"):
+        bm.load_benchmark(None, kinds=("synthetic",), path=bad)
+    moved = json.loads(bm.BENCHMARK_FILE.read_text())
+    first = next(iter(moved["synthetic"].values()))
+    first["waypoints"][1] = [0, 0]  # on the crop's edge, off the free cells: the loader names it
+    bad.write_text(json.dumps(moved))
+    with pytest.raises(ScenarioError, match="synthetic-01 waypoint 1"):
+        bm.load_benchmark(None, kinds=("synthetic",), path=bad)
+
+
+# ---------------------------------------------------------------------------------------- leg protocol
+@pytest.fixture(scope="module")
+def synthetic():
+    return bm.load_benchmark(kinds=("synthetic",))
+
+
+def test_batched_legs_equal_single_rollouts(synthetic):
+    """One batched step for every leg gives exactly the test protocol's single-robot rollouts."""
+    agent = ScriptedAgent()
+    scen = synthetic[:4]
+    runs = eb.run_legs(agent, scen, "raw", max_steps=400)
+    assert len(runs) == sum(s.n_legs for s in scen)
+    by = {s.name: s for s in scen}
+    for r in runs:
+        sc = by[r.scenario]
+        tr = rollout(agent, sc.map.grid, sc.waypoints_m[r.leg:r.leg + 2], max_steps=400)
+        np.testing.assert_array_equal(r.points, tr.points)
+        assert r.finished == tr.success
+        assert r.end_reason == tr.end_reason
+
+
+def test_thin_path_spacing():
+    path = np.stack([np.linspace(0, 10, 101), np.zeros(101)], axis=1)
+    wps = eb.thin_path(path, 3.0)
+    np.testing.assert_allclose(wps[:, 0], [3.0, 6.0, 10.0])
+    np.testing.assert_allclose(eb.thin_path(path[:11], 3.0), [[1.0, 0.0]])  # shorter than 1.5 k: its end
+    with pytest.raises(ValueError, match="positive spacing"):
+        eb.thin_path(path, 0.0)
+
+
+def test_hybrid_drives_through_the_thinned_plan(synthetic):
+    agent = ScriptedAgent()
+    sc = synthetic[:2]
+    hyb = eb.run_legs(agent, sc, "hybrid", k_m=1.0, max_steps=600)
+    raw = eb.run_legs(agent, sc, "raw", max_steps=600)
+    for h, r in zip(hyb, raw, strict=True):
+        assert h.n_waypoints > 2 and r.n_waypoints == 2
+        assert h.plan_ms > 0
+        if h.finished:
+            goal = sc[[s.name for s in sc].index(h.scenario)].waypoints_m[h.leg + 1]
+            assert np.hypot(*(h.points[-1] - goal)) <= 0.3 + 1e-9
+    # planning around the rows finishes at least as many legs as driving straight at the goal
+    assert sum(h.finished for h in hyb) >= sum(r.finished for r in raw)
+
+
+def test_tracker_finishes_the_benchmark_legs(synthetic):
+    runs = eb.run_legs(None, synthetic[:3], "tracker")
+    assert all(r.finished for r in runs)
+
+
+def test_rows_and_tables(synthetic):
+    agent = ScriptedAgent()
+    rows = eb.benchmark_policy(agent, synthetic[:3], controllers=("raw", "hybrid"), k_sweep=(2.0, 4.0),
+                               max_steps=300)
+    legs = sum(s.n_legs for s in synthetic[:3])
+    assert len(rows) == 3 * legs
+    assert set(eb.LEG_COLUMNS) <= set(rows[0])
+    import pandas as pd
+
+    table = eb.scenario_table(pd.DataFrame(rows))
+    assert len(table) == 3 * 3
+    assert (table["success"] == (table["legs_finished"] == table["legs"])).all()
+    assert all((r["failure"] == "") == r["finished"] for r in rows)
+    plan = eb.planner_rows(synthetic[:3])
+    assert {p["planner"] for p in plan} == {"weighted_astar", "straight_line"} and all(p["ok"] for p in plan)
+
+
+def test_failure_modes():
+    grid = np.zeros((50, 50))
+    still = np.full((300, 2), 2.5)
+    spin = eb.LegRun("s", 0, still, np.linspace(0, 30, 300), False, "step_limit", 2)
+    assert eb.failure_mode(spin, grid) == "spinning"
+    assert eb.failure_mode(eb.LegRun("s", 0, still, np.zeros(300), False, "step_limit", 2), grid) == "stalled"
+    assert eb.failure_mode(eb.LegRun("s", 0, still, np.zeros(300), False, "off_map", 2), grid) == "left the crop"
+    walls = np.ones((50, 50))
+    assert eb.failure_mode(eb.LegRun("s", 0, still, np.zeros(300), False, "step_limit", 2), walls) == "pinned"
+    moving = np.stack([np.linspace(0.5, 4.5, 300), np.full(300, 2.5)], axis=1)
+    assert eb.failure_mode(eb.LegRun("s", 0, moving, np.zeros(300), False, "step_limit", 2), grid) == "wandering"
+    assert eb.failure_mode(eb.LegRun("s", 0, moving, np.zeros(300), True, "goal", 2), grid) == ""
+
+
+def test_legs_finished_interval():
+    rng = np.random.default_rng(0)
+    rows = [{"seed": s, "scenario": f"sc{k}", "finished": bool(rng.random() < 0.7)} for s in range(5)
+            for k in range(20) for _ in range(5)]
+    point, lo, hi = eb.legs_finished_ci(rows, reps=500)
+    assert lo < point < hi and 55 < point < 85
+    assert eb.legs_finished_ci(rows, reps=500) == (point, lo, hi)  # seeded
+    full = [dict(r, finished=True) for r in rows]
+    assert eb.legs_finished_ci(full, reps=200) == (100.0, 100.0, 100.0)
+
+
+def test_general_profile_and_task_kind_are_checked():
+    from vinepaper.config import ConfigError
+    from vinepaper.profiles import load_profile
+    from vinepaper.sim.env import make_task
+
+    assert load_profile("general").task == "general"
+    assert load_profile("quick").task == "paper"
+    with pytest.raises(ValueError, match="unknown task kind"):
+        make_task("synthetic", kind="forest")
+    task = make_task("synthetic", kind="general")
+    assert task.name == "general(synthetic, seed=0)" and len(task.segments) == 24
+    with pytest.raises(ConfigError):
+        from vinepaper.profiles import Profile
+
+        Profile("x", (0,), 1, 1, {}, task="forest")
+
+
+def test_paper_segments_unchanged_by_the_split(aerial):
+    """The split is drawn around the paper's crops; they load as before."""
+    assert [s.name for s in training_segments(aerial)] == ["A", "B"]
+    assert [s.name for s in held_out_scenarios(aerial)] == ["1", "2"]
