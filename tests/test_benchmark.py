@@ -9,6 +9,7 @@ import pytest
 
 from vinepaper import planners
 from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.analysis import generalisation as gen
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments.evaluation import rollout
 from vinepaper.sim import benchmark as bm
@@ -182,7 +183,7 @@ def test_rows_and_tables(synthetic):
     assert set(eb.LEG_COLUMNS) <= set(rows[0])
     import pandas as pd
 
-    table = eb.scenario_table(pd.DataFrame(rows))
+    table = gen.scenario_table(pd.DataFrame(rows))
     assert len(table) == 3 * 3
     assert (table["success"] == (table["legs_finished"] == table["legs"])).all()
     assert all((r["failure"] == "") == r["finished"] for r in rows)
@@ -208,11 +209,11 @@ def test_legs_finished_interval():
     rng = np.random.default_rng(0)
     rows = [{"seed": s, "scenario": f"sc{k}", "finished": bool(rng.random() < 0.7)} for s in range(5)
             for k in range(20) for _ in range(5)]
-    point, lo, hi = eb.legs_finished_ci(rows, reps=500)
+    point, lo, hi = gen.legs_finished_ci(rows, reps=500)
     assert lo < point < hi and 55 < point < 85
-    assert eb.legs_finished_ci(rows, reps=500) == (point, lo, hi)  # seeded
+    assert gen.legs_finished_ci(rows, reps=500) == (point, lo, hi)  # seeded
     full = [dict(r, finished=True) for r in rows]
-    assert eb.legs_finished_ci(full, reps=200) == (100.0, 100.0, 100.0)
+    assert gen.legs_finished_ci(full, reps=200) == (100.0, 100.0, 100.0)
 
 
 def test_general_profile_and_task_kind_are_checked():

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vinepaper.analysis.generalisation import LEG_COLUMNS, legs_finished_ci, scenario_table  # noqa: F401
 from vinepaper.planners import PlanningError, weighted_astar
 from vinepaper.planners.tracking import TrackerParams, track_path
 from vinepaper.sim import mdp, metrics
@@ -42,9 +43,6 @@ LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md
 HEADING = math.pi / 2  # [rad] the test protocol's initial heading
 CONTROLLERS = ("raw", "hybrid", "tracker")
 K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
-LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure", "path_length_m",
-               "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps", "plan_ms",
-               "inference_ms", "n_waypoints")
 
 
 @dataclass(frozen=True)
@@ -265,51 +263,6 @@ def planner_rows(scenarios) -> list[dict]:
     return rows
 
 
-def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
-    """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
-    leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""
-    import pandas as pd
-
-    legs = pd.DataFrame(legs)
-    keys = [c for c in legs.columns if c not in LEG_COLUMNS or c in ("scenario", "kind")]
-    g = legs.groupby(keys, sort=False, dropna=False)
-    out = g.agg(legs=("finished", "size"), legs_finished=("finished", "sum"),
-                path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
-                max_impassability_pct=("max_impassability_pct", "max"), n_steps=("n_steps", "sum"),
-                collision_steps=("collision_steps", "sum"), plan_ms=("plan_ms", "sum"),
-                inference_ms=("inference_ms", "sum")).reset_index()
-    out["success"] = out["legs_finished"] == out["legs"]
-    return out
-
-
-def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
-    """Share of legs finished [%] with a bootstrap interval over scenarios and seeds.
-
-    ``table``: leg rows of one agent and controller with ``scenario``, ``seed`` and ``finished``. Each resample
-    draws scenarios with replacement and, independently, seeds with replacement, and pools the chosen
-    (seed, scenario) cells' legs; the interval is the resamples' central ``level`` share.
-    """
-    import pandas as pd
-
-    t = pd.DataFrame(table)
-    if "seed" not in t:
-        t = t.assign(seed=0)
-    cell = t.groupby(["seed", "scenario"])["finished"].agg(["sum", "size"])
-    seeds = sorted(t["seed"].unique())
-    scen = sorted(t["scenario"].unique())
-    fin = cell["sum"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
-    tot = cell["size"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
-    point = 100.0 * np.nansum(fin) / np.nansum(tot)
-    rng = np.random.default_rng(seed)
-    si = rng.integers(len(seeds), size=(reps, len(seeds)))
-    ci = rng.integers(len(scen), size=(reps, len(scen)))
-    f = np.nan_to_num(fin)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
-    n = np.nan_to_num(tot)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
-    boot = 100.0 * f / np.maximum(n, 1)
-    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
-    return float(point), float(lo), float(hi)
-
-
 def benchmark_policy(policy, scenarios, *, controllers=("raw",), k_sweep=K_SWEEP, max_steps: int = LEG_STEPS,
                      params: mdp.MDPParams | None = None) -> list[dict]:
     """Leg rows of ``policy`` under each of ``controllers`` (the hybrid once per ``k`` of ``k_sweep``), each row
@@ -330,3 +283,78 @@ def _check(scenarios) -> list[Scenario]:
         raise TypeError("scenarios must be a non-empty list of vinepaper Scenario objects "
                         "(vinepaper.sim.benchmark.load_benchmark(...))")
     return scenarios
+
+
+# -------------------------------------------------------------------------------------------- one run
+RESULT_FILE = "benchmark.csv.gz"  # beside a run's evaluation.json; published with it
+
+
+def scenarios_for(world) -> list[Scenario]:
+    """The benchmark's scenarios for ``world`` (a :class:`vinepaper.sim.world.World`): its aerial and synthetic
+    scenarios with the aerial map, the synthetic ones without, then the world's two test scenarios (kind
+    ``"test"``) so the same table holds both."""
+    from vinepaper.sim.benchmark import load_benchmark
+
+    bench = load_benchmark(world.full_map) if world.is_aerial else load_benchmark(kinds=("synthetic",))
+    tests = [replace(t, name=f"test{t.name}") for t in world.tests]
+    return bench + [_as_test(t) for t in tests]
+
+
+def _as_test(sc: Scenario):
+    from vinepaper.sim.benchmark import BenchmarkScenario
+
+    return BenchmarkScenario(sc.name, sc.map, sc.corners, sc.waypoints, sc.straight_line_m, sc.choice, kind="test")
+
+
+def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
+                  device: str = "cpu", log=print):
+    """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of
+    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` and returned as a DataFrame."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from vinepaper import paths
+    from vinepaper.agents import load_policy
+    from vinepaper.io import atomic_write
+    from vinepaper.sim.world import World
+
+    run = Path(run)
+    if not (run / paths.POLICY_FILE).exists():
+        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
+    world = World(map_source)
+    scenarios = scenarios_for(world)
+    policy = load_policy(algo, run / paths.POLICY_FILE, device=device)
+    t0 = time.perf_counter()
+    rows = benchmark_policy(policy, scenarios, controllers=controllers, k_sweep=k_sweep)
+    table = pd.DataFrame(rows)
+    config = _run_config(run)
+    table.insert(0, "algo", algo)
+    table.insert(1, "seed", config.get("seed", -1))
+    table.insert(2, "profile", config.get("profile", ""))
+    atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
+                                                                                              "mtime": 0}))
+    done = table[table["controller"] == "raw"].groupby("kind")["finished"].mean().mul(100).round(1).to_dict()
+    log(f"{run.name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
+        f"raw legs finished (%): {done}")
+    return table
+
+
+def _run_config(run) -> dict:
+    import json
+
+    try:
+        cfg = json.loads((run / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return {"seed": cfg.get("args", {}).get("seed", -1), "profile": cfg.get("profile", "")}
+
+
+def tracker_table(world) -> "pd.DataFrame":  # noqa: F821
+    """Weighted A* + the pure-pursuit tracker on every leg (agent-free), with the planners' geometric rows."""
+    import pandas as pd
+
+    scenarios = scenarios_for(world)
+    runs = run_legs(None, scenarios, "tracker")
+    rows = [{"controller": "tracker", "k_m": float("nan"), **r} for r in leg_rows(runs, scenarios)]
+    return pd.DataFrame(rows)

@@ -60,6 +60,14 @@ def main(argv=None) -> int:
     st.add_argument("--notebooks", default=None, help="executed notebooks (default build/<profile>/notebooks)")
     st.add_argument("--figures", default=None, help="default figures/ (quick) or build/<profile>/figures")
     st.add_argument("--out", default=None, help="default build/<profile>/site")
+    bm = sub.add_parser("benchmark", help="drive one run's policy over the scenario benchmark (issue 14)",
+                        description="Every leg of the scenario benchmark and of the two test scenarios, driven raw "
+                        "and by the hybrid W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.")
+    bm.add_argument("--algo", required=True)
+    bm.add_argument("--seed", type=int, required=True)
+    bm.add_argument("--profile", default="quick")
+    bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
+    bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -137,6 +145,20 @@ def main(argv=None) -> int:
             print(f"vinepaper site: {exc}", file=sys.stderr)
             return 2
         print(index)
+        return 0
+
+    if args.command == "benchmark":
+        from vinepaper import paths
+        from vinepaper.agents.registry import check_algo
+        from vinepaper.experiments.benchmark import benchmark_run
+
+        run = Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
+        try:
+            check_algo(args.algo)
+            benchmark_run(run, args.algo, map_source=args.map_source)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"vinepaper benchmark: {exc}", file=sys.stderr)
+            return 2
         return 0
 
     if args.command == "convert-policy":

@@ -3,9 +3,10 @@
 Each holds what a reader needs to evaluate and plot without training: the weights acting needs
 (``policy.safetensors``, data only: :func:`vinepaper.agents.save_policy`), the episode log
 (``episodes.csv.gz``), the periodic evaluation on the training routes (``eval.csv``), the resolved
-configuration, the versions that produced it, the run summary, and the test-scenario evaluation
-(``evaluation.json`` and its traces). No optimiser states, replay buffers or checkpoints: retraining is a
-choice (``vinepaper results --retrain``), not a requirement.
+configuration, the versions that produced it, the run summary, the test-scenario evaluation
+(``evaluation.json`` and its traces) and the scenario benchmark's legs (``benchmark.csv.gz``). No optimiser
+states, replay buffers or checkpoints: retraining is a choice (``vinepaper results --retrain``), not a
+requirement.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from vinepaper.io import atomic_write, copy
 PRETRAINED = paths.PRETRAINED
 POLICY = paths.POLICY_FILE
 KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
-EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz")
+EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.gz")
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:

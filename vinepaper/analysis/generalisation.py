@@ -1,0 +1,213 @@
+"""Tables and claims of the scenario benchmark (issue 14; notebook 07): legs finished with bootstrap intervals
+over scenarios and seeds, metrics against weighted A*, the hybrid's k sweep, and the findings.
+
+Inputs are leg tables: one row per driven leg (:data:`LEG_COLUMNS`) with the
+grouping columns ``algo``, ``seed``, ``profile``, ``controller`` and ``k_m``. Pure pandas/numpy; no torch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from vinepaper.analysis.plotting import agent_label
+
+KIND_LABELS = {"aerial": "aerial benchmark", "synthetic": "synthetic benchmark", "test": "the paper's two tests"}
+LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure", "path_length_m",
+               "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps", "plan_ms",
+               "inference_ms", "n_waypoints")
+TARGET_PCT = 90.0  # [%] issue 14's target for the best general agent, aerial and synthetic legs
+
+
+def agent_name(algo: str, profile: str) -> str:
+    """``"PPO"`` for the paper-protocol (quick) agents, ``"PPO [general]"`` for the general profile's."""
+    label = agent_label(algo)
+    return label if profile in ("quick", "smoke", "paper") else f"{label} [{profile}]"
+
+
+def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
+    """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
+    leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""
+    import pandas as pd
+
+    legs = pd.DataFrame(legs)
+    keys = [c for c in legs.columns if c not in LEG_COLUMNS or c in ("scenario", "kind")]
+    g = legs.groupby(keys, sort=False, dropna=False)
+    out = g.agg(legs=("finished", "size"), legs_finished=("finished", "sum"),
+                path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
+                max_impassability_pct=("max_impassability_pct", "max"), n_steps=("n_steps", "sum"),
+                collision_steps=("collision_steps", "sum"), plan_ms=("plan_ms", "sum"),
+                inference_ms=("inference_ms", "sum")).reset_index()
+    out["success"] = out["legs_finished"] == out["legs"]
+    return out
+
+
+def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
+    """Share of legs finished [%] with a bootstrap interval over scenarios and seeds.
+
+    ``table``: leg rows of one agent and controller with ``scenario``, ``seed`` and ``finished``. Each resample
+    draws scenarios with replacement and, independently, seeds with replacement, and pools the chosen
+    (seed, scenario) cells' legs; the interval is the resamples' central ``level`` share.
+    """
+    import pandas as pd
+
+    t = pd.DataFrame(table)
+    if "seed" not in t:
+        t = t.assign(seed=0)
+    cell = t.groupby(["seed", "scenario"])["finished"].agg(["sum", "size"])
+    seeds = sorted(t["seed"].unique())
+    scen = sorted(t["scenario"].unique())
+    fin = cell["sum"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    tot = cell["size"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    point = 100.0 * np.nansum(fin) / np.nansum(tot)
+    rng = np.random.default_rng(seed)
+    si = rng.integers(len(seeds), size=(reps, len(seeds)))
+    ci = rng.integers(len(scen), size=(reps, len(scen)))
+    f = np.nan_to_num(fin)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    n = np.nan_to_num(tot)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    boot = 100.0 * f / np.maximum(n, 1)
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return float(point), float(lo), float(hi)
+
+
+def legs_finished_table(legs, *, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """Legs finished [%] with 95 % bootstrap intervals per (agent, controller, k, kind)."""
+    legs = pd.DataFrame(legs)
+    rows = []
+    keys = ["profile", "algo", "controller", "k_m", "kind"]
+    for key, g in legs.groupby(keys, sort=False, dropna=False):
+        point, lo, hi = legs_finished_ci(g, reps=reps, seed=seed)
+        k = dict(zip(keys, key, strict=True))
+        rows.append({"agent": agent_name(k["algo"], k["profile"]), **k, "seeds": g["seed"].nunique(),
+                     "scenarios": g["scenario"].nunique(), "legs": len(g), "legs_finished_pct": round(point, 1),
+                     "ci_low": round(lo, 1), "ci_high": round(hi, 1),
+                     "scenarios_succeeded_pct": round(100 * scenario_table(g)["success"].mean(), 1)})
+    return pd.DataFrame(rows)
+
+
+def against_planner(legs, planners) -> pd.DataFrame:
+    """Per (agent, controller, k, kind), over the legs both finished: the median ratio of the driven path length
+    to weighted A*'s, and the medians of average and peak impassability beside W-A*'s on the same legs."""
+    legs = pd.DataFrame(legs)
+    wa = pd.DataFrame(planners)
+    wa = wa[wa["planner"] == "weighted_astar"][["scenario", "leg", "path_length_m", "avg_impassability_pct",
+                                                 "max_impassability_pct"]]
+    m = legs[legs["finished"]].merge(wa, on=["scenario", "leg"], suffixes=("", "_wa"))
+    rows = []
+    for key, g in m.groupby(["profile", "algo", "controller", "k_m", "kind"], sort=False, dropna=False):
+        profile, algo, controller, k, kind = key
+        rows.append({"agent": agent_name(algo, profile), "controller": controller, "k_m": k, "kind": kind,
+                     "legs_compared": len(g),
+                     "path_ratio_to_wa": round(float((g["path_length_m"] / g["path_length_m_wa"]).median()), 3),
+                     "avg_impass_pct": round(float(g["avg_impassability_pct"].median()), 2),
+                     "avg_impass_pct_wa": round(float(g["avg_impassability_pct_wa"].median()), 2),
+                     "max_impass_pct": round(float(g["max_impassability_pct"].median()), 2),
+                     "max_impass_pct_wa": round(float(g["max_impassability_pct_wa"].median()), 2),
+                     "steps_median": float(g["n_steps"].median())})
+    return pd.DataFrame(rows)
+
+
+def controller_table(legs) -> pd.DataFrame:
+    """The hybrid against its alternatives, per (agent, controller, k) over the benchmark's legs (not the
+    tests): legs finished, medians of path length, average and peak impassability and control steps over
+    finished legs, collision steps per leg, and compute per query [ms] (planning + inference)."""
+    legs = pd.DataFrame(legs)
+    legs = legs[legs["kind"] != "test"]
+    rows = []
+    for key, g in legs.groupby(["profile", "algo", "controller", "k_m"], sort=False, dropna=False):
+        profile, algo, controller, k = key
+        f = g[g["finished"]]
+        rows.append({"agent": "W-A* + tracker" if controller == "tracker" else agent_name(algo, profile),
+                     "profile": profile, "algo": algo, "controller": controller, "k_m": k,
+                     "legs_finished_pct": round(100 * float(g["finished"].mean()), 1),
+                     "path_m": round(float(f["path_length_m"].median()), 2) if len(f) else np.nan,
+                     "avg_impass_pct": round(float(f["avg_impassability_pct"].median()), 2) if len(f) else np.nan,
+                     "max_impass_pct": round(float(f["max_impassability_pct"].median()), 2) if len(f) else np.nan,
+                     "steps": float(f["n_steps"].median()) if len(f) else np.nan,
+                     "collision_steps_per_leg": round(float(g["collision_steps"].mean()), 2),
+                     "plan_ms": round(float(g["plan_ms"].mean()), 3),
+                     "inference_ms": round(float(g["inference_ms"].mean()), 3),
+                     "compute_ms_per_query": round(float((g["plan_ms"] + g["inference_ms"]).mean()), 3)})
+    return pd.DataFrame(rows)
+
+
+def best_k(table: pd.DataFrame) -> pd.DataFrame:
+    """Per agent, the hybrid row with the most legs finished (ties: the larger k, fewer waypoints)."""
+    h = table[table["controller"] == "hybrid"].sort_values(["legs_finished_pct", "k_m"], ascending=False)
+    return h.groupby("agent", sort=False).head(1)
+
+
+def failure_counts(legs) -> pd.DataFrame:
+    """Failed legs per agent and failure mode (raw controller)."""
+    legs = pd.DataFrame(legs)
+    f = legs[(legs["controller"] == "raw") & ~legs["finished"]]
+    out = f.assign(agent=[agent_name(a, p) for a, p in zip(f["algo"], f["profile"], strict=True)])
+    return out.groupby(["agent", "kind", "failure"]).size().unstack(fill_value=0).reset_index()
+
+
+def findings(finished: pd.DataFrame, controllers: pd.DataFrame) -> list[dict]:
+    """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet)."""
+    raw = finished[finished["controller"] == "raw"]
+    out = []
+
+    def pct(agent_rows, kind):
+        r = agent_rows[agent_rows["kind"] == kind]
+        return None if r.empty else float(r["legs_finished_pct"].iloc[0])
+
+    quick = raw[raw["profile"] != "general"]
+    general = raw[raw["profile"] == "general"]
+    best_quick = {k: quick[quick["kind"] == k]["legs_finished_pct"].max() for k in ("aerial", "synthetic", "test")}
+    out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
+                         f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
+                "holds": bool(best_quick["aerial"] >= TARGET_PCT) if pd.notna(best_quick["aerial"]) else None,
+                "values": {"best aerial legs finished %": best_quick["aerial"],
+                           "best synthetic legs finished %": best_quick["synthetic"],
+                           "best test legs finished %": best_quick["test"]}})
+    if general.empty:
+        out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                             "the synthetic legs", "holds": None, "values": {"note": "no general agents evaluated"}})
+        out.append({"claim": "The general agents are no worse than the paper-protocol agents on the two tests",
+                    "holds": None, "values": {"note": "no general agents evaluated"}})
+    else:
+        per = {a: (pct(g, "aerial"), pct(g, "synthetic"), pct(g, "test")) for a, g in general.groupby("agent")}
+        best = max(per, key=lambda a: min(v for v in per[a][:2] if v is not None))
+        a, s, t = per[best]
+        out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                             "the synthetic legs",
+                    "holds": bool(a >= TARGET_PCT and s >= TARGET_PCT),
+                    "values": {"agent": best, "aerial %": a, "synthetic %": s}})
+        same = quick[quick["algo"] == general[general["agent"] == best]["algo"].iloc[0]]
+        tq = pct(same, "test")
+        out.append({"claim": "The best general agent is no worse on the two tests than the paper-protocol agent "
+                             "of its algorithm",
+                    "holds": None if tq is None or t is None else bool(t >= tq),
+                    "values": {f"{best} test %": t, "paper-protocol test %": tq}})
+    bench = controllers[controllers["controller"] != "tracker"]
+    for agent, g in bench.groupby("agent", sort=False):
+        r = g[g["controller"] == "raw"]
+        h = best_k(g)
+        if r.empty or h.empty:
+            continue
+        out.append({"claim": f"{agent}: the hybrid (W-A* waypoints every k m) finishes more benchmark legs than the "
+                             "agent on the raw waypoints",
+                    "holds": bool(h["legs_finished_pct"].iloc[0] > r["legs_finished_pct"].iloc[0]),
+                    "values": {"raw %": float(r["legs_finished_pct"].iloc[0]),
+                               f"hybrid k={h['k_m'].iloc[0]:g} m %": float(h["legs_finished_pct"].iloc[0])}})
+    trk = controllers[controllers["controller"] == "tracker"]
+    hyb = controllers[controllers["controller"] == "hybrid"]
+    if not trk.empty and not hyb.empty:
+        best = hyb.sort_values("legs_finished_pct", ascending=False).iloc[0]
+        out.append({"claim": "The best hybrid finishes as many benchmark legs as W-A* + the pure-pursuit tracker",
+                    "holds": bool(best["legs_finished_pct"] >= trk["legs_finished_pct"].iloc[0]),
+                    "values": {f"{best['agent']} hybrid k={best['k_m']:g} m %": float(best["legs_finished_pct"]),
+                               "W-A* + tracker %": float(trk["legs_finished_pct"].iloc[0])}})
+    return out
+
+
+def findings_markdown(items: list[dict], note: str) -> str:
+    lines = [note, "", "# Beyond the paper's two crops: the scenario benchmark's claims", ""]
+    for it in items:
+        mark = {True: "holds", False: "does not hold", None: "not judged"}[it["holds"]]
+        vals = "; ".join(f"{k}: {v:.1f}" if isinstance(v, float) else f"{k}: {v}" for k, v in it["values"].items())
+        lines.append(f"- **{mark}** — {it['claim']} ({vals})")
+    return "\n".join(lines) + "\n"
