@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 
 NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "04_train-td3-seed0",
              "04_train-td3_bc-seed0", "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0",
-             "05_evaluate-td3_bc-seed0", "05_evaluate-ppo-seed0", "06_results"]
+             "05_evaluate-td3_bc-seed0", "05_evaluate-ppo-seed0", "06_results", "07_generalisation"]
 FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario1.png",
            "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig4_lagged_correlation.png",
            "fig5_metrics_over_seeds.png",
@@ -27,7 +27,9 @@ FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario
            "scores.csv",
            "stats_iqm.csv", "stats_probability_of_improvement.csv", "findings.md", "findings_td3_variant.md",
            "03_baselines_metrics.csv",
-           "torques.csv"]
+           "torques.csv", "benchmark_legs_finished.csv", "benchmark_legs_finished_summary.md", "benchmark_hybrid.csv",
+           "benchmark_metrics_vs_wastar.csv", "benchmark_gallery_synthetic.png", "benchmark_legs_finished.png",
+           "benchmark_hybrid_k_sweep.png", "benchmark_planners.csv", "findings_generalisation.md"]
 
 
 def _dirs(root):
@@ -81,7 +83,7 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
     policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / pipeline.paths.POLICY_FILE
     later = time.time() + 5
     os.utime(policy, (later, later))
-    assert _planned(root) == {"evaluate": 1, "results": 1, "site": 1, "all": 1}
+    assert _planned(root) == {"evaluate": 1, "benchmark": 1, "results": 1, "generalisation": 1, "site": 1, "all": 1}
     nb = pipeline.paths.NOTEBOOKS / "06_results.ipynb"
     out = _dirs(root)["out"] / "notebooks" / "06_results.ipynb"
     assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
@@ -91,7 +93,8 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
     root, _ = smoke
     _run(root)  # bring the previous test's change up to date
     for module, expected in (("analysis/stats.py", {"results": 1, "site": 1, "all": 1}),
-                             ("sim/metrics.py", {"evaluate": 4, "results": 1, "site": 1, "all": 1}),
+                             ("sim/metrics.py", {"evaluate": 4, "benchmark": 4, "results": 1, "generalisation": 1,
+                                                 "site": 1, "all": 1}),
                              ("experiments/site.py", {"site": 1, "all": 1})):
         # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
         # file back byte for byte and with its old modification time (in the package's copy: see _run)

@@ -88,6 +88,22 @@ def mark_segments(boxes: dict, *, ax=None, colors=None, lw: float = 1.5):
     return ax
 
 
+def shade_region(mask, *, ax=None, color: str = "C1", alpha: float = 0.22, label: str | None = None):
+    """Tint the cells where ``mask`` is True (e.g. the benchmark's held-out region) on a map plot."""
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Patch
+
+    ax = _ax(ax)
+    mask = np.asarray(mask, dtype=bool)
+    rgba = np.zeros((*mask.shape, 4))
+    rgba[mask] = to_rgba(color, alpha)
+    ax.imshow(rgba, interpolation="nearest")
+    if label:
+        ax.add_artist(ax.legend(handles=[Patch(color=color, alpha=min(1.0, 2.5 * alpha), label=label)],
+                                loc="upper left", fontsize=8))
+    return ax
+
+
 def plot_window(window: np.ndarray, *, ax=None, hitbox: bool = True):
     """A 20 x 20 local window with the robot's cell and the dashed 5 x 5 hitbox (Fig. 2b)."""
     from matplotlib.patches import Rectangle

@@ -307,9 +307,10 @@ def _as_test(sc: Scenario):
 
 
 def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
-                  device: str = "cpu", log=print):
+                  device: str = "cpu", write: bool = True, log=print):
     """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of
-    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` and returned as a DataFrame."""
+    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` (unless ``write`` is False) and returned
+    as a DataFrame."""
     from pathlib import Path
 
     import pandas as pd
@@ -332,8 +333,9 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
     table.insert(0, "algo", algo)
     table.insert(1, "seed", config.get("seed", -1))
     table.insert(2, "profile", config.get("profile", ""))
-    atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                              "mtime": 0}))
+    if write:
+        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
+                                                                                                  "mtime": 0}))
     done = table[table["controller"] == "raw"].groupby("kind")["finished"].mean().mul(100).round(1).to_dict()
     log(f"{run.name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
         f"raw legs finished (%): {done}")
@@ -358,3 +360,37 @@ def tracker_table(world) -> "pd.DataFrame":  # noqa: F821
     runs = run_legs(None, scenarios, "tracker")
     rows = [{"controller": "tracker", "k_m": float("nan"), **r} for r in leg_rows(runs, scenarios)]
     return pd.DataFrame(rows)
+
+
+def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
+            log=print) -> "pd.DataFrame":  # noqa: F821
+    """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
+
+    A run without ``benchmark.csv.gz`` is driven now (:func:`benchmark_run`) if ``compute_missing``: written
+    beside a run of ``runs/``, kept in memory for the committed ``pretrained/`` (a notebook never changes
+    committed files).
+    """
+    from pathlib import Path
+
+    import pandas as pd
+
+    from vinepaper import paths
+
+    root = Path(root)
+    committed = paths.PRETRAINED in root.resolve().parents or root.resolve() == paths.PRETRAINED.resolve()
+    parts = []
+    for algo, seeds in seed_map.items():
+        for s in seeds:
+            run = root / f"{algo}-seed{s}"
+            f = run / RESULT_FILE
+            if f.exists():
+                t = pd.read_csv(f)
+            elif compute_missing:
+                t = benchmark_run(run, algo, map_source=map_source, write=not committed, log=log)
+            else:
+                raise FileNotFoundError(f"{f} is missing: run `vinepaper benchmark --algo {algo} --seed {s} "
+                                        f"--profile {profile}`")
+            parts.append(t.assign(profile=profile, seed=int(s)))
+    if not parts:
+        raise FileNotFoundError(f"no runs to collect under {root}")
+    return pd.concat(parts, ignore_index=True)

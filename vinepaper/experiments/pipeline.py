@@ -21,7 +21,8 @@ from pathlib import Path
 from vinepaper import paths
 from vinepaper.io import atomic_write
 
-NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results")
+NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results",
+             "07_generalisation")
 SNAKEFILE = paths.ROOT / "workflow" / "Snakefile"
 
 

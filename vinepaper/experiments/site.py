@@ -143,7 +143,9 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
                      f"{' — ' + html.escape(title) if title else ''}</li>")
     parts.append("</ul>")
     for name, heading in (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
-                          ("findings.md", "The paper's findings, checked")):
+                          ("findings.md", "The paper's findings, checked"),
+                          ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),
+                          ("findings_generalisation.md", "Beyond the paper's two crops, checked")):
         if (figures_dir / name).exists():
             parts += [f'<h2 id="{name[:-3]}">{heading}</h2>', _markdown((figures_dir / name).read_text())]
     if figures:

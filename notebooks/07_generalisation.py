@@ -1,0 +1,296 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 07 — Beyond the paper's two crops: the scenario benchmark, agents that generalise, the hybrid controller
+#
+# The paper trains on five routes of two segments and tests on two crops, and names two remedies as future
+# work: more varied training, and a global planner paired with the learned local controller. This notebook
+# measures both on a benchmark built for the purpose (`vinepaper.sim.benchmark`, `data/benchmark.json`):
+#
+# * a **spatial split** of the aerial map: a held-out region (a southern and an eastern band) holding the paper's
+#   test crops and every benchmark crop, and a training region holding segments A and B and everything the
+#   `general` profile trains on;
+# * **24 aerial crops** of 101 x 101 and 121 x 121 cells in the held-out region and **24 synthetic vineyards**
+#   spanning row spacing, angle, gaps, clutter and texture, with 4–6 legs of 3–10 m each, along and across the
+#   rows, every leg connected by weighted A*;
+# * the **leg protocol**: each leg driven on its own like one leg of the paper's test protocol (at rest, heading
+#   pi/2, greedy, 0.3 m acceptance, 1000 steps); a scenario succeeds when every leg is finished.
+#
+# Three controllers drive each leg: the agent on the raw waypoints (the paper's use), the **hybrid** (weighted A*
+# plans the leg once, its path thinned to waypoints every k metres that the agent drives between), and weighted
+# A* with the pure-pursuit tracker of notebook 03.
+
+# %% tags=["parameters"]
+profile = "smoke"  # the paper-protocol agents' profile (quick: the committed agents)
+compare = None  # other profiles shown beside it, e.g. ["general"]; None: general if it has runs and profile is not
+map_source = "auto"  # auto, aerial or synthetic (without the aerial map only the synthetic benchmark runs)
+runs_dir = None  # where runs are (None: runs/<profile> if it holds evaluated runs, else the committed pretrained/)
+figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
+algos = None  # None: every agent with evaluated runs
+seeds = None  # None: each agent's evaluated seeds
+bootstrap_reps = 2000  # resamples of the legs-finished intervals (scenarios and seeds)
+n_failure_examples = 3  # failure pictures per mode
+
+# %%
+from dataclasses import replace
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from IPython.display import Markdown, display
+
+from vinepaper.agents import load_policy
+from vinepaper.analysis import generalisation as gen
+from vinepaper.analysis import results
+from vinepaper.analysis.plotting import (
+    mark_segments,
+    plot_map,
+    plot_trajectory,
+    plot_waypoints,
+    save_figure,
+    shade_region,
+)
+from vinepaper.analysis.tables import save_table, to_markdown
+from vinepaper.experiments import benchmark as eb
+from vinepaper.io import write_text
+from vinepaper.paths import POLICY_FILE, figures_out
+from vinepaper.sim import benchmark as bm
+from vinepaper.sim.world import World
+
+world = World(map_source)
+fig_dir = figures_out(figures_dir)
+root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
+sources = {profile: (root, seed_map)}
+others = (["general"] if profile != "general" else []) if compare is None else list(compare)
+for other in others:
+    try:
+        o_root, o_seeds, o_found = results.discover(other, None, algos, None)
+    except FileNotFoundError as exc:
+        print(f"{other}: {exc}")
+        continue
+    sources[other] = (o_root, o_seeds)
+    found += f"\n{o_found}"
+seeds_all = {f"{a} [{p}]" if p != profile else a: s for p, (_, m) in sources.items() for a, s in m.items()}
+note = results.provenance("+".join(sources), seeds_all, world.note) + "; the scenario benchmark (data/benchmark.json)"
+scenarios = eb.scenarios_for(world)
+bench = [s for s in scenarios if s.kind != "test"]
+print(found)
+print(note)
+print(f"{len(bench)} benchmark scenarios ({sum(s.n_legs for s in bench)} legs) + the two test scenarios; "
+      f"figures go to {fig_dir}")
+
+# %% [markdown]
+# ## The split and the benchmark (Fig. 1, extended)
+#
+# Tinted: the held-out region. Blue: the paper's training segments; red: its two test crops; orange: the 24
+# benchmark crops (they share no cell with the test crops or the training region; where two benchmark crops
+# overlap, `data/benchmark.json` states by how many cells).
+
+# %%
+spec = bm.read_spec()
+split = bm.Split(**spec["split"])
+if world.is_aerial:
+    fig, ax = plt.subplots(figsize=(13, 7.5))
+    plot_map(world.full_map, ax=ax)
+    shade_region(split.held_out(world.full_map.shape), ax=ax, label="held-out region (tests, benchmark)")
+    boxes = {f"train {s.name}": (*s.map.offset, *s.map.shape) for s in world.task.segments}
+    boxes.update({f"test {t.name}": (*t.map.offset, *t.map.shape) for t in world.tests})
+    colors = {k: "C0" if k.startswith("train") else "C3" for k in boxes}
+    for s in bench:
+        if s.kind == "aerial":
+            boxes[s.name.replace("aerial-", "")] = (*s.map.offset, *s.map.shape)
+            colors[s.name.replace("aerial-", "")] = "orange"
+    mark_segments(boxes, ax=ax, colors=colors, lw=1.2)
+    ax.set_title("Fig. 1 with the benchmark's split: training region (untinted) and held-out region (tinted)")
+    save_figure(fig, "benchmark_split", fig_dir, note=note)
+    plt.show()
+else:
+    print("the aerial map is not available: the aerial benchmark and the split are not shown")
+
+# %% [markdown]
+# ### A gallery of scenarios
+#
+# Each scenario's crop with its waypoints (numbered) and the legs weighted A* plans between them; the title says
+# its rows' direction and the legs' kinds (a = along the rows, c = across, o = oblique, - = no dominant rows).
+
+# %%
+for kind in ("aerial", "synthetic"):
+    group = [s for s in bench if s.kind == kind]
+    if not group:
+        continue
+    cols = 8
+    fig, axes = plt.subplots(int(np.ceil(len(group) / cols)), cols, figsize=(2.3 * cols, 2.5 * np.ceil(len(group) / cols)),
+                             squeeze=False)
+    for ax, s in zip(axes.flat, group, strict=False):
+        plot_map(s.map, ax=ax)
+        for a, b in zip(s.waypoints[:-1], s.waypoints[1:], strict=True):
+            path, _ = eb.plan_leg(s.map.grid, a, b)
+            ax.plot(path[:, 1] / 0.1, path[:, 0] / 0.1, color="C2", lw=0.8)
+        plot_waypoints(s.waypoints, ax=ax)
+        kinds = "".join({"along": "a", "cross": "c", "oblique": "o", "any": "-"}[k] for k in s.leg_kinds)
+        ax.set_title(f"{s.name} [{kinds}]", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for ax in list(axes.flat)[len(group):]:
+        ax.axis("off")
+    fig.suptitle(f"The {kind} benchmark: waypoints and weighted A*'s legs (green)")
+    save_figure(fig, f"benchmark_gallery_{kind}", fig_dir, note=note)
+    plt.show()
+
+# %% [markdown]
+# ### The synthetic generator's parameters, and the planners per leg
+
+# %%
+synth = pd.DataFrame([{"scenario": s.name, **s.generator, "legs": s.n_legs} for s in bench if s.kind == "synthetic"])
+save_table(synth, "benchmark_synthetic_parameters", fig_dir, note=note)
+planners = pd.DataFrame(eb.planner_rows(scenarios))
+per_scenario = planners.groupby(["kind", "scenario", "planner"], sort=False).agg(
+    legs=("leg", "size"), path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
+    max_impassability_pct=("max_impassability_pct", "max"), plan_ms=("plan_ms", "sum")).round(2).reset_index()
+save_table(per_scenario, "benchmark_planners", fig_dir, note=note)
+per_scenario.head(8)
+
+# %% [markdown]
+# ## Every agent on the whole benchmark and on the two tests
+#
+# Each run's legs come from `<run>/benchmark.csv.gz` (`vinepaper benchmark`, a pipeline step after the
+# evaluation); a run without one is driven now. Legs finished per agent, with 95 % bootstrap intervals that
+# resample scenarios and seeds.
+
+# %%
+legs = pd.concat([eb.collect(r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
+                 ignore_index=True)
+legs = legs[legs["kind"].isin({s.kind for s in scenarios})]
+tracker = eb.tracker_table(world).assign(algo="tracker", seed=0, profile="planner")
+finished = gen.legs_finished_table(legs, reps=bootstrap_reps)
+raw = finished[finished["controller"] == "raw"]
+wide = raw.pivot_table(index="agent", columns="kind", values="legs_finished_pct", sort=False)
+shown = raw.assign(legs_finished=[f"{p:.1f} [{lo:.1f}-{hi:.1f}]" for p, lo, hi in
+                                  zip(raw["legs_finished_pct"], raw["ci_low"], raw["ci_high"], strict=True)])
+shown = shown.pivot_table(index="agent", columns="kind", values="legs_finished", aggfunc="first", sort=False)
+shown = shown.reindex(columns=[k for k in ("aerial", "synthetic", "test") if k in shown.columns]).reset_index()
+trk = tracker.groupby("kind")["finished"].mean().mul(100).round(1)
+shown.loc[len(shown)] = ["W-A* + tracker", *[f"{trk.get(k, np.nan):.1f}" for k in shown.columns[1:]]]
+save_table(finished, "benchmark_legs_finished", fig_dir, note=note)
+save_table(shown, "benchmark_legs_finished_summary", fig_dir, note=note)
+display(Markdown(to_markdown(shown)))
+
+# %%
+fig, ax = plt.subplots(figsize=(10, 4.2))
+kinds = [k for k in ("aerial", "synthetic", "test") if k in set(raw["kind"])]
+agents = list(dict.fromkeys(raw["agent"]))
+width = 0.8 / len(kinds)
+for j, kind in enumerate(kinds):
+    r = raw[raw["kind"] == kind].set_index("agent").reindex(agents)
+    x = np.arange(len(agents)) + (j - (len(kinds) - 1) / 2) * width
+    ax.bar(x, r["legs_finished_pct"], width, label=gen.KIND_LABELS[kind], color=f"C{j}")
+    ax.errorbar(x, r["legs_finished_pct"], yerr=[r["legs_finished_pct"] - r["ci_low"], r["ci_high"] - r["legs_finished_pct"]],
+                fmt="none", ecolor="k", lw=1, capsize=2)
+ax.axhline(gen.TARGET_PCT, color="k", ls=":", lw=1)
+ax.set_xticks(np.arange(len(agents)), agents, rotation=15, fontsize=8)
+ax.set_ylabel("legs finished (%)")
+ax.set_ylim(0, 105)
+ax.legend(fontsize=8, loc="lower right")
+ax.set_title("Legs finished by the agents on the raw waypoints (95 % bootstrap over scenarios and seeds)")
+save_figure(fig, "benchmark_legs_finished", fig_dir, note=note)
+plt.show()
+
+# %% [markdown]
+# ### Metrics against weighted A*
+#
+# Over the legs an agent finished: its path length as a multiple of weighted A*'s on the same leg, and the
+# average and peak impassability beside W-A*'s (medians).
+
+# %%
+versus = gen.against_planner(legs[legs["controller"] == "raw"], planners)
+save_table(versus, "benchmark_metrics_vs_wastar", fig_dir, note=note)
+versus
+
+# %% [markdown]
+# ### How they fail
+#
+# A failed leg's last 200 steps say why: **pinned** (in collision most of the time), **left the crop**,
+# **spinning** (more than two turns on the spot), **stalled** (moved under 0.5 m) or **wandering**. Below, the
+# counts, then examples redriven from the first seed of each agent.
+
+# %%
+modes = gen.failure_counts(legs)
+save_table(modes, "benchmark_failures", fig_dir, note=note)
+display(modes)
+by_name = {s.name: s for s in scenarios}
+examples = legs[(legs["controller"] == "raw") & ~legs["finished"] & (legs["kind"] != "test")]
+chosen = examples.groupby("failure").head(n_failure_examples)
+if len(chosen):
+    modes_seen = list(dict.fromkeys(chosen["failure"]))
+    fig, axes = plt.subplots(len(modes_seen), n_failure_examples, figsize=(3.2 * n_failure_examples,
+                                                                          3.4 * len(modes_seen)), squeeze=False)
+    for ax in axes.flat:
+        ax.axis("off")
+    for i, mode in enumerate(modes_seen):
+        for ax, (_, row) in zip(axes[i], chosen[chosen["failure"] == mode].iterrows(), strict=False):
+            sc = by_name[row["scenario"]]
+            r_root = sources[row["profile"]][0]
+            policy = load_policy(row["algo"], r_root / f"{row['algo']}-seed{int(row['seed'])}" / POLICY_FILE)
+            one = replace(sc, waypoints=sc.waypoints[row["leg"]:row["leg"] + 2])
+            run = eb.run_legs(policy, [one], "raw")[0]
+            ax.axis("on")
+            plot_map(sc.map, ax=ax)
+            plot_trajectory(np.column_stack([run.points, run.thetas]), ax=ax, color="C1", lw=1.4)
+            plot_waypoints(one.waypoints, ax=ax)
+            ax.set_title(f"{mode}: {gen.agent_name(row['algo'], row['profile'])} seed {int(row['seed'])}\n"
+                         f"{sc.name} leg {row['leg']}", fontsize=8)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    save_figure(fig, "benchmark_failure_cases", fig_dir, note=note)
+    plt.show()
+
+# %% [markdown]
+# ## The hybrid controller: weighted A* plans, the agent drives
+#
+# The k sweep: legs finished against the waypoint spacing k, with the agent on the raw waypoints (k = leg
+# length) and W-A* + the tracker as references. Then every controller side by side with its path length,
+# impassability, control steps and compute per query (planning + inference, notebook 03's terms).
+
+# %%
+both = pd.concat([legs, tracker], ignore_index=True)
+ctrl = gen.controller_table(both)
+save_table(ctrl, "benchmark_hybrid", fig_dir, note=note)
+fig, ax = plt.subplots(figsize=(8, 4.2))
+for j, (agent, g) in enumerate(ctrl[ctrl["controller"] == "hybrid"].groupby("agent", sort=False)):
+    ax.plot(g["k_m"], g["legs_finished_pct"], "o-", color=f"C{j}", label=f"{agent}: hybrid")
+    r = ctrl[(ctrl["agent"] == agent) & (ctrl["controller"] == "raw")]
+    if len(r):
+        ax.axhline(r["legs_finished_pct"].iloc[0], color=f"C{j}", ls="--", lw=0.8)
+t = ctrl[ctrl["controller"] == "tracker"]
+if len(t):
+    ax.axhline(t["legs_finished_pct"].iloc[0], color="k", lw=1.5, label="W-A* + tracker")
+ax.set_xlabel("hybrid waypoint spacing k (m)")
+ax.set_ylabel("benchmark legs finished (%)")
+ax.set_ylim(0, 105)
+ax.legend(fontsize=7, loc="lower left")
+ax.set_title("The hybrid's k sweep (dashed: the same agent on the raw waypoints)")
+save_figure(fig, "benchmark_hybrid_k_sweep", fig_dir, note=note)
+plt.show()
+best = pd.concat([ctrl[ctrl["controller"] != "hybrid"], gen.best_k(ctrl)]).sort_values(["agent", "controller"])
+save_table(best, "benchmark_hybrid_best", fig_dir, note=note)
+display(Markdown(to_markdown(best.drop(columns=["profile", "algo"]))))
+
+# %% [markdown]
+# ## The claims
+
+# %%
+claims = gen.findings(finished, ctrl)
+text = gen.findings_markdown(claims, note)
+write_text(fig_dir / "findings_generalisation.md", text)
+display(Markdown(text))
