@@ -182,7 +182,9 @@ shown = shown.pivot_table(index="agent", columns="kind", values="legs_finished",
 shown = shown.reindex(columns=[k for k in ("aerial", "synthetic", "test") if k in shown.columns]).reset_index()
 trk = tracker.groupby("kind")["finished"].mean().mul(100).round(1)
 shown.loc[len(shown)] = ["W-A* + tracker", *[f"{trk.get(k, np.nan):.1f}" for k in shown.columns[1:]]]
+per_seed = gen.per_seed_table(legs)
 save_table(finished, "benchmark_legs_finished", fig_dir, note=note)
+save_table(per_seed, "benchmark_legs_finished_per_seed", fig_dir, note=note)
 save_table(shown, "benchmark_legs_finished_summary", fig_dir, note=note)
 display(Markdown(to_markdown(shown)))
 
@@ -205,6 +207,12 @@ ax.legend(fontsize=8, loc="lower right")
 ax.set_title("Legs finished by the agents on the raw waypoints (95 % bootstrap over scenarios and seeds)")
 save_figure(fig, "benchmark_legs_finished", fig_dir, note=note)
 plt.show()
+
+# %% [markdown]
+# Seeds differ more than agents: per seed, on the raw waypoints.
+
+# %%
+per_seed.pivot_table(index=["agent", "seed"], columns="kind", values="legs_finished_pct", sort=False)
 
 # %% [markdown]
 # ### Metrics against weighted A*
@@ -290,7 +298,7 @@ display(Markdown(to_markdown(best.drop(columns=["profile", "algo"]))))
 # ## The claims
 
 # %%
-claims = gen.findings(finished, ctrl)
+claims = gen.findings(finished, ctrl, per_seed)
 text = gen.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

@@ -77,3 +77,13 @@ def test_bench_training_precision_runs_tiny(capsys):
     fp32, bf16, ratio = row
     # the printed rates are rounded to whole steps/s (tiny at this size), the ratio is not: allow their rounding
     assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, abs=0.01 + 0.5 * (1 / fp32 + 1 / bf16) * ratio)
+
+
+def test_bench_legs_runs_tiny(capsys):
+    _load("bench_legs").main(["--tiny"])
+    out = capsys.readouterr().out
+    rows = _rows(out, "scripted heading controller")
+    assert len(rows) == 1
+    ref, batched, steps, speedup = rows[0]
+    assert ref > 0 and batched > 0 and steps > 0
+    assert abs(speedup - batched / ref) <= 0.06 * speedup + 0.1  # the ratio column is batched / reference

@@ -85,6 +85,16 @@ def legs_finished_table(legs, *, reps: int = 2000, seed: int = 0) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
+def per_seed_table(legs) -> pd.DataFrame:
+    """Legs finished [%] per (agent, seed, kind) on the raw waypoints: where single seeds generalise."""
+    legs = pd.DataFrame(legs)
+    r = legs[legs["controller"] == "raw"]
+    out = r.groupby(["profile", "algo", "seed", "kind"], sort=False)["finished"].mean().mul(100).round(1)
+    out = out.reset_index().rename(columns={"finished": "legs_finished_pct"})
+    out.insert(0, "agent", [agent_name(a, p) for a, p in zip(out["algo"], out["profile"], strict=True)])
+    return out
+
+
 def against_planner(legs, planners) -> pd.DataFrame:
     """Per (agent, controller, k, kind), over the legs both finished: the median ratio of the driven path length
     to weighted A*'s, and the medians of average and peak impassability beside W-A*'s on the same legs."""
@@ -145,10 +155,11 @@ def failure_counts(legs) -> pd.DataFrame:
     return out.groupby(["agent", "kind", "failure"]).size().unstack(fill_value=0).reset_index()
 
 
-def findings(finished: pd.DataFrame, controllers: pd.DataFrame) -> list[dict]:
+def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None) -> list[dict]:
     """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet)."""
     raw = finished[finished["controller"] == "raw"]
     out = []
+    seeds_q = None if per_seed is None else per_seed[per_seed["profile"] != "general"]
 
     def pct(agent_rows, kind):
         r = agent_rows[agent_rows["kind"] == kind]
@@ -160,9 +171,10 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame) -> list[dict]:
     out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
                          f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
                 "holds": bool(best_quick["aerial"] >= TARGET_PCT) if pd.notna(best_quick["aerial"]) else None,
-                "values": {"best aerial legs finished %": best_quick["aerial"],
-                           "best synthetic legs finished %": best_quick["synthetic"],
-                           "best test legs finished %": best_quick["test"]}})
+                "values": {"best agent, aerial legs finished %": best_quick["aerial"],
+                           "best agent, synthetic %": best_quick["synthetic"],
+                           "best agent, test %": best_quick["test"],
+                           **_best_seed(seeds_q, "aerial")}})
     if general.empty:
         out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
                              "the synthetic legs", "holds": None, "values": {"note": "no general agents evaluated"}})
@@ -202,6 +214,13 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame) -> list[dict]:
                     "values": {f"{best['agent']} hybrid k={best['k_m']:g} m %": float(best["legs_finished_pct"]),
                                "W-A* + tracker %": float(trk["legs_finished_pct"].iloc[0])}})
     return out
+
+
+def _best_seed(per_seed, kind) -> dict:
+    if per_seed is None or per_seed[per_seed["kind"] == kind].empty:
+        return {}
+    r = per_seed[per_seed["kind"] == kind].sort_values("legs_finished_pct", ascending=False).iloc[0]
+    return {f"best single seed ({r['agent']} seed {int(r['seed'])}), {kind} %": float(r["legs_finished_pct"])}
 
 
 def findings_markdown(items: list[dict], note: str) -> str:
