@@ -17,6 +17,7 @@ from vinepaper import paths
 from vinepaper.config import ConfigError, from_dict
 
 PROFILES_FILE = paths.DATA / "profiles.json"
+PIPELINE_ALGOS = ("sac", "td3", "td3_bc", "ppo")  # the pipeline's agents, in the paper's order (+ the TD3 variant)
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,11 @@ class Profile:
         except KeyError:
             raise ConfigError(f"profile {self.name!r} gives {algo!r} no budget; it trains "
                               f"{', '.join(self.algos)} (data/profiles.json)") from None
+
+    @property
+    def pipeline_algos(self) -> list[str]:
+        """The agents the pipeline runs by default: those of :data:`PIPELINE_ALGOS` this profile has budgets for."""
+        return [a for a in PIPELINE_ALGOS if a in self.algos]
 
     def seeds_for(self, algo: str) -> list[int]:
         """The seeds the pipeline trains and evaluates for ``algo``: its budget's own, else the profile's."""

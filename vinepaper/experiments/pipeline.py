@@ -20,6 +20,7 @@ from pathlib import Path
 
 from vinepaper import paths
 from vinepaper.io import atomic_write
+from vinepaper.profiles import PIPELINE_ALGOS  # noqa: F401 (the pipeline's default agents, re-exported)
 
 NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results",
              "07_generalisation")
@@ -93,7 +94,7 @@ def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos,
     if algos is not None and not algos:
         raise ValueError("algos is empty: name at least one algorithm (e.g. ppo)")
     budgets = set(prof.algos)
-    missing = [a for a in (algos or PIPELINE_ALGOS) if a not in budgets]
+    missing = [a for a in (algos or prof.pipeline_algos) if a not in budgets]
     if missing:
         raise ValueError(f"profile {profile!r} has no budget for {', '.join(missing)} (it trains "
                          f"{', '.join(sorted(budgets))})")
@@ -157,8 +158,6 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     return cmd + list(extra)
 
 
-#: the agents the pipeline trains and evaluates unless told otherwise: the paper's three and the TD3 variant
-PIPELINE_ALGOS = ("sac", "td3", "td3_bc", "ppo")
 #: matplotlib backend of the notebooks' kernels (ipykernel's own inline backend).
 INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
 PIDFILE = "vinepaper-pipeline.pid"  # in <workdir>/.snakemake/: the Snakemake process of the running pipeline
