@@ -46,10 +46,12 @@ from vinepaper.analysis.plotting import (
     plot_trajectory,
     plot_window,
     save_figure,
+    shade_region,
 )
 from vinepaper.experiments.evaluation import batch_episodes, task_episode
 from vinepaper.paths import figures_out
 from vinepaper.sim import mdp, terrain
+from vinepaper.sim.benchmark import Split
 from vinepaper.sim.world import World
 
 world = World(map_source, seed=seed)
@@ -65,7 +67,9 @@ print(world.note)
 # A (121 x 121 cells) and B (101 x 101); the two held-out test scenarios on two more. The test crops are not
 # published with the paper, so they are this project's choice (see `data/README.md`): Scenario 1 runs along
 # horizontal rows, Scenario 2 mostly vertically. The black border is outside the surveyed field — it reads
-# as perfectly passable, so no segment touches it.
+# as perfectly passable, so no segment touches it. Tinted: the held-out region of vinepaper's scenario
+# benchmark (notebook 07; a southern and an eastern band holding both test crops), which no training route of
+# the `general` profile enters.
 
 # %%
 if world.is_aerial:
@@ -74,6 +78,7 @@ if world.is_aerial:
     boxes = {f"train {s.name}": (*s.map.offset, *s.map.shape) for s in world.task.segments}
     boxes.update({f"test {t.name}": (*t.map.offset, *t.map.shape) for t in world.tests})
     mark_segments(boxes, ax=ax, colors={"train A": "C0", "train B": "C0", "test 1": "C3", "test 2": "C3"})
+    shade_region(Split().held_out(world.full_map.shape), ax=ax, label="held-out region (notebook 07's benchmark)")
     ax.set_title("Fig. 1 — vineyard passability map, 0.1 m/px; training (blue) and test (red) segments")
 else:
     fig, axes = plt.subplots(1, len(world.task.segments), figsize=(10, 5))
