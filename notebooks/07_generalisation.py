@@ -81,8 +81,10 @@ for other in others:
         continue
     sources[other] = (o_root, o_seeds)
     found += f"\n{o_found}"
-seeds_all = {f"{a} [{p}]" if p != profile else a: s for p, (_, m) in sources.items() for a, s in m.items()}
-note = results.provenance("+".join(sources), seeds_all, world.note) + "; the scenario benchmark (data/benchmark.json)"
+note = results.provenance(profile, seed_map, world.note)
+for other, (_, o_seeds) in list(sources.items())[1:]:
+    note += f"; profile {other}: " + ", ".join(f"{gen.agent_name(a, other)} {s}" for a, s in o_seeds.items())
+note += "; the scenario benchmark (data/benchmark.json)"
 scenarios = eb.scenarios_for(world)
 bench = [s for s in scenarios if s.kind != "test"]
 print(found)

@@ -237,3 +237,20 @@ def test_paper_segments_unchanged_by_the_split(aerial):
     """The split is drawn around the paper's crops; they load as before."""
     assert [s.name for s in training_segments(aerial)] == ["A", "B"]
     assert [s.name for s in held_out_scenarios(aerial)] == ["1", "2"]
+
+
+def test_hybrid_switch_radius_only_guides(synthetic):
+    """Intermediate waypoints count within switch_m; the leg's goal still needs the MDP's 0.3 m; a raw leg is
+    unaffected by switch_m."""
+    agent = ScriptedAgent()
+    sc = synthetic[:2]
+    wide = eb.run_legs(agent, sc, "hybrid", k_m=1.0, switch_m=1.0, max_steps=600)
+    for r in wide:
+        if r.finished:
+            goal = sc[[s.name for s in sc].index(r.scenario)].waypoints_m[r.leg + 1]
+            assert np.hypot(*(r.points[-1] - goal)) <= 0.3 + 1e-9
+    raw_a = eb.run_legs(agent, sc, "raw", switch_m=None, max_steps=300)
+    raw_b = eb.run_legs(agent, sc, "raw", switch_m=5.0, max_steps=300)
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(raw_a, raw_b, strict=True))
+    narrow = eb.run_legs(agent, sc, "hybrid", k_m=1.0, switch_m=None, max_steps=600)
+    assert sum(len(r.points) for r in wide) <= sum(len(r.points) for r in narrow)  # no circling back

@@ -12,7 +12,11 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
 * ``"raw"`` — the agent drives straight at the leg's goal, as in the paper;
 * ``"hybrid"`` — weighted A* plans the leg once; its path is thinned into intermediate waypoints every ``k``
   metres (:func:`thin_path`) and the agent drives between them, each reached waypoint making the next one active
-  (``d0`` restarts, the recurrent state is reset: the test protocol's waypoint switch);
+  (``d0`` restarts, the recurrent state is reset: the test protocol's waypoint switch). An intermediate waypoint
+  counts as reached within :data:`SWITCH_M` (0.6 m, the pure-pursuit tracker's lookahead: it guides, it is not a
+  goal); the leg's goal keeps the MDP's 0.3 m. With 0.3 m everywhere the agents overshoot the intermediate
+  waypoints and circle back (spinning and leaving the crop rise; recurrent SAC seed 1 at k = 2 m finishes 89.9 %
+  of the benchmark's legs against 97.9 % with 0.6 m);
 * ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03 (:func:`vinepaper.planners.tracking.
   track_path`), no learning.
 
@@ -43,6 +47,7 @@ LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md
 HEADING = math.pi / 2  # [rad] the test protocol's initial heading
 CONTROLLERS = ("raw", "hybrid", "tracker")
 K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
+SWITCH_M = 0.6  # [m] the hybrid's intermediate waypoints count as reached this close: the tracker's lookahead
 
 
 @dataclass(frozen=True)
@@ -81,12 +86,16 @@ def plan_leg(grid, a, b) -> tuple[np.ndarray | None, float]:
 
 
 def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS, theta0: float = HEADING,
-          params: mdp.MDPParams | None = None) -> list[dict]:
+          params: mdp.MDPParams | None = None, switch_m: float | None = None, reset_state: bool = True) -> list[dict]:
     """Drive N robots at once, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on map
     ``map_ids[i]`` of ``maps``, by the leg protocol; returns per robot ``{points, thetas, finished, end_reason}``.
 
     Each control step is one batched policy call and one :func:`~vinepaper.sim.mdp.transition`; a robot that
     has ended is parked at its start with zero torque (its rows are ignored).
+
+    :param switch_m: [m] an intermediate waypoint (not a chain's last) also counts as reached within this
+        distance (None: only the MDP's acceptance radius, 0.3 m).
+    :param reset_state: reset the policy's recurrent state when a waypoint is reached (the test protocol).
     """
     params = replace(params or mdp.MDPParams(), max_steps=max_steps + 1)
     chains = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in chains]
@@ -119,6 +128,9 @@ def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS
         start = np.zeros(n, dtype=bool)
         reason = tr.reason
         goal = (reason == mdp.REASONS.index("goal")) & ~done
+        if switch_m is not None:
+            near = np.hypot(*(state.robot[:, :2] - state.goal).T) < switch_m
+            goal |= near & (active < n_last - 1) & ~done
         if goal.any():
             active[goal] += 1
             last_wp = goal & (active == n_last)
@@ -129,7 +141,7 @@ def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS
                 nxt = np.stack([chains[i][min(active[i], n_last[i] - 1)] for i in range(n)])
                 state = mdp.set_goal(state, nxt, more)
                 obs = np.where(more[:, None], mdp.observe(state, maps, params), obs)
-                start = more.copy()
+                start = more.copy() if reset_state else start
             newly = last_wp
         else:
             newly = np.zeros(n, dtype=bool)
@@ -159,7 +171,8 @@ def _legs(scenarios):
 
 
 def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, max_steps: int = LEG_STEPS,
-             params: mdp.MDPParams | None = None) -> list[LegRun]:
+             params: mdp.MDPParams | None = None, switch_m: float | None = SWITCH_M,
+             reset_state: bool = True) -> list[LegRun]:
     """Every leg of ``scenarios`` driven by ``controller`` (:data:`CONTROLLERS`); ``policy`` is unused by
     ``"tracker"``. A leg weighted A* cannot plan (never the case on the benchmark) is driven raw by
     ``"hybrid"`` and not finished by ``"tracker"``."""
@@ -191,7 +204,8 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
             chains.append(np.concatenate([a_m[None], mids]))
         else:
             chains.append(np.stack([a_m, b_m]))
-    runs = drive(policy, maps, [si for si, *_ in legs], chains, max_steps=max_steps, params=params)
+    runs = drive(policy, maps, [si for si, *_ in legs], chains, max_steps=max_steps, params=params,
+                 switch_m=switch_m if controller == "hybrid" else None, reset_state=reset_state)
     return [LegRun(sc.name, k, r["points"], r["thetas"], r["finished"], r["end_reason"], len(c), ms)
             for (si, sc, k, a, b), r, c, (_, ms) in zip(legs, runs, chains, plans, strict=True)]
 
