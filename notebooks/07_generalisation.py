@@ -167,7 +167,7 @@ per_scenario.head(8)
 # ## Every agent on the whole benchmark and on the two tests
 #
 # Each run's legs come from `<run>/benchmark.csv.gz` (`vinepaper benchmark`, a pipeline step after the
-# evaluation); a run without one is driven now. Legs finished per agent, with 95 % bootstrap intervals that
+# evaluation); a run without one, or with one driven on another map or benchmark, is driven now. Legs finished per agent, with 95 % bootstrap intervals that
 # resample scenarios and seeds.
 
 # %%
@@ -232,7 +232,8 @@ versus
 #
 # A failed leg's last 200 steps say why: **pinned** (in collision most of the time), **left the crop**,
 # **spinning** (more than two turns on the spot), **stalled** (moved under 0.5 m) or **wandering**. Below, the
-# counts, then examples redriven from the first seed of each agent.
+# counts, then the first examples of each mode, driven again (a network's batched and single-robot matmuls can
+# round differently in the last bit, so a picture may end a little differently from its table row).
 
 # %%
 modes = gen.failure_counts(legs)

@@ -254,3 +254,81 @@ def test_hybrid_switch_radius_only_guides(synthetic):
     assert all(np.array_equal(a.points, b.points) for a, b in zip(raw_a, raw_b, strict=True))
     narrow = eb.run_legs(agent, sc, "hybrid", k_m=1.0, switch_m=None, max_steps=600)
     assert sum(len(r.points) for r in wide) <= sum(len(r.points) for r in narrow)  # no circling back
+
+
+def test_spinning_counts_turns_not_heading_wraps():
+    """A robot standing still facing -x jitters across the +-pi wrap: that is not a spin."""
+    grid = np.zeros((50, 50))
+    still = np.full((300, 2), 2.5)
+    jitter = np.where(np.arange(300) % 2 == 0, math.pi - 0.01, -math.pi + 0.01)
+    assert eb.failure_mode(eb.LegRun("s", 0, still, jitter, False, "step_limit", 2), grid) == "stalled"
+
+
+def test_hybrid_resets_the_recurrent_state_at_each_intermediate_waypoint(synthetic):
+    sc = synthetic[:2]
+    agent = ScriptedAgent()
+    runs = eb.run_legs(agent, sc, "hybrid", k_m=1.5, max_steps=1500)
+    assert all(r.finished for r in runs)
+    assert agent.resets == sum(r.n_waypoints - 1 for r in runs)  # the first step, then each switch
+    agent = ScriptedAgent()
+    runs = eb.run_legs(agent, sc, "hybrid", k_m=1.5, max_steps=1500, reset_state=False)
+    assert agent.resets == len(runs)
+
+
+def test_collect_drives_again_what_another_map_or_benchmark_drove(tmp_path, monkeypatch):
+    import pandas as pd
+
+    run = tmp_path / "ppo-seed0"
+    run.mkdir()
+    calls = []
+
+    def fake_run(run_dir, algo, **kw):
+        calls.append(kw["write"])
+        return pd.DataFrame([{"algo": algo, "map": "synthetic", "bench_id": eb.bench_id(), "finished": True}])
+
+    monkeypatch.setattr(eb, "benchmark_run", fake_run)
+    fresh = pd.DataFrame([{"algo": "ppo", "map": "synthetic", "bench_id": eb.bench_id(), "finished": False}])
+    fresh.to_csv(run / eb.RESULT_FILE, index=False)
+    out = eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    assert calls == [] and not out["finished"].iloc[0]  # current: read as it is
+    fresh.assign(bench_id="0123456789ab").to_csv(run / eb.RESULT_FILE, index=False)
+    out = eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    assert calls == [True] and out["finished"].iloc[0]  # stale: driven again (and written: not committed)
+    with pytest.raises(FileNotFoundError, match="vinepaper benchmark --algo ppo --seed 0"):
+        eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic", compute_missing=False)
+
+
+def test_findings_without_the_aerial_benchmark_are_not_judged():
+    import pandas as pd
+
+    rows = [{"profile": p, "algo": "ppo", "controller": "raw", "k_m": float("nan"), "kind": k, "seed": 0,
+             "scenario": f"{k}-{i}", "finished": True, "path_length_m": 1.0, "avg_impassability_pct": 1.0,
+             "max_impassability_pct": 1.0, "n_steps": 10, "collision_steps": 0, "plan_ms": 0.0, "inference_ms": 1.0}
+            for p in ("quick", "general") for k in ("synthetic", "test") for i in range(3)]
+    legs = pd.DataFrame(rows)
+    finished = gen.legs_finished_table(legs, reps=50)
+    claims = gen.findings(finished, gen.controller_table(legs), gen.per_seed_table(legs))
+    assert [c["holds"] for c in claims[:2]] == [None, None]
+    assert claims[2]["holds"] is True  # the tests are there: judged
+
+
+def test_the_split_refuses_another_map():
+    from vinepaper.sim.terrain import PassabilityMap
+
+    crop = PassabilityMap(np.zeros((300, 300), dtype=np.float32), 0.1, "crop")
+    with pytest.raises(ScenarioError, match="whole 882 x 1600 aerial map"):
+        bm.generate_aerial(crop)
+    with pytest.raises(ScenarioError, match="whole 882 x 1600 aerial map"):
+        bm.training_pool(crop)
+
+
+def test_cli_benchmark_names_the_fix(capsys, tmp_path, monkeypatch):
+    from vinepaper import paths
+    from vinepaper.experiments.cli import main
+
+    monkeypatch.setattr(paths, "RUNS", tmp_path)  # no run there; the committed quick PPO seed 0 is in pretrained/
+    assert main(["benchmark", "--algo", "ppo", "--seed", "0", "--profile", "quick", "--map", "synthetic"]) == 2
+    err = capsys.readouterr().err
+    assert "has no policy.safetensors" in err and "--runs-dir" in err and "pretrained" in err
+    assert main(["benchmark", "--algo", "ppo", "--seed", "0", "--profile", "quik"]) == 2
+    assert "Did you mean 'quick'" in capsys.readouterr().err

@@ -20,9 +20,10 @@ TARGET_PCT = 90.0  # [%] issue 14's target for the best general agent, aerial an
 
 
 def agent_name(algo: str, profile: str) -> str:
-    """``"PPO"`` for the paper-protocol (quick) agents, ``"PPO [general]"`` for the general profile's."""
+    """``"PPO"`` for the committed paper-protocol (quick) agents, ``"PPO [general]"`` for the general profile's
+    (and ``"PPO [smoke]"`` etc. for any other profile, so two profiles never share a label)."""
     label = agent_label(algo)
-    return label if profile in ("quick", "smoke", "paper") else f"{label} [{profile}]"
+    return label if profile == "quick" else f"{label} [{profile}]"
 
 
 def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
@@ -167,33 +168,51 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
 
     quick = raw[raw["profile"] != "general"]
     general = raw[raw["profile"] == "general"]
-    best_quick = {k: quick[quick["kind"] == k]["legs_finished_pct"].max() for k in ("aerial", "synthetic", "test")}
-    out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
-                         f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
-                "holds": bool(best_quick["aerial"] >= TARGET_PCT) if pd.notna(best_quick["aerial"]) else None,
-                "values": {"best agent, aerial legs finished %": best_quick["aerial"],
-                           "best agent, synthetic %": best_quick["synthetic"],
-                           "best agent, test %": best_quick["test"],
-                           **_best_seed(seeds_q, "aerial")}})
+    per_agent = {a: {k: pct(g, k) for k in ("aerial", "synthetic", "test")} for a, g in quick.groupby("agent")}
+    have = {a: v for a, v in per_agent.items() if v["aerial"] is not None}
+    if have:
+        best = max(have, key=lambda a: have[a]["aerial"])
+        v = have[best]
+        out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
+                             f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
+                    "holds": bool(v["aerial"] >= TARGET_PCT),
+                    "values": {"best agent": best, "its aerial legs finished %": v["aerial"],
+                               "its synthetic %": v["synthetic"], "its test %": v["test"],
+                               **_best_seed(seeds_q, "aerial")}})
+    else:
+        out.append({"claim": "The paper-protocol agents generalise beyond the two test crops", "holds": None,
+                    "values": {"note": "no aerial benchmark legs (the aerial map was not available)"}})
     if general.empty:
         out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
                              "the synthetic legs", "holds": None, "values": {"note": "no general agents evaluated"}})
         out.append({"claim": "The general agents are no worse than the paper-protocol agents on the two tests",
                     "holds": None, "values": {"note": "no general agents evaluated"}})
     else:
-        per = {a: (pct(g, "aerial"), pct(g, "synthetic"), pct(g, "test")) for a, g in general.groupby("agent")}
-        best = max(per, key=lambda a: min(v for v in per[a][:2] if v is not None))
-        a, s, t = per[best]
-        out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
-                             "the synthetic legs",
-                    "holds": bool(a >= TARGET_PCT and s >= TARGET_PCT),
-                    "values": {"agent": best, "aerial %": a, "synthetic %": s}})
-        same = quick[quick["algo"] == general[general["agent"] == best]["algo"].iloc[0]]
-        tq = pct(same, "test")
+        per = {a: {k: pct(g, k) for k in ("aerial", "synthetic", "test")} for a, g in general.groupby("agent")}
+        full = {a: v for a, v in per.items() if v["aerial"] is not None and v["synthetic"] is not None}
+        if full:
+            best = max(full, key=lambda a: min(full[a]["aerial"], full[a]["synthetic"]))
+            v = full[best]
+            out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                                 "the synthetic legs",
+                        "holds": bool(v["aerial"] >= TARGET_PCT and v["synthetic"] >= TARGET_PCT),
+                        "values": {"agent": best, "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
+                                   "aerial %": v["aerial"], "synthetic %": v["synthetic"]}})
+        else:
+            best = next(iter(per))
+            out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                                 "the synthetic legs", "holds": None,
+                        "values": {"note": "no aerial benchmark legs (the aerial map was not available)"}})
+        algo = general[general["agent"] == best]["algo"].iloc[0]
+        same = quick[quick["algo"] == algo]
+        tq, t = pct(same, "test"), per[best]["test"]
         out.append({"claim": "The best general agent is no worse on the two tests than the paper-protocol agent "
                              "of its algorithm",
                     "holds": None if tq is None or t is None else bool(t >= tq),
-                    "values": {f"{best} test %": t, "paper-protocol test %": tq}})
+                    "values": {f"{best} test %": t,
+                               f"seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
+                               "paper-protocol test %": tq,
+                               "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
     bench = controllers[controllers["controller"] != "tracker"]
     for agent, g in bench.groupby("agent", sort=False):
         r = g[g["controller"] == "raw"]

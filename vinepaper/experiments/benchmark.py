@@ -220,7 +220,7 @@ def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
     if run.end_reason == "off_map":
         return "left the crop"
     pts, th = run.points[-window:], run.thetas[-window:]
-    turned = float(np.abs(np.diff(th)).sum()) if len(th) > 1 else 0.0
+    turned = float(np.abs((np.diff(th) + math.pi) % (2 * math.pi) - math.pi).sum()) if len(th) > 1 else 0.0
     moved = float(np.hypot(*(pts.max(axis=0) - pts.min(axis=0))))
     if turned > 4 * math.pi and moved < 1.0:
         return "spinning"
@@ -301,6 +301,21 @@ def _check(scenarios) -> list[Scenario]:
 
 # -------------------------------------------------------------------------------------------- one run
 RESULT_FILE = "benchmark.csv.gz"  # beside a run's evaluation.json; published with it
+PROTOCOL = f"legs-v1 steps={LEG_STEPS} heading=pi/2 switch={SWITCH_M} k={'/'.join(f'{k:g}' for k in K_SWEEP)}"
+
+
+def bench_id() -> str:
+    """What a leg table was driven against: the leg protocol's settings and a hash of ``data/benchmark.json``
+    and ``data/scenarios.json``. Stored in every row (``bench_id``); :func:`collect` re-drives a table whose id
+    differs."""
+    import hashlib
+
+    from vinepaper import paths
+
+    h = hashlib.sha256(PROTOCOL.encode())
+    for f in ("benchmark.json", "scenarios.json"):
+        h.update((paths.DATA / f).read_bytes())
+    return h.hexdigest()[:12]
 
 
 def scenarios_for(world) -> list[Scenario]:
@@ -347,6 +362,8 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
     table.insert(0, "algo", algo)
     table.insert(1, "seed", config.get("seed", -1))
     table.insert(2, "profile", config.get("profile", ""))
+    table.insert(3, "map", "aerial" if world.is_aerial else "synthetic")
+    table["bench_id"] = bench_id()
     if write:
         atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
                                                                                                   "mtime": 0}))
@@ -380,30 +397,35 @@ def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", com
             log=print) -> "pd.DataFrame":  # noqa: F821
     """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
 
-    A run without ``benchmark.csv.gz`` is driven now (:func:`benchmark_run`) if ``compute_missing``: written
-    beside a run of ``runs/``, kept in memory for the committed ``pretrained/`` (a notebook never changes
-    committed files).
+    A run's ``benchmark.csv.gz`` is used when it was driven on this map against this benchmark and protocol
+    (its ``map`` and ``bench_id`` columns); otherwise, with ``compute_missing``, the run is driven now
+    (:func:`benchmark_run`): written beside a run of ``runs/``, kept in memory for the committed ``pretrained/``
+    (a notebook never changes committed files).
     """
     from pathlib import Path
 
     import pandas as pd
 
     from vinepaper import paths
+    from vinepaper.sim.terrain import resolve_map
 
     root = Path(root)
-    committed = paths.PRETRAINED in root.resolve().parents or root.resolve() == paths.PRETRAINED.resolve()
+    committed = root.resolve() == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in root.resolve().parents
+    want_map, want_id = resolve_map(map_source, log=lambda _: None), bench_id()
     parts = []
     for algo, seeds in seed_map.items():
         for s in seeds:
             run = root / f"{algo}-seed{s}"
             f = run / RESULT_FILE
-            if f.exists():
-                t = pd.read_csv(f)
-            elif compute_missing:
+            t = pd.read_csv(f) if f.exists() else None
+            stale = t is None or "bench_id" not in t or set(t["bench_id"]) != {want_id} or set(t["map"]) != {want_map}
+            if stale and not compute_missing:
+                raise FileNotFoundError(f"{f} is missing or was driven on another map or benchmark: run `vinepaper "
+                                        f"benchmark --algo {algo} --seed {s} --profile {profile}`")
+            if stale:
+                why = "missing" if t is None else "from another map, benchmark or protocol"
+                log(f"{run.name}: {RESULT_FILE} {why}; driving it now" + (" (kept in memory)" if committed else ""))
                 t = benchmark_run(run, algo, map_source=map_source, write=not committed, log=log)
-            else:
-                raise FileNotFoundError(f"{f} is missing: run `vinepaper benchmark --algo {algo} --seed {s} "
-                                        f"--profile {profile}`")
             parts.append(t.assign(profile=profile, seed=int(s)))
     if not parts:
         raise FileNotFoundError(f"no runs to collect under {root}")

@@ -152,11 +152,22 @@ def main(argv=None) -> int:
         from vinepaper.agents.registry import check_algo
         from vinepaper.experiments.benchmark import benchmark_run
 
+        from vinepaper.config import ConfigError
+        from vinepaper.profiles import load_profile
+        from vinepaper.sim.terrain import AerialMapUnavailable
+
         run = Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
         try:
             check_algo(args.algo)
+            load_profile(args.profile)
+            if not (run / paths.POLICY_FILE).exists() and args.runs_dir is None:
+                committed = paths.PRETRAINED / args.profile / run.name
+                hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
+                        "its benchmark.csv.gz there") if (committed / paths.POLICY_FILE).exists() else ""
+                raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
+                                        f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
             benchmark_run(run, args.algo, map_source=args.map_source)
-        except (ValueError, FileNotFoundError) as exc:
+        except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
             print(f"vinepaper benchmark: {exc}", file=sys.stderr)
             return 2
         return 0

@@ -56,8 +56,8 @@ def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device:
 
 def install(src: Path, run: Path) -> Path:
     """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed), with the
-    scenario benchmark's legs where they are committed (a file newer than the policy, which the pipeline's
-    ``benchmark`` step keeps until the policy or the benchmark's code changes)."""
+    scenario benchmark's legs where they are committed (the pipeline's ``benchmark`` step drives them again
+    when its inputs are newer)."""
     src, run = Path(src), Path(run)
     if not (src / POLICY).exists():
         raise FileNotFoundError(f"no pretrained policy in {src}: train it (vinepaper results --retrain, or "
@@ -73,8 +73,8 @@ def install(src: Path, run: Path) -> Path:
 
         atomic_write(run / "episodes.csv", gunzip)
     copy(src / POLICY, run / POLICY)  # its presence marks the run complete
-    if (src / "benchmark.csv.gz").exists():  # after the policy: newer than it, so the pipeline keeps these legs,
-        copy(src / "benchmark.csv.gz", run / "benchmark.csv.gz")  # driven by this very policy, until code changes
+    if (src / "benchmark.csv.gz").exists():  # the legs this very policy drove (notebook 07 re-drives them if they
+        copy(src / "benchmark.csv.gz", run / "benchmark.csv.gz")  # are from another map or benchmark)
     return run
 
 

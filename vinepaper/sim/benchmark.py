@@ -10,8 +10,9 @@ and stores them in ``data/benchmark.json`` (regenerated bit for bit by :func:`ge
   the held-out region. Training that generalises (the ``general`` profile) draws its routes only from the
   training region (:func:`training_pool`).
 * **Aerial crops** of 101 x 101 and 121 x 121 cells inside the held-out region and the surveyed field, sharing
-  no cell with the test crops (nor segments A and B) and at most a quarter of their cells with the other
-  benchmark crops (each crop's overlap with everything else is recorded, in cells).
+  no cell with the test crops (nor segments A and B) and at most 30 % of their cells with the other
+  benchmark crops together (each crop's overlap with everything else is recorded, in cells). Overlapping crops
+  are not independent samples, so intervals that resample scenarios are somewhat narrow.
 * **Synthetic vineyards** from :func:`vinepaper.sim.terrain.synthetic_vineyard` spanning row spacing, row
   angle, gaps, clutter density and texture, with the generator parameters recorded per scenario.
 * **Waypoints by rule** (:func:`place_waypoints`): on a passable cell whose 5 x 5 hitbox holds no impassable
@@ -45,7 +46,8 @@ LEG_M = (3.0, 10.0)  # [m] leg lengths
 N_LEGS = (4, 6)  # legs per scenario, inclusive
 EDGE_CELLS = 5  # [cells] waypoints keep 0.5 m from the crop's edge
 ALONG_DEG, CROSS_DEG = 30.0, 60.0  # [deg] a leg within 30 deg of the rows runs along them, beyond 60 across
-MAX_SHARED = 0.25  # a crop may share at most a quarter of its cells with the crops kept before it
+MAX_SHARED = 0.3  # no crop shares more than 30 % of its cells with the other benchmark crops
+AERIAL_SHAPE = (882, 1600)  # [cells] the aerial map the split is stated on
 COHERENT = 0.15  # structure-tensor coherence above which a crop has a dominant row direction
 
 
@@ -262,17 +264,33 @@ def aerial_candidates(aerial: PassabilityMap, split: Split, sizes=SIZES, stride:
 
 def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split: Split = Split()) -> dict:
     """``n`` aerial crops by the benchmark's procedure (seeded): candidates from :func:`aerial_candidates` in a
-    seeded order, alternating the two sizes, each kept if at most :data:`MAX_SHARED` of its cells lie in crops
-    kept before it and :func:`place_waypoints` succeeds on it. (The held-out region holds only about 21
-    disjoint crops of these sizes, so crops may share a margin; the file states each crop's overlaps.)"""
+    seeded order, alternating the two sizes, each kept if afterwards no kept crop (itself included) has more
+    than :data:`MAX_SHARED` of its cells inside the other kept crops, and :func:`place_waypoints` succeeds on it.
+    (The held-out region holds only about 21 disjoint crops of these sizes, so crops may share a margin; the
+    file states each crop's overlaps in cells.)"""
+    _check_full_map(aerial)
     rng = np.random.default_rng(seed)
     cands = aerial_candidates(aerial, split)
     by_size = {s: [c for c in cands if c[2] == s] for s in SIZES}
     orders = {s: list(rng.permutation(len(by_size[s]))) for s in SIZES}
     kept: list[tuple] = []
-    taken = np.zeros(aerial.shape, dtype=bool)
+    count = np.zeros(aerial.shape, dtype=np.int64)  # how many kept crops cover each cell
     entries: dict[str, dict] = {}
     turn = 0
+
+    def fits(box) -> bool:
+        r0, c0, r1, c1 = box
+        if (count[r0:r1, c0:c1] > 0).sum() > MAX_SHARED * (r1 - r0) * (c1 - c0):
+            return False
+        for k in kept:  # a crop kept before must not now be shared beyond the limit either
+            kb = (k[0], k[1], k[0] + k[2], k[1] + k[2])
+            if not overlap_cells(kb, box):
+                continue
+            inside = count[kb[0]:kb[2], kb[1]:kb[3]] - 1 + box_mask(aerial.shape, box)[kb[0]:kb[2], kb[1]:kb[3]]
+            if (inside > 0).sum() > MAX_SHARED * k[2] * k[2]:
+                return False
+        return True
+
     while len(kept) < n and any(orders.values()):
         size = SIZES[turn % len(SIZES)]
         turn += 1
@@ -280,8 +298,7 @@ def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split
             continue
         r0, c0, _ = by_size[size][orders[size].pop(0)]
         box = (r0, c0, r0 + size, c0 + size)
-        shared = box_mask(aerial.shape, box) & taken
-        if shared.sum() > MAX_SHARED * size * size:
+        if not fits(box):
             continue
         crop = aerial.grid[r0:r0 + size, c0:c0 + size]
         angle = _orientation(crop)
@@ -291,7 +308,7 @@ def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split
             continue
         wps, kinds = placed
         kept.append((r0, c0, size))
-        taken |= box_mask(aerial.shape, box)
+        count[r0:r0 + size, c0:c0 + size] += 1
         entries[f"aerial-{len(kept):02d}"] = {
             "corners": box_corners(r0, c0, size), "waypoints": wps.tolist(), "leg_kinds": kinds,
             "row_angle_deg": angle, "straight_line_m": _straight(wps)}
@@ -302,13 +319,25 @@ def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split
     train = split.training(aerial.shape)
     for name, e in entries.items():
         box = crop_box(e["corners"])
-        others = [crop_box(o["corners"]) for k, o in entries.items() if k != name]
+        mine = box_mask(aerial.shape, box)
+        others = np.zeros(aerial.shape, dtype=bool)
+        for k, o in entries.items():
+            if k != name:
+                others |= box_mask(aerial.shape, crop_box(o["corners"]))
         e["overlap_cells"] = {
             "test1": overlap_cells(box, boxes["test1"]), "test2": overlap_cells(box, boxes["test2"]),
             "segments_A_B": overlap_cells(box, boxes["A"]) + overlap_cells(box, boxes["B"]),
-            "training_region": int((box_mask(aerial.shape, box) & train).sum()),
-            "other_benchmark_crops": int(sum(overlap_cells(box, o) for o in others))}
+            "training_region": int((mine & train).sum()),
+            "other_benchmark_crops": int((mine & others).sum())}
     return entries
+
+
+def _check_full_map(aerial: PassabilityMap) -> None:
+    """The split is stated in the whole aerial map's cells: refuse a crop or another map."""
+    if tuple(aerial.shape) != AERIAL_SHAPE or tuple(getattr(aerial, "offset", (0, 0))) != (0, 0):
+        raise ScenarioError(f"the benchmark's split is defined on the whole {AERIAL_SHAPE[0]} x {AERIAL_SHAPE[1]} "
+                            f"aerial map, got a {aerial.shape[0]} x {aerial.shape[1]} map at offset "
+                            f"{tuple(getattr(aerial, 'offset', (0, 0)))}: pass vinepaper.sim.terrain.load_aerial_map()")
 
 
 def synthetic_parameters(rng: np.random.Generator) -> dict:
@@ -446,6 +475,7 @@ def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int
     out: list[Segment] = []
     size = 121
     if aerial is not None:
+        _check_full_map(aerial)
         grid = aerial.grid
         ok = split.training(grid.shape) & surveyed_mask(grid)
         sat = np.pad(ok.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
