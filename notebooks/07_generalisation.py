@@ -55,7 +55,10 @@ from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis import results
 from vinepaper.analysis.plotting import (
     mark_segments,
+    plot_k_sweep,
+    plot_legs_finished,
     plot_map,
+    plot_scenario_gallery,
     plot_trajectory,
     plot_waypoints,
     save_figure,
@@ -131,21 +134,9 @@ for kind in ("aerial", "synthetic"):
     group = [s for s in bench if s.kind == kind]
     if not group:
         continue
-    cols = 8
-    fig, axes = plt.subplots(int(np.ceil(len(group) / cols)), cols, figsize=(2.3 * cols, 2.5 * np.ceil(len(group) / cols)),
-                             squeeze=False)
-    for ax, s in zip(axes.flat, group, strict=False):
-        plot_map(s.map, ax=ax)
-        for a, b in zip(s.waypoints[:-1], s.waypoints[1:], strict=True):
-            path, _ = eb.plan_leg(s.map.grid, a, b)
-            ax.plot(path[:, 1] / 0.1, path[:, 0] / 0.1, color="C2", lw=0.8)
-        plot_waypoints(s.waypoints, ax=ax)
-        kinds = "".join({"along": "a", "cross": "c", "oblique": "o", "any": "-"}[k] for k in s.leg_kinds)
-        ax.set_title(f"{s.name} [{kinds}]", fontsize=8)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    for ax in list(axes.flat)[len(group):]:
-        ax.axis("off")
+    legs_planned = [[eb.plan_leg(s.map.grid, a, b)[0] for a, b in zip(s.waypoints[:-1], s.waypoints[1:], strict=True)]
+                    for s in group]
+    fig = plot_scenario_gallery(group, legs_planned)
     fig.suptitle(f"The {kind} benchmark: waypoints and weighted A*'s legs (green)")
     save_figure(fig, f"benchmark_gallery_{kind}", fig_dir, note=note)
     plt.show()
@@ -192,20 +183,7 @@ display(Markdown(to_markdown(shown)))
 
 # %%
 fig, ax = plt.subplots(figsize=(10, 4.2))
-kinds = [k for k in ("aerial", "synthetic", "test") if k in set(raw["kind"])]
-agents = list(dict.fromkeys(raw["agent"]))
-width = 0.8 / len(kinds)
-for j, kind in enumerate(kinds):
-    r = raw[raw["kind"] == kind].set_index("agent").reindex(agents)
-    x = np.arange(len(agents)) + (j - (len(kinds) - 1) / 2) * width
-    ax.bar(x, r["legs_finished_pct"], width, label=gen.KIND_LABELS[kind], color=f"C{j}")
-    ax.errorbar(x, r["legs_finished_pct"], yerr=[r["legs_finished_pct"] - r["ci_low"], r["ci_high"] - r["legs_finished_pct"]],
-                fmt="none", ecolor="k", lw=1, capsize=2)
-ax.axhline(gen.TARGET_PCT, color="k", ls=":", lw=1)
-ax.set_xticks(np.arange(len(agents)), agents, rotation=15, fontsize=8)
-ax.set_ylabel("legs finished (%)")
-ax.set_ylim(0, 105)
-ax.legend(fontsize=8, loc="lower right")
+plot_legs_finished(raw, labels=gen.KIND_LABELS, target=gen.TARGET_PCT, ax=ax)
 ax.set_title("Legs finished by the agents on the raw waypoints (95 % bootstrap over scenarios and seeds)")
 save_figure(fig, "benchmark_legs_finished", fig_dir, note=note)
 plt.show()
@@ -278,18 +256,7 @@ both = pd.concat([legs, tracker], ignore_index=True)
 ctrl = gen.controller_table(both)
 save_table(ctrl, "benchmark_hybrid", fig_dir, note=note)
 fig, ax = plt.subplots(figsize=(8, 4.2))
-for j, (agent, g) in enumerate(ctrl[ctrl["controller"] == "hybrid"].groupby("agent", sort=False)):
-    ax.plot(g["k_m"], g["legs_finished_pct"], "o-", color=f"C{j}", label=f"{agent}: hybrid")
-    r = ctrl[(ctrl["agent"] == agent) & (ctrl["controller"] == "raw")]
-    if len(r):
-        ax.axhline(r["legs_finished_pct"].iloc[0], color=f"C{j}", ls="--", lw=0.8)
-t = ctrl[ctrl["controller"] == "tracker"]
-if len(t):
-    ax.axhline(t["legs_finished_pct"].iloc[0], color="k", lw=1.5, label="W-A* + tracker")
-ax.set_xlabel("hybrid waypoint spacing k (m)")
-ax.set_ylabel("benchmark legs finished (%)")
-ax.set_ylim(0, 105)
-ax.legend(fontsize=7, loc="lower left")
+plot_k_sweep(ctrl, ax=ax)
 ax.set_title("The hybrid's k sweep (dashed: the same agent on the raw waypoints)")
 save_figure(fig, "benchmark_hybrid_k_sweep", fig_dir, note=note)
 plt.show()

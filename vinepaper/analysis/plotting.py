@@ -260,3 +260,75 @@ def plot_eval_success(curves, *, ax=None):
     ax.set_ylim(-0.03, 1.03)
     ax.legend(fontsize=8)
     return ax
+
+
+# ------------------------------------------------------------------------------------------ the benchmark
+def plot_legs_finished(table, *, kinds=("aerial", "synthetic", "test"), labels=None, target: float | None = None,
+                       ax=None):
+    """Bars of legs finished [%] per agent and scenario kind with their interval (notebook 07).
+
+    :param table: rows with ``agent``, ``kind``, ``legs_finished_pct``, ``ci_low``, ``ci_high`` (one controller).
+    """
+    ax = _ax(ax)
+    kinds = [k for k in kinds if k in set(table["kind"])]
+    agents = list(dict.fromkeys(table["agent"]))
+    width = 0.8 / max(len(kinds), 1)
+    for j, kind in enumerate(kinds):
+        r = table[table["kind"] == kind].set_index("agent").reindex(agents)
+        x = np.arange(len(agents)) + (j - (len(kinds) - 1) / 2) * width
+        ax.bar(x, r["legs_finished_pct"], width, label=(labels or {}).get(kind, kind), color=f"C{j}")
+        ax.errorbar(x, r["legs_finished_pct"], yerr=[r["legs_finished_pct"] - r["ci_low"],
+                                                     r["ci_high"] - r["legs_finished_pct"]],
+                    fmt="none", ecolor="k", lw=1, capsize=2)
+    if target is not None:
+        ax.axhline(target, color="k", ls=":", lw=1)
+    ax.set_xticks(np.arange(len(agents)), agents, rotation=15, fontsize=8)
+    _percent_axis(ax, "legs finished (%)", loc="lower right", fontsize=8)
+    return ax
+
+
+def plot_k_sweep(controllers, *, ax=None):
+    """Legs finished [%] against the hybrid's waypoint spacing k per agent, the same agent on the raw waypoints
+    dashed and weighted A* + the tracker as a black line (notebook 07; rows of
+    :func:`vinepaper.analysis.generalisation.controller_table`)."""
+    ax = _ax(ax)
+    hybrid = controllers[controllers["controller"] == "hybrid"]
+    for j, (agent, g) in enumerate(hybrid.groupby("agent", sort=False)):
+        ax.plot(g["k_m"], g["legs_finished_pct"], "o-", color=f"C{j}", label=f"{agent}: hybrid")
+        r = controllers[(controllers["agent"] == agent) & (controllers["controller"] == "raw")]
+        if len(r):
+            ax.axhline(r["legs_finished_pct"].iloc[0], color=f"C{j}", ls="--", lw=0.8)
+    t = controllers[controllers["controller"] == "tracker"]
+    if len(t):
+        ax.axhline(t["legs_finished_pct"].iloc[0], color="k", lw=1.5, label="W-A* + tracker")
+    ax.set_xlabel("hybrid waypoint spacing k (m)")
+    _percent_axis(ax, "benchmark legs finished (%)", loc="lower left", fontsize=7)
+    return ax
+
+
+def _percent_axis(ax, ylabel: str, **legend) -> None:
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(0, 105)
+    ax.legend(**legend)
+
+
+def plot_scenario_gallery(scenarios, paths=None, *, cols: int = 8, resolution: float = RESOLUTION):
+    """Small maps of ``scenarios`` with their numbered waypoints and, if given, one planned path ``(n, 2)`` [m]
+    per leg in ``paths[i]``; each titled with its name and leg kinds (a along, c across, o oblique, - none)."""
+    import matplotlib.pyplot as plt
+
+    rows = int(np.ceil(len(scenarios) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(2.3 * cols, 2.5 * rows), squeeze=False)
+    for i, (ax, s) in enumerate(zip(axes.flat, scenarios, strict=False)):
+        plot_map(s.map, ax=ax)
+        for path in (paths[i] if paths is not None else []):
+            ax.plot(path[:, 1] / resolution, path[:, 0] / resolution, color="C2", lw=0.8)
+        plot_waypoints(s.waypoints, ax=ax)
+        kinds = "".join({"along": "a", "cross": "c", "oblique": "o", "any": "-"}.get(k, "?")
+                        for k in getattr(s, "leg_kinds", ()))
+        ax.set_title(f"{s.name} [{kinds}]", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for ax in list(axes.flat)[len(scenarios):]:
+        ax.axis("off")
+    return fig
