@@ -78,9 +78,12 @@ sources = {profile: (root, seed_map)}
 others = (["general"] if profile != "general" else []) if compare is None else list(compare)
 for other in others:
     try:
-        o_root, o_seeds, o_found = results.discover(other, None, algos, None)
+        o_root, o_seeds, o_found = results.discover(other, None, None, None)  # every agent it has
     except FileNotFoundError as exc:
         print(f"{other}: {exc}")
+        continue
+    o_seeds = {a: s for a, s in o_seeds.items() if s and (algos is None or a in algos)}
+    if not o_seeds:
         continue
     sources[other] = (o_root, o_seeds)
     found += f"\n{o_found}"
