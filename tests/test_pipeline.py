@@ -195,7 +195,10 @@ def _start(root, log):
     import sys
 
     kw = {k: str(v) for k, v in _dirs(root).items()}
-    code = ("import sys; from vinepaper.experiments import pipeline as p; "
+    # a terminal's Ctrl-C raises KeyboardInterrupt; a test suite started in the background (`cmd &`) inherits
+    # SIGINT ignored, and Python keeps an ignored SIGINT ignored, so the process restores the terminal's handler
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "from vinepaper.experiments import pipeline as p; "
             "sys.exit(p.run_pipeline(profile='smoke', map_source='synthetic', cores=2, algos=['ppo'], "
             f"**{json.dumps(kw)}))")
     return subprocess.Popen([sys.executable, "-c", code], stdout=open(log, "w"), stderr=subprocess.STDOUT,
