@@ -26,7 +26,7 @@ def agent_name(algo: str, profile: str) -> str:
     return label if profile == "quick" else f"{label} [{profile}]"
 
 
-def scenario_table(legs) -> "pd.DataFrame":  # noqa: F821
+def scenario_table(legs) -> pd.DataFrame:  # noqa: F821
     """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
     leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""
     import pandas as pd
@@ -210,7 +210,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
                              "of its algorithm",
                     "holds": None if tq is None or t is None else bool(t >= tq),
                     "values": {f"{best} test %": t,
-                               f"seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
+                               "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
                                "paper-protocol test %": tq,
                                "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
     bench = controllers[controllers["controller"] != "tracker"]

@@ -186,7 +186,7 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
     if controller == "tracker":
         out = []
         tp = TrackerParams(max_steps=max_steps)
-        for (si, sc, k, a, b), (path, ms) in zip(legs, plans, strict=True):
+        for (_si, sc, k, a, b), (path, ms) in zip(legs, plans, strict=True):
             if path is None:
                 pts = np.asarray(a, dtype=np.float64)[None] * res
                 out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
@@ -196,7 +196,7 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
                               "goal" if r.reached else "step_limit", 2, ms))
         return out
     chains = []
-    for (si, sc, k, a, b), (path, _) in zip(legs, plans, strict=True):
+    for (_si, sc, k, a, b), (path, _) in zip(legs, plans, strict=True):
         a_m, b_m = np.asarray(a) * res, np.asarray(b) * res
         if controller == "hybrid" and path is not None:
             mids = thin_path(path, k_m)
@@ -291,14 +291,6 @@ def benchmark_policy(policy, scenarios, *, controllers=("raw",), k_sweep=K_SWEEP
     return rows
 
 
-def _check(scenarios) -> list[Scenario]:
-    scenarios = list(scenarios)
-    if not scenarios or not all(isinstance(s, Scenario) for s in scenarios):
-        raise TypeError("scenarios must be a non-empty list of vinepaper Scenario objects "
-                        "(vinepaper.sim.benchmark.load_benchmark(...))")
-    return scenarios
-
-
 # -------------------------------------------------------------------------------------------- one run
 RESULT_FILE = "benchmark.csv.gz"  # beside a run's evaluation.json; published with it
 PROTOCOL = f"legs-v1 steps={LEG_STEPS} heading=pi/2 switch={SWITCH_M} k={'/'.join(f'{k:g}' for k in K_SWEEP)}"
@@ -383,7 +375,7 @@ def _run_config(run) -> dict:
     return {"seed": cfg.get("args", {}).get("seed", -1), "profile": cfg.get("profile", "")}
 
 
-def tracker_table(world) -> "pd.DataFrame":  # noqa: F821
+def tracker_table(world) -> pd.DataFrame:  # noqa: F821
     """Weighted A* + the pure-pursuit tracker on every leg (agent-free), with the planners' geometric rows."""
     import pandas as pd
 
@@ -394,7 +386,7 @@ def tracker_table(world) -> "pd.DataFrame":  # noqa: F821
 
 
 def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
-            log=print) -> "pd.DataFrame":  # noqa: F821
+            log=print) -> pd.DataFrame:  # noqa: F821
     """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
 
     A run's ``benchmark.csv.gz`` is used when it was driven on this map against this benchmark and protocol

@@ -34,8 +34,7 @@ import numpy as np
 
 from vinepaper import paths
 from vinepaper.io import write_text
-from vinepaper.sim.scenarios import (Scenario, ScenarioError, Segment, _connectivity, check_cell,
-                                      held_out_scenarios, load_spec)
+from vinepaper.sim.scenarios import Scenario, ScenarioError, Segment, _connectivity, check_cell, load_spec
 from vinepaper.sim.terrain import PassabilityMap, surveyed_mask, synthetic_vineyard
 
 BENCHMARK_FILE = paths.DATA / "benchmark.json"
@@ -240,26 +239,22 @@ def _orientation(grid) -> float | None:
     return round(angle, 1) if coherence >= COHERENT else None
 
 
+def crops_within(mask, size: int, stride: int = 10) -> list[tuple[int, int]]:
+    """Top-left cells ``(r0, c0)`` on a ``stride`` lattice of every ``size`` x ``size`` crop lying wholly where
+    ``mask`` is True (a summed-area table: one pass over the map)."""
+    sat = np.pad(np.asarray(mask, dtype=np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    rows, cols = np.shape(mask)
+    return [(r0, c0) for r0 in range(0, rows - size + 1, stride) for c0 in range(0, cols - size + 1, stride)
+            if sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0] == size * size]
+
+
 def aerial_candidates(aerial: PassabilityMap, split: Split, sizes=SIZES, stride: int = 10) -> list[tuple]:
     """Every crop ``(r0, c0, size)`` on a ``stride`` lattice inside the held-out region and the surveyed field
     that shares no cell with the paper's segments or test crops."""
-    grid = aerial.grid
-    held = split.held_out(grid.shape) & surveyed_mask(grid)
-    # summed-area table: a crop is valid where all of its cells are held out and surveyed
-    sat = np.pad(held.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    held = split.held_out(aerial.shape) & surveyed_mask(aerial.grid)
     boxes = list(paper_boxes().values())
-    out = []
-    for size in sizes:
-        for r0 in range(0, grid.shape[0] - size + 1, stride):
-            for c0 in range(0, grid.shape[1] - size + 1, stride):
-                n = sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0]
-                if n != size * size:
-                    continue
-                box = (r0, c0, r0 + size, c0 + size)
-                if any(overlap_cells(box, b) for b in boxes):
-                    continue
-                out.append((r0, c0, size))
-    return out
+    return [(r0, c0, size) for size in sizes for r0, c0 in crops_within(held, size, stride)
+            if not any(overlap_cells((r0, c0, r0 + size, c0 + size), b) for b in boxes)]
 
 
 def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split: Split = Split()) -> dict:
@@ -365,7 +360,7 @@ def generate_synthetic(*, seed: int = 0, n: int = 24) -> dict:
     101 and 121, waypoints by :func:`place_waypoints` (the rows' direction is known from ``angle_deg``)."""
     rng = np.random.default_rng(1_000_003 + seed)
     entries: dict[str, dict] = {}
-    for attempt in range(20 * n):
+    for _attempt in range(20 * n):
         if len(entries) == n:
             break
         size = SIZES[len(entries) % len(SIZES)]
@@ -456,11 +451,6 @@ def load_benchmark(aerial: PassabilityMap | None = None, *, kinds=KINDS, path: s
     return out
 
 
-def paper_test_scenarios(aerial: PassabilityMap) -> list[Scenario]:
-    """The paper's two test scenarios (for side-by-side tables)."""
-    return held_out_scenarios(aerial)
-
-
 # ------------------------------------------------------------------------------------- training pool
 def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 40, n_synthetic: int = 24,
                   routes_per_map: int = 12, split: Split = Split()) -> list[Segment]:
@@ -476,12 +466,7 @@ def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int
     size = 121
     if aerial is not None:
         _check_full_map(aerial)
-        grid = aerial.grid
-        ok = split.training(grid.shape) & surveyed_mask(grid)
-        sat = np.pad(ok.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
-        cands = [(r0, c0) for r0 in range(0, grid.shape[0] - size + 1, 10)
-                 for c0 in range(0, grid.shape[1] - size + 1, 10)
-                 if sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0] == size * size]
+        cands = crops_within(split.training(aerial.shape) & surveyed_mask(aerial.grid), size)
         for i in rng.permutation(len(cands)):
             if sum(s.corners is not None for s in out) == n_aerial:
                 break
@@ -493,7 +478,8 @@ def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int
                 out.append(Segment(f"train-{r0}-{c0}", seg_map, np.asarray(corners), routes))
     for k in range(n_synthetic):
         for _ in range(20):
-            entry = {"shape": [size, size], "map_seed": int(rng.integers(2**31)), "generator": synthetic_parameters(rng)}
+            entry = {"shape": [size, size], "map_seed": int(rng.integers(2**31)),
+                     "generator": synthetic_parameters(rng)}
             seg_map = synthetic_map(entry)
             routes = _routes(seg_map.grid, rng, routes_per_map)
             if routes is not None:
