@@ -6,6 +6,7 @@ networks allow on this machine, and policy inference cost per control step (batc
     python benchmarks/bench_training.py --profile paper --algos td3  # the paper's batch of 2048 sequences
     python benchmarks/bench_training.py --side-by-side --algos td3   # one run alone vs two at once, by threads
     python benchmarks/bench_training.py --precision --algos sac td3  # fp32 against bf16 updates, same run
+    python benchmarks/bench_training.py --before 45ec488 --algos sac td3  # this tree against an older commit's
 
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
@@ -15,8 +16,14 @@ Prints a table; not a pass/fail gate.
 from __future__ import annotations
 
 import argparse
+import io
 import json
+import os
+import subprocess
+import sys
+import tarfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -99,36 +106,89 @@ def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> floa
     return (time.perf_counter() - t0) / repeats * 1e6
 
 
-def _worker(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int) -> None:
-    """One timing in this process (the side-by-side children): a JSON line on stdout."""
-    r = bench_algo(algo, seconds, n_envs, "cpu", learning_starts, profile)
+def _worker(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int,
+            precision: str | None = None) -> None:
+    """One timing in this process (the side-by-side and before/after children): a JSON line on stdout."""
+    r = bench_algo(algo, seconds, n_envs, "cpu", learning_starts, profile, precision)
     print("RESULT " + json.dumps({**r, "threads": torch.get_num_threads()}), flush=True)
 
 
 def side_by_side(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int) -> list[dict]:
     """Environment steps/s of one training alone and of two at once, with one thread each and with the
     defaults (every core each): what sharing the cores costs, measured in one go."""
-    import os
-    import subprocess
-    import sys
-
     cores = os.cpu_count() or 1
     rows = []
     for threads in (1, None):
         for together in (1, 2):
-            env = dict(os.environ)
-            for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-                env.pop(var, None)
-                if threads is not None:
-                    env[var] = str(threads)
-            cmd = [sys.executable, __file__, "--worker", "--algos", algo, "--seconds", str(seconds), "--n-envs",
-                   str(n_envs), "--profile", profile, "--learning-starts", str(learning_starts)]
-            procs = [subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True) for _ in range(together)]
-            outs = [p.communicate()[0] for p in procs]
-            rates = [json.loads(line[7:])["env_steps_per_s"] for out in outs for line in out.splitlines()
-                     if line.startswith("RESULT ")]
+            procs = [_child(algo, seconds, n_envs, profile, learning_starts, threads=threads) for _ in range(together)]
+            rates = [r["env_steps_per_s"] for r in _results(procs)]
             rows.append({"threads": threads or cores, "runs": together, "env_steps_per_s_each": float(np.mean(rates)),
                          "env_steps_per_s_total": float(np.sum(rates))})
+    return rows
+
+
+def _child(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int, *, threads: int | None,
+           pythonpath: str | None = None, precision: str | None = None) -> subprocess.Popen:
+    """A worker process timing ``algo`` with ``threads`` threads (None: the defaults), importing vinepaper from
+    ``pythonpath`` (None: this tree)."""
+    env = dict(os.environ)
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        env.pop(var, None)
+        if threads is not None:
+            env[var] = str(threads)
+    if pythonpath is not None:
+        env["PYTHONPATH"] = pythonpath
+    cmd = [sys.executable, __file__, "--worker", "--algos", algo, "--seconds", str(seconds), "--n-envs",
+           str(n_envs), "--profile", profile, "--learning-starts", str(learning_starts)]
+    if precision is not None:
+        cmd += ["--worker-precision", precision]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True)
+
+
+def _results(procs) -> list[dict]:
+    outs = [p.communicate()[0] for p in procs]
+    if any(p.returncode for p in procs):
+        raise RuntimeError("a timing worker failed (its error is above)")
+    return [json.loads(line[7:]) for out in outs for line in out.splitlines() if line.startswith("RESULT ")]
+
+
+def export_tree(rev: str, dest: Path) -> Path:
+    """The library and data files of commit ``rev`` of this repository, unpacked under ``dest`` (for timing the
+    code as it was). Needs a git checkout."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        archive = subprocess.run(["git", "-C", str(root), "archive", rev, "vinepaper", "data"], check=True,
+                                 capture_output=True).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        detail = getattr(exc, "stderr", b"") or b""
+        raise SystemExit(f"--before {rev}: cannot read that commit of {root} with git "
+                         f"({detail.decode(errors='replace').strip() or exc}); pass a commit of this clone") from None
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(dest, filter="data")
+    return dest
+
+
+def before_after(rev: str, algos, seconds: float, n_envs: int, profile: str, learning_starts: int, *,
+                 threads: int = 1, repeats: int = 2, precisions=("fp32", "bf16")) -> list[dict]:
+    """Environment steps/s of commit ``rev``'s code (float32, the profile's settings) against this tree's, in
+    float32 and each of ``precisions``, timed alternately ``repeats`` times in this one run, ``threads`` threads
+    each (as a campaign run): the ratio is what the changes since ``rev`` buy."""
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        old = str(export_tree(rev, Path(tmp)))
+        for algo in algos:
+            rates: dict[str, list[float]] = {}
+            for _ in range(repeats):
+                for label, path, prec in [(f"{rev} fp32", old, None)] + [(f"now {p}", None, p) for p in precisions]:
+                    r = _results([_child(algo, seconds, n_envs, profile, learning_starts, threads=threads,
+                                         pythonpath=path, precision=prec)])[0]
+                    rates.setdefault(label, []).append(r["env_steps_per_s"])
+            base = float(np.mean(rates[f"{rev} fp32"]))
+            for label, v in rates.items():
+                rows.append({"algo": algo, "code": label, "env_steps_per_s": float(np.mean(v)),
+                             "runs": [float(x) for x in v], "vs_before": float(np.mean(v)) / base})
     return rows
 
 
@@ -146,10 +206,29 @@ def main(argv=None) -> None:
                     help="time one run alone and two at once, with one thread each and with the defaults")
     ap.add_argument("--precision", action="store_true",
                     help="time recurrent SAC/TD3 with fp32 and with bf16 updates, one after the other in this run")
+    ap.add_argument("--before", metavar="REV", default=None,
+                    help="time commit REV's code against this tree's (fp32 and bf16), alternately, one thread each")
+    ap.add_argument("--threads", type=int, default=1, help="threads per timed run with --before")
+    ap.add_argument("--before-repeats", type=int, default=2, help="alternating timings per code with --before")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker-precision", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts)
+        _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts, args.worker_precision)
+        return
+    if args.before:
+        algos = [a for a in args.algos if a in ("sac", "td3", "td3_bc")] or args.algos
+        print(f"before/after: commit {args.before} against this tree, profile {args.profile}, {args.n_envs} robots, "
+              f"{args.seconds} s per timing, {args.threads} thread(s) each, {args.before_repeats} alternating timings")
+        print(f"{'algo':7s} {'code':>16s} {'env steps/s':>12s} {'vs before':>10s}  timings")
+        rows = before_after(args.before, algos, args.seconds, args.n_envs, args.profile, args.learning_starts,
+                            threads=args.threads, repeats=args.before_repeats)
+        for r in rows:
+            print(f"{r['algo']:7s} {r['code']:>16s} {r['env_steps_per_s']:12,.0f} {r['vs_before']:9.2f}x  "
+                  + " ".join(f"{x:,.0f}" for x in r["runs"]))
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"before_after": rows, "before": args.before}, fh, indent=2)
         return
     if args.precision:
         print(f"precision: recurrent agents' updates in float32 and in bfloat16 autocast, profile {args.profile}, "

@@ -354,3 +354,56 @@ def test_progress_bar_counts_the_run_across_learn_calls(algo, vec):
     model.learn(n, callback=bar, reset_num_timesteps=False)
     assert first[0] == first[1] > 0
     assert bar.last == (model.num_timesteps, model.num_timesteps) and bar.last[0] > first[0]
+
+
+@pytest.mark.parametrize("net", ["sac", "td3"])
+def test_one_actor_pass_over_l_plus_1_steps_holds_the_pass_over_l(net):
+    """Recurrent SAC's update runs its actor once over o_0 .. o_L and takes positions 0..L-1 for the policy loss:
+    exact only while the actor is causal and starts from a zero state."""
+    from vinepaper.agents.networks import SACActor, TD3Actor
+
+    torch.manual_seed(0)
+    actor = SACActor() if net == "sac" else TD3Actor()
+    obs = torch.rand(5, 11, 407)
+    long, short = actor(obs)[0], actor(obs[:, :10].contiguous())[0]
+    torch.testing.assert_close(long[:, :10], short, rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(long[:, 1:], short)  # a shifted window is another input
+
+
+def test_target_update_is_sb3s_polyak_update():
+    from stable_baselines3.common.utils import polyak_update
+
+    from vinepaper.agents.networks import SACCritic
+    from vinepaper.agents.recurrent import _polyak
+
+    torch.manual_seed(0)
+    net, a, b = SACCritic(), SACCritic(), SACCritic()
+    b.load_state_dict(a.state_dict())
+    _polyak(net, a, 0.005)
+    polyak_update(net.parameters(), b.parameters(), 0.005)
+    assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+    assert not torch.equal(next(a.parameters()), next(SACCritic().parameters()))
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_updates_are_deterministic_and_resume_from_an_old_optimiser_state(algo, tmp_path):
+    """Same seed, same numbers (fused Adam included); a save from before fused Adam (``fused`` unset in its
+    optimiser state) loads and keeps training."""
+    def run():
+        env = VineyardVecEnv(4, "synthetic", seed=0)
+        m = make_agent(algo, env, {"batch_size": 8, "buffer_size": 5000, "learning_starts": 200}, seed=0,
+                       device="cpu")
+        m.learn(400)
+        return m
+
+    a, b = run(), run()
+    assert all(torch.equal(p, q) for p, q in zip(a.critics.parameters(), b.critics.parameters(), strict=True))
+    assert a.critic_opt.param_groups[0]["fused"] is True
+    a.critic_opt = torch.optim.Adam(a.critics.parameters(), lr=a.config.learning_rate)  # as checkpoints were
+    a.critic_opt.step()
+    a.save(tmp_path / "agent.safetensors")
+    c = load_agent(algo, tmp_path / "agent.safetensors", env=VineyardVecEnv(4, "synthetic", seed=0))
+    assert not c.critic_opt.param_groups[0]["fused"]
+    before = [p.clone() for p in c.critics.parameters()]
+    c.learn(200)
+    assert not all(torch.equal(p, q) for p, q in zip(before, c.critics.parameters(), strict=True))

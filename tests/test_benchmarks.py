@@ -79,6 +79,20 @@ def test_bench_training_precision_runs_tiny(capsys):
     assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, abs=0.01 + 0.5 * (1 / fp32 + 1 / bf16) * ratio)
 
 
+@pytest.mark.slow
+def test_bench_training_before_after_times_an_older_commit(capsys):
+    """``--before REV`` times REV's code (exported with git) and this tree's, alternately, in child processes."""
+    _load("bench_training").main(["--before", "HEAD", "--seconds", "0.1", "--algos", "sac", "--n-envs", "2",
+                                  "--learning-starts", "60", "--before-repeats", "1"])
+    out = capsys.readouterr().out
+    lines = [line for line in out.splitlines() if line.startswith("sac ")]
+    assert len(lines) == 3 and "HEAD fp32" in lines[0] and "now fp32" in lines[1] and "now bf16" in lines[2], out
+    assert lines[0].split()[4] == "1.00x", out
+    assert all(float(line.split()[3].replace(",", "")) > 0 for line in lines), out
+    with pytest.raises(SystemExit, match="cannot read that commit"):
+        _load("bench_training").main(["--before", "no-such-commit", "--seconds", "0.1", "--algos", "sac"])
+
+
 def test_bench_legs_runs_tiny(capsys):
     _load("bench_legs").main(["--tiny"])
     out = capsys.readouterr().out

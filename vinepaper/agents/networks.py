@@ -60,6 +60,10 @@ class RecurrentBlock(nn.Module):
                 x = layer(x)
             else:
                 x, s = layer(x, None if state is None else state[k])
+                # a batch-first LSTM returns a transposed view; a linear layer whose weights take no gradient
+                # (target networks, the critic inside the actor loss) runs that as one product per sequence.
+                # A no-op for one step at a time (acting), where the view is already contiguous
+                x = x.contiguous()
                 new_state.append(s)
                 k += 1
         return x, tuple(new_state)

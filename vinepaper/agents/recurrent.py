@@ -2,7 +2,7 @@
 
 SB3 has no recurrent off-policy algorithm (sb3-contrib's request for a recurrent SAC is open), so these two
 classes add one in SB3's style: they step an SB3 ``VecEnv``, log through SB3's logger, run SB3 callbacks,
-update targets with ``polyak_update`` and save with SB3's zip format. Only the parts that recurrence changes
+update targets as SB3's ``polyak_update`` does and save in vinepaper's data-only format. Only the parts that recurrence changes
 are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and the losses over
 masked sequences.
 
@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger, configure
-from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
+from stable_baselines3.common.utils import get_device, set_random_seed
 
 from vinepaper.agents.buffers import SequenceReplayBuffer
 from vinepaper.agents.networks import SACActor, SACCritic, TD3Actor, TD3Critic
@@ -62,6 +62,28 @@ def _zero_tuple(s, keep):
     if isinstance(s, tuple) and len(s) == 2 and isinstance(s[0], torch.Tensor):
         return (s[0] * keep, s[1] * keep)
     return tuple(_zero_tuple(x, keep) for x in s)
+
+
+def _windows(obs: torch.Tensor, L: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``o_0 .. o_{L-1}`` and ``o_1 .. o_L`` of ``obs (B, L + 1, d)`` as contiguous tensors: a linear layer whose
+    weights take no gradient (target networks, the critics inside the actor loss) runs a strided input as a
+    batched product with its weight expanded per sequence, 1.7x slower than one matrix product."""
+    return obs[:, :L].contiguous(), obs[:, 1:].contiguous()
+
+
+def _adam(params, lr: float) -> torch.optim.Adam:
+    """Adam as SB3 makes it, in one fused kernel per step (``fused=True``, on the CPU too since torch 2.4) instead
+    of a Python loop of small kernels per weight tensor."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+@torch.no_grad()
+def _polyak(net: torch.nn.Module, target: torch.nn.Module, tau: float) -> None:
+    """SB3's ``polyak_update`` (``target <- (1 - tau) target + tau net``, the same two operations per tensor) as two
+    calls over all tensors at once."""
+    t = list(target.parameters())
+    torch._foreach_mul_(t, 1.0 - tau)
+    torch._foreach_add_(t, list(net.parameters()), alpha=tau)
 
 
 def _wrap_env(env):
@@ -383,9 +405,9 @@ class RecurrentSAC(RecurrentOffPolicy):
         self.critics_target.load_state_dict(self.critics.state_dict())
         self.critics_target.requires_grad_(False)
         self.log_alpha = torch.tensor([math.log(cfg.init_alpha)], device=dev, requires_grad=True)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.learning_rate)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.learning_rate)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.learning_rate)
+        self.actor_opt = _adam(self.actor.parameters(), cfg.learning_rate)
+        self.critic_opt = _adam(self.critics.parameters(), cfg.learning_rate)
+        self.alpha_opt = _adam([self.log_alpha], cfg.learning_rate)
 
     def _modules(self):
         return {"actor": self.actor, "critics": self.critics, "critics_target": self.critics_target}
@@ -400,39 +422,43 @@ class RecurrentSAC(RecurrentOffPolicy):
         with torch.no_grad():
             self.log_alpha.fill_(data["log_alpha"])
 
-    def _sample(self, obs_seq, state=None, deterministic=False):
+    def _squash(self, mean, std, deterministic=False):
         """Squashed Gaussian: ``x ~ N(mu, sigma)``, ``a = s tanh(x / s)``; log-density of ``a / s`` in [-1, 1]^4."""
         s = self.config.action_scale
-        mean, std, state = self.actor(obs_seq, state)
         x = mean if deterministic else mean + std * torch.randn_like(mean)
         u = torch.tanh(x / s)
         logp = torch.distributions.Normal(mean, std).log_prob(x).sum(-1)
         logp = logp + ACT_DIM * math.log(s) - torch.log(1 - u.pow(2) + 1e-6).sum(-1)
-        return u * s, logp, state
+        return u * s, logp
 
     def _policy(self, obs, state, deterministic):
-        a, _, state = self._sample(obs[:, None], state, deterministic)
-        return a[:, 0], state
+        mean, std, state = self.actor(obs[:, None], state)
+        return self._squash(mean, std, deterministic)[0][:, 0], state
 
     def _update(self, b) -> dict[str, float]:
         cfg = self.config
         s = cfg.action_scale
         obs, act = b.observations, b.actions.clamp(-s, s) / s
         L = act.shape[1]
+        obs_now, obs_next = _windows(obs, L)
         alpha = self.log_alpha.exp().detach()
+        # one pass of the actor over o_0 .. o_L serves both terms: its outputs at 1..L drive the target, those at
+        # 0..L-1 the policy loss (the LSTM is causal and starts at zero, so they equal a pass over o_0 .. o_{L-1});
+        # the critic step in between does not touch the actor
+        mean, std, _ = self.actor(obs)
         with torch.no_grad():
-            a_next, logp_next, _ = self._sample(obs)  # over o_t .. o_{t+L}; use positions 1..L
-            q_next = torch.min(*(qt(obs[:, 1:], a_next[:, 1:] / s)[0] for qt in self.critics_target))
-            target = b.rewards + cfg.gamma * (1 - b.terminated) * (q_next - alpha * logp_next[:, 1:])
-        qs = [q(obs[:, :L], act)[0] for q in self.critics]
+            a_next, logp_next = self._squash(mean[:, 1:].detach(), std[:, 1:].detach())
+            q_next = torch.min(*(qt(obs_next, a_next / s)[0] for qt in self.critics_target))
+            target = b.rewards + cfg.gamma * (1 - b.terminated) * (q_next - alpha * logp_next)
+        qs = [q(obs_now, act)[0] for q in self.critics]
         critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
         self.critic_opt.zero_grad()
         critic_loss.backward()
         self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
 
-        a_pi, logp, _ = self._sample(obs[:, :L])
+        a_pi, logp = self._squash(mean[:, :L], std[:, :L])
         self.critics.requires_grad_(False)
-        q_pi = torch.min(*(q(obs[:, :L], a_pi / s)[0] for q in self.critics))
+        q_pi = torch.min(*(q(obs_now, a_pi / s)[0] for q in self.critics))
         self.critics.requires_grad_(True)
         actor_loss = self._masked_mean(alpha * logp - q_pi, b.mask)
         self.actor_opt.zero_grad()
@@ -443,7 +469,7 @@ class RecurrentSAC(RecurrentOffPolicy):
         self.alpha_opt.zero_grad()
         alpha_loss.backward()
         self.alpha_opt.step()
-        polyak_update(self.critics.parameters(), self.critics_target.parameters(), cfg.tau)
+        _polyak(self.critics, self.critics_target, cfg.tau)
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "alpha": alpha.item(),
                 "entropy": -self._masked_mean(logp.detach(), b.mask).item()}
 
@@ -463,8 +489,8 @@ class RecurrentTD3(RecurrentOffPolicy):
         self.critics_target = torch.nn.ModuleList([TD3Critic(), TD3Critic()]).to(dev)
         self.critics_target.load_state_dict(self.critics.state_dict())
         self.critics_target.requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.learning_rate)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.learning_rate)
+        self.actor_opt = _adam(self.actor.parameters(), cfg.learning_rate)
+        self.critic_opt = _adam(self.critics.parameters(), cfg.learning_rate)
 
     def _modules(self):
         return {"actor": self.actor, "actor_target": self.actor_target, "critics": self.critics,
@@ -516,31 +542,32 @@ class RecurrentTD3(RecurrentOffPolicy):
         s = cfg.action_scale
         obs, act = b.observations, b.actions.clamp(-s, s) / s
         L = act.shape[1]
+        obs_now, obs_next = _windows(obs, L)
         with torch.no_grad():
             a_next, _ = self.actor_target(obs)
             noise = (torch.randn_like(a_next) * cfg.target_noise).clamp(-cfg.target_noise_clip, cfg.target_noise_clip)
-            a_next = (a_next + noise).clamp(-s, s) / s
-            q_next = torch.min(*(qt(obs[:, 1:], a_next[:, 1:])[0] for qt in self.critics_target))
+            a_next = ((a_next[:, 1:] + noise[:, 1:]).clamp(-s, s) / s).contiguous()
+            q_next = torch.min(*(qt(obs_next, a_next)[0] for qt in self.critics_target))
             target = b.rewards + cfg.gamma * (1 - b.terminated) * q_next
-        qs = [q(obs[:, :L], act)[0] for q in self.critics]
+        qs = [q(obs_now, act)[0] for q in self.critics]
         critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
         self.critic_opt.zero_grad()
         critic_loss.backward()
         self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
         stats = {"critic_loss": critic_loss.item()}
         if self._n_updates % cfg.policy_delay == 0:
-            a_pi, _ = self.actor(obs[:, :L])
+            a_pi, _ = self.actor(obs_now)
             self.critics.requires_grad_(False)
             # the actor's raw output (up to +-20 N m) goes to the critic unclipped, as in the authors' TD3: clipping
             # here would zero the gradient wherever the x20 tanh saturates past the +-10 N m the env applies
-            q_pi = self.critics[0](obs[:, :L], a_pi / s)[0]
+            q_pi = self.critics[0](obs_now, a_pi / s)[0]
             actor_loss = -self._masked_mean(q_pi, b.mask)
             if cfg.bc_weight > 0:  # TD3+BC on the warm-up's demonstrations (while the ring still holds them)
                 n_demo = cfg.learning_starts // self.buffer.n_envs  # a robot's first slots hold the warm-up
                 scale = self._masked_mean(q_pi.abs(), b.mask).detach().clamp(min=1e-6)
                 if cfg.bc_batch and not self.buffer.full:  # a mini-batch of demonstrations of its own
                     d = self.buffer.sample(cfg.bc_batch, self.rng, first=n_demo)
-                    a_d, _ = self.actor(d.observations[:, :L])
+                    a_d, _ = self.actor(_windows(d.observations, L)[0])
                     bc = self._masked_mean((((a_d - d.actions) / s) ** 2).sum(-1), d.mask)
                 else:
                     demo = b.mask * (b.slots < n_demo).float() * (0.0 if self.buffer.full else 1.0)
@@ -554,9 +581,9 @@ class RecurrentTD3(RecurrentOffPolicy):
             self.actor_opt.zero_grad()
             actor_loss.backward()
             self._clip_grad_step(self.actor_opt, self.actor.parameters(), cfg.max_grad_norm)
-            polyak_update(self.actor.parameters(), self.actor_target.parameters(), cfg.tau)
+            _polyak(self.actor, self.actor_target, cfg.tau)
             stats["actor_loss"] = actor_loss.item()
-        polyak_update(self.critics.parameters(), self.critics_target.parameters(), cfg.tau)
+        _polyak(self.critics, self.critics_target, cfg.tau)
         stats["noise_std"] = self.noise_std
         return stats
 
