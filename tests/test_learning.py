@@ -83,8 +83,8 @@ def test_memory_recurrent_solves_what_feed_forward_cannot(algo):
 
     Recurrent TD3 settles on some seeds into answering with one sign whatever the cue (score about 0, as without
     memory): over seeds 0-3 at 8,000 steps and three versions of the update that differ only in rounding, 6 of 11
-    runs solved it, and rounding alone moved seeds from one outcome to the other. So the recurrent agent gets up to three seeds to solve it once; the
-    feed-forward one is at chance on its seed."""
+    runs solved it, and rounding alone moved seeds from one outcome to the other. So the recurrent agent gets up
+    to three seeds to solve it once; the feed-forward one is at chance on its seed."""
     rec_hyper, ff_hyper = MEMORY[algo]
     scores = {}
     for seed in range(3):

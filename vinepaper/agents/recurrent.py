@@ -1,9 +1,9 @@
 """Recurrent SAC and TD3, built on Stable-Baselines3's building blocks.
 
 SB3 has no recurrent off-policy algorithm (sb3-contrib's request for a recurrent SAC is open), so these two
-classes add one in SB3's style: they step an SB3 ``VecEnv``, log through SB3's logger, run SB3 callbacks,
-update targets as SB3's ``polyak_update`` does and save in vinepaper's data-only format. Only the parts that recurrence changes
-are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and the losses over
+classes add one in SB3's style: they step an SB3 ``VecEnv``, log through SB3's logger, run SB3 callbacks and
+update targets as SB3's ``polyak_update`` does (saves are vinepaper's data-only files). Only the parts that
+recurrence changes are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and the losses over
 masked sequences.
 
 Recurrent state in training: every sampled window of ``seq_len`` steps starts from a **zero state**. Stored
