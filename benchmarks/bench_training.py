@@ -109,8 +109,10 @@ def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> floa
 def _worker(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int,
             precision: str | None = None) -> None:
     """One timing in this process (the side-by-side and before/after children): a JSON line on stdout."""
+    import vinepaper
+
     r = bench_algo(algo, seconds, n_envs, "cpu", learning_starts, profile, precision)
-    print("RESULT " + json.dumps({**r, "threads": torch.get_num_threads()}), flush=True)
+    print("RESULT " + json.dumps({**r, "threads": torch.get_num_threads(), "library": vinepaper.__file__}), flush=True)
 
 
 def side_by_side(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int) -> list[dict]:
@@ -136,8 +138,8 @@ def _child(algo: str, seconds: float, n_envs: int, profile: str, learning_starts
         env.pop(var, None)
         if threads is not None:
             env[var] = str(threads)
-    if pythonpath is not None:
-        env["PYTHONPATH"] = pythonpath
+    if pythonpath is not None:  # in front of the caller's path
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, os.environ.get("PYTHONPATH")) if p)
     cmd = [sys.executable, __file__, "--worker", "--algos", algo, "--seconds", str(seconds), "--n-envs",
            str(n_envs), "--profile", profile, "--learning-starts", str(learning_starts)]
     if precision is not None:
@@ -145,11 +147,19 @@ def _child(algo: str, seconds: float, n_envs: int, profile: str, learning_starts
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True)
 
 
-def _results(procs) -> list[dict]:
+def _results(procs, library: str | None = None) -> list[dict]:
+    """Each worker's figures; ``library``: the folder every worker must have imported vinepaper from."""
     outs = [p.communicate()[0] for p in procs]
     if any(p.returncode for p in procs):
         raise RuntimeError("a timing worker failed (its error is above)")
-    return [json.loads(line[7:]) for out in outs for line in out.splitlines() if line.startswith("RESULT ")]
+    rows = [json.loads(line[7:]) for out in outs for line in out.splitlines() if line.startswith("RESULT ")]
+    if len(rows) != len(procs):
+        raise RuntimeError(f"{len(procs) - len(rows)} timing worker(s) printed no result")
+    for r in rows:
+        if library is not None and not Path(r["library"]).resolve().is_relative_to(Path(library).resolve()):
+            raise RuntimeError(f"a worker imported vinepaper from {r['library']}, not from {library}: "
+                               "the timing would not be of that code")
+    return rows
 
 
 def export_tree(rev: str, dest: Path) -> Path:
@@ -163,16 +173,19 @@ def export_tree(rev: str, dest: Path) -> Path:
         detail = getattr(exc, "stderr", b"") or b""
         raise SystemExit(f"--before {rev}: cannot read that commit of {root} with git "
                          f"({detail.decode(errors='replace').strip() or exc}); pass a commit of this clone") from None
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(dest, filter="data")
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:  # git's own archive of this repository
+        if hasattr(tarfile, "data_filter"):  # Python >= 3.11.4
+            tar.extractall(dest, filter="data")
+        else:
+            tar.extractall(dest)
     return dest
 
 
 def before_after(rev: str, algos, seconds: float, n_envs: int, profile: str, learning_starts: int, *,
                  threads: int = 1, repeats: int = 2, precisions=("fp32", "bf16")) -> list[dict]:
-    """Environment steps/s of commit ``rev``'s code (float32, the profile's settings) against this tree's, in
-    float32 and each of ``precisions``, timed alternately ``repeats`` times in this one run, ``threads`` threads
-    each (as a campaign run): the ratio is what the changes since ``rev`` buy."""
+    """Environment steps/s of commit ``rev``'s code (float32, the profile's other settings) against this tree's,
+    in each of ``precisions``, timed alternately ``repeats`` times in this one run, ``threads`` threads each (as a
+    campaign run): the ratio is what the changes since ``rev`` buy. ``rev`` must know ``precision`` (c6c82c7 on)."""
     import tempfile
 
     rows = []
@@ -181,9 +194,9 @@ def before_after(rev: str, algos, seconds: float, n_envs: int, profile: str, lea
         for algo in algos:
             rates: dict[str, list[float]] = {}
             for _ in range(repeats):
-                for label, path, prec in [(f"{rev} fp32", old, None)] + [(f"now {p}", None, p) for p in precisions]:
+                for label, path, prec in [(f"{rev} fp32", old, "fp32")] + [(f"now {p}", None, p) for p in precisions]:
                     r = _results([_child(algo, seconds, n_envs, profile, learning_starts, threads=threads,
-                                         pythonpath=path, precision=prec)])[0]
+                                         pythonpath=path, precision=prec)], library=path)[0]
                     rates.setdefault(label, []).append(r["env_steps_per_s"])
             base = float(np.mean(rates[f"{rev} fp32"]))
             for label, v in rates.items():

@@ -3,8 +3,8 @@
 SB3 has no recurrent off-policy algorithm (sb3-contrib's request for a recurrent SAC is open), so these two
 classes add one in SB3's style: they step an SB3 ``VecEnv``, log through SB3's logger, run SB3 callbacks and
 update targets as SB3's ``polyak_update`` does (saves are vinepaper's data-only files). Only the parts that
-recurrence changes are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and the losses over
-masked sequences.
+recurrence changes are new: the :class:`~vinepaper.agents.buffers.SequenceReplayBuffer`, the LSTM networks, and
+the losses over masked sequences.
 
 Recurrent state in training: every sampled window of ``seq_len`` steps starts from a **zero state**. Stored
 states would go stale as the networks change (Kapturowski et al., R2D2), and a burn-in prefix costs extra
@@ -422,10 +422,12 @@ class RecurrentSAC(RecurrentOffPolicy):
         with torch.no_grad():
             self.log_alpha.fill_(data["log_alpha"])
 
-    def _squash(self, mean, std, deterministic=False):
-        """Squashed Gaussian: ``x ~ N(mu, sigma)``, ``a = s tanh(x / s)``; log-density of ``a / s`` in [-1, 1]^4."""
+    def _squash(self, mean, std, deterministic=False, eps=None):
+        """Squashed Gaussian: ``x ~ N(mu, sigma)``, ``a = s tanh(x / s)``; log-density of ``a / s`` in [-1, 1]^4.
+
+        ``eps``: the standard normal draws to use (default: new ones, ``torch.randn_like(mean)``)."""
         s = self.config.action_scale
-        x = mean if deterministic else mean + std * torch.randn_like(mean)
+        x = mean if deterministic else mean + std * (torch.randn_like(mean) if eps is None else eps)
         u = torch.tanh(x / s)
         logp = torch.distributions.Normal(mean, std).log_prob(x).sum(-1)
         logp = logp + ACT_DIM * math.log(s) - torch.log(1 - u.pow(2) + 1e-6).sum(-1)
@@ -444,10 +446,12 @@ class RecurrentSAC(RecurrentOffPolicy):
         alpha = self.log_alpha.exp().detach()
         # one pass of the actor over o_0 .. o_L serves both terms: its outputs at 1..L drive the target, those at
         # 0..L-1 the policy loss (the LSTM is causal and starts at zero, so they equal a pass over o_0 .. o_{L-1});
-        # the critic step in between does not touch the actor
+        # the critic step in between does not touch the actor. The target's draws are made for all L + 1 steps and
+        # those at 1..L used, as a separate pass over o_0 .. o_L would: the random stream stays the one it was
         mean, std, _ = self.actor(obs)
         with torch.no_grad():
-            a_next, logp_next = self._squash(mean[:, 1:].detach(), std[:, 1:].detach())
+            eps = torch.randn_like(mean)[:, 1:]
+            a_next, logp_next = self._squash(mean[:, 1:].detach(), std[:, 1:].detach(), eps=eps)
             q_next = torch.min(*(qt(obs_next, a_next / s)[0] for qt in self.critics_target))
             target = b.rewards + cfg.gamma * (1 - b.terminated) * (q_next - alpha * logp_next)
         qs = [q(obs_now, act)[0] for q in self.critics]
