@@ -7,6 +7,7 @@ networks allow on this machine, and policy inference cost per control step (batc
     python benchmarks/bench_training.py --side-by-side --algos td3   # one run alone vs two at once, by threads
     python benchmarks/bench_training.py --precision --algos sac td3  # fp32 against bf16 updates, same run
     python benchmarks/bench_training.py --before 45ec488 --algos sac td3  # this tree against an older commit's
+    python benchmarks/bench_training.py --kernels       # each LSTM of the recurrent agents alone; twin critics grouped
 
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
@@ -29,9 +30,9 @@ import numpy as np
 import torch
 
 
-def matmul_gflops(n: int = 1024, repeats: int = 10, device: str = "cpu") -> float:
-    a = torch.randn(n, n, device=device)
-    b = torch.randn(n, n, device=device)
+def matmul_gflops(n: int = 1024, repeats: int = 10, device: str = "cpu", dtype=torch.float32) -> float:
+    a = torch.randn(n, n, device=device, dtype=dtype)
+    b = torch.randn(n, n, device=device, dtype=dtype)
     a @ b
     t0 = time.perf_counter()
     for _ in range(repeats):
@@ -104,6 +105,52 @@ def inference_us(algo: str, batch: int, device: str, repeats: int = 300) -> floa
     for _ in range(repeats):
         _, state = model.predict(obs, state, np.zeros(batch, bool), deterministic=True)
     return (time.perf_counter() - t0) / repeats * 1e6
+
+
+def _lstm_seconds(in_dim: int, hidden: int, batch: int, seq_len: int, precision: str, repeats: int) -> float:
+    """[s] one forward + backward pass of a batch-first ``nn.LSTM(in_dim, hidden)`` over ``(batch, seq_len)`` on
+    the CPU, as an update runs it (input and weights take gradients; bf16: under autocast)."""
+    torch.manual_seed(0)
+    lstm = torch.nn.LSTM(in_dim, hidden, batch_first=True)
+    x = torch.randn(batch, seq_len, in_dim, requires_grad=True)
+
+    def step():
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
+            y, _ = lstm(x)
+        y.float().sum().backward()
+
+    for _ in range(max(2, repeats // 10)):
+        step()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        step()
+    return (time.perf_counter() - t0) / repeats
+
+
+def lstm_kernels(batch: int = 32, seq_len: int = 10, repeats: int = 100) -> list[dict]:
+    """Every LSTM of the recurrent agents' networks alone, forward + backward at the update's batch, in float32
+    and in bfloat16 autocast, with its GFLOP/s (3x the forward's 2 FLOPs per weight per sample-step); for the
+    critics also the twins as one grouped LSTM (block-diagonal weights: one call twice as wide, the layout that
+    runs two critics in one network) against the two separate calls an update makes now."""
+    from vinepaper.agents.networks import SACActor, SACCritic, TD3Actor, TD3Critic
+
+    rows = []
+    for name, net in (("SAC actor", SACActor()), ("SAC critic", SACCritic()), ("TD3 actor", TD3Actor()),
+                      ("TD3 critic", TD3Critic())):
+        shapes: dict[tuple[int, int], int] = {}
+        for m in net.modules():
+            if isinstance(m, torch.nn.LSTM):
+                shapes[(m.input_size, m.hidden_size)] = shapes.get((m.input_size, m.hidden_size), 0) + 1
+        for (i, h), n in shapes.items():
+            flops = 3 * 2 * 4 * h * (i + h) * batch * seq_len
+            r = {"network": name, "lstm": f"{i}->{h}", "count": n}
+            for prec in ("fp32", "bf16"):
+                t = _lstm_seconds(i, h, batch, seq_len, prec, repeats)
+                r[f"{prec}_us"], r[f"{prec}_gflops"] = t * 1e6, flops / t / 1e9
+                if name.endswith("critic"):  # the twin critics' pair of this LSTM as one call twice as wide
+                    r[f"{prec}_grouped_us"] = _lstm_seconds(2 * i, 2 * h, batch, seq_len, prec, repeats) * 1e6
+            rows.append(r)
+    return rows
 
 
 def _worker(algo: str, seconds: float, n_envs: int, profile: str, learning_starts: int,
@@ -223,6 +270,11 @@ def main(argv=None) -> None:
                     help="time commit REV's code against this tree's (fp32 and bf16), alternately, one thread each")
     ap.add_argument("--threads", type=int, default=1, help="threads per timed run with --before")
     ap.add_argument("--before-repeats", type=int, default=2, help="alternating timings per code with --before")
+    ap.add_argument("--kernels", action="store_true",
+                    help="time each LSTM of the recurrent agents alone (fp32, bf16) and the twin critics' grouped")
+    ap.add_argument("--batch", type=int, default=32, help="sequences per LSTM call with --kernels (quick: 32)")
+    ap.add_argument("--seq-len", type=int, default=10, help="steps per sequence with --kernels")
+    ap.add_argument("--kernel-repeats", type=int, default=100, help="timed calls per figure with --kernels")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-precision", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -257,6 +309,29 @@ def main(argv=None) -> None:
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump({"precision": out}, fh, indent=2)
+        return
+    if args.kernels:
+        peak = {p: matmul_gflops(dtype=d) for p, d in (("fp32", torch.float32), ("bf16", torch.bfloat16))}
+        print(f"LSTM kernels: batch {args.batch} sequences of {args.seq_len} steps, forward + backward, "
+              f"{torch.get_num_threads()} thread(s); dense 1024^3 matmul {peak['fp32']:.0f} GFLOP/s fp32, "
+              f"{peak['bf16']:.0f} bf16")
+        print(f"{'network':11s} {'lstm':>8s} {'x':>2s} {'fp32 us':>8s} {'GFLOP/s':>8s} {'bf16 us':>8s} "
+              f"{'GFLOP/s':>8s} {'twins grouped / separate: fp32':>31s} {'bf16':>6s}")
+        rows = lstm_kernels(args.batch, args.seq_len, args.kernel_repeats)
+        for r in rows:
+            grouped = "".join(f"{r[p + '_grouped_us'] / (2 * r[p + '_us']):{w}.2f}"
+                              for p, w in (("fp32", 32), ("bf16", 7))) if "fp32_grouped_us" in r else ""
+            print(f"{r['network']:11s} {r['lstm']:>8s} {r['count']:2d} {r['fp32_us']:8.0f} {r['fp32_gflops']:8.1f} "
+                  f"{r['bf16_us']:8.0f} {r['bf16_gflops']:8.1f}{grouped}")
+        for name in ("SAC critic", "TD3 critic"):
+            mine = [r for r in rows if r["network"] == name]
+            ratio = {p: sum(r["count"] * r[p + "_grouped_us"] for r in mine)
+                     / sum(2 * r["count"] * r[p + "_us"] for r in mine) for p in ("fp32", "bf16")}
+            print(f"{name}s grouped into one network: its LSTMs take {ratio['fp32']:.2f}x (fp32) and "
+                  f"{ratio['bf16']:.2f}x (bf16) the time of the two critics' separate LSTMs")
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"matmul_gflops": peak, "lstm_kernels": rows}, fh, indent=2)
         return
     if args.side_by_side:
         print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")

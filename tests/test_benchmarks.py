@@ -1,6 +1,7 @@
 """Benchmarks are not gates; this runs each at a tiny size so it keeps working."""
 
 import importlib.util
+import json
 import re
 
 import pytest
@@ -77,6 +78,29 @@ def test_bench_training_precision_runs_tiny(capsys):
     fp32, bf16, ratio = row
     # the printed rates are rounded to whole steps/s (tiny at this size), the ratio is not: allow their rounding
     assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, abs=0.01 + 0.5 * (1 / fp32 + 1 / bf16) * ratio)
+
+
+def test_bench_training_kernels_times_each_lstm_and_the_grouped_twins(capsys, tmp_path):
+    """``--kernels``: every LSTM shape of the four recurrent networks, counted as the networks hold them, fp32 and
+    bf16, and the critics' twins as one grouped call; the printed summary is the JSON's count-weighted ratio."""
+    out_json = tmp_path / "k.json"
+    _load("bench_training").main(["--kernels", "--batch", "2", "--seq-len", "3", "--kernel-repeats", "2",
+                                  "--json", str(out_json)])
+    out = capsys.readouterr().out
+    rows = json.loads(out_json.read_text())["lstm_kernels"]
+    held = {(r["network"], r["lstm"]): r["count"] for r in rows}
+    assert held == {("SAC actor", "256->128"): 1, ("SAC critic", "256->128"): 1, ("TD3 actor", "128->128"): 1,
+                    ("TD3 critic", "128->128"): 2, ("TD3 critic", "64->64"): 3, ("TD3 critic", "64->32"): 1}
+    for r in rows:
+        i, h = map(int, r["lstm"].split("->"))
+        for p in ("fp32", "bf16"):
+            assert r[f"{p}_us"] > 0
+            assert r[f"{p}_gflops"] == pytest.approx(3 * 2 * 4 * h * (i + h) * 2 * 3 / (r[f"{p}_us"] * 1e3), rel=1e-9)
+        assert ("fp32_grouped_us" in r) == r["network"].endswith("critic")
+    td3 = [r for r in rows if r["network"] == "TD3 critic"]
+    want = sum(r["count"] * r["bf16_grouped_us"] for r in td3) / sum(2 * r["count"] * r["bf16_us"] for r in td3)
+    (line,) = [x for x in out.splitlines() if x.startswith("TD3 critics grouped")]
+    assert float(re.search(r"([\d.]+)x \(bf16\)", line).group(1)) == pytest.approx(want, abs=0.006), line
 
 
 @pytest.mark.slow
