@@ -415,7 +415,8 @@ def test_train_help_lists_every_flag_with_its_help_and_default(capsys):
     for name in TrainArgs().__dict__:
         flag = "--map" if name == "map_source" else "--" + name.replace("_", "-")
         assert flag in out, flag
-    assert "fixes the whole run" in out and "(default: quick)" in out and "td3_bc" in out
+    flat = " ".join(out.split())  # argparse wraps the help to the terminal's width, mid-phrase
+    assert "fixes the whole run" in flat and "(default: quick)" in flat and "td3_bc" in flat
     with pytest.raises(SystemExit):
         main(["--version"])
     assert capsys.readouterr().out.startswith("vinepaper ")
