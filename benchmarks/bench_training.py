@@ -115,6 +115,8 @@ def _lstm_seconds(in_dim: int, hidden: int, batch: int, seq_len: int, precision:
     x = torch.randn(batch, seq_len, in_dim, requires_grad=True)
 
     def step():
+        lstm.zero_grad(set_to_none=True)  # as an update: fresh gradients each time
+        x.grad = None
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
             y, _ = lstm(x)
         y.float().sum().backward()
@@ -268,7 +270,7 @@ def main(argv=None) -> None:
                     help="time recurrent SAC/TD3 with fp32 and with bf16 updates, one after the other in this run")
     ap.add_argument("--before", metavar="REV", default=None,
                     help="time commit REV's code against this tree's (fp32 and bf16), alternately, one thread each")
-    ap.add_argument("--threads", type=int, default=1, help="threads per timed run with --before")
+    ap.add_argument("--threads", type=int, default=1, help="threads per timed run with --before and --kernels")
     ap.add_argument("--before-repeats", type=int, default=2, help="alternating timings per code with --before")
     ap.add_argument("--kernels", action="store_true",
                     help="time each LSTM of the recurrent agents alone (fp32, bf16) and the twin critics' grouped")
@@ -311,6 +313,7 @@ def main(argv=None) -> None:
                 json.dump({"precision": out}, fh, indent=2)
         return
     if args.kernels:
+        torch.set_num_threads(args.threads)  # as one campaign run (--threads, default 1)
         peak = {p: matmul_gflops(dtype=d) for p, d in (("fp32", torch.float32), ("bf16", torch.bfloat16))}
         print(f"LSTM kernels: batch {args.batch} sequences of {args.seq_len} steps, forward + backward, "
               f"{torch.get_num_threads()} thread(s); dense 1024^3 matmul {peak['fp32']:.0f} GFLOP/s fp32, "

@@ -97,10 +97,19 @@ def test_bench_training_kernels_times_each_lstm_and_the_grouped_twins(capsys, tm
             assert r[f"{p}_us"] > 0
             assert r[f"{p}_gflops"] == pytest.approx(3 * 2 * 4 * h * (i + h) * 2 * 3 / (r[f"{p}_us"] * 1e3), rel=1e-9)
         assert ("fp32_grouped_us" in r) == r["network"].endswith("critic")
-    td3 = [r for r in rows if r["network"] == "TD3 critic"]
-    want = sum(r["count"] * r["bf16_grouped_us"] for r in td3) / sum(2 * r["count"] * r["bf16_us"] for r in td3)
-    (line,) = [x for x in out.splitlines() if x.startswith("TD3 critics grouped")]
-    assert float(re.search(r"([\d.]+)x \(bf16\)", line).group(1)) == pytest.approx(want, abs=0.006), line
+    assert "1 thread(s)" in out  # --threads (default 1), as one campaign run
+    for name in ("SAC critic", "TD3 critic"):
+        mine = [r for r in rows if r["network"] == name]
+        printed = _rows(out, name + " ")
+        assert len(printed) == len(mine)
+        for r, nums in zip(mine, printed, strict=True):  # each row's two ratio columns: grouped / (2 x separate)
+            assert nums[-2:] == pytest.approx([r[f"{p}_grouped_us"] / (2 * r[f"{p}_us"]) for p in ("fp32", "bf16")],
+                                              abs=0.006)
+        (line,) = [x for x in out.splitlines() if x.startswith(name + "s grouped")]
+        for p in ("fp32", "bf16"):
+            grouped = sum(r["count"] * r[f"{p}_grouped_us"] for r in mine)
+            want = grouped / sum(2 * r["count"] * r[f"{p}_us"] for r in mine)
+            assert float(re.search(rf"([\d.]+)x \({p}\)", line).group(1)) == pytest.approx(want, abs=0.006), line
 
 
 @pytest.mark.slow
