@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tarfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -139,10 +140,7 @@ def lstm_kernels(batch: int = 32, seq_len: int = 10, repeats: int = 100) -> list
     rows = []
     for name, net in (("SAC actor", SACActor()), ("SAC critic", SACCritic()), ("TD3 actor", TD3Actor()),
                       ("TD3 critic", TD3Critic())):
-        shapes: dict[tuple[int, int], int] = {}
-        for m in net.modules():
-            if isinstance(m, torch.nn.LSTM):
-                shapes[(m.input_size, m.hidden_size)] = shapes.get((m.input_size, m.hidden_size), 0) + 1
+        shapes = Counter((m.input_size, m.hidden_size) for m in net.modules() if isinstance(m, torch.nn.LSTM))
         for (i, h), n in shapes.items():
             flops = 3 * 2 * 4 * h * (i + h) * batch * seq_len
             r = {"network": name, "lstm": f"{i}->{h}", "count": n}
@@ -254,6 +252,13 @@ def before_after(rev: str, algos, seconds: float, n_envs: int, profile: str, lea
     return rows
 
 
+def _write_json(path: str | None, figures: dict) -> None:
+    """``--json PATH``: the printed figures, also as JSON (nothing without a path)."""
+    if path:
+        with open(path, "w") as fh:
+            json.dump(figures, fh, indent=2)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=20.0, help="training wall time per algorithm")
@@ -293,9 +298,7 @@ def main(argv=None) -> None:
         for r in rows:
             print(f"{r['algo']:7s} {r['code']:>16s} {r['env_steps_per_s']:12,.0f} {r['vs_before']:9.2f}x  "
                   + " ".join(f"{x:,.0f}" for x in r["runs"]))
-        if args.json:
-            with open(args.json, "w") as fh:
-                json.dump({"before_after": rows, "before": args.before}, fh, indent=2)
+        _write_json(args.json, {"before_after": rows, "before": args.before})
         return
     if args.precision:
         print(f"precision: recurrent agents' updates in float32 and in bfloat16 autocast, profile {args.profile}, "
@@ -308,9 +311,7 @@ def main(argv=None) -> None:
             ratio = bf16["env_steps_per_s"] / fp32["env_steps_per_s"]
             out.append({"algo": algo, "fp32": fp32, "bf16": bf16, "speedup": ratio})
             print(f"{algo:6s} {fp32['env_steps_per_s']:17,.0f} {bf16['env_steps_per_s']:17,.0f} {ratio:9.2f}")
-        if args.json:
-            with open(args.json, "w") as fh:
-                json.dump({"precision": out}, fh, indent=2)
+        _write_json(args.json, {"precision": out})
         return
     if args.kernels:
         torch.set_num_threads(args.threads)  # as one campaign run (--threads, default 1)
@@ -332,9 +333,7 @@ def main(argv=None) -> None:
                      / sum(2 * r["count"] * r[p + "_us"] for r in mine) for p in ("fp32", "bf16")}
             print(f"{name}s grouped into one network: its LSTMs take {ratio['fp32']:.2f}x (fp32) and "
                   f"{ratio['bf16']:.2f}x (bf16) the time of the two critics' separate LSTMs")
-        if args.json:
-            with open(args.json, "w") as fh:
-                json.dump({"matmul_gflops": peak, "lstm_kernels": rows}, fh, indent=2)
+        _write_json(args.json, {"matmul_gflops": peak, "lstm_kernels": rows})
         return
     if args.side_by_side:
         print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")
@@ -347,9 +346,7 @@ def main(argv=None) -> None:
         two = {r["threads"]: r["env_steps_per_s_each"] for r in rows if r["runs"] == 2}
         print(f"two runs at once: one thread each {max(two.values()) / min(two.values()):.1f}x faster each than "
               f"{max(alone)} threads each" if two[1] >= two[max(alone)] else "two runs at once: the defaults win")
-        if args.json:
-            with open(args.json, "w") as fh:
-                json.dump({"side_by_side": rows}, fh, indent=2)
+        _write_json(args.json, {"side_by_side": rows})
         return
     from stable_baselines3.common.utils import get_device
 
@@ -372,9 +369,7 @@ def main(argv=None) -> None:
     if not torch.cuda.is_available():
         print("no CUDA device here: the paper profile's GPU gradient-step rate needs a GPU machine "
               "(python benchmarks/bench_training.py --device cuda)")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"device": device, "matmul_gflops": peak, "rows": rows}, fh, indent=2)
+    _write_json(args.json, {"device": device, "matmul_gflops": peak, "rows": rows})
 
 
 if __name__ == "__main__":
