@@ -104,7 +104,7 @@ class SequenceReplayBuffer:
 
     def load(self, path) -> None:
         """Restore a buffer written by :meth:`save` (same capacity, robots and sequence length)."""
-        with np.load(path) as data:
+        with np.load(path, allow_pickle=False) as data:
             if data["kin"].shape != self.kin.shape:
                 raise ValueError(f"{path}: buffer of shape {data['kin'].shape}, expected {self.kin.shape}")
             for k in self._ARRAYS:

@@ -186,18 +186,31 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "publish":
+        import re
+
         from vinepaper import paths
         from vinepaper.experiments.pretrained import pretrained_dir, publish
 
         root = Path(args.runs_dir or paths.RUNS) / args.profile
-        done = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
-        if not done:
+        found = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
+        if not found:
             print(f"no finished runs (with {paths.POLICY_FILE}) under {root}")
             return 1
-        for run in done:
-            algo, seed = run.name.rsplit("-seed", 1)
-            print(f"{run} -> {publish(run, pretrained_dir(args.profile, algo, int(seed), args.to))}")
-        return 0
+        refused = 0
+        for run in found:
+            name = re.fullmatch(r"(?P<algo>[a-z0-9_]+)-seed(?P<seed>\d{1,9})", run.name)
+            if name is None:
+                print(f"vinepaper publish: skipped {run}: not a run directory name (<algo>-seed<N>)", file=sys.stderr)
+                refused += 1
+                continue
+            try:
+                dst = publish(run, pretrained_dir(args.profile, name["algo"], int(name["seed"]), args.to))
+            except FileNotFoundError as e:
+                print(f"vinepaper publish: skipped {e}", file=sys.stderr)
+                refused += 1
+                continue
+            print(f"{run} -> {dst}")
+        return 2 if refused else 0
 
     if args.command == "results":
         from vinepaper.experiments.pipeline import run_pipeline

@@ -81,18 +81,19 @@ def install(src: Path, run: Path) -> Path:
 def publish(run: Path, dst: Path) -> Path:
     """Copy a finished run's shareable files (see the module docstring) into ``dst``.
 
-    A run trained by an older vinepaper has a ``policy.zip`` instead: it is converted on the way
-    (:func:`vinepaper.agents.policyfile.import_sb3_zip`; your own run directory, so trusted).
+    Publishing reads data only: a run that holds an older vinepaper's ``policy.zip`` and no ``policy.safetensors``
+    is refused (reading a zip unpickles it, which can run any code it holds). Convert that one file first, by
+    name, if you trust it: ``vinepaper convert-policy <run>/policy.zip --algo <algo> --trusted``.
+
+    :raises FileNotFoundError: ``run`` has no ``policy.safetensors``; nothing is written.
     """
     run, dst = Path(run), Path(dst)
-    if not (run / POLICY).exists() and (run / "policy.zip").exists():
-        import json
-
-        from vinepaper.agents.policyfile import import_sb3_zip
-
-        algo = json.loads((run / "config.json").read_text())["args"]["algo"]
-        import_sb3_zip(algo, run / "policy.zip", run / POLICY, trusted=True)
     if not (run / POLICY).exists():
+        if (run / "policy.zip").exists():
+            algo = run.name.rsplit("-seed", 1)[0]
+            raise FileNotFoundError(
+                f"{run} holds a policy.zip and no {POLICY}: publish reads no zip (unpickling runs code); if you "
+                f"trust it, convert it first: vinepaper convert-policy {run / 'policy.zip'} --algo {algo} --trusted")
         raise FileNotFoundError(f"{run} has no {POLICY} (vinepaper.experiments.training.export_policy writes it)")
     dst.mkdir(parents=True, exist_ok=True)
     for name in KEEP:

@@ -1,0 +1,83 @@
+"""Hostile inputs: files and arguments crafted to run code or exhaust the machine are refused, and nothing is
+written. Each test reproduces an attack and would fail without the defence it checks."""
+
+from __future__ import annotations
+
+import base64
+import json
+import pickle
+import zipfile
+
+import pytest
+
+
+class _Payload:
+    """Unpickling this writes ``marker``: what a crafted policy.zip can do to whoever reads it."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return exec, (f"open({self.marker!r}, 'w').write('code ran')",)
+
+
+def _crafted_zip(path, marker):
+    data = {"policy_class": {":type:": "<class 'abc.ABCMeta'>",
+                             ":serialized:": base64.b64encode(pickle.dumps(_Payload(marker))).decode()}}
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("data", json.dumps(data))
+    return path
+
+
+def test_the_crafted_zip_runs_code_when_unpickled(tmp_path):
+    """The attack is real: SB3's zip reader runs the payload (so the tests below could fail)."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    marker = tmp_path / "marker"
+    try:
+        load_from_zip_file(_crafted_zip(tmp_path / "policy.zip", marker), device="cpu")
+    except Exception:  # noqa: BLE001 - what happens after the payload ran does not matter
+        pass
+    assert marker.read_text() == "code ran"
+
+
+def test_publish_never_unpickles_a_run_policy_zip(tmp_path, capsys):
+    from vinepaper.experiments.cli import main
+
+    run = tmp_path / "runs" / "smoke" / "sac-seed0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"args": {"algo": "sac"}}))
+    marker = tmp_path / "marker"
+    _crafted_zip(run / "policy.zip", marker)
+    before = {p: p.read_bytes() for p in run.iterdir()}
+    pre = tmp_path / "pre"
+    rc = main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "runs"), "--to", str(pre)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert not marker.exists()  # the payload never ran
+    assert "convert-policy" in err and "--trusted" in err  # the message names the one way that unpickles
+    assert not pre.exists()  # nothing published
+    assert {p: p.read_bytes() for p in run.iterdir()} == before  # nothing converted in place
+
+
+def test_publish_function_refuses_a_zip_only_run(tmp_path):
+    from vinepaper.experiments.pretrained import publish
+
+    run = tmp_path / "td3-seed1"
+    run.mkdir()
+    marker = tmp_path / "marker"
+    _crafted_zip(run / "policy.zip", marker)
+    with pytest.raises(FileNotFoundError, match="convert-policy"):
+        publish(run, tmp_path / "dst")
+    assert not marker.exists() and not (tmp_path / "dst").exists()
+
+
+def test_publish_skips_a_directory_that_is_not_a_run_name(tmp_path, capsys):
+    from vinepaper.experiments.cli import main
+
+    odd = tmp_path / "runs" / "smoke" / "ppo-seedX"
+    odd.mkdir(parents=True)
+    (odd / "policy.safetensors").write_bytes(b"")
+    rc = main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "runs"), "--to", str(tmp_path / "p")])
+    assert rc == 2 and "not a run directory name" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()
