@@ -37,7 +37,6 @@ device = "cpu"  # inference device
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from vinepaper.agents import load_policy
 from vinepaper.analysis.plotting import (
     AGENT_COLORS,
     plot_map,
@@ -46,21 +45,22 @@ from vinepaper.analysis.plotting import (
     plot_waypoints,
     save_figure,
 )
-from vinepaper.experiments.evaluation import evaluate_agent, save_evaluation
-from vinepaper.experiments.training import POLICY_FILE, TrainArgs, run_dir
+from vinepaper.experiments.evaluation import evaluate_run
+from vinepaper.experiments.training import TrainArgs, run_dir
+from vinepaper.provenance import short
 from vinepaper.sim.world import World
 
 run = run_dir(TrainArgs(algo=algo, seed=seed, profile=profile, runs_dir=runs_dir))
 world = World(map_source)
-policy = load_policy(algo, run / POLICY_FILE, device=device)
 print(run, "|", world.note)
 
 # %% [markdown]
 # ## Roll out and measure
 
 # %%
-result = evaluate_agent(policy, world.tests, n_per_leg=n_per_leg, seed=rollout_seed)
-path = save_evaluation(run, result, algo=algo, seed=seed, profile=profile, map=world.note)
+result, info = evaluate_run(run, algo, n_per_leg=n_per_leg, rollout_seed=rollout_seed, device=device,
+                            profile=profile, seed=seed, world=world)
+print(short(info["provenance"]), "| policy sha256", info["provenance"]["policy_sha256"][:12])
 table = pd.DataFrame([ev.row() for ev in result["evaluations"]])
 table
 
@@ -97,4 +97,4 @@ for k, ev in enumerate(result["evaluations"]):
     axes[0, k].set_title(f"scenario {ev.scenario}")
 save_figure(fig, "evaluation_speed", run, note=f"{algo}, seed {seed}, profile {profile}; {world.note}")
 plt.show()
-print(path)
+print(run / "evaluation.json")

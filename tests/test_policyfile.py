@@ -59,15 +59,20 @@ def test_every_agent_round_trips_through_its_policy_file(tmp_path, vec, algo):
     model = make_agent(algo, vec, hyper, seed=0, device="cpu")
     path = tmp_path / "policy.safetensors"
     save_policy(model, path)
-    pol = load_policy(algo, path, device="cpu")
+    pol = load_policy(algo, path, device="cpu", dtype="float32")
+    exact = load_policy(algo, path, device="cpu")  # float64, as evaluation loads it
     obs = np.random.default_rng(1).uniform(0, 1, (3, 407)).astype(np.float32)
     starts = np.ones(3, bool)
     a, s = model.predict(obs, None, starts, deterministic=True)
     b, t = pol.predict(obs, None, starts, deterministic=True)
+    c, u = exact.predict(obs, None, starts, deterministic=True)
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(c, a, atol=1e-4)
     if s is not None:  # recurrent: the next step carries the state the same way
         np.testing.assert_array_equal(model.predict(obs, s, ~starts, deterministic=True)[0],
                                       pol.predict(obs, t, ~starts, deterministic=True)[0])
+        np.testing.assert_allclose(exact.predict(obs, u, ~starts, deterministic=True)[0],
+                                   pol.predict(obs, t, ~starts, deterministic=True)[0], atol=1e-4)
     with pytest.raises(SaveFileError, match=f"holds a '{algo}' policy, not"):
         load_policy("td3" if algo != "td3" else "sac", path)
 

@@ -25,11 +25,12 @@ def _mlp(sizes, act=nn.ReLU, last_act=True):
 
 def head(layer: nn.Linear, h: torch.Tensor) -> torch.Tensor:
     """An output layer in float32 even inside bf16 autocast (``precision="bf16"``): Q-values and action means
-    keep full precision where they enter the losses; a no-op in float32."""
-    if h.dtype == torch.float32:
+    keep full precision where they enter the losses; a no-op in float32 and float64 (evaluation's exact
+    inference, :mod:`vinepaper.agents.exact`)."""
+    if h.dtype == layer.weight.dtype:
         return layer(h)
     with torch.autocast(h.device.type, enabled=False):
-        return layer(h.float())
+        return layer(h.to(layer.weight.dtype))
 
 
 class RecurrentBlock(nn.Module):

@@ -95,13 +95,24 @@ def _check_spaces(meta: dict, path) -> None:
                                          " (a policy for another environment)")
 
 
-def read_policy(algo: str, path, device: str = "auto"):
+DTYPES = ("float64", "float32")
+
+
+def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
     """The policy in ``path`` as an object with ``predict(obs, state, episode_start, deterministic)``.
 
     Refuses, before reading any tensor, a file that is not a vinepaper policy file (an SB3 zip among them) or one
     written for another algorithm.
+
+    :param dtype: ``"float64"`` (the default; what every evaluation uses: the same actions on every CPU, see
+        :mod:`vinepaper.agents.exact`) or ``"float32"`` (the weights' own precision, as trained; faster, but its
+        closed-loop rollouts depend on the CPU's instruction set, the thread count and the batch).
     """
     import torch
+
+    if dtype not in DTYPES:
+        raise ValueError(f"unknown dtype {dtype!r}: use one of {', '.join(DTYPES)}")
+    tdtype = getattr(torch, dtype)
 
     spec = agent_spec(algo)
     header = savefile.read_meta(path)  # names a path that is not one
@@ -130,6 +141,7 @@ def read_policy(algo: str, path, device: str = "auto"):
             model = cls(None, from_dict(OffPolicyConfig, meta.get("config") or {}), seed=meta.get("seed") or 0,
                         device=str(dev))
             model.actor.load_state_dict(tree["actor"])
+            model.actor.to(tdtype)  # predict() follows the actor's dtype
             model.num_timesteps = int(meta.get("num_timesteps") or 0)
             return model
         from vinepaper.sim.env import action_space, observation_space
@@ -148,6 +160,10 @@ def read_policy(algo: str, path, device: str = "auto"):
                                      f"{str(exc).splitlines()[0]}") from None
     policy.to(dev)
     policy.set_training_mode(False)
+    if dtype == "float64":
+        from vinepaper.agents.exact import Float64Policy
+
+        return Float64Policy(policy)
     return policy
 
 
@@ -171,7 +187,7 @@ def import_sb3_zip(algo: str, src, dst=None, *, trusted: bool = False) -> Path:
     else:
         _write(dst, agent_spec(algo).name, {"policy": old.state_dict()}, {"policy_kwargs": _sb3_policy_kwargs(old)},
                None, 0)
-    new = read_policy(algo, dst, device="cpu")
+    new = read_policy(algo, dst, device="cpu", dtype="float32")
     rng = np.random.default_rng(0)
     obs = rng.uniform(0, 1, (8, *_spaces_meta()["observation_space"]["shape"])).astype(np.float32)
     starts = np.ones(8, bool)
@@ -216,7 +232,7 @@ def export_sb3_zip(algo: str, src, dst) -> Path:
     from stable_baselines3.common.save_util import save_to_zip_file
 
     spec = agent_spec(algo)
-    policy = read_policy(algo, src, device="cpu")
+    policy = read_policy(algo, src, device="cpu", dtype="float32")
     dst = Path(dst)
     if spec.networks is not None:
         data = {"algo": policy.algo, "config": policy.config.__dict__, "seed": policy.seed, "weights_only": True,

@@ -194,7 +194,8 @@ class RecurrentOffPolicy:
         :return: ``(actions (n, 4) or (4,), RecurrentState)``.
         """
         single = np.asarray(observation).ndim == 1
-        obs = torch.as_tensor(np.atleast_2d(observation), dtype=torch.float32, device=self.device)
+        dtype = next(self.actor.parameters()).dtype  # float64 where the policy was loaded for evaluation
+        obs = torch.as_tensor(np.atleast_2d(observation), dtype=dtype, device=self.device)
         layers = _layers(state)
         if episode_start is not None:
             layers = _zero_where(layers, torch.as_tensor(np.atleast_1d(episode_start), device=self.device).bool())
@@ -368,7 +369,7 @@ class RecurrentOffPolicy:
                                  "load it without env= to act, or resume from a full save or checkpoint")
             from vinepaper.agents.policyfile import read_policy
 
-            return read_policy(cls.algo, path, device=device)
+            return read_policy(cls.algo, path, device=device, dtype="float32")
         if meta.get("kind") != "agent":
             raise ValueError(f"{path} holds a {meta.get('kind')!r}, not a {cls.algo} agent")
         params, meta = savefile.load(path)

@@ -332,15 +332,17 @@ def save_policy(model, path) -> None:
     write_policy(model, path)
 
 
-def load_policy(algo: str, path, device: str = "auto"):
+def load_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
     """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``.
 
     Reads only vinepaper's data-only policy files: an SB3 zip (pickle-based) or any other file is refused with a
     clear error before anything in it is read as code (:func:`vinepaper.agents.policyfile.read_policy`).
+    ``dtype="float64"`` (default) acts the same on every CPU (:mod:`vinepaper.agents.exact`); ``"float32"`` is
+    the weights' own precision.
     """
     from vinepaper.agents.policyfile import read_policy
 
-    return read_policy(algo, path, device=device)
+    return read_policy(algo, path, device=device, dtype=dtype)
 
 
 def parameter_count(algo: str) -> int:

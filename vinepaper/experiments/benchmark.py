@@ -116,11 +116,10 @@ def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS
     xs = np.empty((max_steps + 1, n, 3))
     xs[0] = state.robot[:, :3]
     rstate, start = None, np.ones(n, dtype=bool)
-    lim = params.action_limit
     n_last = np.array([len(c) for c in chains])
     for t in range(max_steps):
         action, rstate = policy.predict(obs, rstate, start, deterministic=True)
-        action = np.clip(np.asarray(action, dtype=np.float64).reshape(n, mdp.ACTION_DIM), -lim, lim)
+        action = mdp.protocol_action(action, n, params)
         action[done] = 0.0
         tr = mdp.transition(state, action, maps, params)
         state, obs = tr.state, tr.obs
@@ -356,6 +355,8 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
     table.insert(2, "profile", config.get("profile", ""))
     table.insert(3, "map", "aerial" if world.is_aerial else "synthetic")
     table["bench_id"] = bench_id()
+    for key, value in provenance_columns(config.get("profile"), world, run / paths.POLICY_FILE).items():
+        table[key] = value
     if write:
         atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
                                                                                                   "mtime": 0}))
@@ -363,6 +364,23 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
     log(f"{run.name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
         f"raw legs finished (%): {done}")
     return table
+
+
+#: The provenance a leg table carries in every row (:func:`vinepaper.provenance.stamp`, flattened).
+PROVENANCE_COLUMNS = ("commit", "dirty", "map_sha256", "policy_sha256", "versions")
+#: Columns that are measurements (they cannot repeat) and that ``vinepaper verify`` does not compare.
+MEASURED_COLUMNS = ("plan_ms", "inference_ms")
+
+
+def provenance_columns(profile, world, policy_file) -> dict:
+    """:data:`PROVENANCE_COLUMNS` of a leg table driven now from ``policy_file`` on ``world``'s map."""
+    import json
+
+    from vinepaper import provenance
+
+    st = provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256, policy=policy_file)
+    return {"commit": st["commit"], "dirty": st["dirty"], "map_sha256": st["map_sha256"],
+            "policy_sha256": st["policy_sha256"], "versions": json.dumps(st["versions"], sort_keys=True)}
 
 
 def _run_config(run) -> dict:

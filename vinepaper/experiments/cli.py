@@ -68,6 +68,19 @@ def main(argv=None) -> int:
     bm.add_argument("--profile", default="quick")
     bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
     bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+    vf = sub.add_parser("verify", help="re-derive committed results from committed weights and report differences",
+                        description="Evaluate every committed run of a profile again (the test evaluation, bit for "
+                        "bit, and a sample of its benchmark legs; every leg with --all) and report per file: same, "
+                        "or the first differing field with both values. rc 0: no difference; 1: differences; "
+                        "2: missing or refused files.")
+    vf.add_argument("--profile", default="quick")
+    vf.add_argument("--all", dest="all_legs", action="store_true", help="drive every benchmark leg, not a sample")
+    vf.add_argument("--runs", default=None, help="comma-separated run names (e.g. sac-seed0,ppo-seed3); default all")
+    vf.add_argument("--no-benchmark", action="store_true", help="check the test evaluations only")
+    vf.add_argument("--threads", type=int, default=None, help="torch and numba threads (results do not depend on it)")
+    vf.add_argument("--root", default=None, help="where the committed runs are (default pretrained/)")
+    vf.add_argument("--update", action="store_true", help="write the runs' evaluations and leg tables again with "
+                    "this code (after an intended change of the evaluation), then verify them")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -184,6 +197,33 @@ def main(argv=None) -> int:
             return 2
         print(f"{args.path} -> {import_sb3_zip(args.algo, args.path, args.out, trusted=True)}")
         return 0
+
+    if args.command == "verify":
+        from vinepaper.experiments.verify import verify_profile
+        from vinepaper.sim.terrain import MapError
+
+        if args.threads is not None:
+            from vinepaper.experiments.training import set_threads
+
+            set_threads(args.threads)
+        t0 = time.perf_counter()
+        try:
+            if args.update:
+                from vinepaper.experiments.verify import rederive_profile
+
+                rederive_profile(args.profile, root=Path(args.root) if args.root else None,
+                                 only=[r for r in (args.runs or "").split(",") if r] or None)
+            checks = verify_profile(args.profile, root=Path(args.root) if args.root else None,
+                                    only=[r for r in (args.runs or "").split(",") if r] or None,
+                                    all_legs=args.all_legs, benchmark=not args.no_benchmark)
+        except (FileNotFoundError, MapError) as e:
+            print(f"vinepaper verify: {e}", file=sys.stderr)
+            return 2
+        counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
+        print(f"vinepaper verify --profile {args.profile}: {counts['differs']} differences, "
+              f"{counts['missing']} missing, {counts['refused']} refused, {counts['same']} same "
+              f"({time.perf_counter() - t0:.0f} s)")
+        return 2 if counts["missing"] or counts["refused"] else (1 if counts["differs"] else 0)
 
     if args.command == "publish":
         import re

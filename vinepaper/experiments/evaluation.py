@@ -109,10 +109,9 @@ def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_step
     states, actions, rewards, waypoint = [state.robot[0].copy()], [], [], []
     terms: dict[str, list] = {k: [] for k in mdp.STEP_TERMS}
     end, failure = "step_limit", ("none", -1)
-    lim = params.action_limit
     for t in range(max_steps):
         action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
-        action = np.clip(np.asarray(action, dtype=np.float64).reshape(1, mdp.ACTION_DIM), -lim, lim)
+        action = mdp.protocol_action(action, 1, params)
         start = np.zeros(1, dtype=bool)
         tr = mdp.transition(state, action, maps, params)
         state, obs = tr.state, tr.obs
@@ -269,3 +268,38 @@ def save_evaluation(out_dir, result: dict, **info) -> Path:
     path = out_dir / "evaluation.json"
     save_results(path, [ev.row() for ev in result["evaluations"]], segments=seg_rows, **info)
     return path
+
+
+# -------------------------------------------------------------------------------------------- one run
+EVALUATION_FILE = "evaluation.json"
+
+
+def evaluate_run(run, algo: str, *, map_source: str = "auto", n_per_leg: int = 1, rollout_seed: int = 0,
+                 device: str = "cpu", profile: str | None = None, seed: int | None = None, write: bool = True,
+                 world=None) -> tuple[dict, dict]:
+    """Notebook 05's evaluation of one run: its ``policy.safetensors`` (float64 inference, the same on every CPU)
+    on the world's test scenarios by the test protocol, and Fig. 3's rollouts; with ``write``, saved beside the
+    run (:func:`save_evaluation`) with its provenance (:func:`vinepaper.provenance.stamp`).
+
+    :return: ``(result, info)``: :func:`evaluate_agent`'s result and what ``evaluation.json`` records besides
+        its rows (``algo``, ``seed``, ``profile``, ``map``, ``protocol``, ``provenance``).
+    """
+    from vinepaper import paths, provenance
+    from vinepaper.agents import load_policy
+    from vinepaper.sim.world import World
+
+    run = Path(run)
+    policy_file = run / paths.POLICY_FILE
+    if not policy_file.exists():
+        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
+    world = world or World(map_source)
+    policy = load_policy(algo, policy_file, device=device)
+    result = evaluate_agent(policy, world.tests, n_per_leg=n_per_leg, seed=rollout_seed)
+    info = {"algo": algo, "seed": seed, "profile": profile, "map": world.note,
+            "protocol": {"n_per_leg": n_per_leg, "rollout_seed": rollout_seed, "inference": "float64",
+                         "torque_quantum": mdp.TORQUE_QUANTUM},
+            "provenance": provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256,
+                                           policy=policy_file)}
+    if write:
+        save_evaluation(run, result, **info)
+    return result, info

@@ -32,11 +32,13 @@ def available(profile: str, algo: str, seed: int, root: Path | None = None) -> b
     return (pretrained_dir(profile, algo, seed, root) / POLICY).exists()
 
 
-def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device: str = "cpu", root: Path | None = None):
+def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device: str = "cpu", root: Path | None = None,
+                    dtype: str = "float64"):
     """A committed policy, ready to act: ``vinepaper.load_pretrained("sac", seed=0)``.
 
     Returns the object :func:`vinepaper.agents.load_policy` gives (``predict(obs, state, episode_start,
-    deterministic) -> (action, state)``; the recurrent agents carry their LSTM state in ``state``).
+    deterministic) -> (action, state)``; the recurrent agents carry their LSTM state in ``state``), in float64 by
+    default: the same actions on every CPU (``dtype="float32"`` for the weights' own precision).
 
     :raises FileNotFoundError: no such policy, naming the seeds of ``algo`` that are committed under ``profile``.
     """
@@ -51,7 +53,7 @@ def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device:
         there = (f"seeds {have} are there" if have else f"none of {algo} is committed for profile {profile!r} "
                  f"(train one: vinepaper train --algo {algo} --profile {profile})")
         raise FileNotFoundError(f"no committed {algo} policy for seed {seed} under {base}: {there}")
-    return load_policy(algo, path, device=device)
+    return load_policy(algo, path, device=device, dtype=dtype)
 
 
 def install(src: Path, run: Path) -> Path:

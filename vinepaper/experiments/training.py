@@ -467,11 +467,19 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     if state.get("last_eval") != model.num_timesteps:  # the last periodic evaluation may already be this one
         periodic._eval()
     _save_atomic(model, run / model_file(model, "model"), hyper)
-    write_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
-                                        "wall_s_this_session": time.perf_counter() - t0,
-                                        "best_success": state.get("best_success")})
     env.close()
     export_policy(run)
+    from vinepaper import provenance
+    from vinepaper.sim.world import World
+
+    world = World(args.map_source)
+    write_json(run / "summary.json", {"timesteps": model.num_timesteps, "episodes": episodes.n_episodes,
+                                        "wall_s_this_session": time.perf_counter() - t0,
+                                        "best_success": state.get("best_success"),
+                                        "provenance": provenance.stamp(profile=args.profile,
+                                                                       map_name=world.map_name,
+                                                                       map_sha256=world.map_sha256,
+                                                                       policy=run / POLICY_FILE)})
     return run
 
 

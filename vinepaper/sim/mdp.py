@@ -282,6 +282,20 @@ def check_action(action, n: int) -> np.ndarray:
     return action
 
 
+#: [N m] The evaluation protocols round every torque to a multiple of this (2^-20 N m, about 1e-6): it absorbs the
+#: last-bit differences a float64 policy shows between CPUs, thread counts and batches, so that the same weights give
+#: the same rollout everywhere (docs/model.md#exact-evaluation). A power of two, so the rounding itself is exact.
+TORQUE_QUANTUM = 2.0**-20
+
+
+def protocol_action(action, n: int, params: MDPParams) -> np.ndarray:
+    """The torques an evaluation protocol applies: ``action`` as ``(n, 4)`` float64 [N m], clipped to
+    ``[-action_limit, action_limit]`` (eq. 7) and rounded to :data:`TORQUE_QUANTUM`. Training does not round."""
+    lim = params.action_limit
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(n, ACTION_DIM), -lim, lim)
+    return np.round(a / TORQUE_QUANTUM) * TORQUE_QUANTUM
+
+
 def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPParams(), *,
                inplace: bool = False) -> Transition:
     """One control step of every robot: dynamics, observation, reward terms and episode end.

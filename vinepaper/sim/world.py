@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from vinepaper.sim.env import make_task
 from vinepaper.sim.scenarios import held_out_scenarios, synthetic_held_out_scenarios
-from vinepaper.sim.terrain import PassabilityMap, load_aerial_map, resolve_map
+from vinepaper.sim.terrain import AERIAL_MAP_SHA256, PassabilityMap, load_aerial_map, resolve_map
 
 
 class World:
@@ -27,6 +29,24 @@ class World:
             self.task = make_task("synthetic", seed=seed)
             self.tests = synthetic_held_out_scenarios(seed)
             self.note = f"map: SYNTHETIC vineyard (seed {seed}), the aerial map was not available"
+
+    @property
+    def map_name(self) -> str:
+        """``"aerial"`` or ``"synthetic"``."""
+        return "aerial" if self.is_aerial else "synthetic"
+
+    @property
+    def map_sha256(self) -> str:
+        """What the results are computed on: the aerial map file's sha256 (checked when it is loaded), or the sha256
+        of the synthetic test scenarios' grids."""
+        if self.is_aerial:
+            return AERIAL_MAP_SHA256
+        import hashlib
+
+        h = hashlib.sha256()
+        for sc in self.tests:
+            h.update(np.ascontiguousarray(sc.map.grid, dtype=np.float64).tobytes())
+        return h.hexdigest()
 
     def __repr__(self) -> str:
         return f"World({self.task.name}, {len(self.tests)} test scenarios)"

@@ -1,0 +1,146 @@
+"""`vinepaper verify`: committed results re-derive bit for bit, and every kind of damage is named with its fix."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def world():
+    from vinepaper.sim.world import World
+
+    return World("synthetic")
+
+
+@pytest.fixture(scope="module")
+def committed(tmp_path_factory, world):
+    """A committed-looking profile: PPO seed 0's policy, evaluated on the synthetic vineyard, with a leg table of
+    the scenarios verify samples."""
+    from vinepaper import provenance
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments.evaluation import evaluate_run
+    from vinepaper.experiments.verify import SAMPLE_CONTROLLERS, sample_scenarios
+
+    root = tmp_path_factory.mktemp("pre")
+    run = root / "quick" / "ppo-seed0"
+    run.mkdir(parents=True)
+    for f in ("policy.safetensors", "config.json"):
+        shutil.copy(ROOT / "pretrained" / "quick" / "ppo-seed0" / f, run / f)
+    evaluate_run(run, "ppo", profile="quick", seed=0, world=world)
+    assert json.loads((run / "evaluation.json").read_text())["provenance"]["policy_sha256"] == \
+        provenance.sha256_file(run / "policy.safetensors")
+    from vinepaper.agents import load_policy
+
+    scen = sample_scenarios(eb.scenarios_for(world))
+    pol = load_policy("ppo", run / "policy.safetensors")
+    rows = []
+    for c, k in SAMPLE_CONTROLLERS:
+        for r in eb.leg_rows(eb.run_legs(pol, scen, c, k_m=k or 2.0), scen, ms_per_step=0.5):
+            rows.append({"controller": c, "k_m": k if k is not None else float("nan"), **r})
+    table = pd.DataFrame(rows)
+    table["bench_id"] = eb.bench_id()
+    for key, value in eb.provenance_columns("quick", world, run / "policy.safetensors").items():
+        table[key] = value
+    table.to_csv(run / eb.RESULT_FILE, index=False)
+    return root
+
+
+def _copy(committed, tmp_path):
+    dst = tmp_path / "pre"
+    shutil.copytree(committed, dst)
+    return dst, dst / "quick" / "ppo-seed0"
+
+
+def _verify(root, capsys, *extra):
+    from vinepaper.experiments.cli import main
+
+    rc = main(["verify", "--profile", "quick", "--root", str(root), *extra])
+    return rc, capsys.readouterr()
+
+
+def test_a_fresh_evaluation_verifies_the_same_with_other_threads(committed, capsys):
+    rc, out = _verify(committed, capsys, "--threads", "2")
+    assert rc == 0, out.out
+    assert "0 differences, 0 missing, 0 refused" in out.out
+    assert "benchmark.csv.gz: " in out.out and "legs re-driven" in out.out
+    rc, out = _verify(committed, capsys, "--threads", "1", "--no-benchmark")
+    assert rc == 0 and "benchmark.csv.gz" not in out.out
+
+
+def test_a_tampered_evaluation_names_the_field_and_both_values(committed, tmp_path, capsys):
+    root, run = _copy(committed, tmp_path)
+    ev = json.loads((run / "evaluation.json").read_text())
+    real = ev["rows"][0]["n_steps"]
+    ev["rows"][0]["n_steps"] = real + 1
+    (run / "evaluation.json").write_text(json.dumps(ev))
+    rc, out = _verify(root, capsys, "--no-benchmark")
+    assert rc == 1
+    assert f"rows[0].n_steps: committed {real + 1}, now {real}" in out.out
+
+
+def test_a_tampered_trace_and_leg_table_are_named(committed, tmp_path, capsys):
+    from vinepaper.sim.trace import load_trace, save_trace
+
+    root, run = _copy(committed, tmp_path)
+    tr = load_trace(run / "trace-1.npz")
+    tr.states[5, 0] += 1e-12
+    save_trace(tr, run / "trace-1.npz")
+    t = pd.read_csv(run / "benchmark.csv.gz")
+    t.loc[0, "collision_steps"] += 1
+    t.loc[:, "plan_ms"] += 3.0  # measurements are not compared
+    t.to_csv(run / "benchmark.csv.gz", index=False)
+    rc, out = _verify(root, capsys)
+    assert rc == 1
+    assert "trace-1.npz: states[5, 0]: committed" in out.out
+    assert "benchmark.csv.gz: raw" in out.out and "collision_steps: committed" in out.out
+
+
+def test_a_policy_that_changed_after_its_evaluation_is_refused(committed, tmp_path, capsys):
+    root, run = _copy(committed, tmp_path)
+    shutil.copy(ROOT / "pretrained" / "quick" / "ppo-seed1" / "policy.safetensors", run / "policy.safetensors")
+    rc, out = _verify(root, capsys)
+    assert rc == 2
+    assert "refused" in out.out and "the policy changed after it was evaluated" in out.out
+    assert "the policy changed after it was driven" in out.out
+
+
+def test_missing_and_broken_files_are_named_with_the_fix(committed, tmp_path, capsys):
+    root, run = _copy(committed, tmp_path)
+    (run / "evaluation.json").unlink()
+    (run / "benchmark.csv.gz").write_text("not, a\nleg table")
+    rc, out = _verify(root, capsys)
+    assert rc == 2
+    assert "missing  " in out.out and "re-evaluate: vinepaper results" in out.out
+    assert "refused" in out.out and "vinepaper benchmark --algo ppo --seed 0" in out.out
+    rc, out = _verify(root, capsys, "--runs", "sac-seed9")
+    assert rc == 2 and "no committed run 'sac-seed9'" in out.err
+    rc, out = _verify(tmp_path / "nowhere", capsys)
+    assert rc == 2 and "no committed runs for profile" in out.err
+
+
+def test_update_rewrites_what_differs(committed, tmp_path, capsys):
+    root, run = _copy(committed, tmp_path)
+    ev = json.loads((run / "evaluation.json").read_text())
+    ev["rows"][0]["collision_steps"] += 7
+    (run / "evaluation.json").write_text(json.dumps(ev))
+    (run / "benchmark.csv.gz").unlink()  # a run without a leg table keeps none
+    rc, out = _verify(root, capsys, "--update")
+    assert rc == 0, out.out
+    assert not (run / "benchmark.csv.gz").exists()
+
+
+def test_first_difference_is_exact():
+    from vinepaper.experiments.verify import first_difference
+
+    assert first_difference({"a": [1.0, float("nan")]}, {"a": [1.0, float("nan")]}) is None
+    assert first_difference({"a": 0.1 + 0.2}, {"a": 0.3}) == "a: committed 0.30000000000000004, now 0.3"
+    assert first_difference([1, 2], [1]) == "the file: committed 2 entries, now 1"
+    assert "b: absent in the committed file" in first_difference({}, {"b": 1})
+    np.testing.assert_equal(first_difference({"x": {"y": 1}}, {"x": {"y": 1}}), None)

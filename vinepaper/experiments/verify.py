@@ -1,0 +1,339 @@
+"""``vinepaper verify``: re-derive committed results from committed weights with the code in front of you.
+
+For each committed run ``pretrained/<profile>/<algo>-seed<N>/``:
+
+* **the test evaluation** (``evaluation.json`` and its traces): the run's policy is evaluated again by notebook 05's
+  protocol (:func:`vinepaper.experiments.evaluation.evaluate_run`, nothing written) and every row, every field and
+  every trace array is compared **bit for bit**;
+* **the scenario benchmark's legs** (``benchmark.csv.gz``): a sample of legs (every leg with ``all_legs``) is
+  driven again (:func:`vinepaper.experiments.benchmark.run_legs`; legs are independent, so a sample drives exactly
+  as inside the whole batch) and every column is compared bit for bit except the measured times
+  (:data:`vinepaper.experiments.benchmark.MEASURED_COLUMNS`, milliseconds that no two runs repeat);
+* **the provenance**: the policy file's sha256 must be the one the evaluation and the leg table recorded.
+
+Bit for bit holds because evaluation is exact by construction (float64 inference, torques rounded to
+:data:`vinepaper.sim.mdp.TORQUE_QUANTUM`; :mod:`vinepaper.agents.exact`), whatever the CPU, threads or batch.
+
+Each file gets one :class:`Check`: ``same``, ``differs`` (with the first differing field and both values),
+``missing`` or ``refused`` (unreadable, or the policy is not the one evaluated), each with the fix.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vinepaper import paths
+from vinepaper.io import jsonable
+
+STATUSES = ("same", "differs", "missing", "refused")
+#: Scenarios per kind whose legs ``verify`` drives by default (``all_legs`` drives every one).
+SAMPLE_SCENARIOS = 1
+#: Controllers a default sample drives (the hybrid at one spacing); ``all_legs`` drives every one in the table.
+SAMPLE_CONTROLLERS = (("raw", None), ("hybrid", 2.0))
+
+
+@dataclass(frozen=True)
+class Check:
+    """The verdict on one committed file."""
+
+    path: str
+    status: str  # one of STATUSES
+    detail: str = ""
+
+    def line(self) -> str:
+        return f"{self.status:8s} {self.path}" + (f": {self.detail}" if self.detail else "")
+
+
+def _fmt(v) -> str:
+    return repr(v) if not isinstance(v, float) else repr(float(v))
+
+
+def first_difference(old, new, where: str = "") -> str | None:
+    """The first place where two JSON-like values differ, as ``where: committed X, now Y`` (None if equal).
+    Floats are compared exactly (NaN equals NaN)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in list(old) + [k for k in new if k not in old]:
+            if k not in new:
+                return f"{where}{k}: committed {_fmt(old[k])}, now absent"
+            if k not in old:
+                return f"{where}{k}: absent in the committed file, now {_fmt(new[k])}"
+            d = first_difference(old[k], new[k], f"{where}{k}.")
+            if d:
+                return d
+        return None
+    if isinstance(old, list) and isinstance(new, list):
+        if len(old) != len(new):
+            return f"{where.rstrip('.') or 'the file'}: committed {len(old)} entries, now {len(new)}"
+        for i, (a, b) in enumerate(zip(old, new, strict=True)):
+            d = first_difference(a, b, f"{where}[{i}].")
+            if d:
+                return d
+        return None
+    both_nan = isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new)
+    if old != new and not both_nan:
+        return f"{where.rstrip('.') or 'the value'}: committed {_fmt(old)}, now {_fmt(new)}"
+    return None
+
+
+def _normal(obj):
+    """``obj`` as it reads back from JSON (numpy scalars to Python, tuples to lists)."""
+    return json.loads(json.dumps(obj, default=jsonable))
+
+
+# ------------------------------------------------------------------------------------------ evaluation
+def verify_evaluation(run: Path, algo: str, world) -> list[Check]:
+    """Re-derive ``run/evaluation.json`` and its traces (see the module docstring)."""
+    from vinepaper import provenance
+    from vinepaper.experiments.evaluation import EVALUATION_FILE, evaluate_run
+    from vinepaper.sim.trace import load_trace, segment_path, trace_path
+
+    path = run / EVALUATION_FILE
+    rel = provenance.repo_path(path)
+    fix = f"re-evaluate: vinepaper results --profile {run.parent.name} (or notebook 05 for {run.name})"
+    if not path.exists():
+        return [Check(rel, "missing", fix)]
+    try:
+        committed = json.loads(path.read_text())
+        rows, segments = committed["rows"], committed.get("segments", [])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        return [Check(rel, "refused", f"not an evaluation file ({type(e).__name__}: {e}); {fix}")]
+    policy = run / paths.POLICY_FILE
+    recorded = (committed.get("provenance") or {}).get("policy_sha256")
+    if recorded is not None and recorded != provenance.sha256_file(policy):
+        return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {provenance.sha256_file(policy)[:12]}…, "
+                      f"not the {recorded[:12]}… this evaluation records: the policy changed after it was "
+                      f"evaluated; {fix}")]
+    proto = committed.get("protocol") or {}
+    result, _ = evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)),
+                             rollout_seed=int(proto.get("rollout_seed", 0)), profile=committed.get("profile"),
+                             seed=committed.get("seed"), write=False, world=world)
+    new_rows = _normal([ev.row() for ev in result["evaluations"]])
+    out = []
+    d = first_difference(rows, new_rows, "rows")
+    if d is None:
+        from vinepaper.sim import metrics
+
+        seg_rows = _normal([{"scenario": name, "leg": k, "success": tr.success, "n_steps": len(tr),
+                             "path_length_m": metrics.path_length(tr.points)}
+                            for name, traces in result["segments"].items() for k, tr in enumerate(traces)])
+        d = first_difference(segments, seg_rows, "segments")
+    if d is None and committed.get("provenance") is None:
+        d_note = "no provenance recorded (re-evaluate to stamp it)"
+    else:
+        d_note = ""
+    out.append(Check(rel, "same" if d is None else "differs", d or d_note))
+    traces = [(trace_path(run, ev.scenario), ev.trace) for ev in result["evaluations"]]
+    traces += [(segment_path(run, name, k), tr) for name, trs in result["segments"].items()
+               for k, tr in enumerate(trs)]
+    bad = []
+    for f, tr in traces:
+        if not f.exists():
+            out.append(Check(provenance.repo_path(f), "missing", fix))
+            continue
+        try:
+            old = load_trace(f)
+        except Exception as e:  # noqa: BLE001 - any unreadable trace is named, not raised
+            out.append(Check(provenance.repo_path(f), "refused", f"unreadable ({type(e).__name__}); {fix}"))
+            continue
+        diff = _trace_difference(old, tr)
+        if diff:
+            bad.append(Check(provenance.repo_path(f), "differs", diff))
+    out += bad
+    if not bad and all(c.status == "same" for c in out[1:]):
+        out.append(Check(provenance.repo_path(run) + "/{trace,segment}-*.npz", "same", f"{len(traces)} traces"))
+    return out
+
+
+def _trace_difference(old, new) -> str | None:
+    from vinepaper.sim.trace import _ARRAYS
+
+    for k in _ARRAYS:
+        a, b = np.asarray(getattr(old, k)), np.asarray(getattr(new, k))
+        if a.shape != b.shape:
+            return f"{k}: committed shape {a.shape}, now {b.shape}"
+        if not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):
+            i = int(np.flatnonzero((a != b).ravel())[0])
+            at = ", ".join(str(int(j)) for j in np.unravel_index(i, a.shape))
+            return f"{k}[{at}]: committed {a.ravel()[i].item()!r}, now {b.ravel()[i].item()!r}"
+    for k in ("end_reason", "first_failure"):
+        if tuple(np.atleast_1d(getattr(old, k))) != tuple(np.atleast_1d(getattr(new, k))):
+            return f"{k}: committed {getattr(old, k)!r}, now {getattr(new, k)!r}"
+    return None
+
+
+# ------------------------------------------------------------------------------------------- benchmark
+def _csv_roundtrip(df):
+    import pandas as pd
+
+    buf = io.StringIO()
+    df.to_csv(buf, index=False)
+    buf.seek(0)
+    return pd.read_csv(buf)
+
+
+def sample_scenarios(scenarios, n_per_kind: int = SAMPLE_SCENARIOS) -> list:
+    """The first ``n_per_kind`` scenarios of each kind (aerial, synthetic, test): a fixed, stated sample."""
+    seen: dict[str, int] = {}
+    out = []
+    for sc in scenarios:
+        kind = getattr(sc, "kind", "paper")
+        if seen.get(kind, 0) < n_per_kind:
+            out.append(sc)
+            seen[kind] = seen.get(kind, 0) + 1
+    return out
+
+
+def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
+                     n_per_kind: int = SAMPLE_SCENARIOS) -> list[Check]:
+    """Drive a sample of ``run/benchmark.csv.gz``'s legs again (every leg with ``all_legs``) and compare."""
+    import pandas as pd
+
+    from vinepaper import provenance
+    from vinepaper.agents import load_policy
+    from vinepaper.analysis.generalisation import LEG_COLUMNS
+    from vinepaper.experiments import benchmark as eb
+
+    path = run / eb.RESULT_FILE
+    rel = provenance.repo_path(path)
+    fix = f"drive it again: vinepaper benchmark --algo {algo} --seed {run.name.rsplit('-seed', 1)[1]} --profile " \
+          f"{run.parent.name}"
+    if not path.exists():
+        return [Check(rel, "missing", fix)]
+    try:
+        table = pd.read_csv(path)
+        table["controller"], table["k_m"], table["scenario"], table["leg"]  # noqa: B018 - the columns must exist
+    except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
+        return [Check(rel, "refused", f"not a leg table ({type(e).__name__}: {e}); {fix}")]
+    if "bench_id" in table and set(table["bench_id"]) != {eb.bench_id()}:
+        return [Check(rel, "differs", f"driven against another benchmark or protocol (bench_id "
+                      f"{sorted(set(table['bench_id']))} , now {eb.bench_id()}); {fix}")]
+    policy_file = run / paths.POLICY_FILE
+    if "policy_sha256" in table:
+        want = provenance.sha256_file(policy_file)
+        if set(table["policy_sha256"]) != {want}:
+            return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table "
+                          f"records: the policy changed after it was driven; {fix}")]
+    scenarios = eb.scenarios_for(world)
+    chosen = scenarios if all_legs else sample_scenarios(scenarios, n_per_kind)
+    names = {sc.name for sc in chosen}
+    policy = load_policy(algo, policy_file)
+    if all_legs:
+        combos = sorted({(c, None if pd.isna(k) else float(k)) for c, k in zip(table["controller"], table["k_m"],
+                                                                               strict=True)},
+                        key=lambda ck: (ck[0], ck[1] or 0.0))
+    else:
+        combos = [ck for ck in SAMPLE_CONTROLLERS
+                  if ((table["controller"] == ck[0]) & (table["k_m"].isna() if ck[1] is None
+                                                        else table["k_m"] == ck[1])).any()]
+    compare = [c for c in LEG_COLUMNS if c not in eb.MEASURED_COLUMNS]
+    n_legs = 0
+    for controller, k in combos:
+        runs = eb.run_legs(policy, chosen, controller, k_m=k or 2.0)
+        new = _csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, chosen)))[compare]
+        sel = table["controller"] == controller
+        sel &= table["k_m"].isna() if k is None else table["k_m"] == k
+        old = table[sel & table["scenario"].isin(names)][compare].reset_index(drop=True)
+        n_legs += len(new)
+        label = controller + (f" k={k:g}" if k is not None else "")
+        if len(old) != len(new):
+            return [Check(rel, "differs", f"{label}: the table holds {len(old)} legs of the sampled scenarios, "
+                          f"driving gives {len(new)}; {fix}")]
+        for i in range(len(new)):
+            d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
+            if d:
+                return [Check(rel, "differs", f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}: {d}")]
+    missing_prov = "" if "commit" in table else "; no provenance recorded (drive it again to stamp it)"
+    scope = "every leg" if all_legs else f"{len(chosen)} scenarios ({', '.join(sorted(names))})"
+    return [Check(rel, "same", f"{n_legs} legs re-driven, {scope}; times (plan_ms, inference_ms) are "
+                  f"measurements, not compared{missing_prov}")]
+
+
+# ------------------------------------------------------------------------------------------- one profile
+def committed_runs(profile: str, root: Path | None = None, only: list[str] | None = None) -> list[Path]:
+    """The run directories of ``profile`` under ``root`` (default ``pretrained/``), or those named in ``only``
+    (``sac-seed0`` ...)."""
+    base = Path(root or paths.PRETRAINED) / profile
+    if not base.is_dir():
+        top = Path(root or paths.PRETRAINED)
+        have = sorted(p.name for p in top.iterdir() if p.is_dir()) if top.is_dir() else []
+        raise FileNotFoundError(f"no committed runs for profile {profile!r} under {base.parent} (profiles there: "
+                                f"{', '.join(have) or 'none'})")
+    runs = sorted(p for p in base.iterdir() if p.is_dir() and (p / paths.POLICY_FILE).exists())
+    if only:
+        by = {p.name: p for p in runs}
+        unknown = [n for n in only if n not in by]
+        if unknown:
+            raise FileNotFoundError(f"no committed run {unknown[0]!r} under {base} (runs: {', '.join(by)})")
+        runs = [by[n] for n in only]
+    return runs
+
+
+def needs_aerial(runs: list[Path]) -> bool:
+    """Whether the committed evaluations were made on the aerial map (what ``verify`` must use to re-derive them):
+    their provenance says so, or (older files) their map note does not say synthetic."""
+    for run in runs:
+        try:
+            info = json.loads((run / "evaluation.json").read_text())
+        except (OSError, ValueError):
+            continue
+        prov = info.get("provenance") or {}
+        if prov.get("map") == "aerial" or (not prov and "SYNTHETIC" not in str(info.get("map", ""))):
+            return True
+    return False
+
+
+def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
+                   all_legs: bool = False, benchmark: bool = True, log=print) -> list[Check]:
+    """Every check of every committed run of ``profile``; each verdict is logged as it comes."""
+    from vinepaper.sim.world import World
+
+    runs = committed_runs(profile, root, only)
+    world = World("aerial" if needs_aerial(runs) else "synthetic")
+    from vinepaper.experiments.benchmark import RESULT_FILE
+
+    # a profile whose runs were never driven over the benchmark (the ablation probes) has no leg tables to check;
+    # where some run has one, every run must
+    benchmark = benchmark and any((run / RESULT_FILE).exists() for run in runs)
+    checks: list[Check] = []
+    for run in runs:
+        algo = run.name.rsplit("-seed", 1)[0]
+        for c in verify_evaluation(run, algo, world) + (verify_benchmark(run, algo, world, all_legs=all_legs)
+                                                        if benchmark else []):
+            log(c.line())
+            checks.append(c)
+    return checks
+
+
+def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None, log=print) -> list[Path]:
+    """Write every committed run's test evaluation (and its leg table, where it has one) again with the code in
+    front of you: for an intended change of the evaluation code, after which ``verify`` reports no difference.
+    Returns the files written."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments.evaluation import EVALUATION_FILE, evaluate_run
+    from vinepaper.sim.world import World
+
+    runs = committed_runs(profile, root, only)
+    world = World("aerial" if needs_aerial(runs) else "synthetic")
+    written = []
+    for run in runs:
+        algo = run.name.rsplit("-seed", 1)[0]
+        old = {}
+        try:
+            old = json.loads((run / EVALUATION_FILE).read_text())
+        except (OSError, ValueError):
+            pass
+        proto = old.get("protocol") or {}
+        evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)), rollout_seed=int(proto.get("rollout_seed", 0)),
+                     profile=profile, seed=int(run.name.rsplit("-seed", 1)[1]), world=world)
+        written.append(run / EVALUATION_FILE)
+        log(f"{run}: {EVALUATION_FILE} and its traces written")
+        if (run / eb.RESULT_FILE).exists():
+            eb.benchmark_run(run, algo, map_source=world.map_name, log=log)
+            written.append(run / eb.RESULT_FILE)
+    return written
