@@ -114,6 +114,9 @@ def main(argv=None) -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     ap.add_argument("--map", default="auto", choices=("auto", "aerial", "synthetic"))
     args = ap.parse_args(argv)
+    from vinepaper.provenance import cpu_line
+
+    print(cpu_line())
 
     from vinepaper.sim.env import make_task
 

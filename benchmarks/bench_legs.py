@@ -21,6 +21,9 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=1000, help="the legs' step limit")
     ap.add_argument("--agents", nargs="*", default=["ppo", "sac"], help="committed quick agents (seed 0) to time")
     args = ap.parse_args(argv)
+    from vinepaper.provenance import cpu_line
+
+    print(cpu_line())
 
     import numpy as np
     import torch

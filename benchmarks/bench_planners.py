@@ -24,6 +24,9 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tiny", action="store_true", help="a small synthetic map and few iterations (CI)")
     args = ap.parse_args(argv)
+    from vinepaper.provenance import cpu_line
+
+    print(cpu_line())
 
     from vinepaper import planners
     from vinepaper.planners import reference

@@ -130,7 +130,23 @@ def _lstm_seconds(in_dim: int, hidden: int, batch: int, seq_len: int, precision:
     return (time.perf_counter() - t0) / repeats
 
 
-def lstm_kernels(batch: int = 32, seq_len: int = 10, repeats: int = 100) -> list[dict]:
+def bf16_lstm_support() -> tuple[bool, str]:
+    """Whether this CPU runs bfloat16 LSTMs natively (AVX-512 BF16 or AMX) and oneDNN builds them for it, tried once
+    on a tiny LSTM; ``(False, why)`` otherwise (an AVX2-only CPU has no bf16 LSTM primitive in oneDNN, and where bf16
+    is only emulated its timings would say nothing about bf16 hardware)."""
+    from vinepaper.provenance import cpu
+
+    isa = cpu()["isa"]
+    if isa not in ("AMX", "AVX-512 BF16"):
+        return False, f"this CPU ({isa}) has no native bfloat16 (AVX-512 BF16 or AMX): bf16 LSTMs are not timed"
+    try:
+        _lstm_seconds(8, 8, 2, 3, "bf16", 1)
+    except RuntimeError as exc:
+        return False, f"oneDNN builds no bf16 LSTM on this CPU ({isa}): {str(exc).splitlines()[0]}"
+    return True, f"bf16 LSTMs run natively ({isa})"
+
+
+def lstm_kernels(batch: int = 32, seq_len: int = 10, repeats: int = 100, precisions=("fp32", "bf16")) -> list[dict]:
     """Every LSTM of the recurrent agents' networks alone, forward + backward at the update's batch, in float32
     and in bfloat16 autocast, with its GFLOP/s (3x the forward's 2 FLOPs per weight per sample-step); for the
     critics also the twins as one grouped LSTM (block-diagonal weights: one call twice as wide, the layout that
@@ -144,7 +160,7 @@ def lstm_kernels(batch: int = 32, seq_len: int = 10, repeats: int = 100) -> list
         for (i, h), n in shapes.items():
             flops = 3 * 2 * 4 * h * (i + h) * batch * seq_len
             r = {"network": name, "lstm": f"{i}->{h}", "count": n}
-            for prec in ("fp32", "bf16"):
+            for prec in precisions:
                 t = _lstm_seconds(i, h, batch, seq_len, prec, repeats)
                 r[f"{prec}_us"], r[f"{prec}_gflops"] = t * 1e6, flops / t / 1e9
                 if name.endswith("critic"):  # the twin critics' pair of this LSTM as one call twice as wide
@@ -288,6 +304,9 @@ def main(argv=None) -> None:
     if args.worker:
         _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts, args.worker_precision)
         return
+    from vinepaper.provenance import cpu, cpu_line  # not at the top: --before's workers import an older vinepaper
+
+    print(cpu_line())
     if args.before:
         algos = [a for a in args.algos if a in ("sac", "td3", "td3_bc")] or args.algos
         print(f"before/after: commit {args.before} against this tree, profile {args.profile}, {args.n_envs} robots, "
@@ -315,25 +334,36 @@ def main(argv=None) -> None:
         return
     if args.kernels:
         torch.set_num_threads(args.threads)  # as one campaign run (--threads, default 1)
-        peak = {p: matmul_gflops(dtype=d) for p, d in (("fp32", torch.float32), ("bf16", torch.bfloat16))}
+        ok, why = bf16_lstm_support()
+        precs = ("fp32", "bf16") if ok else ("fp32",)
+        dtypes = {"fp32": torch.float32, "bf16": torch.bfloat16}
+        peak = {p: matmul_gflops(dtype=dtypes[p]) for p in precs}
         print(f"LSTM kernels: batch {args.batch} sequences of {args.seq_len} steps, forward + backward, "
-              f"{torch.get_num_threads()} thread(s); dense 1024^3 matmul {peak['fp32']:.0f} GFLOP/s fp32, "
-              f"{peak['bf16']:.0f} bf16")
+              f"{torch.get_num_threads()} thread(s); dense 1024^3 matmul "
+              + ", ".join(f"{peak[p]:.0f} GFLOP/s {p}" for p in precs))
+        print(f"precisions timed: {', '.join(precs)} ({why})")
         print(f"{'network':11s} {'lstm':>8s} {'x':>2s} {'fp32 us':>8s} {'GFLOP/s':>8s} {'bf16 us':>8s} "
               f"{'GFLOP/s':>8s} {'twins grouped / separate: fp32':>31s} {'bf16':>6s}")
-        rows = lstm_kernels(args.batch, args.seq_len, args.kernel_repeats)
+        rows = lstm_kernels(args.batch, args.seq_len, args.kernel_repeats, precs)
+
+        def cell(r, key, fmt, width):
+            return f"{r[key]:{width}{fmt}}" if key in r else f"{'-':>{width}s}"
+
         for r in rows:
-            grouped = "".join(f"{r[p + '_grouped_us'] / (2 * r[p + '_us']):{w}.2f}"
-                              for p, w in (("fp32", 32), ("bf16", 7))) if "fp32_grouped_us" in r else ""
+            grouped = "".join(f"{r[p + '_grouped_us'] / (2 * r[p + '_us']):{w}.2f}" if p + "_grouped_us" in r
+                              else f"{'-':>{w}s}" for p, w in (("fp32", 32), ("bf16", 7))) \
+                if "fp32_grouped_us" in r else ""
             print(f"{r['network']:11s} {r['lstm']:>8s} {r['count']:2d} {r['fp32_us']:8.0f} {r['fp32_gflops']:8.1f} "
-                  f"{r['bf16_us']:8.0f} {r['bf16_gflops']:8.1f}{grouped}")
+                  f"{cell(r, 'bf16_us', '.0f', 8)} {cell(r, 'bf16_gflops', '.1f', 8)}{grouped}")
         for name in ("SAC critic", "TD3 critic"):
             mine = [r for r in rows if r["network"] == name]
             ratio = {p: sum(r["count"] * r[p + "_grouped_us"] for r in mine)
-                     / sum(2 * r["count"] * r[p + "_us"] for r in mine) for p in ("fp32", "bf16")}
-            print(f"{name}s grouped into one network: its LSTMs take {ratio['fp32']:.2f}x (fp32) and "
-                  f"{ratio['bf16']:.2f}x (bf16) the time of the two critics' separate LSTMs")
-        _write_json(args.json, {"matmul_gflops": peak, "lstm_kernels": rows})
+                     / sum(2 * r["count"] * r[p + "_us"] for r in mine) for p in precs}
+            print(f"{name}s grouped into one network: its LSTMs take "
+                  + " and ".join(f"{ratio[p]:.2f}x ({p})" for p in precs)
+                  + " the time of the two critics' separate LSTMs")
+        _write_json(args.json, {"cpu": cpu(), "precisions": list(precs), "bf16_note": why, "matmul_gflops": peak,
+                                "lstm_kernels": rows})
         return
     if args.side_by_side:
         print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")

@@ -24,6 +24,12 @@ if AERIAL is not None:
 
 @pytest.fixture(scope="session")
 def aerial_path() -> Path:
+    """The aerial map; a test that needs it skips without it, but fails where it is expected: when
+    ``$VINEPAPER_AERIAL_MAP`` names a file that is not there (``.ci/run`` sets it where the map exists)."""
+    want = os.environ.get("VINEPAPER_AERIAL_MAP")
+    if want and not Path(want).exists():
+        pytest.fail(f"VINEPAPER_AERIAL_MAP={want} does not exist: the aerial-map tests were expected to run; "
+                    "point it at a copy of the map, or unset it to skip them")
     if AERIAL is None:
         pytest.skip("aerial map not available: set VINEPAPER_AERIAL_MAP to a local copy")
     return AERIAL

@@ -407,3 +407,25 @@ def test_updates_are_deterministic_and_resume_from_an_old_optimiser_state(algo, 
     before = [p.clone() for p in c.critics.parameters()]
     c.learn(200)
     assert not all(torch.equal(p, q) for p, q in zip(before, c.critics.parameters(), strict=True))
+
+
+@pytest.mark.parametrize("isa, warns", [("AVX2", True), ("AMX", False)])
+def test_bf16_on_a_cpu_without_native_bf16_warns_once(monkeypatch, isa, warns):
+    import warnings
+
+    from vinepaper import provenance
+    from vinepaper.agents import recurrent
+    from vinepaper.agents.registry import OffPolicyConfig
+
+    monkeypatch.setattr(provenance, "cpu", lambda: {"model": "x", "isa": isa, "cores": 2})
+    recurrent._warn_if_bf16_emulated.cache_clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(2):
+            recurrent.RecurrentSAC(None, OffPolicyConfig(precision="bf16"), device="cpu")
+        recurrent.RecurrentSAC(None, OffPolicyConfig(), device="cpu")
+    mine = [w for w in caught if "native bfloat16" in str(w.message)]
+    assert len(mine) == (1 if warns else 0)
+    if warns:
+        assert isa in str(mine[0].message) and mine[0].category is RuntimeWarning
+    recurrent._warn_if_bf16_emulated.cache_clear()

@@ -80,36 +80,54 @@ def test_bench_training_precision_runs_tiny(capsys):
     assert fp32 > 0 and bf16 > 0 and ratio == pytest.approx(bf16 / fp32, abs=0.01 + 0.5 * (1 / fp32 + 1 / bf16) * ratio)
 
 
-def test_bench_training_kernels_times_each_lstm_and_the_grouped_twins(capsys, tmp_path):
+@pytest.mark.parametrize("bf16", [True, False], ids=["bf16-native", "bf16-absent"])
+def test_bench_training_kernels_times_each_lstm_and_the_grouped_twins(capsys, tmp_path, monkeypatch, bf16):
     """``--kernels``: every LSTM shape of the four recurrent networks, counted as the networks hold them, fp32 and
-    bf16, and the critics' twins as one grouped call; the printed summary is the JSON's count-weighted ratio."""
+    (where the CPU runs it natively) bf16, and the critics' twins as one grouped call; the printed summary is the
+    JSON's count-weighted ratio. Both branches run on every CPU: the bf16 one with a stand-in for the bf16 LSTM
+    where the CPU has none, the other forced."""
+    mod = _load("bench_training")
+    native, _ = mod.bf16_lstm_support()
+    if bf16 and not native:  # time the bf16 column with fp32 LSTMs: the branch's printing and arithmetic are tested
+        real = mod._lstm_seconds
+        monkeypatch.setattr(mod, "_lstm_seconds", lambda i, h, b, n, p, r: real(i, h, b, n, "fp32", r))
+        monkeypatch.setattr(mod, "matmul_gflops", lambda dtype=None, **kw: 1.0)
+    monkeypatch.setattr(mod, "bf16_lstm_support", lambda: (True, "forced") if bf16 else (False, "no bf16 here"))
     out_json = tmp_path / "k.json"
-    _load("bench_training").main(["--kernels", "--batch", "2", "--seq-len", "3", "--kernel-repeats", "2",
-                                  "--json", str(out_json)])
+    mod.main(["--kernels", "--batch", "2", "--seq-len", "3", "--kernel-repeats", "2", "--json", str(out_json)])
     out = capsys.readouterr().out
-    rows = json.loads(out_json.read_text())["lstm_kernels"]
+    data = json.loads(out_json.read_text())
+    rows = data["lstm_kernels"]
+    precs = ("fp32", "bf16") if bf16 else ("fp32",)
+    assert data["precisions"] == list(precs)
+    assert out.splitlines()[0].startswith("CPU: ") and data["cpu"]["isa"] in out.splitlines()[0]
+    assert f"precisions timed: {', '.join(precs)}" in out
     held = {(r["network"], r["lstm"]): r["count"] for r in rows}
     assert held == {("SAC actor", "256->128"): 1, ("SAC critic", "256->128"): 1, ("TD3 actor", "128->128"): 1,
                     ("TD3 critic", "128->128"): 2, ("TD3 critic", "64->64"): 3, ("TD3 critic", "64->32"): 1}
     for r in rows:
         i, h = map(int, r["lstm"].split("->"))
-        for p in ("fp32", "bf16"):
+        for p in precs:
             assert r[f"{p}_us"] > 0
             assert r[f"{p}_gflops"] == pytest.approx(3 * 2 * 4 * h * (i + h) * 2 * 3 / (r[f"{p}_us"] * 1e3), rel=1e-9)
+        assert ("bf16_us" in r) == bf16
         assert ("fp32_grouped_us" in r) == r["network"].endswith("critic")
     assert "1 thread(s)" in out  # --threads (default 1), as one campaign run
     for name in ("SAC critic", "TD3 critic"):
         mine = [r for r in rows if r["network"] == name]
-        printed = _rows(out, name + " ")
+        printed = [line.split() for line in out.splitlines() if line.startswith(name + " ")]
         assert len(printed) == len(mine)
-        for r, nums in zip(mine, printed, strict=True):  # each row's two ratio columns: grouped / (2 x separate)
-            assert nums[-2:] == pytest.approx([r[f"{p}_grouped_us"] / (2 * r[f"{p}_us"]) for p in ("fp32", "bf16")],
-                                              abs=0.006)
+        for r, cells in zip(mine, printed, strict=True):  # each row's two ratio columns: grouped / (2 x separate)
+            want = [r[f"{p}_grouped_us"] / (2 * r[f"{p}_us"]) for p in precs]
+            got = [float(c) for c in cells[-2:] if c != "-"]
+            assert got == pytest.approx(want, abs=0.006)
+            assert (cells[-1] == "-") == (not bf16)
         (line,) = [x for x in out.splitlines() if x.startswith(name + "s grouped")]
-        for p in ("fp32", "bf16"):
+        for p in precs:
             grouped = sum(r["count"] * r[f"{p}_grouped_us"] for r in mine)
             want = grouped / sum(2 * r["count"] * r[f"{p}_us"] for r in mine)
             assert float(re.search(rf"([\d.]+)x \({p}\)", line).group(1)) == pytest.approx(want, abs=0.006), line
+        assert ("(bf16)" in line) == bf16
 
 
 @pytest.mark.slow

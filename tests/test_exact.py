@@ -12,8 +12,8 @@ import sys
 import numpy as np
 import pytest
 
-from vinepaper.sim import mdp
 from tests.conftest import ROOT
+from vinepaper.sim import mdp
 
 # one short rollout per family on the seeded synthetic vineyard (no map needed); prints a digest of its states
 _PROBE = r"""

@@ -67,6 +67,41 @@ def versions() -> dict[str, str]:
     return out
 
 
+def cpu() -> dict[str, str | int]:
+    """The CPU the numbers were measured on: its model name, its widest instruction set for this project's kernels
+    (``"AMX"``, ``"AVX-512 BF16"``, ``"AVX-512"``, ``"AVX2"`` or ``"other"``: what decides whether bfloat16 LSTMs
+    run natively, and which float32 kernels oneDNN picks) and its core count. Read from ``/proc/cpuinfo`` (Linux);
+    elsewhere ``platform.processor()`` and ``"unknown"``."""
+    model, flags = platform.processor() or "unknown", set()
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        text = ""
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and model in ("unknown", "", platform.processor()):
+            model = value.strip()
+        elif key.strip() == "flags" and not flags:
+            flags = set(value.split())
+    if {"amx_bf16", "amx_tile"} <= flags:
+        isa = "AMX"
+    elif "avx512_bf16" in flags:
+        isa = "AVX-512 BF16"
+    elif "avx512f" in flags:
+        isa = "AVX-512"
+    elif "avx2" in flags:
+        isa = "AVX2"
+    else:
+        isa = "other" if flags else "unknown"
+    return {"model": model, "isa": isa, "cores": os.cpu_count() or 1}
+
+
+def cpu_line() -> str:
+    """``CPU: AMD EPYC (AVX2), 2 cores`` for a benchmark's header."""
+    c = cpu()
+    return f"CPU: {c['model']} ({c['isa']}), {c['cores']} cores"
+
+
 def stamp(*, profile: str | None, map_name: str, map_sha256: str, policy: str | os.PathLike | None = None) -> dict:
     """The provenance of one result (:data:`FIELDS`): made now, by this checkout, from ``policy`` (a policy file,
     hashed) on the map ``map_name`` (``"aerial"`` or ``"synthetic"``) whose content hashes to ``map_sha256``."""

@@ -16,8 +16,10 @@ does; :meth:`predict` takes and returns it.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -39,6 +41,19 @@ class RecurrentState(NamedTuple):
     """
 
     lstm: tuple
+
+
+@functools.lru_cache(maxsize=1)
+def _warn_if_bf16_emulated() -> None:
+    """Once per process: bf16 updates on a CPU without native bfloat16 (AVX-512 BF16 or AMX) still train, but
+    slower than float32 (README, "Performance", per CPU kind)."""
+    from vinepaper.provenance import cpu
+
+    isa = cpu()["isa"]
+    if isa not in ("AMX", "AVX-512 BF16"):
+        warnings.warn(f"precision='bf16' on a CPU without native bfloat16 ({isa}): the updates are emulated and run "
+                      "slower than with precision='fp32' here (see the README's performance figures per CPU kind)",
+                      RuntimeWarning, stacklevel=3)
 
 
 def _zero_where(state, starts: torch.Tensor):
@@ -123,6 +138,8 @@ class RecurrentOffPolicy:
         self.config = config or OffPolicyConfig()
         self.seed = seed
         self.device = get_device(device)
+        if self.config.precision == "bf16" and self.device.type == "cpu":
+            _warn_if_bf16_emulated()
         self.env = _wrap_env(env)
         self.num_timesteps = 0
         self._n_updates = 0

@@ -21,8 +21,9 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
   track_path`), no learning.
 
 All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
-one batched policy call per control step (a scripted policy gives exactly the single-leg rollouts; a network's
-batched matmuls may round differently in the last float32 bit).
+one batched policy call per control step. A leg drives exactly as it would alone: policies are evaluated in float64
+and their torques rounded to :data:`vinepaper.sim.mdp.TORQUE_QUANTUM` (``docs/model.md#exact-evaluation``), so
+neither the batch nor the CPU changes a rollout.
 
 **Compute per query** follows notebook 03's cost-per-query terms: planning time (weighted A*'s measured
 runtime) plus inference time (control steps x the policy's measured single-robot time per step).
@@ -185,7 +186,7 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
     if controller == "tracker":
         out = []
         tp = TrackerParams(max_steps=max_steps)
-        for (_si, sc, k, a, b), (path, ms) in zip(legs, plans, strict=True):
+        for (_si, sc, k, a, _b), (path, ms) in zip(legs, plans, strict=True):
             if path is None:
                 pts = np.asarray(a, dtype=np.float64)[None] * res
                 out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
@@ -195,7 +196,7 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
                               "goal" if r.reached else "step_limit", 2, ms))
         return out
     chains = []
-    for (_si, sc, k, a, b), (path, _) in zip(legs, plans, strict=True):
+    for (_si, _sc, _k, a, b), (path, _) in zip(legs, plans, strict=True):
         a_m, b_m = np.asarray(a) * res, np.asarray(b) * res
         if controller == "hybrid" and path is not None:
             mids = thin_path(path, k_m)

@@ -163,9 +163,8 @@ def main(argv=None) -> int:
     if args.command == "benchmark":
         from vinepaper import paths
         from vinepaper.agents.registry import check_algo
-        from vinepaper.experiments.benchmark import benchmark_run
-
         from vinepaper.config import ConfigError
+        from vinepaper.experiments.benchmark import benchmark_run
         from vinepaper.profiles import load_profile
         from vinepaper.sim.terrain import AerialMapUnavailable
 

@@ -329,7 +329,8 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         except (OSError, ValueError):
             pass
         proto = old.get("protocol") or {}
-        evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)), rollout_seed=int(proto.get("rollout_seed", 0)),
+        evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)),
+                     rollout_seed=int(proto.get("rollout_seed", 0)),
                      profile=profile, seed=int(run.name.rsplit("-seed", 1)[1]), world=world)
         written.append(run / EVALUATION_FILE)
         log(f"{run}: {EVALUATION_FILE} and its traces written")

@@ -19,7 +19,6 @@ from vinepaper.sim import mdp
 from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
 from vinepaper.sim.terrain import MAP_CHOICES, PassabilityMap, load_aerial_map, resolve_map
 
-
 TASK_KINDS = ("paper", "general")
 
 
