@@ -30,6 +30,7 @@ seeds = None  # None: each agent's evaluated seeds; a list for every agent, or {
 bootstrap_reps = 2000  # stratified bootstrap resamples (rliable)
 max_lag = 60  # [steps] of the lagged speed/impassability correlation
 animate = True  # write and show one GIF per agent (first seed, scenario 1)
+beside = []  # agents of other profiles' committed runs shown beside, e.g. ["ppo@paper"]: PPO at the paper's protocol
 
 # %%
 from pathlib import Path
@@ -61,6 +62,9 @@ from vinepaper.sim.world import World
 
 prof = load_profile(profile)
 root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
+for extra in beside:  # every committed seed of another profile's agent (pretrained/<profile>/)
+    seed_map[extra] = results.evaluated(root, extra)
+    found += f"; {extra}: committed seeds {seed_map[extra]}"
 agents = list(seed_map)
 fig_dir = figures_out(figures_dir)
 baselines_csv = baselines_table or next(p for p in (fig_dir / "03_table1_baselines_vs_paper.csv",
@@ -106,7 +110,7 @@ for sc in world.tests:
     plot_map(sc.map, ax=ax)
     for algo in agents:
         for s in seed_map[algo]:
-            for f in trace.segment_paths(root / results.run_name(algo, s), sc.name):
+            for f in trace.segment_paths(results.run_path(root, algo, s), sc.name):
                 tr = trace.load_trace(f)
                 plot_trajectory(tr.states, ax=ax, color=AGENT_COLORS.get(algo), lw=0.9, alpha=0.7)
         ax.plot([], [], color=AGENT_COLORS.get(algo), label=agent_label(algo))
@@ -123,7 +127,7 @@ for sc in world.tests:
 # the zero-lag correlation and the most negative correlation at a positive lag (speed following terrain).
 
 # %%
-all_traces = {(a, s, sc.name): trace.load_trace(trace.trace_path(root / results.run_name(a, s), sc.name))
+all_traces = {(a, s, sc.name): trace.load_trace(trace.trace_path(results.run_path(root, a, s), sc.name))
               for a in agents for s in seed_map[a] for sc in world.tests}
 first = {a: seed_map[a][0] for a in agents}
 traces = {(a, sc.name): all_traces[(a, first[a], sc.name)] for a in agents for sc in world.tests}
@@ -209,7 +213,8 @@ plt.show()
 # budget (the profile's where it sets one in episodes, else each run's own episode count).
 
 # %%
-budgets = {a: prof.budget(a).total_episodes for a in agents}
+budgets = {a: load_profile(results.split_agent(a)[1] or profile).budget(results.split_agent(a)[0]).total_episodes
+           for a in agents}
 _, curves = results.training_curves(root, agents, seed_map, budgets=budgets)
 fig, axes = plt.subplots(1, 2, figsize=(13, 4))
 plot_training_curves(curves, ax=axes[0])
@@ -283,8 +288,8 @@ if animate:
     for algo in agents:
         tr = traces[(algo, sc.name)]
         goals = wps[np.concatenate([[1], tr.waypoint])]
-        gif = write_gif(sc.map.grid, tr.states, goals, Path(fig_dir) / f"anim_{algo}_scenario{sc.name}.gif",
-                        every=4)
+        name = f"anim_{algo.replace('@', '_')}_scenario{sc.name}.gif"
+        gif = write_gif(sc.map.grid, tr.states, goals, Path(fig_dir) / name, every=4)
         print(agent_label(algo), gif)
         display(Image(filename=str(gif)))
 

@@ -1,5 +1,7 @@
 """Results: Table 1 from per-seed rows, the lagged correlation, training curves and the findings' logic."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -214,3 +216,24 @@ def test_discover_finds_runs_or_the_committed_ones(tmp_path, monkeypatch):
     assert root == tmp_path / "runs" / "quick" and seeds == {"ppo": [4]}
     with pytest.raises(FileNotFoundError, match="no evaluated runs of profile 'nope'"):
         results.discover("nope")
+
+
+def test_an_agent_of_another_profile_reads_its_committed_runs():
+    """``"ppo@paper"``: PPO at the paper's protocol, from pretrained/paper/, beside a profile's own agents."""
+    from vinepaper import paths
+    from vinepaper.analysis import results
+    from vinepaper.analysis.plotting import agent_label
+
+    assert results.split_agent("ppo@paper") == ("ppo", "paper") and results.split_agent("sac") == ("sac", None)
+    assert results.run_path("runs/quick", "ppo@paper", 3) == paths.PRETRAINED / "paper" / "ppo-seed3"
+    assert results.run_path("runs/quick", "ppo", 3) == Path("runs/quick/ppo-seed3")
+    seeds = results.evaluated(paths.PRETRAINED / "quick", "ppo@paper")
+    assert seeds and seeds == sorted(int(p.parent.name.rsplit("seed", 1)[1])
+                                     for p in (paths.PRETRAINED / "paper").glob("ppo-seed*/evaluation.json"))
+    df = results.collect(paths.PRETRAINED / "quick", ["ppo@paper"], {"ppo@paper": seeds[:1]})
+    assert set(df["algo"]) == {"ppo@paper"} and len(df) == 2
+    assert agent_label("ppo@paper") == "PPO (paper protocol)"
+    t1 = results.table1(df, None, ["ppo@paper"])
+    # the paper's own PPO values stand beside it: it is the paper's protocol
+    row = t1[(t1["scenario"] == "1") & (t1["metric"] == "path_length_m")].iloc[0]
+    assert row["paper_ppo@paper"] == results.paper_value("1", "path_length_m", "ppo")

@@ -30,6 +30,22 @@ def run_name(algo: str, seed: int) -> str:
     return f"{algo}-seed{seed}"
 
 
+def split_agent(agent: str) -> tuple[str, str | None]:
+    """``"ppo@paper"`` -> ``("ppo", "paper")``: an agent of another profile's committed runs, shown beside this
+    profile's (Table 1's "PPO (paper protocol)"); ``"ppo"`` -> ``("ppo", None)``."""
+    algo, _, profile = agent.partition("@")
+    return algo, (profile or None)
+
+
+def run_path(root, agent: str, seed: int) -> Path:
+    """The run directory of ``agent``'s ``seed``: ``root/<algo>-seed<seed>/``, or for ``"<algo>@<profile>"`` the
+    committed ``pretrained/<profile>/<algo>-seed<seed>/``."""
+    from vinepaper import paths
+
+    algo, profile = split_agent(agent)
+    return (paths.PRETRAINED / profile if profile else Path(root)) / run_name(algo, seed)
+
+
 def read_episodes(run):
     """The episode log of a run (``episodes.csv``: one row per finished training episode) as a DataFrame;
     a committed pretrained run keeps it as ``episodes.csv.gz``."""
@@ -44,11 +60,13 @@ def read_episodes(run):
 KNOWN_ALGOS = ("sac", "td3", "td3_bc", "ppo", "sac_ff", "td3_ff", "recurrent_ppo")
 
 
-def evaluated(root, algo: str) -> list[int]:
-    """The seeds of ``algo`` with an ``evaluation.json`` under ``root`` (``<algo>-seed<seed>/``), sorted."""
+def evaluated(root, agent: str) -> list[int]:
+    """The seeds of ``agent`` with an ``evaluation.json`` under ``root`` (``<algo>-seed<seed>/``; for
+    ``"<algo>@<profile>"`` under ``pretrained/<profile>/``), sorted."""
     import re
 
-    root = Path(root)
+    algo, _ = split_agent(agent)
+    root = run_path(root, agent, 0).parent
     pat = re.compile(rf"^{re.escape(algo)}-seed(\d+)$")
     return sorted(int(m.group(1)) for d in (root.iterdir() if root.is_dir() else ())
                   if (m := pat.match(d.name)) and (d / "evaluation.json").exists())
@@ -115,7 +133,7 @@ def collect(runs_root, algos, seeds):
     runs_root = Path(runs_root)
     rows, missing = [], []
     for algo, seed in _pairs(algos, seeds):
-        path = runs_root / run_name(algo, seed) / "evaluation.json"
+        path = run_path(runs_root, algo, seed) / "evaluation.json"
         if not path.exists():
             missing.append(str(path))
             continue
@@ -182,7 +200,7 @@ def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool 
             for method in ("weighted_astar", "straight_line"):
                 row[method] = baselines.get((scenario, metric), {}).get(method, np.nan)
             for method in (*algos, "weighted_astar", "straight_line"):
-                v = paper_value(scenario, metric, method)
+                v = paper_value(scenario, metric, split_agent(method)[0])
                 row[f"paper_{method}"] = np.nan if v is None else v
             rows.append(row)
     return pd.DataFrame(rows)
@@ -236,7 +254,7 @@ def training_curves(runs_root, algos, seeds, *, budgets: dict | None = None, n_b
     """
     import pandas as pd
 
-    logs = {(a, s): read_episodes(Path(runs_root) / run_name(a, s)) for a, s in _pairs(algos, seeds)}
+    logs = {(a, s): read_episodes(run_path(runs_root, a, s)) for a, s in _pairs(algos, seeds)}
     # never more bins than the shortest run has episodes (else a curve is mostly empty bins)
     n_bins = max(1, min([n_bins, *(len(ep) for ep in logs.values())]))
     per, agg = [], []
@@ -527,7 +545,7 @@ def eval_curves(runs_root, algos, seeds):
 
     frames = []
     for algo, seed in _pairs(algos, seeds):
-        ev = pd.read_csv(Path(runs_root) / run_name(algo, seed) / "eval.csv").drop_duplicates("timesteps")
+        ev = pd.read_csv(run_path(runs_root, algo, seed) / "eval.csv").drop_duplicates("timesteps")
         frames.append(ev.assign(algo=algo, seed=seed))
     return pd.concat(frames, ignore_index=True)
 
