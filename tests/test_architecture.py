@@ -12,7 +12,8 @@ import pytest
 from vinepaper import paths
 
 PKG = paths.PACKAGE
-BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.paths", "vinepaper.provenance"}
+BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.limits", "vinepaper.paths",
+        "vinepaper.provenance"}
 #: room -> the rooms (besides itself and the base modules) it may import
 ALLOWED = {
     "sim": set(),

@@ -81,3 +81,43 @@ def test_publish_skips_a_directory_that_is_not_a_run_name(tmp_path, capsys):
     rc = main(["publish", "--profile", "smoke", "--runs-dir", str(tmp_path / "runs"), "--to", str(tmp_path / "p")])
     assert rc == 2 and "not a run directory name" in capsys.readouterr().err
     assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--threads", "1000000"], "TrainArgs.threads must be <="),
+    (["--n-envs", "1000000000"], "TrainArgs.n_envs must be <= 4,096"),
+    (["--seed", "99999999999"], "TrainArgs.seed must be <="),
+    (["--algo", "sac", "--hyper", "buffer_size=10000000000000"], "sac buffer_size must be <="),
+    (["--algo", "td3_ff", "--hyper", "buffer_size=10000000000000"], "td3_ff buffer_size must be <="),
+])
+def test_sizes_past_what_the_machine_holds_are_refused_in_one_line(tmp_path, capsys, argv, says):
+    import time
+
+    from vinepaper.experiments.cli import main
+
+    t0 = time.perf_counter()
+    rc = main(["train", "--profile", "smoke", "--map", "synthetic", "--runs-dir", str(tmp_path / "runs"),
+               "--no-progress-bar", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and says in err and len(err.strip().splitlines()) == 1, err
+    assert time.perf_counter() - t0 < 5
+    assert not (tmp_path / "runs").exists()
+
+
+def test_an_entrapment_window_longer_than_any_episode_is_refused():
+    from vinepaper.sim.mdp import MDPParams
+
+    with pytest.raises(ValueError, match="entrapment_window must be <= 10,000"):
+        MDPParams(entrapment_window=10**9)
+    assert MDPParams(entrapment_window=10_000).entrapment_window == 10_000
+
+
+def test_threads_from_the_environment_are_capped_not_refused(monkeypatch):
+    from vinepaper import limits
+    from vinepaper.experiments.training import set_threads
+
+    monkeypatch.setenv("OMP_NUM_THREADS", str(limits.max_threads() + 7))
+    assert set_threads(None) == limits.max_threads()
+    with pytest.raises(ValueError, match="threads must be <="):
+        set_threads(limits.max_threads() + 1)
+    set_threads(1)

@@ -255,6 +255,7 @@ def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
         raise ConfigError(f"hyperparameters of {algo} must be a dict with names as keys, got {hyper!r}")
     if spec.networks is not None:
         from_dict(OffPolicyConfig, {**spec.defaults, **hyper})  # unknown keys, kinds and ranges
+        _check_buffer_fits(algo, hyper)
         return
     hyper = dict(hyper)
     if "activation" in hyper:
@@ -269,6 +270,19 @@ def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
     try:
         _check_sb3_hyper(algo, hyper)
     except (TypeError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
+    _check_buffer_fits(algo, hyper)
+
+
+def _check_buffer_fits(algo: str, hyper: dict) -> None:
+    """A replay buffer that cannot fit in this machine's memory is refused before anything is allocated."""
+    from vinepaper import limits
+    from vinepaper.config import ConfigError
+
+    try:
+        limits.check_at_most(f"{algo} buffer_size", hyper.get("buffer_size"), limits.max_buffer_size(),
+                             f"transitions of about {limits.TRANSITION_BYTES:,} bytes in this machine's memory")
+    except ValueError as exc:
         raise ConfigError(str(exc)) from None
 
 

@@ -204,7 +204,11 @@ def main(argv=None) -> int:
         if args.threads is not None:
             from vinepaper.experiments.training import set_threads
 
-            set_threads(args.threads)
+            try:
+                set_threads(args.threads)
+            except ValueError as e:
+                print(f"vinepaper verify: {e}", file=sys.stderr)
+                return 2
         t0 = time.perf_counter()
         try:
             if args.update:

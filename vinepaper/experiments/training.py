@@ -64,12 +64,21 @@ class TrainArgs:
 
         check_fields(self)
         check_algo(self.algo)
+        from vinepaper import limits
+
         if self.seed < 0:
             raise ConfigError(f"TrainArgs.seed: must be >= 0, got {self.seed}")
         for name in ("n_envs", "total_timesteps", "threads"):
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ConfigError(f"TrainArgs.{name}: must be >= 1 (or None for the default), got {v}")
+        try:
+            limits.check_at_most("TrainArgs.seed", self.seed, limits.MAX_SEED, "the largest seed numpy and torch take")
+            limits.check_at_most("TrainArgs.n_envs", self.n_envs, limits.MAX_N_ENVS, "256x the profiles' 16 robots")
+            limits.check_at_most("TrainArgs.threads", self.threads, limits.max_threads(),
+                                 "the cores this process may use")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         if self.map_source not in MAP_CHOICES:
             raise ConfigError(f"TrainArgs.map_source: {self.map_source!r} is not one of {', '.join(MAP_CHOICES)}")
         if not (self.device in ("auto", "cpu", "cuda") or (self.device.startswith("cuda:")
@@ -119,12 +128,15 @@ def set_threads(n: int | None) -> int:
     set, else :func:`available_cores`. Returns the number used."""
     import torch
 
-    if n is None:
+    from vinepaper import limits
+
+    if n is None:  # the environment's setting, at most every core (more only oversubscribes them)
         env = os.environ.get("OMP_NUM_THREADS", "")
-        n = int(env) if env.isdigit() and int(env) > 0 else available_cores()
+        n = min(int(env), limits.max_threads()) if env.isdigit() and int(env) > 0 else available_cores()
     n = int(n)
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")
+    limits.check_at_most("threads", n, limits.max_threads(), "the cores this process may use")
     try:  # numba first: starting its threading layer may reset the OpenMP pool torch uses
         import numba
 

@@ -115,6 +115,10 @@ class MDPParams:
         for name in ("max_steps", "entrapment_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"MDPParams.{name} must be >= 1, got {getattr(self, name)!r}")
+        from vinepaper.limits import MAX_WINDOW_STEPS, check_at_most
+
+        check_at_most("MDPParams.entrapment_window", self.entrapment_window, MAX_WINDOW_STEPS,
+                      "steps of position history per robot; five times the longest episode")
         if self.entrapment_after < 0:
             raise ValueError(f"MDPParams.entrapment_after must be >= 0, got {self.entrapment_after!r}")
         if not 1 <= self.collision_cells <= 25:
