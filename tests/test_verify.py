@@ -144,3 +144,24 @@ def test_first_difference_is_exact():
     assert first_difference([1, 2], [1]) == "the file: committed 2 entries, now 1"
     assert "b: absent in the committed file" in first_difference({}, {"b": 1})
     np.testing.assert_equal(first_difference({"x": {"y": 1}}, {"x": {"y": 1}}), None)
+
+
+def test_the_committed_results_re_derive_one_run_per_agent_family(aerial_path, capsys):
+    """CI's sample of `vinepaper verify`: one committed run per agent family (SB3's PPO, recurrent SAC, recurrent
+    TD3 with demonstrations) re-derives bit for bit, test evaluation and a sample of benchmark legs."""
+    rc, out = _verify(ROOT / "pretrained", capsys, "--runs", "ppo-seed0,sac-seed1,td3_bc-seed2")
+    assert rc == 0, out.out
+    assert out.out.count("same     ") == 9 and "0 differences, 0 missing, 0 refused" in out.out
+
+
+def test_bench_verify_runs_tiny(aerial_path, capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_verify", ROOT / "benchmarks" / "bench_verify.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main(["--runs", "ppo-seed1", "--no-benchmark"])
+    out = capsys.readouterr().out
+    assert out.startswith("CPU: ")
+    (row,) = [line.split() for line in out.splitlines() if line.startswith("ppo-seed1")]
+    assert float(row[1]) > 0 and float(row[2]) > 0 and row[-1] == "2/2"

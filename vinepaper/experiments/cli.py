@@ -291,9 +291,21 @@ def main(argv=None) -> int:
         if {"-n", "--dry-run", "--dryrun"} & set(extra):
             print("dry run: nothing was executed")
         else:
+            if args.profile == "quick" and args.figures_dir is None:  # the committed figures: the prose quotes them
+                from vinepaper.analysis import prose
+
+                for name in prose.DOCUMENTS:
+                    for src in prose.sync(paths_root() / name):
+                        print(f"{name}: the block quoting {src} rewritten")
             print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
     return 0
 
+
+
+def paths_root() -> Path:
+    from vinepaper import paths
+
+    return paths.ROOT
 
 
 def _key_values(items, flag: str) -> dict | None:

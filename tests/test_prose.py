@@ -1,0 +1,37 @@
+"""Numbers about results in README.md and docs/ are quoted from figures/ by generated blocks, never typed."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import ROOT
+from vinepaper.analysis import prose
+
+
+@pytest.mark.parametrize("doc", prose.DOCUMENTS)
+def test_every_generated_block_says_what_its_figure_file_says(doc):
+    assert prose.stale(ROOT / doc) == [], "run `python -m vinepaper.analysis.prose` (or vinepaper results)"
+
+
+def test_the_readme_quotes_table1_and_the_benchmark():
+    srcs = [src for src, _ in prose.blocks(ROOT / "README.md")]
+    assert {"figures/table1.md", "figures/findings.md", "figures/benchmark_legs_finished_summary.md"} <= set(srcs)
+
+
+def test_a_changed_figure_makes_its_block_stale_and_sync_rewrites_it(tmp_path):
+    (tmp_path / "figures").mkdir()
+    src = tmp_path / "figures" / "t.md"
+    src.write_text("profile quick, seeds [0]\n\n| a | b |\n|---|---|\n| 1 | 2 |\n")
+    doc = tmp_path / "README.md"
+    doc.write_text("intro\n\n" + prose.BEGIN.format(src="figures/t.md") + "\n| a | b |\n|---|---|\n| 1 | 3 |\n"
+                   + prose.END + "\n\nafter\n")
+    assert prose.stale(doc, tmp_path) == ["figures/t.md"]
+    assert prose.sync(doc, tmp_path) == ["figures/t.md"]
+    text = doc.read_text()
+    assert "| 1 | 2 |" in text and "| 1 | 3 |" not in text and "*profile quick, seeds [0]*" in text
+    assert text.startswith("intro\n\n") and text.endswith("\n\nafter\n")
+    assert prose.stale(doc, tmp_path) == [] and prose.sync(doc, tmp_path) == []
+    src.unlink()
+    assert prose.stale(doc, tmp_path) == ["figures/t.md"]
+    with pytest.raises(FileNotFoundError, match="figures/t.md"):
+        prose.sync(doc, tmp_path)
