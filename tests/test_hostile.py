@@ -121,3 +121,42 @@ def test_threads_from_the_environment_are_capped_not_refused(monkeypatch):
     with pytest.raises(ValueError, match="threads must be <="):
         set_threads(limits.max_threads() + 1)
     set_threads(1)
+
+
+_FAKE_PIPELINE = r"""
+import sys, time
+from vinepaper.experiments import pipeline
+# a stand-in for Snakemake: a process group with a job under it, both writing while they live
+job = "import time, sys\nwhile True:\n    open(sys.argv[1], 'a').write('x'); time.sleep(0.05)"
+snake = ("import subprocess, sys, time\n"
+         f"subprocess.Popen([sys.executable, '-c', {job!r}, sys.argv[1] + '.job'])\n"
+         "while True:\n    open(sys.argv[1], 'a').write('x'); time.sleep(0.05)")
+pipeline.snakemake_command = lambda **kw: [sys.executable, "-c", snake, sys.argv[1]]
+pipeline._clear_stale_lock = lambda *a: None
+sys.exit(pipeline.run_pipeline(workdir=sys.argv[2]))
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    marker = tmp_path / "alive"
+    proc = subprocess.Popen([sys.executable, "-c", _FAKE_PIPELINE, str(marker), str(tmp_path / "work")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 60
+    while not (marker.exists() and (tmp_path / "alive.job").exists()) and time.time() < deadline:
+        time.sleep(0.1)
+    assert marker.exists(), proc.stdout.read() if proc.poll() is not None else "the stand-in never started"
+    proc.send_signal(getattr(signal, sig))
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    assert "stopping the pipeline (SIGINT" in out
+    time.sleep(0.5)
+    sizes = (marker.stat().st_size, (tmp_path / "alive.job").stat().st_size)
+    time.sleep(0.5)
+    assert (marker.stat().st_size, (tmp_path / "alive.job").stat().st_size) == sizes  # nothing writes any more
+    assert not (tmp_path / "work" / ".snakemake" / "vinepaper-pipeline.pid").exists()

@@ -15,6 +15,7 @@ import argparse
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -197,7 +198,8 @@ def _clear_stale_lock(cmd: list[str], cwd: Path, env: dict, log) -> None:
 def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     """Run :func:`snakemake_command`; returns its exit status (or the CompletedProcess when ``capture``).
 
-    Snakemake runs in a session of its own: Ctrl-C here is forwarded to it (and its jobs) once, as SIGINT, and
+    Snakemake runs in a session of its own: Ctrl-C here (or SIGTERM, or SIGHUP) is forwarded to it (and its jobs)
+    once, as SIGINT, and
     this waits while it stops them and cleans up (a second Ctrl-C sends SIGTERM, a third SIGKILL). A rerun of
     the same command then continues: a lock whose owner is gone is removed, and steps cut short rerun
     (``--rerun-incomplete``). Returns 130 after an interruption.
@@ -218,18 +220,30 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     pidfile.write_text(str(proc.pid))
     interrupts, out, err = 0, "", ""
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
-    while True:
-        try:
-            out, err = proc.communicate()
-            break
-        except KeyboardInterrupt:
-            sig = sigs[min(interrupts, len(sigs) - 1)]
-            interrupts += 1
-            log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
+
+    def _as_interrupt(signum, frame):  # SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal) stop it too
+        raise KeyboardInterrupt
+
+    forwarded = (signal.SIGTERM, signal.SIGHUP)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {s: signal.signal(s, _as_interrupt) for s in forwarded}
+    try:
+        while True:
             try:
-                os.killpg(proc.pid, sig)
-            except ProcessLookupError:
-                pass
+                out, err = proc.communicate()
+                break
+            except KeyboardInterrupt:
+                sig = sigs[min(interrupts, len(sigs) - 1)]
+                interrupts += 1
+                log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
+                try:
+                    os.killpg(proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     pidfile.unlink(missing_ok=True)
     rc = 130 if interrupts else proc.returncode
     if capture:
