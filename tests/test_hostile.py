@@ -160,3 +160,39 @@ def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig):
     time.sleep(0.5)
     assert (marker.stat().st_size, (tmp_path / "alive.job").stat().st_size) == sizes  # nothing writes any more
     assert not (tmp_path / "work" / ".snakemake" / "vinepaper-pipeline.pid").exists()
+
+
+def test_a_broken_profiles_file_leaves_version_and_help_working(tmp_path, monkeypatch, capsys):
+    from vinepaper import paths, profiles
+    from vinepaper.experiments.cli import main
+
+    broken = tmp_path / "profiles.json"
+    broken.write_text("{broken")
+    monkeypatch.setattr(paths, "PROFILES", broken, raising=False)
+    monkeypatch.setattr(profiles, "PROFILES_FILE", broken)
+    monkeypatch.setattr(profiles.profile_names, "__defaults__", (broken,))
+    monkeypatch.setattr(profiles.load_profile, "__defaults__", (broken,))
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and "vinepaper" in capsys.readouterr().out
+    rc = main(["train", "--profile", "smoke", "--runs-dir", str(tmp_path / "runs")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "cannot be read" in err and "git checkout -- data/profiles.json" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "runs").exists()
+
+
+def test_deeply_nested_json_is_refused_not_a_recursion_error(tmp_path, capsys):
+    import json
+    import struct
+
+    from vinepaper.agents.savefile import SaveFileError, read_meta
+    from vinepaper.experiments.cli import main
+
+    rc = main(["train", "--profile", "smoke", "--runs-dir", str(tmp_path / "runs"), "--hyper",
+               "x=" + "[" * 100_000])
+    assert rc == 2 and "nested too deeply" in capsys.readouterr().err
+    deep = "[" * 100_000 + "]" * 100_000
+    header = json.dumps({"__metadata__": {"vinepaper": deep}}).encode()
+    (tmp_path / "deep.safetensors").write_bytes(struct.pack("<Q", len(header)) + header)
+    with pytest.raises(SaveFileError):
+        read_meta(tmp_path / "deep.safetensors")

@@ -109,14 +109,27 @@ class Profile:
                           for a, b in self.algos.items()}}
 
 
+def _read(path: str | Path) -> dict:
+    """``data/profiles.json`` parsed, or one :class:`~vinepaper.config.ConfigError` naming what is wrong and the fix."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError, RecursionError) as exc:
+        why = "nested too deeply" if isinstance(exc, RecursionError) else str(exc).splitlines()[0]
+        raise ConfigError(f"{path} cannot be read ({why}): fix it, or restore the committed one with "
+                          f"`git checkout -- data/profiles.json`") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} must map profile names to settings")
+    return data
+
+
 def profile_names(path: str | Path = PROFILES_FILE) -> list[str]:
-    return [k for k in json.loads(Path(path).read_text()) if not k.startswith("_")]
+    return [k for k in _read(path) if not k.startswith("_")]
 
 
 def load_profile(name: str, path: str | Path = PROFILES_FILE) -> Profile:
     """Profile ``name`` of ``path``, checked: an unknown profile, key (a typo, with a suggestion) or algorithm
     is a :class:`~vinepaper.config.ConfigError`."""
-    data = json.loads(Path(path).read_text())
+    data = _read(path)
     profiles = {k: v for k, v in data.items() if not k.startswith("_")}
     if name not in profiles:
         import difflib

@@ -129,7 +129,7 @@ def read_meta(path) -> dict[str, Any]:
     try:
         st_header = json.loads(raw)
         header = json.loads(st_header["__metadata__"]["vinepaper"])
-    except (ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, RecursionError):
         raise SaveFileError(f"{path} is not a vinepaper tensor file (no 'vinepaper' header): write it with "
                             "vinepaper.agents.savefile.save or convert it (vinepaper convert-policy)") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:

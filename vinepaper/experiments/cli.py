@@ -86,12 +86,19 @@ def main(argv=None) -> int:
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     from vinepaper.agents.registry import ALGOS
     from vinepaper.experiments.training import TrainArgs, field_help
+    from vinepaper.config import ConfigError
     from vinepaper.profiles import profile_names
 
     helps = field_help(TrainArgs)  # the choices are named, not enforced here: TrainArgs' messages suggest the fix
     helps["algo"] = f"one of {', '.join(ALGOS)}"
-    helps["profile"] = f"one of {', '.join(profile_names())} (data/profiles.json)"
-    for name, default in TrainArgs().__dict__.items():
+    try:  # the parser is built for every command, --version included: a broken profiles file must not stop it
+        helps["profile"] = f"one of {', '.join(profile_names())} (data/profiles.json)"
+    except ConfigError as exc:
+        helps["profile"] = f"a profile of data/profiles.json ({exc})"
+    import dataclasses
+
+    # the defaults as declared (building TrainArgs() would read data/profiles.json, which may be broken)
+    for name, default in ((f.name, f.default) for f in dataclasses.fields(TrainArgs)):
         flag = "--" + name.replace("_", "-")
         kw = {"default": default, "help": helps.get(name, "")}
         if name == "hyper":
@@ -115,7 +122,9 @@ def main(argv=None) -> int:
         from vinepaper.config import ConfigError
         from vinepaper.experiments.training import train
 
-        fields = {k: getattr(args, k) for k in TrainArgs().__dict__}
+        import dataclasses
+
+        fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)}
         try:
             fields["hyper"] = _key_values(args.hyper, "--hyper")
             targs = TrainArgs(**fields)
@@ -321,6 +330,8 @@ def _key_values(items, flag: str) -> dict | None:
             raise ValueError(f"{flag} takes KEY=VALUE, got {item!r}")
         try:
             out[key] = json.loads(value)
+        except RecursionError:
+            raise ValueError(f"{flag} {key}: the value is nested too deeply") from None
         except ValueError:
             out[key] = value
     return out
