@@ -85,8 +85,8 @@ def main(argv=None) -> int:
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     from vinepaper.agents.registry import ALGOS
-    from vinepaper.experiments.training import TrainArgs, field_help
     from vinepaper.config import ConfigError
+    from vinepaper.experiments.training import TrainArgs, field_help
     from vinepaper.profiles import profile_names
 
     helps = field_help(TrainArgs)  # the choices are named, not enforced here: TrainArgs' messages suggest the fix
@@ -119,10 +119,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "train":
+        import dataclasses
+
         from vinepaper.config import ConfigError
         from vinepaper.experiments.training import train
-
-        import dataclasses
 
         fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)}
         try:
