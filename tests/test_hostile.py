@@ -196,3 +196,125 @@ def test_deeply_nested_json_is_refused_not_a_recursion_error(tmp_path, capsys):
     (tmp_path / "deep.safetensors").write_bytes(struct.pack("<Q", len(header)) + header)
     with pytest.raises(SaveFileError):
         read_meta(tmp_path / "deep.safetensors")
+
+
+# ------------------------------------------------------------------------------------ crafted policy files
+@pytest.fixture(scope="module")
+def ppo_file(tmp_path_factory):
+    """A real committed PPO policy file, and its tree and meta to tamper with."""
+    from tests.conftest import ROOT
+    from vinepaper.agents import savefile
+
+    path = ROOT / "pretrained" / "quick" / "ppo-seed0" / "policy.safetensors"
+    tree, meta = savefile.load(path)
+    return path, tree, meta
+
+
+def _write(tmp_path, tree, meta, name="p.safetensors"):
+    from vinepaper.agents import savefile
+
+    return savefile.save(tmp_path / name, tree, meta)
+
+
+def test_a_header_asking_for_huge_layers_is_refused_before_building(tmp_path, ppo_file):
+    import time
+
+    from vinepaper.agents import load_policy
+    from vinepaper.agents.savefile import SaveFileError
+
+    _, tree, meta = ppo_file
+    meta = {**meta, "policy_kwargs": {**meta["policy_kwargs"], "net_arch": {"pi": [100_000, 100_000],
+                                                                             "vf": [100_000]}}}
+    path = _write(tmp_path, tree, meta)
+    t0 = time.perf_counter()
+    with pytest.raises(SaveFileError, match="layer width 100000 outside"):
+        load_policy("ppo", path)
+    assert time.perf_counter() - t0 < 2
+
+
+@pytest.mark.parametrize("damage, says", [
+    ("float64", "is torch.float64, not float32"),
+    ("nan", "NaN or infinite"),
+])
+def test_weights_of_another_dtype_or_not_finite_are_refused(tmp_path, ppo_file, damage, says):
+    import torch
+
+    from vinepaper.agents import load_policy
+    from vinepaper.agents.savefile import SaveFileError
+
+    _, tree, meta = ppo_file
+    sd = dict(tree["policy"])
+    name = next(iter(sd))
+    sd[name] = sd[name].double() if damage == "float64" else torch.full_like(sd[name], float("nan"))
+    path = _write(tmp_path, {"policy": sd}, meta)
+    with pytest.raises(SaveFileError, match=says):
+        load_policy("ppo", path)
+
+
+def test_tensors_the_tree_does_not_use_are_refused(tmp_path, ppo_file):
+    import json
+
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    from vinepaper.agents import savefile
+
+    src, _, _ = ppo_file
+    header = savefile.read_meta(src)
+    tensors = load_file(str(src))
+    tensors["smuggled"] = torch.zeros(3)
+    header["sha256"]["smuggled"] = savefile._digest(tensors["smuggled"])
+    out = tmp_path / "extra.safetensors"
+    save_file(tensors, str(out), metadata={"vinepaper": json.dumps(header)})
+    with pytest.raises(savefile.SaveFileError, match="tensors its tree does not use"):
+        savefile.load(out)
+
+
+def test_a_huge_header_and_a_link_to_proc_are_refused(tmp_path):
+    import os
+    import struct
+
+    from vinepaper.agents.savefile import SaveFileError, read_meta
+
+    big = tmp_path / "big.safetensors"
+    n = 60 * 2**20
+    with open(big, "wb") as f:
+        f.write(struct.pack("<Q", n))
+        f.truncate(8 + n + 16)  # sparse: 60 MB of header on disk costs nothing
+    with pytest.raises(SaveFileError, match="header length"):
+        read_meta(big)
+    link = tmp_path / "mem.safetensors"
+    os.symlink("/proc/self/mem", link)
+    with pytest.raises(SaveFileError, match="not a regular file"):
+        read_meta(link)
+
+
+def test_a_file_asking_for_gigabytes_of_tensors_is_refused_unread(tmp_path):
+    import json
+    import struct
+
+    from vinepaper.agents.savefile import FORMAT, VERSION, SaveFileError, load
+
+    meta = json.dumps({"format": FORMAT, "version": VERSION, "meta": {}, "tree": {"__tensor__": "w"},
+                       "sha256": {"w": "0" * 64}})
+    n_bytes = 3 * 2**30
+    st = {"__metadata__": {"vinepaper": meta}, "w": {"dtype": "F32", "shape": [n_bytes // 4],
+                                                     "data_offsets": [0, n_bytes]}}
+    head = json.dumps(st).encode()
+    path = tmp_path / "sparse.safetensors"
+    with open(path, "wb") as f:
+        f.write(struct.pack("<Q", len(head)) + head)
+        f.truncate(8 + len(head) + n_bytes)  # sparse
+    with pytest.raises(SaveFileError, match="asks for 3.0 GiB"):
+        load(path)
+
+
+def test_a_cuda_device_without_cuda_is_refused(tmp_path, capsys):
+    import torch
+
+    from vinepaper.experiments.cli import main
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    rc = main(["train", "--profile", "smoke", "--device", "cuda:99", "--runs-dir", str(tmp_path / "r")])
+    assert rc == 2 and "no CUDA device" in capsys.readouterr().err and not (tmp_path / "r").exists()

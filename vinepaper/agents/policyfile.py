@@ -96,6 +96,56 @@ def _check_spaces(meta: dict, path) -> None:
 
 
 DTYPES = ("float64", "float32")
+#: A policy's widest layer and most parameters: far above every agent's (PPO 0.34 M, SAC 0.96 M, TD3 1.11 M with their
+#: critics), checked on the header before a network is built.
+MAX_WIDTH = 4096
+MAX_LAYERS = 16
+MAX_PARAMETERS = 20_000_000
+
+
+def _leaves(tree, prefix=""):
+    """``(name, tensor)`` of every tensor in a loaded tree."""
+    import torch
+
+    if isinstance(tree, torch.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _leaves(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(tree, list | tuple):
+        for i, v in enumerate(tree):
+            yield from _leaves(v, f"{prefix}.{i}")
+
+
+def _check_sizes(spec, meta: dict, path) -> None:
+    """Refuse, before anything is built or read, a header whose network would be larger than any agent's: widths,
+    depth, LSTM layers (SB3 agents' settings) and the tensors' total size (:data:`MAX_PARAMETERS`)."""
+    def bad(why):
+        return savefile.SaveFileError(f"{path}: {why}: not a policy of vinepaper's shape")
+
+    kw = meta.get("policy_kwargs") or {}
+    if not isinstance(kw, dict):
+        raise bad("malformed policy_kwargs")
+    arch = kw.get("net_arch")
+    parts = arch.values() if isinstance(arch, dict) else [arch] if arch is not None else []
+    for part in parts:
+        if not isinstance(part, list) or len(part) > MAX_LAYERS:
+            raise bad(f"net_arch {arch!r} is not a list of at most {MAX_LAYERS} widths")
+        for w in part:
+            if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= MAX_WIDTH:
+                raise bad(f"a layer width {w!r} outside 1..{MAX_WIDTH}")
+    for key, top in (("lstm_hidden_size", MAX_WIDTH), ("n_lstm_layers", 8)):
+        v = kw.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= top):
+            raise bad(f"{key} {v!r} outside 1..{top}")
+    total = 0
+    for name, (_dtype, shape) in savefile.tensor_shapes(path).items():
+        n = 1
+        for d in shape:
+            n *= d if isinstance(d, int) and d >= 0 else 0
+        total += n
+    if total > MAX_PARAMETERS:
+        raise bad(f"{total:,} parameters, more than {MAX_PARAMETERS:,}")
 
 
 def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
@@ -128,10 +178,18 @@ def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
         v = meta.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
             raise savefile.SaveFileError(f"{path}: malformed header ({key} {v!r} is not a whole number)")
+    _check_sizes(spec, meta, path)
     from stable_baselines3.common.utils import get_device
 
     dev = get_device(device)
     tree, meta = savefile.load(path)
+    for name, t in _leaves(tree):
+        if t.dtype != torch.float32:
+            raise savefile.SaveFileError(f"{path}: weight {name!r} is {t.dtype}, not float32: not a policy vinepaper "
+                                         "wrote (it would be cast silently)")
+        if not torch.isfinite(t).all():
+            raise savefile.SaveFileError(f"{path}: weight {name!r} holds NaN or infinite values: the policy diverged "
+                                         "or the file was edited; retrain or restore it")
     cls = spec.load_class()
     try:
         if spec.networks is not None:

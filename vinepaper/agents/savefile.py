@@ -27,15 +27,22 @@ from vinepaper.io import atomic_write
 
 FORMAT = "vinepaper-tensors"
 VERSION = 1
-_MAX_HEADER = 64 * 2**20  # [bytes] a header larger than this is not one of ours
+_MAX_HEADER = 4 * 2**20  # [bytes] a header larger than this is not one of ours (a full agent's is ~100 kB)
 
 
 class SaveFileError(ValueError):
     """A file that is not a readable vinepaper tensor file (the message says what is wrong and what to do)."""
 
 
+#: [bytes] the most tensor data a file may hold (a full recurrent agent with its optimisers is ~25 MB): a header
+#: that asks for more is refused before anything is read or allocated.
+MAX_TENSOR_BYTES = 1 * 2**30
+_DTYPE_BYTES = {"F64": 8, "F32": 4, "F16": 2, "BF16": 2, "I64": 8, "I32": 4, "I16": 2, "I8": 1, "U8": 1, "BOOL": 1}
+
+
 def _digest(t: torch.Tensor) -> str:
-    return hashlib.sha256(t.reshape(-1).view(torch.uint8).numpy().tobytes()).hexdigest()
+    """sha256 of a tensor's bytes, read in place (no copy)."""
+    return hashlib.sha256(memoryview(t.reshape(-1).view(torch.uint8).numpy())).hexdigest()
 
 
 def _encode(node: Any, name: str, tensors: dict[str, torch.Tensor]) -> Any:
@@ -86,6 +93,34 @@ def _decode(node: Any, tensors: dict[str, torch.Tensor], where: str) -> Any:
     return node
 
 
+def _tensor_names(node: Any):
+    """Every tensor name a header's tree refers to."""
+    if isinstance(node, list):
+        for v in node:
+            yield from _tensor_names(v)
+    elif isinstance(node, dict):
+        for kind, value in node.items():
+            if kind in ("__tensor__", "__ndarray__") and isinstance(value, str):
+                yield value
+            elif kind == "__intdict__" and isinstance(value, list):
+                for item in value:
+                    if isinstance(item, list) and len(item) == 2:
+                        yield from _tensor_names(item[1])
+            else:
+                yield from _tensor_names(value)
+
+
+def tensor_shapes(path) -> dict[str, tuple[str, list[int]]]:
+    """``{name: (dtype, shape)}`` of every tensor in a tensor file, from its safetensors header alone (nothing is
+    read or allocated): what a loader checks against the network it would build before building it."""
+    path = Path(path)
+    read_meta(path)  # the same refusals first
+    with open(path, "rb") as fh:
+        n = int.from_bytes(fh.read(8), "little")
+        st = json.loads(fh.read(n))
+    return {k: (v.get("dtype"), list(v.get("shape", []))) for k, v in st.items() if k != "__metadata__"}
+
+
 def save(path, tree: Any, meta: dict[str, Any]) -> Path:
     """Write ``tree`` (tensors and plain values) and ``meta`` (JSON) to ``path``, atomically."""
     from safetensors.torch import save_file
@@ -114,7 +149,22 @@ def read_meta(path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
-    size = path.stat().st_size
+    import stat
+
+    try:
+        info = path.stat()  # a symlink is followed: what it names must be a regular, readable file
+    except OSError as exc:
+        raise SaveFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    if not stat.S_ISREG(info.st_mode) or Path(os.path.realpath(path)).is_relative_to("/proc"):
+        raise SaveFileError(f"{path} is not a regular file (it names {os.path.realpath(path)})")
+    size = info.st_size
+    try:
+        return _read_header(path, size)
+    except OSError as exc:
+        raise SaveFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _read_header(path: Path, size: int) -> dict[str, Any]:
     with open(path, "rb") as fh:
         head = fh.read(8)
         if head[:4] == b"PK\x03\x04":
@@ -150,6 +200,15 @@ def load(path, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
 
     path = Path(path)
     header = read_meta(path)
+    shapes = tensor_shapes(path)
+    total = 0
+    for name, (dtype, shape) in shapes.items():
+        if dtype not in _DTYPE_BYTES or not all(isinstance(d, int) and d >= 0 for d in shape):
+            raise SaveFileError(f"{path}: tensor {name!r} has an unknown dtype or shape ({dtype}, {shape})")
+        total += _DTYPE_BYTES[dtype] * int(np.prod(shape, dtype=np.float64))
+    if total > MAX_TENSOR_BYTES:
+        raise SaveFileError(f"{path}: its header asks for {total / 2**30:.1f} GiB of tensors, more than any vinepaper "
+                            f"file holds ({MAX_TENSOR_BYTES / 2**30:.0f} GiB); not read")
     try:
         tensors = load_file(str(path), device="cpu")
     except (SafetensorError, OSError, ValueError) as exc:
@@ -158,6 +217,10 @@ def load(path, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
     if set(tensors) != set(want):
         missing, extra = sorted(set(want) - set(tensors)), sorted(set(tensors) - set(want))
         raise SaveFileError(f"{path}: the tensors do not match the header (missing {missing[:3]}, extra {extra[:3]})")
+    used = set(_tensor_names(header["tree"]))
+    if used != set(tensors):
+        raise SaveFileError(f"{path}: the file holds tensors its tree does not use ({sorted(set(tensors) - used)[:3]})"
+                            " or names tensors it does not hold: it was edited")
     for k, t in tensors.items():
         if _digest(t) != want[k]:
             raise SaveFileError(f"{path}: tensor {k!r} fails its sha256 check: the file is corrupt or was edited")

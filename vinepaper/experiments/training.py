@@ -84,6 +84,15 @@ class TrainArgs:
         if not (self.device in ("auto", "cpu", "cuda") or (self.device.startswith("cuda:")
                                                             and self.device[5:].isdigit())):
             raise ConfigError(f"TrainArgs.device: {self.device!r} is not auto, cpu, cuda or cuda:N")
+        if self.device.startswith("cuda"):
+            import torch
+
+            n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+            index = int(self.device[5:]) if self.device.startswith("cuda:") else 0
+            if index >= n:
+                raise ConfigError(f"TrainArgs.device: {self.device!r}, but this machine has "
+                                  + (f"{n} CUDA device(s) (0..{n - 1})" if n else "no CUDA device")
+                                  + ": use --device cpu or auto")
         if self.runs_dir is not None and Path(self.runs_dir).exists() and not Path(self.runs_dir).is_dir():
             raise ConfigError(f"TrainArgs.runs_dir: {self.runs_dir!r} is a file, not a directory")
         if self.hyper is not None:
