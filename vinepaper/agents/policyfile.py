@@ -139,7 +139,7 @@ def _check_sizes(spec, meta: dict, path) -> None:
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= top):
             raise bad(f"{key} {v!r} outside 1..{top}")
     total = 0
-    for name, (_dtype, shape) in savefile.tensor_shapes(path).items():
+    for _name, (_dtype, shape) in savefile.tensor_shapes(path).items():
         n = 1
         for d in shape:
             n *= d if isinstance(d, int) and d >= 0 else 0
