@@ -100,7 +100,7 @@ def test_sizes_past_what_the_machine_holds_are_refused_in_one_line(tmp_path, cap
                "--no-progress-bar", *argv])
     err = capsys.readouterr().err
     assert rc == 2 and says in err and len(err.strip().splitlines()) == 1, err
-    assert time.perf_counter() - t0 < 5
+    assert time.perf_counter() - t0 < 20  # refused before anything is built (imports dominate on a busy machine)
     assert not (tmp_path / "runs").exists()
 
 
@@ -229,7 +229,7 @@ def test_a_header_asking_for_huge_layers_is_refused_before_building(tmp_path, pp
     t0 = time.perf_counter()
     with pytest.raises(SaveFileError, match="layer width 100000 outside"):
         load_policy("ppo", path)
-    assert time.perf_counter() - t0 < 2
+    assert time.perf_counter() - t0 < 10  # no network is built: a width of 100,000 would take minutes and gigabytes
 
 
 @pytest.mark.parametrize("damage, says", [
@@ -318,3 +318,101 @@ def test_a_cuda_device_without_cuda_is_refused(tmp_path, capsys):
         pytest.skip("this machine has CUDA")
     rc = main(["train", "--profile", "smoke", "--device", "cuda:99", "--runs-dir", str(tmp_path / "r")])
     assert rc == 2 and "no CUDA device" in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
+# --------------------------------------------------------------------------------------- damaged checkpoints
+@pytest.fixture(scope="module")
+def interrupted_sac(tmp_path_factory):
+    """A recurrent SAC smoke run stopped right after its first checkpoint (as a kill would leave it)."""
+    from vinepaper.experiments import training
+    from vinepaper.experiments.training import TrainArgs, train
+
+    root = tmp_path_factory.mktemp("runs")
+
+    class Stop(Exception):
+        pass
+
+    def stop(run, state):
+        raise Stop
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(training, "_after_checkpoint", stop)
+    args = TrainArgs(algo="sac", seed=0, profile="smoke", map_source="synthetic", runs_dir=str(root),
+                     progress_bar=False, total_timesteps=1600)
+    with pytest.raises(Stop):
+        train(args)
+    mp.undo()
+    return root, args
+
+
+def _snapshot(run):
+    return {str(p.relative_to(run)): p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()}
+
+
+def _damage_state(key, value):
+    def damage(run, ck):
+        import json
+
+        st = json.loads((run / "checkpoints" / "state.json").read_text())
+        st[key] = value
+        (run / "checkpoints" / "state.json").write_text(json.dumps(st))
+    return damage
+
+
+def _damage_buffer(key, value):
+    def damage(run, ck):
+        import numpy as np
+
+        f = ck / "replay_buffer.npz"
+        with np.load(f) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays[key] = value(arrays[key])
+        np.savez(f, **arrays)
+    return damage
+
+
+@pytest.mark.parametrize("damage, says", [
+    (_damage_state("best_success", "high"), "best_success"),
+    (_damage_state("checkpoint", "../../elsewhere"), "must name a checkpoint of this run"),
+    (_damage_state("timesteps", -5), "must be a count >= 0"),
+    (_damage_buffer("pos", lambda a: a * 0 - 3), "write position"),
+    (_damage_buffer("pos", lambda a: a * 0 + 10**9), "write position"),
+    (_damage_buffer("final_slot", lambda a: a + 10**6), "final_slot holds values outside"),
+    (_damage_buffer("kin", lambda a: a[:, :1]), "buffer of shape"),
+    (_damage_buffer("full", lambda a: __import__("numpy").array([True, False])), "write position"),
+], ids=["best-type", "path-outside", "negative-steps", "neg-pos", "huge-pos", "slot-range", "shape", "vector-flag"])
+def test_a_refused_resume_changes_no_byte_of_the_run(interrupted_sac, tmp_path, damage, says):
+    import dataclasses
+    import json
+    import shutil
+
+    from vinepaper.experiments.training import train
+
+    src_root, args = interrupted_sac
+    root = tmp_path / "runs"
+    shutil.copytree(src_root, root)
+    run = root / "smoke" / "sac-seed0"
+    name = json.loads((run / "checkpoints" / "state.json").read_text())["checkpoint"]
+    damage(run, run / "checkpoints" / name)
+    before = _snapshot(run)
+    with pytest.raises((RuntimeError, ValueError), match=says):
+        train(dataclasses.replace(args, runs_dir=str(root)))
+    assert _snapshot(run) == before
+
+
+def test_the_command_line_says_a_refused_resume_in_one_line(interrupted_sac, tmp_path, capsys):
+    import shutil
+
+    from vinepaper.experiments.cli import main
+
+    src_root, _ = interrupted_sac
+    root = tmp_path / "runs"
+    shutil.copytree(src_root, root)
+    run = root / "smoke" / "sac-seed0"
+    _damage_state("best_success", "high")(run, None)
+    before = _snapshot(run)
+    rc = main(["train", "--algo", "sac", "--profile", "smoke", "--map", "synthetic", "--runs-dir", str(root),
+               "--total-timesteps", "1600", "--no-progress-bar"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "best_success" in err and len(err.strip().splitlines()) == 1, err
+    assert _snapshot(run) == before

@@ -100,7 +100,7 @@ def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path
 
     run = train(_args(tmp_path / "a", algo, total_timesteps=1024 if algo == "ppo" else 700))
     best = load_agent(algo, run / model_file(algo, "best_model"), device="cpu")
-    pol = load_policy(algo, run / POLICY_FILE, device="cpu")
+    pol = load_policy(algo, run / POLICY_FILE, device="cpu", dtype="float32")  # the weights as trained
     obs = np.random.default_rng(0).normal(0, 1, (5, 407)).astype(np.float32)
     starts = np.ones(5, bool)
     np.testing.assert_array_equal(best.predict(obs, None, starts, deterministic=True)[0],

@@ -19,6 +19,11 @@ class ConfigError(ValueError):
     """A configuration names an unknown key or holds a value of the wrong kind."""
 
 
+class CheckpointError(RuntimeError):
+    """A run's checkpoint cannot be resumed (the message names what is wrong and how to restore it or start over);
+    nothing of the run was changed."""
+
+
 def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | None = None) -> T:
     """Build dataclass ``cls`` from ``data``, recursing into nested dataclass fields.
 

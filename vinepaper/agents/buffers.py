@@ -107,9 +107,26 @@ class SequenceReplayBuffer:
         with np.load(path, allow_pickle=False) as data:
             if data["kin"].shape != self.kin.shape:
                 raise ValueError(f"{path}: buffer of shape {data['kin'].shape}, expected {self.kin.shape}")
-            for k in self._ARRAYS:
-                getattr(self, k)[...] = data[k.lstrip("_")]
-            self.pos, self.full = int(data["pos"]), bool(data["full"])
+            loaded = {}
+            for k in self._ARRAYS:  # every array of exactly this buffer's shape and kind, checked before any is kept
+                a, want = data[k.lstrip("_")], getattr(self, k)
+                if a.shape != want.shape or a.dtype.kind != want.dtype.kind:
+                    raise ValueError(f"{path}: {k.lstrip('_')} is {a.dtype}{list(a.shape)}, expected "
+                                     f"{want.dtype}{list(want.shape)}")
+                loaded[k] = a
+            pos, full = data["pos"], data["full"]
+        capacity, n_final = self.kin.shape[1], self.final_kin.shape[1]
+        if pos.shape != () or full.shape != () or not 0 <= int(pos) < capacity:
+            raise ValueError(f"{path}: write position {pos!r} outside 0..{capacity - 1}")
+        ranges = {"final_slot": (-2, n_final), "final_owner": (-1, capacity), "final_pos": (0, None),
+                  "episode_step": (0, None), "_ep_of_env": (0, None), "_t_of_env": (0, None)}
+        for k, (lo, hi) in ranges.items():
+            a = loaded[k]
+            if a.size and (a.min() < lo or (hi is not None and a.max() >= hi)):
+                raise ValueError(f"{path}: {k.lstrip('_')} holds values outside {lo}..{'' if hi is None else hi - 1}")
+        for k, a in loaded.items():
+            getattr(self, k)[...] = a
+        self.pos, self.full = int(pos), bool(full)
 
     # -------------------------------------------------------------------------------------------------- add
     def add(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, terminated: np.ndarray,

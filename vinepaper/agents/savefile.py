@@ -37,7 +37,8 @@ class SaveFileError(ValueError):
 #: [bytes] the most tensor data a file may hold (a full recurrent agent with its optimisers is ~25 MB): a header
 #: that asks for more is refused before anything is read or allocated.
 MAX_TENSOR_BYTES = 1 * 2**30
-_DTYPE_BYTES = {"F64": 8, "F32": 4, "F16": 2, "BF16": 2, "I64": 8, "I32": 4, "I16": 2, "I8": 1, "U8": 1, "BOOL": 1}
+_DTYPE_BYTES = {"F64": 8, "F32": 4, "F16": 2, "BF16": 2, "I64": 8, "I32": 4, "I16": 2, "I8": 1, "U64": 8, "U32": 4,
+                "U16": 2, "U8": 1, "BOOL": 1, "F8_E4M3": 1, "F8_E5M2": 1}
 
 
 def _digest(t: torch.Tensor) -> str:

@@ -26,6 +26,7 @@ import torch
 
 from vinepaper.agents import savefile
 from vinepaper.agents.agentfile import _is_own, load_agent, save_agent
+from vinepaper.config import CheckpointError
 
 __all__ = ["MODEL", "RUNTIME", "BUFFER", "save_agent", "load_agent", "capture", "restore", "save_buffer",
            "load_buffer", "write", "prune", "check"]
@@ -34,6 +35,7 @@ MODEL, RUNTIME, BUFFER = "model.safetensors", "runtime.safetensors", "replay_buf
 
 
 # ------------------------------------------------------------------------------------------ runtime state
+
 def _global_rngs() -> dict:
     # numpy's legacy global generator: SB3 draws PPO's minibatches and VecEnv seeds from it
     out = {"python": random.getstate(), "numpy": np.random.get_state(legacy=False),  # noqa: NPY002
@@ -139,12 +141,18 @@ def load_buffer(model, path) -> None:
         return
     buf = model.replay_buffer
     with np.load(path, allow_pickle=False) as data:
-        for k in _SB3_BUFFER:
+        loaded = {}
+        for k in _SB3_BUFFER:  # every array checked before any is kept: a refused buffer changes nothing
             if k in data.files:
                 if data[k].shape != getattr(buf, k).shape:
                     raise ValueError(f"{path}: {k} of shape {data[k].shape}, expected {getattr(buf, k).shape}")
-                getattr(buf, k)[...] = data[k]
-        buf.pos, buf.full = int(data["pos"]), bool(data["full"])
+                loaded[k] = data[k]
+        pos, full = data["pos"], data["full"]
+    if pos.shape != () or full.shape != () or not 0 <= int(pos) < buf.buffer_size:
+        raise ValueError(f"{path}: write position {pos!r} outside 0..{buf.buffer_size - 1}")
+    for k, a in loaded.items():
+        getattr(buf, k)[...] = a
+    buf.pos, buf.full = int(pos), bool(full)
 
 
 def has_buffer(model) -> bool:
@@ -189,7 +197,7 @@ def check(ck: Path, state: dict, model_needs_buffer: bool) -> Path:
     d = ck / str(name)
     missing = [f for f in (MODEL, RUNTIME) + ((BUFFER,) if model_needs_buffer else ()) if not (d / f).exists()]
     if missing:
-        raise RuntimeError(
+        raise CheckpointError(
             f"{ck / 'state.json'} names checkpoint {name!r}, but {', '.join(str(d / m) for m in missing)} "
             f"{'is' if len(missing) == 1 else 'are'} missing: restore the file(s) to resume, or delete "
             f"{ck} and the run's episodes.csv and eval.csv to start the run over")

@@ -131,13 +131,18 @@ def main(argv=None) -> int:
         except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
             print(f"vinepaper train: {exc}", file=sys.stderr)
             return 2
+        from vinepaper.config import CheckpointError
         from vinepaper.experiments.training import TrainingInterrupted, resume_command
+        from vinepaper.sim.terrain import MapError
 
         try:
             print(f"run directory: {train(targs)}")
         except TrainingInterrupted as exc:
             print(f"vinepaper train: {exc}", file=sys.stderr)
             return 130
+        except (ConfigError, MapError, CheckpointError) as exc:  # a refused resume, a missing map: one line
+            print(f"vinepaper train: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+            return 2
         except KeyboardInterrupt:
             print(f"vinepaper train: stopped. The last checkpoint is kept; resume with: {resume_command(targs)}",
                   file=sys.stderr)

@@ -32,6 +32,7 @@ import numpy as np
 
 from vinepaper import paths
 from vinepaper.agents.registry import check_algo, check_hyper, make_agent
+from vinepaper.config import CheckpointError
 from vinepaper.io import atomic_write, write_json
 from vinepaper.profiles import load_profile
 
@@ -414,14 +415,14 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
             ck_dir = ckpt.check(ck, state, needs_buffer)
             _check_logs(run, state, total)
         else:
-            raise RuntimeError(f"{state_file} is from an older vinepaper (no 'checkpoint' entry), whose checkpoints "
+            raise CheckpointError(f"{state_file} is from an older vinepaper (no 'checkpoint' entry), whose checkpoints "
                                "cannot resume exactly: finish the run with that version, or delete "
                                f"{ck} and the run's episodes.csv and eval.csv to start it over")
     finished = (run / "summary.json").exists() and (run / model_file(args.algo, "model")).exists()
     threads = set_threads(args.threads)
-    run.mkdir(parents=True, exist_ok=True)
     params = MDPParams(max_steps=prof.max_steps)
-    task = make_task(args.map_source, kind=prof.task)
+    task = make_task(args.map_source, kind=prof.task)  # a missing map is named before the run directory exists
+    run.mkdir(parents=True, exist_ok=True)
     eval_task = task if prof.task == "paper" else general_eval_task(task)
     config = {"args": asdict(args), "profile": args.profile, "profile_spec": prof.to_json(), "n_envs": n_envs,
               "total_timesteps": total, "total_episodes": max_episodes, "hyper": hyper,
@@ -434,17 +435,25 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
             if not (run / POLICY_FILE).exists():
                 export_policy(run)
             return run
-    write_json(run / "config.json", config)
-    write_json(run / "versions.json", versions())
 
     set_random_seed(args.seed)
     from stable_baselines3.common.vec_env import VecMonitor
 
     env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
+    if state:  # everything a resume needs is read and checked in memory first: a refused resume writes nothing
+        try:
+            model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
+            if needs_buffer:
+                ckpt.load_buffer(model, ck_dir / ckpt.BUFFER)
+            extra, _ = savefile.load(ck_dir / "callbacks.safetensors")
+            resumed_ret, resumed_len = _episode_counters(extra, n_envs, ck_dir)
+        except (ValueError, KeyError, TypeError, OSError) as exc:
+            env.close()
+            raise CheckpointError(f"the checkpoint {ck_dir} cannot be resumed ({exc}); nothing was changed: restore "
+                                  f"it, or delete {ck} and the run's episodes.csv and eval.csv to start over") from None
+    write_json(run / "config.json", config)
+    write_json(run / "versions.json", versions())
     if state:
-        model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
-        if needs_buffer:
-            ckpt.load_buffer(model, ck_dir / ckpt.BUFFER)
         _truncate_episode_log(run / "episodes.csv", state["episodes"])
         _truncate_eval_log(run / "eval.csv", state["timesteps"])
     else:
@@ -465,9 +474,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
 
     periodic = Periodic(spec.eval_every or prof.eval_every, prof.checkpoint_every, run, evaluate, episodes, state,
                         env, hyper)
-    if state:  # last: loading the model reseeded the generators
-        extra, _ = savefile.load(ck_dir / "callbacks.safetensors")
-        episodes.ret, episodes.len = np.array(extra["episode_ret"]), np.array(extra["episode_len"])
+    if state:
+        episodes.ret, episodes.len = resumed_ret, resumed_len
         ckpt.restore(model, env, savefile.load(ck_dir / ckpt.RUNTIME)[0])
     budget = (total - model.num_timesteps) if total else 10**12
     t0 = time.perf_counter()
@@ -504,19 +512,44 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     return run
 
 
+def _episode_counters(extra, n_envs: int, where) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's running episode return and length from a checkpoint's callbacks file, checked."""
+    ret, length = np.array(extra["episode_ret"], dtype=np.float64), np.array(extra["episode_len"])
+    if ret.shape != (n_envs,) or length.shape != (n_envs,) or length.dtype.kind not in "iu":
+        raise ValueError(f"{where}: episode counters of shape {ret.shape}/{length.shape}, expected ({n_envs},)")
+    if not np.isfinite(ret).all() or (length < 0).any():
+        raise ValueError(f"{where}: episode counters out of range")
+    return ret, length.astype(np.int64)
+
+
 def _read_state(path: Path) -> dict:
     """``checkpoints/state.json``, checked: what resuming needs, of the right kinds."""
     try:
         state = json.loads(path.read_text())
     except (ValueError, OSError) as exc:
-        raise RuntimeError(f"{path} is unreadable ({exc}): restore it, or delete {path.parent} and the run's "
+        raise CheckpointError(f"{path} is unreadable ({exc}): restore it, or delete {path.parent} and the run's "
                            "episodes.csv and eval.csv to start the run over") from None
     if not isinstance(state, dict):
-        raise RuntimeError(f"{path} is not a checkpoint record (a JSON object); restore it or start over")
+        raise CheckpointError(f"{path} is not a checkpoint record (a JSON object); restore it or start over")
     for key in ("timesteps", "episodes", "next_eval", "next_ckpt"):
         v = state.get(key)
         if "checkpoint" in state and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
-            raise RuntimeError(f"{path}: {key!r} must be a count >= 0, got {v!r}; restore the file or start over")
+            raise CheckpointError(f"{path}: {key!r} must be a count >= 0, got {v!r}; restore the file or start over")
+    if "checkpoint" in state:
+        import re
+
+        name = state["checkpoint"]
+        if not isinstance(name, str) or not re.fullmatch(r"step-\d{12}", name):
+            raise CheckpointError(f"{path}: 'checkpoint' must name a checkpoint of this run (step-<12 digits>), got "
+                               f"{name!r}; restore the file or start over")
+        best = state.get("best_success")
+        if best is not None and (isinstance(best, bool) or not isinstance(best, int | float)
+                                 or not 0.0 <= float(best) <= 1.0):
+            raise CheckpointError(f"{path}: 'best_success' must be a success rate in [0, 1] or null, got {best!r}; "
+                               "restore the file or start over")
+        last = state.get("last_eval")
+        if last is not None and (isinstance(last, bool) or not isinstance(last, int) or last < 0):
+            raise CheckpointError(f"{path}: 'last_eval' must be a timestep count or null, got {last!r}")
     return state
 
 
@@ -527,10 +560,10 @@ def _check_logs(run: Path, state: dict, total: int | None) -> None:
     log = run / "episodes.csv"
     have = max(len(_read_rows(log)) - 1, 0) if log.exists() else 0
     if have < n:
-        raise RuntimeError(f"{log} has {have} episodes but the checkpoint {state['checkpoint']!r} saw {n}: restore "
+        raise CheckpointError(f"{log} has {have} episodes but the checkpoint {state['checkpoint']!r} saw {n}: restore "
                            "the log (resuming would leave a gap), or delete the run directory to start over")
     if total is not None and state["timesteps"] > total:
-        raise RuntimeError(f"the run in {run} is at {state['timesteps']:,} timesteps, beyond the budget of "
+        raise CheckpointError(f"the run in {run} is at {state['timesteps']:,} timesteps, beyond the budget of "
                            f"{total:,} asked for: ask for at least that many, or train into another --runs-dir")
 
 
