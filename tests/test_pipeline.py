@@ -2,6 +2,7 @@
 figure and table produced, nothing rerun when nothing changed, only the affected steps after one input
 changes, the same DAG through a cluster executor, and the figures' data against the results table."""
 
+import json
 import os
 import re
 import shutil
@@ -241,6 +242,10 @@ def test_an_interrupted_pipeline_continues_with_the_same_command(smoke, tmp_path
             a, b = pd.read_csv(ref / rel), pd.read_csv(root / rel)
             cols = [c for c in a.columns if "time" not in c and "runtime" not in c]
             pd.testing.assert_frame_equal(a[cols], b[cols])
+        elif rel.endswith("evaluation.json"):  # the two clones are two commits: all but the commit is the same
+            a, b = (json.loads((d / rel).read_text()) for d in (ref, root))
+            assert a["provenance"].pop("commit") != "unknown" and b["provenance"].pop("commit") != "unknown"
+            assert a == b, rel
         else:
             assert (root / rel).read_bytes() == (ref / rel).read_bytes(), rel
     assert "Nothing to be done" in _run(root, "--dry-run", algos=["ppo"])
