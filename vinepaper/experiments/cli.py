@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     st.add_argument("--notebooks", default=None, help="executed notebooks (default build/<profile>/notebooks)")
     st.add_argument("--figures", default=None, help="default figures/ (quick) or build/<profile>/figures")
     st.add_argument("--out", default=None, help="default build/<profile>/site")
-    bm = sub.add_parser("benchmark", help="drive one run's policy over the scenario benchmark (issue 14)",
+    bm = sub.add_parser("benchmark", help="drive one run's policy over the scenario benchmark",
                         description="Every leg of the scenario benchmark and of the two test scenarios, driven raw "
                         "and by the hybrid W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.")
     bm.add_argument("--algo", required=True)

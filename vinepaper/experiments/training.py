@@ -126,10 +126,9 @@ def field_help(cls) -> dict[str, str]:
 
 def available_cores() -> int:
     """The CPU cores this process may run on (its affinity mask, else the machine's count)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
+    from vinepaper.limits import cores
+
+    return cores()
 
 
 def set_threads(n: int | None) -> int:
