@@ -306,20 +306,15 @@ def main(argv=None) -> int:
             print("dry run: nothing was executed")
         else:
             if args.profile == "quick" and args.figures_dir is None:  # the committed figures: the prose quotes them
+                from vinepaper import paths
                 from vinepaper.analysis import prose
 
                 for name in prose.DOCUMENTS:
-                    for src in prose.sync(paths_root() / name):
+                    for src in prose.sync(paths.ROOT / name):
                         print(f"{name}: the block quoting {src} rewritten")
             print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
     return 0
 
-
-
-def paths_root() -> Path:
-    from vinepaper import paths
-
-    return paths.ROOT
 
 
 def _key_values(items, flag: str) -> dict | None:
