@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -28,6 +30,7 @@ seed = 0  # seeds CHOMP's kicks, STOMP's rollouts, the synthetic map and the swe
 chomp_iterations = 1000  # the paper's 1000
 stomp_iterations = 200  # the paper's 200
 sweep_lengths_m = [5, 10, 20, 40, 80, 120]  # straight-line lengths of the cost sweep's routes
+measure_timings = False  # True: time the planners again (figures/timings/); False: show the committed timings
 
 # %%
 import matplotlib.pyplot as plt
@@ -37,8 +40,8 @@ import pandas as pd
 from vinepaper.agents import networks
 from vinepaper.analysis import paper
 from vinepaper.analysis.plotting import plot_map, plot_trajectory, save_figure
-from vinepaper.analysis.tables import save_table
-from vinepaper.paths import figures_out
+from vinepaper.analysis.tables import load_timings, save_table, save_timings
+from vinepaper.paths import FIGURES, figures_out
 from vinepaper.planners import baselines, querycost
 from vinepaper.sim.world import World
 
@@ -109,11 +112,13 @@ plt.show()
 
 # %%
 table = pd.DataFrame([r.row() for scen_runs in runs.values() for r in scen_runs])
-cols = ["scenario", "planner", "runtime_s", "evaluations", "geo_path_length_m", "geo_avg_impassability_pct",
+cols = ["scenario", "planner", "evaluations", "geo_path_length_m", "geo_avg_impassability_pct",
         "geo_max_impassability_pct", "geo_collision_steps", "exec_path_length_m", "exec_avg_impassability_pct",
         "exec_max_impassability_pct", "exec_n_steps", "exec_collision_steps", "exec_reached"]
-table = table[[c for c in cols if c in table]]
-save_table(table.round(4), "03_baselines_metrics", fig_dir, note=world.note)
+save_table(table[[c for c in cols if c in table]].round(4), "03_baselines_metrics", fig_dir, note=world.note)
+# planning times are measurements: they live apart (figures/timings/), written only when asked to measure
+if measure_timings:
+    save_timings(table[["scenario", "planner", "runtime_s"]].round(4), "03_planner_runtime", fig_dir, note=world.note)
 table.round(3)
 
 # %% [markdown]
@@ -176,27 +181,38 @@ pd.DataFrame(rows).round(3)
 # %%
 grid = world.full_map.grid if world.is_aerial else world.tests[-1].map.grid
 lengths = [L for L in sweep_lengths_m if world.is_aerial or L <= 10]
-sweep = pd.DataFrame(querycost.length_sweep(grid, lengths, seed=seed))
-step_cost = networks.policy_step_cost()
-policy = pd.DataFrame({"route_m": sweep["route_m"].unique()})
-policy["steps"] = np.ceil(policy["route_m"] / (1.5 * 0.05))
-policy["runtime_s"] = policy["steps"] * step_cost
-fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-for name, grp in sweep.groupby("planner"):
-    axes[0].loglog(grp["route_m"], grp["runtime_s"], "o-", color=colors[name], label=name)
-    axes[1].loglog(grp["route_m"], grp["evaluations"], "o-", color=colors[name], label=name)
-axes[0].loglog(policy["route_m"], policy["runtime_s"], "k--", label=f"policy: {1e6 * step_cost:.0f} µs x steps")
-axes[0].set_xlabel("route length (straight line) [m]")
-axes[0].set_ylabel("wall time per query [s]")
-axes[1].set_xlabel("route length (straight line) [m]")
-axes[1].set_ylabel("cost evaluations per query")
-for ax in axes:
-    ax.legend(fontsize=8)
-axes[0].set_title("time before the robot can move (planners) vs. spread over the drive (policy)", fontsize=9)
-save_figure(fig, "03_query_cost", fig_dir, note=world.note + f"; sweep seed {seed}")
-plt.show()
-save_table(sweep.round(5), "03_query_cost", fig_dir, note=world.note + f"; sweep seed {seed}")
-sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(4)
+if measure_timings:
+    sweep = pd.DataFrame(querycost.length_sweep(grid, lengths, seed=seed))
+    step_cost = networks.policy_step_cost()
+    sweep_note = world.note + f"; sweep seed {seed}; policy step {1e6 * step_cost:.1f} us"
+    save_timings(sweep.round(5).assign(policy_step_s=step_cost), "03_query_cost", fig_dir, note=sweep_note)
+else:  # the committed measurement (the machine it was measured on is in its note)
+    sweep, sweep_note = load_timings("03_query_cost", fig_dir, FIGURES)
+if sweep is None:
+    print("no query-cost measurement here: run this notebook with measure_timings=True")
+else:
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    for name, grp in sweep.groupby("planner"):
+        axes[0].loglog(grp["route_m"], grp["runtime_s"], "o-", color=colors[name], label=name)
+        axes[1].loglog(grp["route_m"], grp["evaluations"], "o-", color=colors[name], label=name)
+    if "policy_step_s" in sweep:  # (a measurement that did not time the policy shows the planners only)
+        step_cost = float(sweep["policy_step_s"].iloc[0])
+        policy = pd.DataFrame({"route_m": sweep["route_m"].unique()})
+        policy["runtime_s"] = np.ceil(policy["route_m"] / (1.5 * 0.05)) * step_cost
+        axes[0].loglog(policy["route_m"], policy["runtime_s"], "k--",
+                       label=f"policy: {1e6 * step_cost:.0f} µs x steps")
+    axes[0].set_xlabel("route length (straight line) [m]")
+    axes[0].set_ylabel("wall time per query [s]")
+    axes[1].set_xlabel("route length (straight line) [m]")
+    axes[1].set_ylabel("cost evaluations per query")
+    for ax in axes:
+        ax.legend(fontsize=8)
+    axes[0].set_title("time before the robot can move (planners) vs. spread over the drive (policy)", fontsize=9)
+    fig.text(0.005, -0.01, sweep_note, fontsize=6, color="0.35", ha="left", va="top")
+    if measure_timings:
+        save_figure(fig, "03_query_cost", fig_dir / "timings")
+    plt.show()
+    display(sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(4))
 
 # %% [markdown]
 # ### Re-planning after a local map change
@@ -207,9 +223,13 @@ sweep.pivot_table(index="route_m", columns="planner", values="runtime_s").round(
 
 # %%
 scen = world.tests[-1]
-replan = pd.DataFrame(querycost.replanning_cost(scen.map.grid, scen.waypoints, seed=seed))
-save_table(replan.round(5), "03_replanning_cost", fig_dir, note=world.note + f"; scenario {scen.name}")
-replan.round(4)
+if measure_timings:
+    replan = pd.DataFrame(querycost.replanning_cost(scen.map.grid, scen.waypoints, seed=seed))
+    save_timings(replan.round(5), "03_replanning_cost", fig_dir, note=world.note + f"; scenario {scen.name}")
+else:
+    replan, replan_note = load_timings("03_replanning_cost", fig_dir, FIGURES)
+    print(replan_note or "no re-planning measurement here: run this notebook with measure_timings=True")
+replan if replan is None else replan.round(4)
 
 # %% [markdown]
 # **Reading the numbers.** W-A* answers a query in milliseconds, far below CHOMP and STOMP, whose price is set by

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -41,6 +43,7 @@ algos = None  # None: every agent with evaluated runs
 seeds = None  # None: each agent's evaluated seeds
 bootstrap_reps = 2000  # resamples of the legs-finished intervals (scenarios and seeds)
 n_failure_examples = 3  # failure pictures per mode
+measure_timings = False  # True: write the planners' times of this run to figures/timings/ (measurements)
 
 # %%
 from dataclasses import replace
@@ -64,7 +67,7 @@ from vinepaper.analysis.plotting import (
     save_figure,
     shade_region,
 )
-from vinepaper.analysis.tables import save_table, to_markdown
+from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, figures_out
@@ -154,7 +157,10 @@ planners = pd.DataFrame(eb.planner_rows(scenarios))
 per_scenario = planners.groupby(["kind", "scenario", "planner"], sort=False).agg(
     legs=("leg", "size"), path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
     max_impassability_pct=("max_impassability_pct", "max"), plan_ms=("plan_ms", "sum")).round(2).reset_index()
-save_table(per_scenario, "benchmark_planners", fig_dir, note=note)
+save_table(per_scenario.drop(columns="plan_ms"), "benchmark_planners", fig_dir, note=note)
+if measure_timings:  # planning times are measurements: apart, in figures/timings/, only when asked
+    save_timings(per_scenario[["kind", "scenario", "planner", "legs", "plan_ms"]], "benchmark_planners_ms", fig_dir,
+                 note=note)
 per_scenario.head(8)
 
 # %% [markdown]

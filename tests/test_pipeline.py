@@ -111,6 +111,52 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
             os.utime(path, ns=(before.st_atime_ns, before.st_mtime_ns))
 
 
+def test_committed_runs_with_current_results_are_installed_not_computed_and_an_edit_rederives_them(smoke, tmp_path):
+    """A clone with committed runs (here: the smoke runs published into a pretrained folder) installs them whole in
+    one step; touching every committed file changes nothing; editing a module their evaluation reads re-derives
+    exactly those runs, and the message names the module."""
+    from vinepaper.experiments.pretrained import publish
+
+    root, _ = smoke
+    runs = _dirs(root)["runs"] / "smoke"
+    pre = tmp_path / "pretrained"
+    for run in sorted(runs.glob("*-seed*")):
+        publish(run, pre / "smoke" / run.name)
+    clone = tmp_path / "clone"
+    shutil.copytree(root / "code", clone / "code")
+    kw = {"settings": {"code": str(clone / "code"), "pretrained": str(pre)}}
+
+    def planned(**extra):
+        done = pipeline.run_pipeline(profile="smoke", map_source="synthetic", cores=2, capture=True,
+                                     log=lambda *_: None, extra=("--dry-run",), **_dirs(clone), **kw, **extra)
+        assert done.returncode == 0, done.stderr[-3000:]
+        table = (done.stdout + done.stderr)[(done.stdout + done.stderr).index("Job stats:"):]
+        jobs = {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M)
+                if m.group(1) not in ("total", "job")}
+        return jobs, done.stderr
+
+    jobs, _ = planned()
+    assert jobs.get("install") == 1 and not {"train", "evaluate", "benchmark"} & set(jobs), jobs
+    done = pipeline.run_pipeline(profile="smoke", map_source="synthetic", cores=2, capture=True, log=lambda *_: None,
+                                 extra=("install",), **_dirs(clone), **kw)
+    assert done.returncode == 0, done.stderr[-3000:]
+    for run in sorted(runs.glob("*-seed*")):
+        for name in ("evaluation.json", "benchmark.csv.gz", pipeline.paths.POLICY_FILE):
+            assert (_dirs(clone)["runs"] / "smoke" / run.name / name).read_bytes() == (run / name).read_bytes()
+    jobs, _ = planned()
+    assert "install" not in jobs and not {"train", "evaluate", "benchmark"} & set(jobs), jobs
+    later = time.time() + 5
+    for f in [*pre.rglob("*"), *(clone / "code").rglob("*.py")]:
+        os.utime(f, (later, later))
+    jobs, _ = planned()
+    assert "install" not in jobs and not {"train", "evaluate", "benchmark"} & set(jobs), jobs
+    metrics = clone / "code" / "sim" / "metrics.py"
+    metrics.write_bytes(metrics.read_bytes() + b"# an edit\n")
+    jobs, err = planned()
+    assert jobs.get("evaluate") == 4 and jobs.get("benchmark") == 4 and jobs.get("train") == 4, jobs
+    assert "install" not in jobs and "vinepaper/sim/metrics.py changed since it was computed" in err
+
+
 def test_figures_data_match_the_results_table(smoke):
     root, _ = smoke
     fig = _dirs(root)["figures"]

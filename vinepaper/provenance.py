@@ -23,7 +23,7 @@ SOURCES = ("vinepaper", "notebooks", "data", "workflow", "pyproject.toml", "envi
 #: The libraries whose versions can move a number.
 LIBRARIES = ("numpy", "numba", "torch", "stable_baselines3", "sb3_contrib", "gymnasium")
 #: The keys of a stamp, in order.
-FIELDS = ("commit", "dirty", "profile", "map", "map_sha256", "policy_sha256", "versions")
+FIELDS = ("commit", "dirty", "profile", "map", "map_sha256", "policy_sha256", "versions", "inputs")
 
 
 def sha256_file(path, chunk: int = 1 << 20) -> str:
@@ -102,12 +102,16 @@ def cpu_line() -> str:
     return f"CPU: {c['model']} ({c['isa']}), {c['cores']} cores"
 
 
-def stamp(*, profile: str | None, map_name: str, map_sha256: str, policy: str | os.PathLike | None = None) -> dict:
+def stamp(*, profile: str | None, map_name: str, map_sha256: str, policy: str | os.PathLike | None = None,
+          inputs: dict[str, str] | None = None) -> dict:
     """The provenance of one result (:data:`FIELDS`): made now, by this checkout, from ``policy`` (a policy file,
-    hashed) on the map ``map_name`` (``"aerial"`` or ``"synthetic"``) whose content hashes to ``map_sha256``."""
+    hashed) on the map ``map_name`` (``"aerial"`` or ``"synthetic"``) whose content hashes to ``map_sha256``;
+    ``inputs``: the sha256 of every file the step read (:func:`vinepaper.experiments.steps.input_hashes`), by which
+    the pipeline tells whether the result is current."""
     commit, dirty = git_state()
     return {"commit": commit, "dirty": dirty, "profile": profile, "map": map_name, "map_sha256": map_sha256,
-            "policy_sha256": sha256_file(policy) if policy is not None else None, "versions": versions()}
+            "policy_sha256": sha256_file(policy) if policy is not None else None, "versions": versions(),
+            "inputs": inputs}
 
 
 def short(st: dict | None) -> str:

@@ -368,7 +368,7 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
 
 
 #: The provenance a leg table carries in every row (:func:`vinepaper.provenance.stamp`, flattened).
-PROVENANCE_COLUMNS = ("commit", "dirty", "map_sha256", "policy_sha256", "versions")
+PROVENANCE_COLUMNS = ("commit", "dirty", "map_sha256", "policy_sha256", "versions", "inputs")
 #: Columns that are measurements (they cannot repeat) and that ``vinepaper verify`` does not compare.
 MEASURED_COLUMNS = ("plan_ms", "inference_ms")
 
@@ -378,10 +378,13 @@ def provenance_columns(profile, world, policy_file) -> dict:
     import json
 
     from vinepaper import provenance
+    from vinepaper.experiments import steps
 
-    st = provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256, policy=policy_file)
+    st = provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256, policy=policy_file,
+                          inputs=steps.input_hashes("benchmark", policy_file))
     return {"commit": st["commit"], "dirty": st["dirty"], "map_sha256": st["map_sha256"],
-            "policy_sha256": st["policy_sha256"], "versions": json.dumps(st["versions"], sort_keys=True)}
+            "policy_sha256": st["policy_sha256"], "versions": json.dumps(st["versions"], sort_keys=True),
+            "inputs": json.dumps(st["inputs"], sort_keys=True)}
 
 
 def _run_config(run) -> dict:

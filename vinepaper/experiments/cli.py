@@ -60,6 +60,8 @@ def main(argv=None) -> int:
     st.add_argument("--notebooks", default=None, help="executed notebooks (default build/<profile>/notebooks)")
     st.add_argument("--figures", default=None, help="default figures/ (quick) or build/<profile>/figures")
     st.add_argument("--out", default=None, help="default build/<profile>/site")
+    st.add_argument("--runs", default=None, help="the profile's run directories, for the page of every run "
+                    "(default runs/<profile>)")
     bm = sub.add_parser("benchmark", help="drive one run's policy over the scenario benchmark",
                         description="Every leg of the scenario benchmark and of the two test scenarios, driven raw "
                         "and by the hybrid W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.")
@@ -81,6 +83,10 @@ def main(argv=None) -> int:
     vf.add_argument("--root", default=None, help="where the committed runs are (default pretrained/)")
     vf.add_argument("--update", action="store_true", help="write the runs' evaluations and leg tables again with "
                     "this code (after an intended change of the evaluation), then verify them")
+    vf.add_argument("--restamp", action="store_true", help="where every check is the same, record this commit and "
+                    "the files' hashes as what re-derives the result (after a change that moves no number; the "
+                    "pipeline then installs the committed results instead of computing them again); leg tables "
+                    "only with --all")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -166,8 +172,8 @@ def main(argv=None) -> int:
             return 2
         figures = args.figures or (paths.FIGURES if args.profile == "quick" else build / "figures")
         try:
-            index = build_site(notebooks, figures, args.out or build / "site",
-                               profile=args.profile, map_source=args.map_source, seeds=seeds)
+            index = build_site(notebooks, figures, args.out or build / "site", profile=args.profile,
+                               map_source=args.map_source, seeds=seeds, runs_dir=args.runs or paths.RUNS / args.profile)
         except FileNotFoundError as exc:
             print(f"vinepaper site: {exc}", file=sys.stderr)
             return 2
@@ -230,9 +236,21 @@ def main(argv=None) -> int:
 
                 rederive_profile(args.profile, root=Path(args.root) if args.root else None,
                                  only=[r for r in (args.runs or "").split(",") if r] or None)
-            checks = verify_profile(args.profile, root=Path(args.root) if args.root else None,
-                                    only=[r for r in (args.runs or "").split(",") if r] or None,
+            only = [r for r in (args.runs or "").split(",") if r] or None
+            if args.restamp:
+                from vinepaper import provenance
+
+                if provenance.git_state()[1]:
+                    print("vinepaper verify --restamp: the checkout differs from its commit; commit first (a stamp "
+                          "names the commit that re-derived the result)", file=sys.stderr)
+                    return 2
+            checks = verify_profile(args.profile, root=Path(args.root) if args.root else None, only=only,
                                     all_legs=args.all_legs, benchmark=not args.no_benchmark)
+            if args.restamp:
+                from vinepaper.experiments.verify import committed_runs, restamp_profile
+
+                restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
+                                all_legs=args.all_legs)
         except (FileNotFoundError, MapError) as e:
             print(f"vinepaper verify: {e}", file=sys.stderr)
             return 2

@@ -286,6 +286,7 @@ def evaluate_run(run, algo: str, *, map_source: str = "auto", n_per_leg: int = 1
     """
     from vinepaper import paths, provenance
     from vinepaper.agents import load_policy
+    from vinepaper.experiments import steps
     from vinepaper.sim.world import World
 
     run = Path(run)
@@ -299,7 +300,7 @@ def evaluate_run(run, algo: str, *, map_source: str = "auto", n_per_leg: int = 1
             "protocol": {"n_per_leg": n_per_leg, "rollout_seed": rollout_seed, "inference": "float64",
                          "torque_quantum": mdp.TORQUE_QUANTUM},
             "provenance": provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256,
-                                           policy=policy_file)}
+                                           policy=policy_file, inputs=steps.input_hashes("evaluate", policy_file))}
     if write:
         save_evaluation(run, result, **info)
     return result, info

@@ -73,7 +73,7 @@ def _value(text: str):
 
 
 #: workflow settings ``settings=`` (``vinepaper results --set KEY=VALUE``) may give; the rest have flags
-SETTINGS = ("train_threads", "code")
+SETTINGS = ("train_threads", "code", "pretrained", "measure_timings")
 
 
 def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos, settings) -> None:
@@ -154,7 +154,7 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     exe = Path(sys.executable).with_name("snakemake")
     cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE),
            "--directory", str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores),
-           "--config", *config, "--rerun-triggers", "mtime", "input", "--printshellcmds", "--show-failed-logs",
+           "--config", *config, "--rerun-triggers", "mtime", "params", "input", "--printshellcmds", "--show-failed-logs",
            "--rerun-incomplete"]  # a step an interruption cut short is simply run again
     return cmd + list(extra)
 
@@ -251,15 +251,35 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     return rc
 
 
+def install_current(pretrained: Path, runs: Path, names: list[str], *, log=print) -> list[Path]:
+    """The pipeline's ``install`` step: copy the committed runs ``names`` (``sac-seed0`` ...) of ``pretrained``
+    (``pretrained/<profile>/``) into ``runs`` with their evaluations and leg tables, whose recorded inputs the
+    Snakefile found current: nothing is trained, evaluated or driven."""
+    from vinepaper.experiments.pretrained import install_results
+
+    out = [install_results(Path(pretrained) / n, Path(runs) / n) for n in names]
+    log(f"installed {len(out)} committed run(s) whose evaluations and leg tables are current "
+        f"(their recorded inputs match): {', '.join(names)}")
+    return out
+
+
 def main(argv=None) -> int:
-    """``python -m vinepaper.experiments.pipeline run SRC DST -p name value ...``: what each Snakemake step calls."""
+    """``python -m vinepaper.experiments.pipeline run SRC DST -p name value ...``: what each Snakemake step calls
+    (and ``install PRETRAINED RUNS NAME...``: the install step)."""
     parser = argparse.ArgumentParser(prog="python -m vinepaper.experiments.pipeline")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="execute one notebook with papermill")
     run.add_argument("src")
     run.add_argument("dst")
     run.add_argument("-p", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"))
+    inst = sub.add_parser("install", help="install committed runs whose results are current")
+    inst.add_argument("pretrained")
+    inst.add_argument("runs")
+    inst.add_argument("names", nargs="+")
     args = parser.parse_args(argv)
+    if args.command == "install":
+        install_current(Path(args.pretrained), Path(args.runs), args.names)
+        return 0
     execute(args.src, args.dst, {k: _value(v) for k, v in args.p})
     return 0
 

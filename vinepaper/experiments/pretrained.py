@@ -80,6 +80,21 @@ def install(src: Path, run: Path) -> Path:
     return run
 
 
+def install_results(src: Path, run: Path) -> Path:
+    """:func:`install`, and the committed test evaluation (``evaluation.json`` with its traces) and leg table with
+    it: what the pipeline does for a run whose committed results are current
+    (:func:`vinepaper.experiments.steps.committed_result_state`), so nothing is computed again. The evaluation
+    is copied last: its presence says the traces are there."""
+    src, run = Path(src), Path(run)
+    install(src, run)
+    for pattern in EVALUATION:
+        for f in sorted(src.glob(pattern)):
+            if f.name != "evaluation.json":
+                copy(f, run / f.name)
+    copy(src / "evaluation.json", run / "evaluation.json")
+    return run
+
+
 def publish(run: Path, dst: Path) -> Path:
     """Copy a finished run's shareable files (see the module docstring) into ``dst``.
 

@@ -104,8 +104,53 @@ def _markdown(text: str) -> str:
     return mistune.create_markdown(plugins=["table"])(text)
 
 
+def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
+    """``(body, n)``: one section per run of ``runs_dir`` (``<algo>-seed<N>/``): its budget, its learning curve
+    (``04_train_<profile>_<algo>_seed<N>.png`` from ``figures_dir``), its test-scenario outcome and what made the
+    evaluation (:func:`vinepaper.provenance.short`), with links to the run's executed notebooks where the
+    pipeline executed them (a run installed from ``pretrained/`` with current results has none: nothing ran)."""
+    from vinepaper import provenance
+
+    runs_dir, figures_dir, notebooks_dir = Path(runs_dir), Path(figures_dir), Path(notebooks_dir)
+    parts, n = [], 0
+    for run in sorted(p for p in runs_dir.glob("*-seed*") if p.is_dir()):
+        algo, _, seed = run.name.rpartition("-seed")
+        if not seed.isdigit():
+            continue
+        n += 1
+        cfg, ev, summary = ({} for _ in range(3))
+        for name, box in (("config.json", cfg), ("evaluation.json", ev), ("summary.json", summary)):
+            try:
+                box.update(json.loads((run / name).read_text()))
+            except (OSError, ValueError):
+                pass
+        parts.append(f'<h2 id="{html.escape(run.name)}">{html.escape(algo)}, seed {seed}</h2>')
+        facts = [f"{k}: {cfg[k]:,}" if isinstance(cfg.get(k), int) else f"{k}: {cfg[k]}"
+                 for k in ("task", "total_timesteps", "total_episodes") if cfg.get(k) is not None]
+        facts += [f"best success on the training routes: {summary['best_success']}"] if "best_success" in summary \
+            else []
+        parts.append(f"<p>{html.escape(' · '.join(facts))}</p>" if facts else "")
+        fig = next(iter(sorted(figures_dir.glob(f"04_train_*_{algo}_seed{seed}.png"))), None)
+        if fig is not None:
+            parts.append(f'<figure><img src="../figures/{html.escape(fig.name)}" alt="learning curve" '
+                         f'loading="lazy"><figcaption>{html.escape(fig.name)}</figcaption></figure>')
+        rows = ev.get("rows") or []
+        if rows:
+            parts.append("<ul>" + "".join(
+                f"<li>scenario {html.escape(str(r.get('scenario')))}: {html.escape(str(r.get('end_reason')))}, "
+                f"{r.get('waypoints_reached', '?')} waypoints, {float(r.get('path_length_m', float('nan'))):.2f} m"
+                "</li>" for r in rows) + "</ul>")
+        parts.append(f"<p class=\"vp-provenance\">evaluation: {html.escape(provenance.short(ev.get('provenance')))}"
+                     "</p>")
+        links = [f'<a href="{html.escape(p.stem)}.html">{html.escape(p.stem)}</a>'
+                 for p in sorted(notebooks_dir.glob(f"0[45]_*-{run.name}.ipynb"))]
+        parts.append(f"<p>executed: {' · '.join(links)}</p>" if links else
+                     "<p>installed from the committed run with current results: no notebook ran for it</p>")
+    return "\n".join(parts), n
+
+
 def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str, seeds: dict,
-               log=print) -> Path:
+               runs_dir=None, log=print) -> Path:
     """Render ``notebooks_dir/*.ipynb`` (the pipeline's executed copies) and ``figures_dir`` into the site
     ``out/`` (``index.html``, ``notebooks/<name>.html``, ``figures/``). Built beside ``out`` and swapped in
     whole, so an interrupted build leaves the previous site. Returns ``out/index.html``.
@@ -142,6 +187,14 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
         parts.append(f'<li><a href="notebooks/{html.escape(nb.stem)}.html">{html.escape(nb.stem)}</a>'
                      f"{' — ' + html.escape(title) if title else ''}</li>")
     parts.append("</ul>")
+    if runs_dir is not None and Path(runs_dir).is_dir():
+        body, n_runs = runs_page(runs_dir, figures_dir, notebooks_dir)
+        if n_runs:
+            (tmp / "notebooks" / "runs.html").write_text(_page(f"vinepaper runs ({profile})", stamp,
+                                                               f"<h1>Every run of profile {html.escape(profile)}</h1>"
+                                                               + body), encoding="utf-8")
+            parts.append(f'<p><a href="notebooks/runs.html">Every run</a>: {n_runs} runs, each with its learning '
+                         "curve, test outcome and provenance.</p>")
     for name, heading in (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
                           ("findings.md", "The paper's findings, checked"),
                           ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),

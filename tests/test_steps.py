@@ -1,0 +1,104 @@
+"""Whether a result is current is decided by content: the sha256 of every file its step read, as the result
+records them, against the files now (vinepaper.experiments.steps); a touch changes nothing, an edit names the file."""
+
+import json
+import os
+import shutil
+import time
+
+import pandas as pd
+import pytest
+
+from vinepaper import paths
+from vinepaper.experiments import steps
+
+RUN = paths.PRETRAINED / "quick" / "ppo-seed0"
+
+
+@pytest.fixture()
+def code(tmp_path):
+    """A copy of the package and the data files, to edit."""
+    shutil.copytree(paths.PACKAGE, tmp_path / "vinepaper", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(paths.DATA, tmp_path / "data", ignore=shutil.ignore_patterns("*.jpg"))
+    return tmp_path
+
+
+def test_every_listed_file_exists_and_the_hashes_are_those_of_the_content(code):
+    for name in steps.STEPS:
+        files = steps.input_files(name)
+        assert files and all(p.is_file() for p in files.values()), name
+        assert {"vinepaper/sim/mdp.py", "vinepaper/sim/metrics.py", "data/scenarios.json"} <= set(files)
+    a = steps.input_hashes("evaluate", RUN / paths.POLICY_FILE, code_root=code / "vinepaper", data_root=code / "data")
+    assert a == steps.input_hashes("evaluate", RUN / paths.POLICY_FILE)  # a copy hashes like the original
+    assert set(a) == set(steps.input_files("evaluate")) | {"policy"}
+
+
+def test_a_touch_changes_nothing_and_an_edit_names_exactly_the_file(code):
+    kw = {"code_root": code / "vinepaper", "data_root": code / "data"}
+    before = steps.input_hashes("benchmark", **kw)
+    recorded = {"inputs": before, "map": "aerial", "map_sha256": "x"}
+    later = time.time() + 10
+    for f in code.rglob("*"):
+        os.utime(f, (later, later))
+    assert steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw), map_name="aerial",
+                             map_sha256="x") is None
+    target = code / "vinepaper" / "planners" / "astar.py"
+    target.write_text(target.read_text() + "# an edit\n")
+    reason = steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw))
+    assert reason == "vinepaper/planners/astar.py changed since it was computed"
+    assert steps.out_of_date(recorded, steps.input_hashes("evaluate", **kw)) is not None  # it reads other files
+    assert "aerial map, not the synthetic one" in steps.out_of_date(recorded, before, map_name="synthetic")
+    assert steps.out_of_date(recorded, before, map_sha256="y") == "its map's content differs"
+    assert steps.out_of_date({"commit": "abc"}, before) == "it records no input hashes"
+    assert steps.out_of_date(None, before) == "it records no provenance"
+    with pytest.raises(ValueError, match="unknown pipeline step 'train'.*evaluate"):
+        steps.input_files("train")
+    target.unlink()
+    with pytest.raises(FileNotFoundError, match="reads vinepaper/planners/astar.py, which is missing"):
+        steps.input_hashes("benchmark", **kw)
+
+
+def _stamped_run(tmp_path):
+    """A copy of a committed run whose evaluation and leg table record the current files' hashes."""
+    run = tmp_path / "run"
+    shutil.copytree(RUN, run)
+    ev = json.loads((run / "evaluation.json").read_text())
+    ev["provenance"]["inputs"] = steps.input_hashes("evaluate", run / paths.POLICY_FILE)
+    (run / "evaluation.json").write_text(json.dumps(ev))
+    legs = pd.read_csv(run / "benchmark.csv.gz", float_precision="round_trip")
+    legs["inputs"] = json.dumps(steps.input_hashes("benchmark", run / paths.POLICY_FILE), sort_keys=True)
+    legs.to_csv(run / "benchmark.csv.gz", index=False)
+    return run
+
+
+def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_path, code):
+    from vinepaper.sim.terrain import AERIAL_MAP_SHA256
+
+    run = _stamped_run(tmp_path)
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    assert state == {"evaluate": None, "benchmark": None}
+    edited = code / "vinepaper" / "experiments" / "benchmark.py"
+    edited.write_text(edited.read_text() + "\n# an edit\n")
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+                                         code_root=code / "vinepaper")
+    assert state["evaluate"] is None and "vinepaper/experiments/benchmark.py" in state["benchmark"]
+    policy = run / paths.POLICY_FILE
+    policy.write_bytes(policy.read_bytes() + b"\0")
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    assert state == {"evaluate": "policy changed since it was computed",
+                     "benchmark": "policy changed since it was computed"}
+    assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
+        "it was computed on the aerial map")
+    (run / "evaluation.json").unlink()
+    assert steps.committed_result_state(run, map_name="aerial", map_sha256=None)["evaluate"] == "no evaluation.json"
+
+
+def test_every_committed_result_records_its_inputs():
+    """What the pipeline needs to install a committed result instead of computing it again."""
+    for ev in sorted(paths.PRETRAINED.glob("*/*/evaluation.json")):
+        prov = json.loads(ev.read_text())["provenance"]
+        assert set(prov["inputs"]) == set(steps.input_files("evaluate")) | {"policy"}, ev
+        assert prov["inputs"]["policy"] == prov["policy_sha256"], ev
+    for legs in sorted(paths.PRETRAINED.glob("*/*/benchmark.csv.gz")):
+        rec = steps.recorded_inputs_of_legs(pd.read_csv(legs, usecols=["inputs", "map", "map_sha256"]))
+        assert rec is not None and set(rec["inputs"]) == set(steps.input_files("benchmark")) | {"policy"}, legs

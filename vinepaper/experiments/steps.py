@@ -1,0 +1,168 @@
+"""What each step of the results pipeline reads, and whether a result is current: by content, never by time.
+
+A result (a run's ``evaluation.json``, its ``benchmark.csv.gz``) records in its provenance the sha256 of every
+file its step read (:func:`input_hashes`: the library modules whose numbers it reports, the data files, the policy
+it drove) and the map. The result is **current** when each recorded hash equals that file's hash now
+(:func:`out_of_date`). Modification times play no part: a fresh clone, a ``touch`` or a copy changes nothing; an
+edit to one of the files makes exactly the results that read it out of date, and the message names the file.
+
+The pipeline (``workflow/Snakefile``) installs a committed result when it is current, and re-derives it (train ->
+evaluate -> benchmark, training being an install of the committed weights) when it is not. Inside one checkout
+the pipeline's own steps are re-run on a change of their inputs' content (a ``params`` digest, :func:`digest`).
+A behaviour-preserving change to a listed module makes every result out of date; ``vinepaper verify --update``
+re-derives them, and where the numbers are the same, records the new hashes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from vinepaper import paths
+
+#: The closed-loop protocol every step that drives a policy reads: the dynamics, the MDP, the maps, the float64
+#: policy (package-relative).
+_PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/terrain.py", "sim/scenarios.py", "sim/world.py",
+             "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py", "agents/savefile.py")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One result-producing step: the package modules (``code``, relative to ``vinepaper/``) and the data files
+    (relative to ``data/``) it reads, besides the policy file."""
+
+    name: str
+    code: tuple[str, ...]
+    data: tuple[str, ...]
+
+
+STEPS = {
+    "evaluate": Step("evaluate", ("experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
+    "benchmark": Step("benchmark", ("experiments/benchmark.py", "sim/benchmark.py", "planners/base.py",
+                                    "planners/astar.py", "planners/tracking.py", *_PROTOCOL),
+                      ("benchmark.json", "scenarios.json")),
+}
+
+
+@lru_cache(maxsize=512)
+def _sha256(path: str, size: int, mtime_ns: int) -> str:  # size and time only key the cache, never the answer
+    from vinepaper.provenance import sha256_file
+
+    return sha256_file(path)
+
+
+def file_sha256(path) -> str:
+    """sha256 of a file's content (cached per process while its size and time stay the same)."""
+    st = Path(path).stat()
+    return _sha256(str(path), st.st_size, st.st_mtime_ns)
+
+
+def step(name: str) -> Step:
+    try:
+        return STEPS[name]
+    except KeyError:
+        raise ValueError(f"unknown pipeline step {name!r}: one of {', '.join(STEPS)}") from None
+
+
+def input_files(name: str, *, code_root=None, data_root=None) -> dict[str, Path]:
+    """``{recorded name: path}`` of the files step ``name`` reads besides the policy: ``vinepaper/<module>`` under
+    ``code_root`` (default: the installed package; the pipeline's tests point it at a copy) and ``data/<file>``."""
+    s = step(name)
+    code_root, data_root = Path(code_root or paths.PACKAGE), Path(data_root or paths.DATA)
+    return {**{f"vinepaper/{m}": code_root / m for m in s.code}, **{f"data/{d}": data_root / d for d in s.data}}
+
+
+def input_hashes(name: str, policy=None, *, code_root=None, data_root=None) -> dict[str, str]:
+    """What a result of step ``name`` records: ``{recorded name: sha256}`` of each file it reads, with the
+    ``policy`` file's as ``"policy"``.
+
+    :raises FileNotFoundError: a listed file is missing (naming it).
+    """
+    out = {}
+    for key, path in input_files(name, code_root=code_root, data_root=data_root).items():
+        if not path.is_file():
+            raise FileNotFoundError(f"step {name!r} reads {key}, which is missing at {path}")
+        out[key] = file_sha256(path)
+    if policy is not None:
+        out["policy"] = file_sha256(policy)
+    return dict(sorted(out.items()))
+
+
+def digest(hashes: dict[str, str]) -> str:
+    """One sha256 over a ``{name: sha256}`` map (order-free): what a Snakemake ``params`` compares."""
+    return hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
+
+
+def out_of_date(recorded: dict | None, current: dict[str, str], *, map_name: str | None = None,
+                map_sha256: str | None = None) -> str | None:
+    """Why a result whose provenance is ``recorded`` is out of date against the ``current`` input hashes (and the
+    map it should be on), or None when it is current.
+
+    ``recorded`` is the result's provenance (:func:`vinepaper.provenance.stamp` with ``inputs``)."""
+    if not recorded:
+        return "it records no provenance"
+    inputs = recorded.get("inputs")
+    if not isinstance(inputs, dict):
+        return "it records no input hashes"
+    if map_name is not None and recorded.get("map") not in (None, map_name):
+        return f"it was computed on the {recorded.get('map')} map, not the {map_name} one"
+    if map_sha256 is not None and recorded.get("map_sha256") != map_sha256:
+        return "its map's content differs"
+    changed = sorted(k for k in current if inputs.get(k) != current[k])
+    gone = sorted(k for k in inputs if k not in current)
+    if changed or gone:
+        what = ", ".join(changed + [f"{k} (no longer read)" for k in gone])
+        return f"{what} changed since it was computed"
+    return None
+
+
+def recorded_inputs_of_legs(table) -> dict | None:
+    """The provenance a leg table (``benchmark.csv.gz``) records, as :func:`out_of_date` reads it: its rows'
+    ``inputs``, ``map`` and ``map_sha256`` (None when the rows disagree or record none)."""
+    if table is None or "inputs" not in table or table["inputs"].nunique() != 1:
+        return None
+    row = table.iloc[0]
+    try:
+        inputs = json.loads(row["inputs"])
+    except (TypeError, ValueError):
+        return None
+    return {"inputs": inputs, "map": row.get("map"), "map_sha256": row.get("map_sha256")}
+
+
+def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, code_root=None,
+                           data_root=None) -> dict[str, str | None]:
+    """``{"evaluate": reason or None, "benchmark": reason or None}`` for the committed run directory ``run``:
+    None where its result there is current (it can be installed instead of re-derived)."""
+    import pandas as pd
+
+    run = Path(run)
+    policy = run / paths.POLICY_FILE
+    out: dict[str, str | None] = {}
+    if not policy.exists():
+        return {"evaluate": "no policy", "benchmark": "no policy"}
+    ev = run / "evaluation.json"
+    if ev.exists():
+        try:
+            recorded = json.loads(ev.read_text()).get("provenance")
+        except ValueError:
+            recorded = None
+        out["evaluate"] = out_of_date(recorded, input_hashes("evaluate", policy, code_root=code_root,
+                                                             data_root=data_root),
+                                      map_name=map_name, map_sha256=map_sha256)
+    else:
+        out["evaluate"] = "no evaluation.json"
+    legs = run / "benchmark.csv.gz"
+    if legs.exists():
+        try:
+            table = pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
+        except (OSError, ValueError):
+            table = None
+        out["benchmark"] = out_of_date(recorded_inputs_of_legs(table),
+                                       input_hashes("benchmark", policy, code_root=code_root, data_root=data_root),
+                                       map_name=map_name, map_sha256=map_sha256)
+    else:
+        out["benchmark"] = "no benchmark.csv.gz"
+    return out
