@@ -36,6 +36,7 @@ measure_timings = False  # True: time the planners again (figures/timings/); Fal
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from IPython.display import display
 
 from vinepaper.agents import networks
 from vinepaper.analysis import paper

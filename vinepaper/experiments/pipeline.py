@@ -154,8 +154,8 @@ def snakemake_command(*, profile: str = "quick", map_source: str = "auto", retra
     exe = Path(sys.executable).with_name("snakemake")
     cmd = [str(exe) if exe.exists() else "snakemake", "--snakefile", str(SNAKEFILE),
            "--directory", str(Path(workdir or paths.ROOT).resolve()), "--cores", str(cores),
-           "--config", *config, "--rerun-triggers", "mtime", "params", "input", "--printshellcmds", "--show-failed-logs",
-           "--rerun-incomplete"]  # a step an interruption cut short is simply run again
+           "--config", *config, "--rerun-triggers", "mtime", "params", "input", "--printshellcmds",
+           "--show-failed-logs", "--rerun-incomplete"]  # a step an interruption cut short is simply run again
     return cmd + list(extra)
 
 
