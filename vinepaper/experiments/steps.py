@@ -25,8 +25,9 @@ from vinepaper import paths
 
 #: The closed-loop protocol every step that drives a policy reads: the dynamics, the MDP, the maps, the float64
 #: policy (package-relative).
-_PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/terrain.py", "sim/scenarios.py", "sim/world.py",
-             "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py", "agents/savefile.py")
+_PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/terrain.py", "sim/layout.py", "sim/scenarios.py",
+             "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py",
+             "agents/savefile.py")
 
 
 @dataclass(frozen=True)
