@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -176,6 +178,7 @@ speed
 # %%
 torques = results.torque_summary(all_traces)  # every seed's test rollouts, loaded for Fig. 4 above
 save_table(torques, "torques", fig_dir, note=note)
+save_table(results.torque_use_summary(torques), "torques_summary", fig_dir, note=note)
 torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_torque_fl", "mean_torque_fr",
                                        "mean_torque_rl", "mean_torque_rr"]].median().round(2)
 
@@ -238,6 +241,7 @@ save_figure(fig, "learning_success_training_routes", fig_dir, note=note)
 plt.show()
 learned = results.training_success_table(evals)
 save_table(learned, "learning_success_training_routes", fig_dir, note=note)
+save_table(results.learning_summary(learned), "learning_success_summary", fig_dir, note=note)
 learned
 
 # %% [markdown]

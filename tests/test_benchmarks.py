@@ -152,3 +152,11 @@ def test_bench_legs_runs_tiny(capsys):
     ref, batched, steps, speedup = rows[0]
     assert ref > 0 and batched > 0 and steps > 0
     assert abs(speedup - batched / ref) <= 0.06 * speedup + 0.1  # the ratio column is batched / reference
+
+
+@pytest.mark.slow
+def test_bench_pipeline_plans_a_fresh_clone(capsys):
+    _load("bench_pipeline").main(["--profile", "smoke", "--map", "synthetic", "--dry-run"])
+    out = capsys.readouterr().out
+    assert "fresh clone of" in out and "rc 0" in out
+    assert "steps: {" in out and "'train': 4" in out  # the smoke profile has no committed runs: it trains

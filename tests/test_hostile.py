@@ -416,3 +416,16 @@ def test_the_command_line_says_a_refused_resume_in_one_line(interrupted_sac, tmp
     err = capsys.readouterr().err
     assert rc == 2 and "best_success" in err and len(err.strip().splitlines()) == 1, err
     assert _snapshot(run) == before
+
+
+def test_training_on_the_aerial_map_without_it_says_where_to_put_it_and_creates_nothing(tmp_path, monkeypatch,
+                                                                                       capsys):
+    from vinepaper.experiments.cli import main
+
+    monkeypatch.setenv("VINEPAPER_AERIAL_MAP", str(tmp_path / "no-such-map.jpg"))
+    rc = main(["train", "--algo", "ppo", "--profile", "smoke", "--map", "aerial", "--runs-dir", str(tmp_path / "r"),
+               "--no-progress-bar"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "no-such-map.jpg" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "r").exists()

@@ -356,3 +356,26 @@ def test_a_site_built_by_hand_stamps_the_runs_it_shows(smoke, tmp_path, capsys):
     assert "seeds sac 0; td3 0; td3_bc 0; ppo 0" in (tmp_path / "site" / "index.html").read_text()
     assert main(["site", "--profile", "smoke", "--notebooks", str(tmp_path / "none")]) == 2
     assert "no executed notebooks" in capsys.readouterr().err
+
+
+def test_a_failed_step_keeps_its_partial_notebook_under_a_failed_name_and_says_where_it_stopped(tmp_path, capfd):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("x = 1", metadata={"tags": ["parameters"]}),
+                nbformat.v4.new_code_cell("print('before the error', x)"),
+                nbformat.v4.new_code_cell("raise ValueError('the step broke here')")]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    src, dst = tmp_path / "step.ipynb", tmp_path / "out" / "step.ipynb"
+    nbformat.write(nb, src)
+    assert pipeline.main(["run", str(src), str(dst), "-p", "x", "2"]) == 1
+    err = capfd.readouterr().err
+    assert "step.ipynb failed at In [4] (ValueError: the step broke here)" in err and "step.ipynb.failed" in err
+    assert "Kernel is running over TCP" not in err  # the kernel talks over local sockets
+    assert not dst.exists()  # never mistaken for a finished notebook
+    kept = nbformat.read(dst.with_name("step.ipynb.failed"), as_version=4)
+    assert "before the error 2" in str([c.get("outputs") for c in kept.cells])  # what ran before the error
+    nb.cells = nb.cells[:2]
+    nbformat.write(nb, src)
+    assert pipeline.main(["run", str(src), str(dst)]) == 0
+    assert dst.exists() and not dst.with_name("step.ipynb.failed").exists()

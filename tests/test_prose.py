@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tests.conftest import ROOT
+from vinepaper import paths
 from vinepaper.analysis import prose
 
 
@@ -35,3 +36,24 @@ def test_a_changed_figure_makes_its_block_stale_and_sync_rewrites_it(tmp_path):
     assert prose.stale(doc, tmp_path) == ["figures/t.md"]
     with pytest.raises(FileNotFoundError, match="figures/t.md"):
         prose.sync(doc, tmp_path)
+
+
+def test_the_weighted_astar_numbers_docs_quote_are_those_of_the_baselines_table():
+    """docs/model.md and data/README.md name W-A*'s numbers on the test crops in prose; they must be the results
+    step's."""
+    import re
+
+    import pandas as pd
+
+    table = pd.read_csv(paths.FIGURES / "03_baselines_metrics.csv", dtype={"scenario": str})
+    wa = table[table["planner"] == "weighted_astar"].set_index("scenario")
+    text = (paths.ROOT / "docs" / "model.md").read_text()
+    data_readme = (paths.DATA / "README.md").read_text()
+    quoted = [("2", re.search(r"\): ([\d.]+) m, ([\d.]+) %, ([\d.]+) % here", text)),
+              ("1", re.search(r"on Scenario 1's crop weighted A\* gives ([\d.]+) m, ([\d.]+) %, ([\d.]+) %", text)),
+              ("2", re.search(r"here ([\d.]+) m, ([\d.]+) %, ([\d.]+) %", data_readme))]
+    for scen, m in quoted:
+        assert m, f"docs/model.md no longer quotes scenario {scen}'s W-A* row"
+        got = [float(x) for x in m.groups()]
+        want = [wa.loc[scen, f"geo_{k}"] for k in ("path_length_m", "avg_impassability_pct", "max_impassability_pct")]
+        assert got == [round(w, 2) for w in want], (scen, got, want)

@@ -237,3 +237,32 @@ def test_an_agent_of_another_profile_reads_its_committed_runs():
     # the paper's own PPO values stand beside it: it is the paper's protocol
     row = t1[(t1["scenario"] == "1") & (t1["metric"] == "path_length_m")].iloc[0]
     assert row["paper_ppo@paper"] == results.paper_value("1", "path_length_m", "ppo")
+
+
+def test_a_table_records_its_commit_and_a_regeneration_that_changes_no_number_leaves_it_alone(tmp_path,
+                                                                                            monkeypatch):
+    import pandas as pd
+
+    from vinepaper import provenance
+    from vinepaper.analysis.tables import save_table
+
+    df = pd.DataFrame({"a": [1.0, 2.5], "b": ["x", "y"]})
+    try:
+        monkeypatch.setenv("VINEPAPER_COMMIT", "1" * 40)
+        monkeypatch.setenv("VINEPAPER_DIRTY", "0")
+        provenance.git_state.cache_clear()
+        _, md = save_table(df, "t", tmp_path, note="profile quick")
+        first = md.read_text()
+        assert first.startswith("profile quick · made by commit 1111111\n\n| a | b |")
+        monkeypatch.setenv("VINEPAPER_COMMIT", "2" * 40)
+        provenance.git_state.cache_clear()
+        save_table(df, "t", tmp_path, note="profile quick")
+        assert md.read_text() == first  # same numbers: the first commit that made them stays recorded
+        save_table(df.assign(a=[1.0, 2.6]), "t", tmp_path, note="profile quick")
+        assert "made by commit 2222222\n" in md.read_text() and "2.60" in md.read_text()
+        monkeypatch.setenv("VINEPAPER_DIRTY", "1")
+        provenance.git_state.cache_clear()
+        save_table(df, "u", tmp_path)
+        assert (tmp_path / "u.md").read_text().startswith("made by commit 2222222 (dirty)\n\n")
+    finally:
+        provenance.git_state.cache_clear()

@@ -46,7 +46,13 @@ def test_a_touch_changes_nothing_and_an_edit_names_exactly_the_file(code):
     target.write_text(target.read_text() + "# an edit\n")
     reason = steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw))
     assert reason == "vinepaper/planners/astar.py changed since it was computed"
-    assert steps.out_of_date(recorded, steps.input_hashes("evaluate", **kw)) is not None  # it reads other files
+    # evaluate reads evaluation.py, which the benchmark's record does not hold: out of date, so named
+    assert steps.out_of_date(recorded, steps.input_hashes("evaluate", **kw)) == \
+        "vinepaper/experiments/evaluation.py changed since it was computed"
+    # a file the record holds that the step no longer reads does not matter
+    assert steps.out_of_date({**recorded, "inputs": {**before, "vinepaper/old.py": "0" * 64}},
+                             steps.input_hashes("benchmark", code_root=code / "vinepaper", data_root=code / "data")
+                             | {"vinepaper/planners/astar.py": before["vinepaper/planners/astar.py"]}) is None
     assert "aerial map, not the synthetic one" in steps.out_of_date(recorded, before, map_name="synthetic")
     assert steps.out_of_date(recorded, before, map_sha256="y") == "its map's content differs"
     assert steps.out_of_date({"commit": "abc"}, before) == "it records no input hashes"
@@ -97,8 +103,8 @@ def test_every_committed_result_records_its_inputs():
     """What the pipeline needs to install a committed result instead of computing it again."""
     for ev in sorted(paths.PRETRAINED.glob("*/*/evaluation.json")):
         prov = json.loads(ev.read_text())["provenance"]
-        assert set(prov["inputs"]) == set(steps.input_files("evaluate")) | {"policy"}, ev
+        assert set(prov["inputs"]) >= set(steps.input_files("evaluate")) | {"policy"}, ev
         assert prov["inputs"]["policy"] == prov["policy_sha256"], ev
     for legs in sorted(paths.PRETRAINED.glob("*/*/benchmark.csv.gz")):
         rec = steps.recorded_inputs_of_legs(pd.read_csv(legs, usecols=["inputs", "map", "map_sha256"]))
-        assert rec is not None and set(rec["inputs"]) == set(steps.input_files("benchmark")) | {"policy"}, legs
+        assert rec is not None and set(rec["inputs"]) >= set(steps.input_files("benchmark")) | {"policy"}, legs

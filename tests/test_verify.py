@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
 
@@ -134,6 +135,49 @@ def test_update_rewrites_what_differs(committed, tmp_path, capsys):
     rc, out = _verify(root, capsys, "--update")
     assert rc == 0, out.out
     assert not (run / "benchmark.csv.gz").exists()
+
+
+def test_restamp_records_the_code_that_re_derived_a_result_and_moves_no_number(committed, tmp_path, capsys,
+                                                                               monkeypatch):
+    import gzip
+
+    from vinepaper import provenance
+    from vinepaper.experiments import steps
+    from vinepaper.experiments.verify import restamp_legs
+
+    root, run = _copy(committed, tmp_path)
+    ev = json.loads((run / "evaluation.json").read_text())
+    ev["provenance"]["inputs"]["vinepaper/sim/mdp.py"] = "0" * 64  # as if computed by an older mdp.py
+    ev["provenance"]["commit"] = "f" * 40
+    (run / "evaluation.json").write_text(json.dumps(ev, indent=1))
+    monkeypatch.setenv("VINEPAPER_COMMIT", "a" * 40)
+    try:
+        monkeypatch.setenv("VINEPAPER_DIRTY", "1")
+        provenance.git_state.cache_clear()
+        rc, out = _verify(root, capsys, "--no-benchmark", "--restamp")
+        assert rc == 2 and "commit first" in out.err
+        assert json.loads((run / "evaluation.json").read_text()) == ev  # nothing written
+        monkeypatch.setenv("VINEPAPER_DIRTY", "0")
+        provenance.git_state.cache_clear()
+        rc, out = _verify(root, capsys, "--no-benchmark", "--restamp")
+        assert rc == 0, out.out + out.err
+        new = json.loads((run / "evaluation.json").read_text())
+        assert new["provenance"]["commit"] == "a" * 40 and new["provenance"]["dirty"] is False
+        assert new["provenance"]["inputs"] == steps.input_hashes("evaluate", run / "policy.safetensors")
+        assert new["rows"] == ev["rows"] and new["segments"] == ev["segments"]
+        # a leg table: the three stamp columns rewritten, every other cell the same text
+        before = gzip.decompress((run / "benchmark.csv.gz").read_bytes()) if \
+            (run / "benchmark.csv.gz").read_bytes()[:2] == b"\x1f\x8b" else (run / "benchmark.csv.gz").read_bytes()
+        restamp_legs(run)
+        old_t = pd.read_csv(io.BytesIO(before), dtype=str, keep_default_na=False)
+        new_t = pd.read_csv(run / "benchmark.csv.gz", dtype=str, keep_default_na=False)
+        assert list(new_t.columns) == list(old_t.columns)
+        same = [c for c in old_t.columns if c not in ("commit", "dirty", "inputs")]
+        pd.testing.assert_frame_equal(old_t[same], new_t[same])
+        assert set(new_t["commit"]) == {"a" * 40} and set(new_t["dirty"]) == {"False"}
+        assert json.loads(new_t["inputs"][0]) == steps.input_hashes("benchmark", run / "policy.safetensors")
+    finally:
+        provenance.git_state.cache_clear()
 
 
 def test_first_difference_is_exact():

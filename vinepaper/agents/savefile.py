@@ -119,7 +119,15 @@ def tensor_shapes(path) -> dict[str, tuple[str, list[int]]]:
     with open(path, "rb") as fh:
         n = int.from_bytes(fh.read(8), "little")
         st = json.loads(fh.read(n))
-    return {k: (v.get("dtype"), list(v.get("shape", []))) for k, v in st.items() if k != "__metadata__"}
+    out = {}
+    for k, v in st.items():
+        if k == "__metadata__":
+            continue
+        if not isinstance(v, dict) or not isinstance(v.get("dtype"), str) or not isinstance(v.get("shape"), list):
+            raise SaveFileError(f"{path}: the header's entry for tensor {k!r} is not a dtype and a shape: the file is "
+                                "corrupt or was edited")
+        out[k] = (v["dtype"], list(v["shape"]))
+    return out
 
 
 def save(path, tree: Any, meta: dict[str, Any]) -> Path:

@@ -562,3 +562,76 @@ def training_success_table(curves):
                      "episodes": int(sub["episodes"].iloc[-1]), "final_success": float(sub["success_rate"].iloc[-1]),
                      "best_success": float(best["success_rate"]), "best_at_timesteps": int(best["timesteps"])})
     return pd.DataFrame(rows)
+
+
+def _span(values, fmt: str) -> str:
+    lo, hi = format(float(np.min(values)), fmt), format(float(np.max(values)), fmt)
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
+def learning_summary(learned):
+    """Per agent, over its seeds (:func:`training_success_table`): the budget, the median and range of the best
+    and of the final training-route success, and how many seeds ended below their best (the published policy is
+    each run's best, chosen on these routes). What the README quotes."""
+    import pandas as pd
+
+    from vinepaper.analysis.plotting import agent_label
+
+    rows = []
+    for algo, g in learned.groupby("algo", sort=False):
+        rows.append({"agent": agent_label(algo), "seeds": len(g),
+                     "env steps": _span(g["timesteps"] / 1e6, ".2f") + " M",
+                     "best success (median)": f"{100 * g['best_success'].median():.1f} %",
+                     "best (range)": _span(100 * g["best_success"], ".0f") + " %",
+                     "final success (median)": f"{100 * g['final_success'].median():.1f} %",
+                     "final (range)": _span(100 * g["final_success"], ".0f") + " %",
+                     "seeds ending below their best": int((g["final_success"] < g["best_success"]).sum())})
+    return pd.DataFrame(rows)
+
+
+def torque_use_summary(torques):
+    """Per agent, over every seed's test rollouts (:func:`torque_summary`): the share of control steps with a torque
+    at the clip (median and range) and the median |torque|. What the README quotes."""
+    import pandas as pd
+
+    from vinepaper.analysis.plotting import agent_label
+
+    rows = []
+    for algo, g in torques.groupby("algo", sort=False):
+        rows.append({"agent": agent_label(algo), "rollouts": len(g),
+                     "steps at the clip (median)": f"{g['at_limit_pct'].median():.1f} %",
+                     "steps at the clip (range)": _span(g["at_limit_pct"], ".1f") + " %",
+                     "median |torque| (N m)": f"{g['mean_abs_torque'].median():.2f}"})
+    return pd.DataFrame(rows)
+
+
+def campaign_table(root=None):
+    """Every committed training run (``pretrained/<profile>/<algo>-seed<N>/``, every profile): its budget, the wall
+    time its summary records (the last stretch only where a run was resumed), episodes, the training-route
+    success it ended with and its best (``eval.csv``), and whether it has a test evaluation. The site's campaign
+    page; nothing in it is typed."""
+    import json
+
+    import pandas as pd
+
+    from vinepaper import paths
+
+    root = Path(root or paths.PRETRAINED)
+    rows = []
+    for run in sorted(root.glob("*/*-seed*")):
+        algo, _, seed = run.name.rpartition("-seed")
+        if not seed.isdigit() or not (run / "summary.json").exists():
+            continue
+        try:
+            summary = json.loads((run / "summary.json").read_text())
+            ev = pd.read_csv(run / "eval.csv") if (run / "eval.csv").exists() else None
+        except (OSError, ValueError):
+            continue
+        rows.append({"profile": run.parent.name, "algo": algo, "seed": int(seed),
+                     "env steps": int(summary.get("timesteps", 0)), "episodes": int(summary.get("episodes", 0)),
+                     "wall s (recorded)": round(float(summary.get("wall_s_this_session", float("nan")))),
+                     "final success": None if ev is None or ev.empty else float(ev["success_rate"].iloc[-1]),
+                     "best success": None if ev is None or ev.empty else float(ev["success_rate"].max()),
+                     "evaluated": (run / "evaluation.json").exists(),
+                     "leg table": (run / "benchmark.csv.gz").exists()})
+    return pd.DataFrame(rows)

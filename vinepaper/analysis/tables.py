@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from vinepaper.io import write_text
@@ -22,13 +23,33 @@ def to_markdown(df, *, floatfmt: str = ".2f") -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The provenance a table's note ends with (:func:`made_by`); a regeneration that reproduces everything else keeps
+#: the file as it was, and so its record of the commit that first made these numbers.
+MADE_BY = re.compile(r"(?: · )?made by commit (?:[0-9a-f]{7,40}|unknown)(?: \(dirty\))?")
+
+
+def made_by() -> str:
+    """`` · made by commit 1a2b3c4`` (`` (dirty)`` when the code differed from it): what a table's note ends with."""
+    from vinepaper.provenance import git_state
+
+    commit, dirty = git_state()
+    return f" · made by commit {commit[:7]}" + (" (dirty)" if dirty else "")
+
+
 def save_table(df, name: str, figures_dir, *, note: str = "") -> tuple[Path, Path]:
-    """Write ``df`` as ``figures_dir/name.csv`` and ``name.md`` (with ``note`` above the table)."""
+    """Write ``df`` as ``figures_dir/name.csv`` and ``name.md`` (with ``note`` above the table, ending with the
+    commit that made it, :func:`made_by`). A Markdown file that already says the same but for that commit is left
+    as it is: regenerating unchanged results changes no file."""
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     csv, md = figures_dir / f"{name}.csv", figures_dir / f"{name}.md"
-    write_text(csv, df.to_csv(index=False))
-    write_text(md, (f"{note}\n\n" if note else "") + to_markdown(df))
+    text = df.to_csv(index=False)
+    if not csv.exists() or csv.read_text(encoding="utf-8") != text:
+        write_text(csv, text)
+    body = (f"{note}{made_by()}" if note else made_by().removeprefix(" · ")) + "\n\n" + to_markdown(df)
+    old = md.read_text(encoding="utf-8") if md.exists() else None
+    if old is None or MADE_BY.sub("", old, count=1) != MADE_BY.sub("", body, count=1):
+        write_text(md, body)
     return csv, md
 
 

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from vinepaper import paths
 from vinepaper.sim.terrain import MAP_CHOICES
 
 
@@ -139,14 +140,18 @@ def main(argv=None) -> int:
             return 2
         from vinepaper.config import CheckpointError
         from vinepaper.experiments.training import TrainingInterrupted, resume_command
-        from vinepaper.sim.terrain import MapError
+        from vinepaper.sim.terrain import AerialMapUnavailable, MapError
 
         try:
             print(f"run directory: {train(targs)}")
         except TrainingInterrupted as exc:
             print(f"vinepaper train: {exc}", file=sys.stderr)
             return 130
-        except (ConfigError, MapError, CheckpointError) as exc:  # a refused resume, a missing map: one line
+        except AerialMapUnavailable as exc:  # a missing map: one line with the fix
+            print(f"vinepaper train: {str(exc).splitlines()[0]}; point ${paths.AERIAL_MAP_ENV} at the map file, "
+                  "or train on --map synthetic", file=sys.stderr)
+            return 2
+        except (ConfigError, MapError, CheckpointError) as exc:  # a refused resume, a corrupt map: one line
             print(f"vinepaper train: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
             return 2
         except KeyboardInterrupt:
@@ -158,7 +163,6 @@ def main(argv=None) -> int:
     if args.command == "site":
         import json
 
-        from vinepaper import paths
         from vinepaper.experiments.site import build_site, seeds_of
 
         build = paths.BUILD / args.profile
@@ -181,7 +185,6 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "benchmark":
-        from vinepaper import paths
         from vinepaper.agents.registry import check_algo
         from vinepaper.config import ConfigError
         from vinepaper.experiments.benchmark import benchmark_run
@@ -219,7 +222,7 @@ def main(argv=None) -> int:
 
     if args.command == "verify":
         from vinepaper.experiments.verify import verify_profile
-        from vinepaper.sim.terrain import MapError
+        from vinepaper.sim.terrain import AerialMapUnavailable, MapError
 
         if args.threads is not None:
             from vinepaper.experiments.training import set_threads
@@ -251,7 +254,7 @@ def main(argv=None) -> int:
 
                 restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
                                 all_legs=args.all_legs)
-        except (FileNotFoundError, MapError) as e:
+        except (FileNotFoundError, MapError, AerialMapUnavailable) as e:
             print(f"vinepaper verify: {e}", file=sys.stderr)
             return 2
         counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
@@ -263,7 +266,6 @@ def main(argv=None) -> int:
     if args.command == "publish":
         import re
 
-        from vinepaper import paths
         from vinepaper.experiments.pretrained import pretrained_dir, publish
 
         root = Path(args.runs_dir or paths.RUNS) / args.profile
@@ -324,7 +326,6 @@ def main(argv=None) -> int:
             print("dry run: nothing was executed")
         else:
             if args.profile == "quick" and args.figures_dir is None:  # the committed figures: the prose quotes them
-                from vinepaper import paths
                 from vinepaper.analysis import prose
 
                 for name in prose.DOCUMENTS:

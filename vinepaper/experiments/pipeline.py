@@ -52,11 +52,45 @@ def execute(src, dst, parameters: dict | None = None, *, log=print) -> Path:
     dst.parent.mkdir(parents=True, exist_ok=True)
     log(f"{src.stem} {parameters or {}}")
     t0 = time.perf_counter()
-    atomic_write(dst, lambda tmp: pm.execute_notebook(str(src), str(tmp), parameters=parameters or {},
-                                                      cwd=str(src.parent), progress_bar=False,
-                                                      kernel_name="python3"))
+    failed = dst.with_name(dst.name + FAILED)
+    failed.unlink(missing_ok=True)
+
+    def run(tmp):
+        try:
+            pm.execute_notebook(str(src), str(tmp), parameters=parameters or {}, cwd=str(src.parent),
+                                progress_bar=False, kernel_name="python3", kernel_manager_class=_ipc_kernels())
+        except pm.PapermillExecutionError as exc:
+            # keep what ran, under a name no step takes for a finished notebook, and say where it stopped
+            if Path(tmp).exists():
+                os.replace(tmp, failed)
+            raise StepFailed(f"{src.name} failed at In [{exc.exec_count}] ({exc.ename}: {exc.evalue}); the "
+                             f"partly executed notebook is {failed}") from exc
+
+    atomic_write(dst, run)
     log(f"    done in {time.perf_counter() - t0:.1f} s -> {dst}")
     return dst
+
+
+def _ipc_kernels():
+    """A kernel manager that talks to its kernel over local sockets (IPC), not TCP: nothing listens on a network
+    port, and the kernel has no reason to warn that its TCP traffic is unencrypted."""
+    from jupyter_client.manager import AsyncKernelManager
+
+    class IPCKernelManager(AsyncKernelManager):
+        def __init__(self, **kw):
+            super().__init__(**kw)
+            self.transport = "ipc"
+
+    return IPCKernelManager
+
+
+#: What a failed step's partly executed notebook is called: ``<name>.ipynb.failed`` beside where the finished one
+#: would be (never read as a finished notebook).
+FAILED = ".failed"
+
+
+class StepFailed(RuntimeError):
+    """A notebook step stopped at an error: names the cell and the partly executed notebook kept beside."""
 
 
 def _value(text: str):
@@ -280,7 +314,11 @@ def main(argv=None) -> int:
     if args.command == "install":
         install_current(Path(args.pretrained), Path(args.runs), args.names)
         return 0
-    execute(args.src, args.dst, {k: _value(v) for k, v in args.p})
+    try:
+        execute(args.src, args.dst, {k: _value(v) for k, v in args.p})
+    except StepFailed as exc:
+        print(f"vinepaper: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -51,15 +51,19 @@ def tex_to_mathml(markdown: str) -> str:
 
 
 def stamp_text(profile: str, map_source: str, seeds: dict, version: str | None = None) -> str:
-    """The one line every page carries: ``vinepaper 0.1.0 · profile quick · map aerial · seeds SAC 0-4, ...``."""
+    """The one line every page carries: ``vinepaper 0.1.0 · profile quick · map aerial · seeds SAC 0-4, ... ·
+    commit 1a2b3c4`` (the commit that built it, ``(dirty)`` when the code differed from it)."""
     from vinepaper import __version__
+    from vinepaper.provenance import git_state
 
     def span(v):
         v = sorted(int(x) for x in v)
         return f"{v[0]}-{v[-1]}" if v and v == list(range(v[0], v[-1] + 1)) and len(v) > 2 else ", ".join(map(str, v))
 
     per = "; ".join(f"{a} {span(s)}" for a, s in seeds.items()) or "none"
-    return f"vinepaper {version or __version__} · profile {profile} · map {map_source} · seeds {per}"
+    commit, dirty = git_state()
+    return (f"vinepaper {version or __version__} · profile {profile} · map {map_source} · seeds {per} · commit "
+            f"{commit[:7]}" + (" (dirty)" if dirty else ""))
 
 
 def seeds_of(notebooks_dir) -> dict[str, list[int]]:
@@ -195,6 +199,20 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
                                                                + body), encoding="utf-8")
             parts.append(f'<p><a href="notebooks/runs.html">Every run</a>: {n_runs} runs, each with its learning '
                          "curve, test outcome and provenance.</p>")
+    from vinepaper.analysis.results import campaign_table
+    from vinepaper.analysis.tables import to_markdown
+
+    camp = campaign_table()
+    if len(camp):
+        per = camp.groupby("profile", sort=False).agg(runs=("seed", "size"), wall_h=("wall s (recorded)", "sum"))
+        intro = (f"<p>{len(camp)} committed runs over {len(per)} profiles, {per['wall_h'].sum() / 3600:.1f} h of "
+                 "recorded training (a resumed run records its last stretch only). From each run's "
+                 "<code>summary.json</code> and <code>eval.csv</code> in <code>pretrained/</code>.</p>")
+        (tmp / "notebooks" / "campaign.html").write_text(_page(
+            "vinepaper training campaign", stamp, "<h1>The training campaign: every committed run</h1>" + intro
+            + _markdown(to_markdown(camp, floatfmt=".2f"))), encoding="utf-8")
+        parts.append(f'<p><a href="notebooks/campaign.html">The training campaign</a>: every committed run of '
+                     f"every profile ({len(camp)}), its budget, wall time and training-route success.</p>")
     for name, heading in (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
                           ("findings.md", "The paper's findings, checked"),
                           ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),

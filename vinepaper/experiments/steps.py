@@ -23,11 +23,12 @@ from pathlib import Path
 
 from vinepaper import paths
 
-#: The closed-loop protocol every step that drives a policy reads: the dynamics, the MDP, the maps, the float64
-#: policy (package-relative).
+#: The closed-loop protocol every step that drives a policy reads: the dynamics, the MDP, the maps, the metrics, and
+#: the policy as it acts (its network built from the file's settings, in float64), package-relative. The tensor file
+#: reader (``agents/savefile.py``) is not among them: it returns the saved tensors bit for bit, each checked against
+#: its recorded sha256, or refuses the file; the file's own hash is an input.
 _PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/terrain.py", "sim/layout.py", "sim/scenarios.py",
-             "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py",
-             "agents/savefile.py")
+             "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py")
 
 
 @dataclass(frozen=True)
@@ -112,11 +113,10 @@ def out_of_date(recorded: dict | None, current: dict[str, str], *, map_name: str
         return f"it was computed on the {recorded.get('map')} map, not the {map_name} one"
     if map_sha256 is not None and recorded.get("map_sha256") != map_sha256:
         return "its map's content differs"
+    # a file the step no longer reads does not matter; a file it reads that the result did not record does
     changed = sorted(k for k in current if inputs.get(k) != current[k])
-    gone = sorted(k for k in inputs if k not in current)
-    if changed or gone:
-        what = ", ".join(changed + [f"{k} (no longer read)" for k in gone])
-        return f"{what} changed since it was computed"
+    if changed:
+        return f"{', '.join(changed)} changed since it was computed"
     return None
 
 
