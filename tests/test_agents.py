@@ -329,14 +329,22 @@ def test_recurrent_agents_take_a_gym_env_and_sb3s_callbacks(tmp_path):
     ck = CheckpointCallback(save_freq=40, save_path=str(tmp_path), name_prefix="sac")
     model.learn(80, callback=[ev, ck])
     assert np.isfinite(ev.last_mean_reward) and np.isfinite(ev.best_mean_reward) and ev.n_calls == 80
-    assert (tmp_path / "best_model").exists() and (tmp_path / "sac_80_steps.zip").exists()
-    loaded = RecurrentSAC.load(tmp_path / "sac_80_steps.zip")
+    # vinepaper's files are safetensors whatever SB3 names them: no ".zip" that SB3 could not read
+    assert (tmp_path / "best_model.safetensors").exists() and (tmp_path / "sac_80_steps.safetensors").exists()
+    assert not list(tmp_path.glob("*.zip")) and not (tmp_path / "best_model").exists()
+    loaded = RecurrentSAC.load(tmp_path / "sac_80_steps.zip")  # the name SB3's callback asked for still loads
     obs = make().reset(seed=3)[0]
     a, _ = model.predict(obs, deterministic=True)
     b, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a, b)
     with pytest.raises(TypeError, match="gymnasium env, an env id or an SB3 VecEnv"):
         RecurrentSAC(object(), OffPolicyConfig(**TINY))
+    # SB3's habit: hyperparameters as keywords, over the config's
+    kw = RecurrentSAC(make(), OffPolicyConfig(**TINY), learning_starts=10, gamma=0.9)
+    assert (kw.config.learning_starts, kw.config.gamma, kw.config.batch_size) == (10, 0.9, 4)
+    assert RecurrentSAC(make(), **TINY).config.seq_len == 4
+    with pytest.raises(Exception, match="learning_start"):
+        RecurrentSAC(make(), learning_start=10)
 
 
 @pytest.mark.parametrize("algo", ["sac", "ppo"])

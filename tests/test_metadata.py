@@ -42,3 +42,27 @@ def test_changelog_and_bibtex():
     assert (paths.ROOT / "CHANGELOG.md").read_text().startswith("# Changelog")
     readme = (paths.ROOT / "README.md").read_text()
     assert "```bibtex" in readme and PAPER_TITLE in readme.split("```bibtex", 1)[1]
+
+
+def test_the_readmes_software_citation_says_what_citation_cff_says():
+    import re
+
+    import yaml
+
+    cff = yaml.safe_load((paths.ROOT / "CITATION.cff").read_text())
+    bib = (paths.ROOT / "README.md").read_text().split("```bibtex", 1)[1].split("```", 1)[0]
+    entry = bib[bib.index("@software{"):]
+    field = {k: v for k, v in re.findall(r"^\s*(\w+)\s*=\s*\{(.*)\},?$", entry, re.M)}
+    assert field["title"] == cff["title"].replace('"', "")
+    assert field["version"] == str(cff["version"]) and field["license"] == cff["license"]
+    assert field["author"] == "{" + cff["authors"][0]["name"] + "}"
+    paper = bib[bib.index("@article{"):bib.index("@software{")]
+    assert cff["preferred-citation"]["title"] in paper
+    import unicodedata
+
+    def fold(text):  # accents off, TeX's accent commands and braces off: Z{\'u}bek and Zúbek are both zubek
+        text = re.sub(r"\\[\'\"`^~v]\{?(\w)\}?", r"\1", text).replace("{", "").replace("}", "")
+        return "".join(c for c in unicodedata.normalize("NFKD", text) if not unicodedata.combining(c)).lower()
+
+    for a in cff["preferred-citation"]["authors"]:
+        assert fold(a["family-names"]) in fold(paper) and fold(a["given-names"]) in fold(paper), a

@@ -97,13 +97,16 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
                              ("sim/metrics.py", {"evaluate": 4, "benchmark": 4, "results": 1, "generalisation": 1,
                                                  "site": 1, "all": 1}),
                              ("experiments/site.py", {"site": 1, "all": 1})):
-        # Snakemake compares small inputs by checksum, so a touch is not an edit: append a comment, then put the
-        # file back byte for byte and with its old modification time (in the package's copy: see _run)
+        # content decides, not time: a touch or a comment is no edit, a line of code is; then the file goes back
+        # byte for byte and with its old modification time (in the package's copy: see _run)
         path = root / "code" / module
         text, before = path.read_bytes(), path.stat()
         try:
-            path.write_bytes(text + b"# an edit\n")
             later = time.time() + 5
+            path.write_bytes(text + b"# a comment, and a docstring-free layout change\n\n")
+            os.utime(path, (later, later))
+            assert _planned(root) == {}, module
+            path.write_bytes(text + b"_AN_EDIT = 1\n")
             os.utime(path, (later, later))
             assert _planned(root) == expected, module
         finally:
@@ -151,7 +154,7 @@ def test_committed_runs_with_current_results_are_installed_not_computed_and_an_e
     jobs, _ = planned()
     assert "install" not in jobs and not {"train", "evaluate", "benchmark"} & set(jobs), jobs
     metrics = clone / "code" / "sim" / "metrics.py"
-    metrics.write_bytes(metrics.read_bytes() + b"# an edit\n")
+    metrics.write_bytes(metrics.read_bytes() + b"_AN_EDIT = 1\n")
     jobs, err = planned()
     assert jobs.get("evaluate") == 4 and jobs.get("benchmark") == 4 and jobs.get("train") == 4, jobs
     assert "install" not in jobs and "vinepaper/sim/metrics.py changed since it was computed" in err

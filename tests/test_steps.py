@@ -43,7 +43,9 @@ def test_a_touch_changes_nothing_and_an_edit_names_exactly_the_file(code):
     assert steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw), map_name="aerial",
                              map_sha256="x") is None
     target = code / "vinepaper" / "planners" / "astar.py"
-    target.write_text(target.read_text() + "# an edit\n")
+    target.write_text(target.read_text() + "\n# a comment is not code\n")
+    assert steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw)) is None
+    target.write_text(target.read_text() + "_AN_EDIT = 1\n")
     reason = steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw))
     assert reason == "vinepaper/planners/astar.py changed since it was computed"
     # evaluate reads evaluation.py, which the benchmark's record does not hold: out of date, so named
@@ -84,7 +86,7 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert state == {"evaluate": None, "benchmark": None}
     edited = code / "vinepaper" / "experiments" / "benchmark.py"
-    edited.write_text(edited.read_text() + "\n# an edit\n")
+    edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
     assert state["evaluate"] is None and "vinepaper/experiments/benchmark.py" in state["benchmark"]
@@ -108,3 +110,13 @@ def test_every_committed_result_records_its_inputs():
     for legs in sorted(paths.PRETRAINED.glob("*/*/benchmark.csv.gz")):
         rec = steps.recorded_inputs_of_legs(pd.read_csv(legs, usecols=["inputs", "map", "map_sha256"]))
         assert rec is not None and set(rec["inputs"]) >= set(steps.input_files("benchmark")) | {"policy"}, legs
+
+
+def test_a_module_is_hashed_by_its_code_not_its_comments_docstrings_or_layout():
+    base = steps.code_digest('"""Module."""\nimport os\n\n\ndef f(x):\n    """Doc."""\n    return x + 1\n')
+    assert steps.code_digest("import os\ndef f(x):\n    return x+1  # why\n") == base
+    assert steps.code_digest("import os\ndef f(x):\n    return x + 2\n") != base
+    assert steps.code_digest("import os\ndef f(x):\n    'a string that is code, not a docstring'\n"
+                             "    return x + 1\n") == base  # a leading string literal is a docstring
+    assert steps.code_digest("import os\ndef f(x):\n    y = 'kept'\n    return x + 1\n") != base
+    assert steps.content_digest(b'{"a": 1}', "data/x.json") != steps.content_digest(b'{"a":1}', "data/x.json")

@@ -62,7 +62,7 @@ class Profile:
     max_steps: int = 1000  # [steps] the episode step limit in training (docs/model.md#episode-end)
     bootstrap_reps: int = 2000  # resamples of notebook 06's bootstrap intervals
     notebooks: dict = field(default_factory=dict)  # notebook -> {papermill parameter: value}
-    task: str = "paper"  # paper: the paper's five routes; general: routes across the training region (issue 14)
+    task: str = "paper"  # paper: the paper's five routes; general: routes across the training region
     comment: str = ""
 
     def __post_init__(self) -> None:

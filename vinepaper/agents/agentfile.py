@@ -23,8 +23,7 @@ def _is_own(model) -> bool:
 def save_agent(model, path, hyper: dict[str, Any]) -> Path:
     """The agent's weights, optimiser states and settings as a data-only file (any algorithm)."""
     if _is_own(model):
-        model.save(path)
-        return Path(path)
+        return model.save(path)
     from stable_baselines3.common.save_util import recursive_getattr
 
     from vinepaper.agents.policyfile import _sb3_algo

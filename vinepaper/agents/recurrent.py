@@ -20,6 +20,7 @@ import functools
 import math
 import time
 import warnings
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -122,6 +123,15 @@ def _wrap_env(env):
     return DummyVecEnv([lambda: Monitor(env)])
 
 
+def own_name(path) -> Path:
+    """The name a vinepaper agent file gets for ``path``: ``.safetensors`` in place of SB3's ``.zip``, or appended
+    when the name has no suffix (as SB3 appends ``.zip``)."""
+    path = Path(path)
+    if path.suffix == ".zip":
+        return path.with_suffix(".safetensors")
+    return path if path.suffix else path.with_name(path.name + ".safetensors")
+
+
 class RecurrentOffPolicy:
     """What recurrent SAC and TD3 share: acting with state, the sequence buffer, the learning loop, save/load.
 
@@ -134,8 +144,18 @@ class RecurrentOffPolicy:
     algo = "base"
 
     def __init__(self, env=None, config: OffPolicyConfig | None = None, *, seed: int = 0, device: str = "auto",
-                 tensorboard_log: str | None = None) -> None:
-        self.config = config or OffPolicyConfig()
+                 tensorboard_log: str | None = None, **hyperparameters: Any) -> None:
+        """``config`` holds the hyperparameters; as with SB3's algorithms they may also be given as keywords
+        (``RecurrentSAC(env, learning_starts=10)``), over ``config``'s (an unknown one is refused, with the
+        nearest name)."""
+        from dataclasses import asdict
+
+        from vinepaper.config import from_dict
+
+        config = config or OffPolicyConfig()
+        if hyperparameters:
+            config = from_dict(OffPolicyConfig, {**asdict(config), **hyperparameters})
+        self.config = config
         self.seed = seed
         self.device = get_device(device)
         if self.config.precision == "bf16" and self.device.type == "cpu":
@@ -327,16 +347,20 @@ class RecurrentOffPolicy:
         opt.step()
 
     # ------------------------------------------------------------------------------------------ save/load
-    def save(self, path) -> None:
+    def save(self, path) -> Path:
         """Save weights, optimiser states and settings (no replay buffer) as a data-only tensor file
-        (:mod:`vinepaper.agents.savefile`)."""
+        (:mod:`vinepaper.agents.savefile`) and return where. The file is a ``.safetensors`` whatever name is asked:
+        ``"x.zip"`` (SB3's name, as ``CheckpointCallback`` asks) and ``"x"`` are written as ``x.safetensors``, so no
+        file named like SB3's zip holds something SB3 cannot read (:func:`vinepaper.agents.policyfile.export_sb3_zip`
+        writes a real zip of a policy for SB3's tools)."""
         from vinepaper.agents import savefile
 
+        path = own_name(path)
         tree = {k: m.state_dict() for k, m in self._modules().items()}
         tree.update({f"opt_{k}": o.state_dict() for k, o in self._optimizers().items()})
         meta = {"kind": "agent", "algo": self.algo, "config": dict(self.config.__dict__), "seed": self.seed,
                 "num_timesteps": self.num_timesteps, "n_updates": self._n_updates, **self._extra_data()}
-        savefile.save(path, tree, meta)
+        return savefile.save(path, tree, meta)
 
     def save_policy(self, path) -> None:
         """Save only what acting needs (the actor's weights and the settings): a small policy file for sharing."""
@@ -377,6 +401,8 @@ class RecurrentOffPolicy:
         from vinepaper.agents import savefile
         from vinepaper.config import from_dict
 
+        if not Path(path).exists() and own_name(path).exists():  # the name save() was asked for: SB3's habit
+            path = own_name(path)
         meta = savefile.read_meta(path)["meta"]
         if meta.get("algo") != cls.algo:
             raise ValueError(f"{path} holds a {meta.get('algo')!r} model, not {cls.algo!r}")

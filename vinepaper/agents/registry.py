@@ -164,7 +164,7 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           _offpolicy_defaults(), networks=("SACActor", "SACCritic")),
     _spec("td3", "recurrent TD3 (the paper's)", "vinepaper.agents.recurrent:RecurrentTD3", True,
           _offpolicy_defaults(), networks=("TD3Actor", "TD3Critic")),
-    _spec("td3_bc", "recurrent TD3 with demonstrations and TD3+BC (vinepaper's labelled variant, issue 13)",
+    _spec("td3_bc", "recurrent TD3 with demonstrations and TD3+BC (vinepaper's labelled variant)",
           "vinepaper.agents.recurrent:RecurrentTD3BC", True,
           {**_offpolicy_defaults(), **_TD3_BC}, networks=("TD3Actor", "TD3Critic")),
     _spec("sac_ff", "SAC, feed-forward (ablation)", "stable_baselines3:SAC", False, _OFF, policy="MlpPolicy",

@@ -1,4 +1,4 @@
-"""Tables and claims of the scenario benchmark (issue 14; notebook 07): legs finished with bootstrap intervals
+"""Tables and claims of the scenario benchmark (notebook 07): legs finished with bootstrap intervals
 over scenarios and seeds, metrics against weighted A*, the hybrid's k sweep, and the findings.
 
 Inputs are leg tables: one row per driven leg (:data:`LEG_COLUMNS`) with the
@@ -16,7 +16,7 @@ KIND_LABELS = {"aerial": "aerial benchmark", "synthetic": "synthetic benchmark",
 LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure", "path_length_m",
                "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps", "plan_ms",
                "inference_ms", "n_waypoints")
-TARGET_PCT = 90.0  # [%] issue 14's target for the best general agent, aerial and synthetic legs
+TARGET_PCT = 90.0  # [%] the target for the best general agent, aerial and synthetic legs
 
 
 def agent_name(algo: str, profile: str) -> str:

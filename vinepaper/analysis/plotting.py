@@ -161,7 +161,7 @@ def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
 AGENT_COLORS = {"sac": "C0", "td3": "C1", "ppo": "C2",  # the paper's: SAC blue, TD3 orange, PPO green
                 "td3_bc": "C4",  # vinepaper's TD3 variant: purple
                 "ppo@paper": "C8"}  # PPO trained at the paper's protocol (pretrained/paper/): olive
-#: How tables and figures name each agent: the paper's TD3 and vinepaper's labelled variant side by side (issue 13).
+#: How tables and figures name each agent: the paper's TD3 and vinepaper's labelled variant side by side.
 AGENT_LABELS = {"sac": "SAC", "td3": "TD3 (paper settings)", "td3_bc": "TD3 (demonstrations + BC)", "ppo": "PPO",
                 "sac_ff": "SAC (feed-forward)", "td3_ff": "TD3 (feed-forward)", "recurrent_ppo": "PPO (LSTM)",
                 "ppo@paper": "PPO (paper protocol)"}

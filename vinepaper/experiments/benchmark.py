@@ -1,4 +1,4 @@
-"""Agents, planners and the hybrid controller on the scenario benchmark (issue 14; ``docs/model.md#benchmark``).
+"""Agents, planners and the hybrid controller on the scenario benchmark (``docs/model.md#benchmark``).
 
 **The leg protocol.** Every leg of every scenario is driven on its own, like one leg of the paper's test
 protocol (:mod:`vinepaper.experiments.evaluation`): from its first waypoint, at rest, heading pi/2, a fresh

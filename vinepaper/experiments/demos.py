@@ -1,7 +1,7 @@
 """Demonstrations for the off-policy agents' warm-up: the robots driven along weighted-A* routes by the
 pure-pursuit tracker (:mod:`vinepaper.planners.tracking`) instead of by random torques.
 
-Used by the labelled TD3 variant with ``warmup="tracker"`` (issue 13): the replay buffer then starts with
+Used by the labelled TD3 variant with ``warmup="tracker"``: the replay buffer then starts with
 episodes that reach their goals, which random torques almost never do. The MDP, its reward and the agent's
 update are unchanged; only where the first ``learning_starts`` transitions come from differs.
 

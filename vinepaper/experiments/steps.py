@@ -1,8 +1,8 @@
 """What each step of the results pipeline reads, and whether a result is current: by content, never by time.
 
-A result (a run's ``evaluation.json``, its ``benchmark.csv.gz``) records in its provenance the sha256 of every
-file its step read (:func:`input_hashes`: the library modules whose numbers it reports, the data files, the policy
-it drove) and the map. The result is **current** when each recorded hash equals that file's hash now
+A result (a run's ``evaluation.json``, its ``benchmark.csv.gz``) records in its provenance the digest of every
+file its step read (:func:`input_hashes`: the library modules whose numbers it reports, by their code without
+comments or docstrings; the data files and the policy it drove, by their bytes) and the map. The result is **current** when each recorded hash equals that file's hash now
 (:func:`out_of_date`). Modification times play no part: a fresh clone, a ``touch`` or a copy changes nothing; an
 edit to one of the files makes exactly the results that read it out of date, and the message names the file.
 
@@ -49,17 +49,42 @@ STEPS = {
 }
 
 
+def code_digest(source: str) -> str:
+    """sha256 of a Python module's code: its syntax tree without docstrings (``ast.dump``), so comments,
+    docstrings and layout are not content, and editing them makes no result out of date. (The tree's form is
+    Python 3.11's, the version vinepaper runs on.)"""
+    import ast
+
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).hexdigest()
+
+
+def content_digest(data: bytes, name: str) -> str:
+    """What a step's record holds for one input file: :func:`code_digest` for a ``.py`` module, else the sha256 of
+    its bytes."""
+    return code_digest(data.decode("utf-8")) if name.endswith(".py") else hashlib.sha256(data).hexdigest()
+
+
 @lru_cache(maxsize=512)
-def _sha256(path: str, size: int, mtime_ns: int) -> str:  # size and time only key the cache, never the answer
+def _digest(path: str, size: int, mtime_ns: int) -> str:  # size and time only key the cache, never the answer
+    if path.endswith(".py"):
+        return content_digest(Path(path).read_bytes(), path)
     from vinepaper.provenance import sha256_file
 
     return sha256_file(path)
 
 
 def file_sha256(path) -> str:
-    """sha256 of a file's content (cached per process while its size and time stay the same)."""
+    """The content digest of a file (:func:`content_digest`; cached per process while its size and time stay the
+    same)."""
     st = Path(path).stat()
-    return _sha256(str(path), st.st_size, st.st_mtime_ns)
+    return _digest(str(path), st.st_size, st.st_mtime_ns)
 
 
 def step(name: str) -> Step:

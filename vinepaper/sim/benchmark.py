@@ -1,4 +1,4 @@
-"""The scenario benchmark beyond the paper's two test crops (issue 14; ``docs/model.md#benchmark``).
+"""The scenario benchmark beyond the paper's two test crops (``docs/model.md#benchmark``).
 
 The paper trains on five routes of segments A and B and tests on two crops. Two scenarios cannot tell whether
 an agent has learned the task or its routes, so this module builds more, by a seeded, documented procedure,
