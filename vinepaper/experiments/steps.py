@@ -1,16 +1,17 @@
 """What each step of the results pipeline reads, and whether a result is current: by content, never by time.
 
-A result (a run's ``evaluation.json``, its ``benchmark.csv.gz``) records in its provenance the digest of every
+A result (a run's ``evaluation.json``, its ``benchmark.csv.gz``) records in its provenance a digest of every
 file its step read (:func:`input_hashes`: the library modules whose numbers it reports, by their code without
-comments or docstrings; the data files and the policy it drove, by their bytes) and the map. The result is **current** when each recorded hash equals that file's hash now
-(:func:`out_of_date`). Modification times play no part: a fresh clone, a ``touch`` or a copy changes nothing; an
-edit to one of the files makes exactly the results that read it out of date, and the message names the file.
+comments or docstrings; the data files and the policy it drove, by their bytes) and the map. The result is
+**current** when each recorded digest equals that file's now (:func:`out_of_date`). Modification times play no
+part: a fresh clone, a ``touch`` or a copy changes nothing, nor does a comment; an edit to the code of one of the
+files makes exactly the results that read it out of date, and the message names the file.
 
 The pipeline (``workflow/Snakefile``) installs a committed result when it is current, and re-derives it (train ->
 evaluate -> benchmark, training being an install of the committed weights) when it is not. Inside one checkout
 the pipeline's own steps are re-run on a change of their inputs' content (a ``params`` digest, :func:`digest`).
-A behaviour-preserving change to a listed module makes every result out of date; ``vinepaper verify --update``
-re-derives them, and where the numbers are the same, records the new hashes.
+A behaviour-preserving change to a listed module makes every result out of date; ``vinepaper verify --all
+--restamp`` re-derives them and, where every number is the same, records the new digests.
 """
 
 from __future__ import annotations
