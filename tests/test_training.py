@@ -458,3 +458,23 @@ def test_a_budget_can_name_its_own_seeds():
     for bad in ([], [-1], ["0"]):
         with pytest.raises(ConfigError, match="seeds must be a non-empty list"):
             from_dict(Budget, {"total_timesteps": 10, "seeds": bad})
+
+
+def test_the_printed_resume_command_gives_back_the_same_run_flags_and_hyperparameters_included(monkeypatch, tmp_path):
+    import shlex
+
+    from vinepaper.experiments import cli, training
+
+    args = TrainArgs(algo="sac", seed=3, profile="smoke", map_source="synthetic", n_envs=2, runs_dir=str(tmp_path),
+                     threads=1, hyper={"learning_rate": 1e-4, "seq_len": 8, "noise_type": "ou"})
+    cmd = training.resume_command(args)
+    assert "--hyper learning_rate=0.0001" in cmd and "noise_type=\"ou\"" in cmd
+    seen = []
+    monkeypatch.setattr(training, "train", lambda a: seen.append(a) or tmp_path)
+    argv = shlex.split(cmd)
+    assert argv[:2] == ["vinepaper", "train"]
+    assert cli.main(argv[1:]) == 0
+    got = seen[0]
+    for field in ("algo", "seed", "profile", "map_source", "n_envs", "runs_dir", "threads", "hyper", "device",
+                  "total_timesteps"):
+        assert getattr(got, field) == getattr(args, field), field

@@ -353,6 +353,10 @@ def resume_command(args: TrainArgs) -> str:
             parts += ["--" + name.replace("_", "-"), str(v)]
     if args.device != "auto":
         parts += ["--device", args.device]
+    for key, value in sorted((args.hyper or {}).items()):  # each as JSON, which --hyper reads back as the same value
+        import json
+
+        parts += ["--hyper", f"{key}={json.dumps(value)}"]
     return " ".join(shlex.quote(p) for p in parts)
 
 
