@@ -382,3 +382,6 @@ def test_a_failed_step_keeps_its_partial_notebook_under_a_failed_name_and_says_w
     nbformat.write(nb, src)
     assert pipeline.main(["run", str(src), str(dst)]) == 0
     assert dst.exists() and not dst.with_name("step.ipynb.failed").exists()
+    from nbformat.sign import NotebookNotary
+
+    assert NotebookNotary().check_signature(nbformat.read(dst, as_version=4))  # JupyterLab opens it trusted

@@ -65,10 +65,21 @@ def execute(src, dst, parameters: dict | None = None, *, log=print) -> Path:
                 os.replace(tmp, failed)
             raise StepFailed(f"{src.name} failed at In [{exc.exec_count}] ({exc.ename}: {exc.evalue}); the "
                              f"partly executed notebook is {failed}") from exc
+        _sign(tmp)
 
     atomic_write(dst, run)
     log(f"    done in {time.perf_counter() - t0:.1f} s -> {dst}")
     return dst
+
+
+def _sign(path) -> None:
+    """Sign an executed notebook (Jupyter's notary, this user's key), so JupyterLab on this machine opens it
+    trusted: its outputs were made here by the pipeline, not received."""
+    import nbformat
+    from nbformat.sign import NotebookNotary
+
+    nb = nbformat.read(str(path), as_version=4)
+    NotebookNotary().sign(nb)
 
 
 def _ipc_kernels():

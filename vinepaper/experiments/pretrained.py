@@ -57,9 +57,9 @@ def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device:
 
 
 def install(src: Path, run: Path) -> Path:
-    """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed), with the
-    scenario benchmark's legs where they are committed (the pipeline's ``benchmark`` step drives them again
-    when its inputs are newer)."""
+    """Make ``run`` a finished run from the pretrained files in ``src`` (the episode log decompressed): its
+    weights and training logs, not its results (:func:`install_results` copies those too; the pipeline's
+    ``evaluate`` and ``benchmark`` steps make them for a run whose committed results are out of date)."""
     src, run = Path(src), Path(run)
     if not (src / POLICY).exists():
         raise FileNotFoundError(f"no pretrained policy in {src}: train it (vinepaper results --retrain, or "
@@ -75,8 +75,6 @@ def install(src: Path, run: Path) -> Path:
 
         atomic_write(run / "episodes.csv", gunzip)
     copy(src / POLICY, run / POLICY)  # its presence marks the run complete
-    if (src / "benchmark.csv.gz").exists():  # the legs this very policy drove (notebook 07 re-drives them if they
-        copy(src / "benchmark.csv.gz", run / "benchmark.csv.gz")  # are from another map or benchmark)
     return run
 
 
