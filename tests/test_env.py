@@ -249,3 +249,51 @@ def test_record_video_writes_an_episode(tmp_path):
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
     assert videos[0].read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_without_the_map_offline_make_raises_one_exception_that_says_what_to_do(monkeypatch, tmp_path):
+    """No chained network traceback in front of the useful line; the cause is kept for debugging."""
+    import traceback
+
+    import gymnasium
+    import pooch
+
+    import vinepaper
+    from vinepaper import paths
+    from vinepaper.sim.terrain import AerialMapUnavailable
+
+    def offline(*a, **k):
+        raise ConnectionError("Failed to resolve 'raw.githubusercontent.com'")
+
+    monkeypatch.delenv(paths.AERIAL_MAP_ENV, raising=False)
+    monkeypatch.setattr(paths, "AERIAL_MAP_CACHE", tmp_path / "none.jpg")
+    monkeypatch.setattr(paths, "aerial_map_path", lambda: tmp_path / "none.jpg")
+    monkeypatch.setattr(pooch, "retrieve", offline)
+    with pytest.raises(AerialMapUnavailable) as info:
+        gymnasium.make(vinepaper.ENV_ID, map_source="aerial")
+    exc = info.value
+    assert exc.__cause__ is None and exc.__suppress_context__
+    assert isinstance(exc.cause, ConnectionError)
+    text = "".join(traceback.format_exception(exc))
+    assert "During handling" not in text and "direct cause" not in text
+    assert "Offline?" in str(exc) and "synthetic" in str(exc)
+
+
+def test_the_readme_quickstart_ends_as_its_comment_says(aerial_path):
+    """The quickstart block of the README, run as written (aerial map) and on the synthetic map (seed 0 and 1)."""
+    import re
+
+    from vinepaper import paths
+
+    text = (paths.ROOT / "README.md").read_text()
+    code = text.split("## Quickstart (Python)", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    said = re.search(r'print\(info\["end_reason"\]\)\s+# (\w+) \(synthetic map: (\w+); env.reset\(seed=1\): (\w+)\)',
+                     code)
+    assert said, "the quickstart's comment no longer says how each map's episode ends"
+    code = code.replace("frame = env.render()", "")
+    for variant, want in ((code, said[1]), (code.replace('map_source="aerial"', 'map_source="synthetic"'), said[2]),
+                          (code.replace('map_source="aerial"', 'map_source="synthetic"')
+                           .replace("env.reset(seed=0)", "env.reset(seed=1)"), said[3])):
+        scope = {}
+        exec(compile(variant.replace("print(", "_said = ("), "README", "exec"), scope)  # noqa: S102
+        assert scope["info"]["end_reason"] == want

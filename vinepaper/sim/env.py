@@ -59,8 +59,21 @@ def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0
         raise ValueError(f"unknown map {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a "
                          "Task")
     if resolve_map(map_source) == "aerial":
-        return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
+        return Task("paper-training(aerial)", tuple(training_segments(_aerial_or_one_error())))
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
+
+
+def _aerial_or_one_error():
+    """The aerial map, or one exception that says what to do: a failed download's chain of network errors (dozens
+    of lines before the useful one) is kept on the exception as ``.cause``, not printed."""
+    from vinepaper.sim.terrain import AerialMapUnavailable
+
+    try:
+        return load_aerial_map()
+    except AerialMapUnavailable as exc:
+        err = AerialMapUnavailable(str(exc))
+        err.cause = exc.__cause__ or exc
+        raise err from None
 
 
 def observation_space(params: MDPParams | None = None) -> spaces.Box:
