@@ -83,15 +83,16 @@ print(f"{len(df)} evaluations: " + ", ".join(f"{agent_label(a)} {len(v)} seeds" 
 # %% [markdown]
 # ## Table 1
 #
-# Medians over seeds with the interquartile range in brackets; W-A* and the straight line from notebook 03; the
-# paper's values beside each. Only the seeds that reached every waypoint within 2000 steps count: a rollout that
-# stalls or spins has a path length and an impassability over what it drove, but that is not a route. A cell
-# says `(k/n finished)` when some seeds did not finish and `not finished` when none did; the completion table
-# below has every seed.
+# Each scenario opens with two rows over **every** seed: how many finished the route, and how many finished it
+# without a step in collision, with 95 % Wilson intervals. Below them, medians over seeds with the interquartile
+# range in brackets; W-A* and the straight line from notebook 03; the paper's values beside each. Only the seeds
+# that reached every waypoint within 2000 steps count in these: a rollout that stalls or spins has a path length
+# and an impassability over what it drove, but that is not a route. A cell says `(k/n finished)` when some seeds
+# did not finish and `not finished` when none did.
 
 # %%
 t1 = results.table1(df, results.baseline_values(baselines_csv), agents)
-shown = results.table1_display(t1, agents)
+shown = results.table1_display(t1, agents, df=df).fillna("")
 save_table(t1, "table1_numbers", fig_dir, note=note)
 save_table(shown, "table1", fig_dir, note=note)
 display(Markdown(to_markdown(shown)))
@@ -300,9 +301,10 @@ if animate:
 # %% [markdown]
 # ## The paper's findings, checked here
 #
-# Each of Sec. 5's claims, tested on this reproduction's Table 1 medians (finished runs only). A claim about
-# every agent is judged on the agents that finished and names the others; `holds` is empty where a value the
-# claim needs is missing (for example a ranking that includes an agent with no finished run).
+# Each of Sec. 5's claims, tested on this reproduction's Table 1 medians (finished runs only), with one of four
+# verdicts: **holds**; **partial** (it holds for every agent that can be judged, and some cannot: they are named);
+# **does not hold**; **cannot judge** (a value the claim needs is missing, for example a ranking that includes an
+# agent with no finished run).
 
 # %%
 paper_agents = [a for a in agents if a in results.AGENTS]  # the claims are about the paper's three agents

@@ -87,7 +87,9 @@ def test_findings_read_the_table():
     assert found["speed_follows_terrain"].holds is True and found["speed_follows_terrain"].values["positive"] == 4
     rows = results.findings(t1, results.success_table(df), speed)
     assert rows[0] == {"claim": paper.CLAIMS["paths_shorter_than_wastar"][0], "paper": "holds in both scenarios",
-                       "holds": True, "detail": paths.detail}
+                       "status": "holds", "detail": paths.detail}
+    assert {r["status"] for r in rows} <= set(results.STATUSES)
+    assert middle.status == "does not hold" and found["speed_follows_terrain"].status == "holds"
 
 
 def test_the_papers_claims_quote_its_numbers():
@@ -121,7 +123,11 @@ def test_table1_and_findings_count_only_finished_runs():
                            "S2 PPO": 35.5}
     assert "not judged: S1 TD3, S2 TD3" in path.detail
     assert found["safety_reversal"].holds is None and np.isnan(found["safety_reversal"].values["S1 TD3"])
+    assert found["safety_reversal"].status == "cannot judge"
     assert found["ppo_in_the_middle"].holds is None
+    # where the judged parts hold and some cannot be judged, the claim is partial, not "holds"
+    peaks = found["peaks_above_wastar"]
+    assert peaks.unjudged == ("S1 TD3", "S2 TD3") and peaks.status == ("partial" if peaks.holds else "does not hold")
     steps = found["ppo_fewest_steps"]  # judged against SAC alone: PPO 315 (4 seeds) vs SAC 310 (seeds 0-2)
     assert steps.holds is False and steps.values == {"S1 PPO": 315.0, "S1 SAC": 310.0, "S2 PPO": 315.0,
                                                      "S2 SAC": 310.0}

@@ -52,3 +52,34 @@ def test_bad_scores_are_named():
         stats.iqm_with_ci({"sac": np.zeros(3)})
     with pytest.raises(ValueError, match="non-finite"):
         stats.iqm_with_ci({"sac": np.array([[1.0, np.nan]])})
+
+
+def test_wilson_interval_matches_hand_computed_values():
+    from vinepaper.analysis.stats import wilson_interval
+
+    # z = 1.959964: 9/10 -> centre (0.9 + z^2/20) / (1 + z^2/10), half z*sqrt(0.09/10 + z^2/400) / (1 + z^2/10)
+    lo, hi = wilson_interval(9, 10)
+    assert round(lo, 4) == 0.5958 and round(hi, 4) == 0.9821
+    assert wilson_interval(0, 3) == (0.0, pytest.approx(0.56150, abs=1e-5))
+    lo, hi = wilson_interval(10, 10)
+    assert hi == 1.0 and round(lo, 4) == 0.7225
+    assert np.isnan(wilson_interval(0, 0)[0])
+    with pytest.raises(ValueError, match="not a count"):
+        wilson_interval(4, 3)
+
+
+def test_table1_opens_each_scenario_with_completion_over_every_seed():
+    import pandas as pd
+
+    from vinepaper.analysis import results
+
+    df = pd.DataFrame({"algo": ["sac"] * 4 + ["ppo"] * 2, "scenario": ["1"] * 6,
+                       "success": [True, True, False, True, True, False], "collision_steps": [0, 3, 9, 0, 0, 0],
+                       "path_length_m": [20.0, 21, 5, 22, 24, 3], "avg_impassability_pct": [10.0, 11, 50, 12, 9, 40],
+                       "max_impassability_pct": [50.0, 60, 90, 55, 45, 80]})
+    t1 = results.table1(df, {}, ["sac", "ppo"])
+    shown = results.table1_display(t1, ["sac", "ppo"], df=df)
+    assert list(shown["metric"][:2]) == ["finished (all seeds)", "finished, no collision"]
+    assert shown.iloc[0]["SAC"] == "3/4 [30-95 %]" and shown.iloc[1]["SAC"] == "2/4 [15-85 %]"
+    assert shown.iloc[0]["PPO"].startswith("1/2 ") and shown.iloc[1]["PPO"].startswith("1/2 ")
+    assert shown.iloc[2]["SAC"].startswith("21.00 [20.50-21.50] (3/4 finished)")  # medians over finished seeds

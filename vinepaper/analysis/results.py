@@ -206,12 +206,37 @@ def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool 
     return pd.DataFrame(rows)
 
 
-def table1_display(t1, algos=AGENTS):
-    """The printed form: formatted medians [IQR] beside the paper's, one row per scenario and metric."""
+def completion_rows(df, algos=AGENTS) -> list[dict]:
+    """Table 1's rows over every seed, per scenario: how many seeds finished the route, and how many finished it
+    without a single step in collision, each as ``k/n [95 % Wilson interval]`` (:func:`stats.wilson_interval`).
+    The metric cells below them count finished seeds only; these rows say how many that is."""
+    rows = []
+    for scenario in sorted(df["scenario"].astype(str).unique()):
+        for label, ok in (("finished (all seeds)", lambda s: s["success"].astype(bool)),
+                          ("finished, no collision", lambda s: s["success"].astype(bool) & (s["collision_steps"] == 0))):
+            out = {"scen.": scenario, "metric": label}
+            for algo in algos:
+                sub = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)]
+                k, n = int(ok(sub).sum()), len(sub)
+                lo, hi = stats.wilson_interval(k, n)
+                out[agent_label(algo)] = "-" if n == 0 else f"{k}/{n} [{100 * lo:.0f}-{100 * hi:.0f} %]"
+            rows.append(out)
+    return rows
+
+
+def table1_display(t1, algos=AGENTS, df=None):
+    """The printed form: formatted medians [IQR] beside the paper's, one row per scenario and metric; with the
+    evaluations ``df``, each scenario's rows open with :func:`completion_rows` (over every seed, with intervals),
+    so the medians over finished seeds never stand alone."""
     import pandas as pd
 
     rows = []
+    completion = {}
+    for r in completion_rows(df, algos) if df is not None else []:
+        completion.setdefault(r["scen."], []).append(r)
     for r in t1.to_dict("records"):
+        if r["metric"] == stats.METRICS[0]:
+            rows += completion.pop(str(r["scenario"]), [])
         out = {"scen.": r["scenario"], "metric": METRIC_LABELS.get(r["metric"], r["metric"])}
         for algo in algos:
             out[agent_label(algo)] = r[algo]
@@ -386,6 +411,8 @@ class Finding:
     holds: bool | None
     detail: str
     values: dict = field(default_factory=dict)
+    #: parts of the claim that could not be judged (an agent with no finished run, say)
+    unjudged: tuple = ()
 
     @property
     def claim(self) -> str:
@@ -395,14 +422,28 @@ class Finding:
     def paper(self) -> str:
         return CLAIMS[self.id][1]
 
+    @property
+    def status(self) -> str:
+        """One of :data:`STATUSES`: ``holds``; ``partial`` (holds where it can be judged, some part cannot be);
+        ``does not hold``; ``cannot judge``."""
+        if self.holds is None:
+            return "cannot judge"
+        if not self.holds:
+            return "does not hold"
+        return "partial" if self.unjudged else "holds"
+
     def row(self) -> dict:
-        return {"claim": self.claim, "paper": self.paper, "holds": self.holds, "detail": self.detail}
+        return {"claim": self.claim, "paper": self.paper, "status": self.status, "detail": self.detail}
 
 
-def _finding(claim_id: str, holds, detail: str, values: dict) -> Finding:
+#: The four verdicts a finding can have.
+STATUSES = ("holds", "partial", "does not hold", "cannot judge")
+
+
+def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=()) -> Finding:
     """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN."""
     ok = None if holds is None or any(np.isnan(v) for v in values.values()) else bool(holds)
-    return Finding(claim_id, ok, detail, values)
+    return Finding(claim_id, ok, detail, values, tuple(unjudged))
 
 
 def _cell(t1, scenario, metric, column) -> float:
@@ -428,7 +469,8 @@ def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
     for s, a, m, b in judged:
         values[f"S{s} {a.upper()}"] = m
         values[f"S{s} W-A*"] = b
-    return _finding(claim_id, all(better(m, b) for *_, m, b in judged) if judged else None, detail, values)
+    return _finding(claim_id, all(better(m, b) for *_, m, b in judged) if judged else None, detail, values,
+                    unjudged=missing)
 
 
 def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Finding:
@@ -534,7 +576,8 @@ def stand_in(t1, steps=None, variant: str = "td3_bc", role: str = "td3"):
 
 
 def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
-    """:func:`check_claims` as table rows ``{"claim", "paper", "holds", "detail"}`` (``figures/findings.md``)."""
+    """:func:`check_claims` as table rows ``{"claim", "paper", "status", "detail"}`` (``figures/findings.md``;
+    ``status`` one of :data:`STATUSES`)."""
     return [f.row() for f in check_claims(t1, steps, speed, algos).values()]
 
 

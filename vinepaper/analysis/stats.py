@@ -29,6 +29,23 @@ def median_iqr(values) -> tuple[float, float, float]:
     return float(med), float(q25), float(q75)
 
 
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a proportion ``k / n`` (``(nan, nan)`` when ``n`` is 0): it stays inside
+    [0, 1] and is not empty at ``k = 0`` or ``k = n``, where the normal approximation fails (Wilson 1927; Brown,
+    Cai and DasGupta 2001 recommend it for small ``n`` such as ten seeds)."""
+    from statistics import NormalDist
+
+    if n <= 0:
+        return (float("nan"), float("nan"))
+    if not 0 <= k <= n:
+        raise ValueError(f"wilson_interval: k={k} is not a count of n={n} trials")
+    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
 def iqm(scores) -> float:
     """Interquartile mean of all ``scores`` pooled (the mean of the middle 50 %, rliable's ``aggregate_iqm``)."""
     from rliable import metrics
