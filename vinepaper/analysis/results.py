@@ -213,7 +213,8 @@ def completion_rows(df, algos=AGENTS) -> list[dict]:
     rows = []
     for scenario in sorted(df["scenario"].astype(str).unique()):
         for label, ok in (("finished (all seeds)", lambda s: s["success"].astype(bool)),
-                          ("finished, no collision", lambda s: s["success"].astype(bool) & (s["collision_steps"] == 0))):
+                          ("finished, no collision",
+                           lambda s: s["success"].astype(bool) & (s["collision_steps"] == 0))):
             out = {"scen.": scenario, "metric": label}
             for algo in algos:
                 sub = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)]
