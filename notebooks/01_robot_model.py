@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -33,6 +35,7 @@ import pandas as pd
 from IPython.display import Markdown
 
 from vinepaper.analysis.plotting import plot_saturation, plot_series, save_figure
+from vinepaper.analysis.tables import save_table
 from vinepaper.paths import figures_out
 from vinepaper.sim import robot
 from vinepaper.sim.layout import ACTION_LIMIT
@@ -203,7 +206,11 @@ for ax, (name, out) in zip(axes, studies.items(), strict=True):
     summary.append((name, out["err_arc"].max(), out["err_euler"].max()))
 save_figure(fig, "01_integration_error", fig_dir, note=f"vinepaper notebook 01; reference dt = {DT}/{reference_substeps} s")
 plt.show()
-pd.DataFrame(summary, columns=["manoeuvre", "max error, arc [m]", "max error, Euler [m]"])
+integration = pd.DataFrame(summary, columns=["manoeuvre", "max error, arc [m]", "max error, Euler [m]"])
+save_table(integration.assign(**{c: integration[c].map("{:.3g}".format) for c in integration.columns[1:]}),
+           "01_integration_error", fig_dir,
+           note=f"vinepaper notebook 01; {turn_seconds:g} s manoeuvres; reference dt = {DT}/{reference_substeps} s")
+integration
 
 # %% [markdown]
 # **What the measurement says.** On the steady turn the arc is exact to rounding while Euler drifts by
