@@ -85,12 +85,19 @@ def _sign(path) -> None:
 def _ipc_kernels():
     """A kernel manager that talks to its kernel over local sockets (IPC), not TCP: nothing listens on a network
     port, and the kernel has no reason to warn that its TCP traffic is unencrypted."""
+    import uuid
+
     from jupyter_client.manager import AsyncKernelManager
+    from jupyter_core.paths import jupyter_runtime_dir
 
     class IPCKernelManager(AsyncKernelManager):
         def __init__(self, **kw):
             super().__init__(**kw)
             self.transport = "ipc"
+            # one socket path per kernel (the default, "kernel-ipc" in the working directory, is shared by every
+            # kernel started there: two steps at once would read each other's messages)
+            Path(jupyter_runtime_dir()).mkdir(parents=True, exist_ok=True)
+            self.ip = str(Path(jupyter_runtime_dir()) / f"vinepaper-{uuid.uuid4().hex}")
 
     return IPCKernelManager
 
