@@ -324,6 +324,13 @@ def test_executed_notebooks_keep_their_figures_and_the_site_holds_every_page(smo
     assert stamp in index and "Table 1" in index and all(f"notebooks/{n}.html" in index for n in NOTEBOOKS)
     assert set(meta["figures"]) >= {f for f in FIGURES if f.endswith((".png", ".gif"))}
     assert "<math" in (site / "notebooks" / "01_robot_model.html").read_text()  # TeX arrives as MathML
+    # no absolute path of the machine that built it, and no raw TeX outside code, on any page
+    for page in sorted(site.rglob("*.html")):
+        html = page.read_text()
+        assert str(root) not in html and str(pipeline.paths.ROOT) not in html, page.name
+        prose = re.sub(r"<(code|pre|script|style)\b.*?</\1>", "", html, flags=re.S)
+        prose = re.sub(r'src="data:[^"]*"', "", prose)
+        assert not re.search(r"(?<![\w$\\])\$[^$\s<>][^$<>\n]{0,80}\$(?![\w$])", prose), page.name
 
 
 def test_site_renders_in_a_real_browser(smoke):

@@ -50,6 +50,19 @@ def tex_to_mathml(markdown: str) -> str:
     return "".join(parts)
 
 
+_ABSOLUTE = re.compile(r"(?<![\w.:/])/(?:[\w.+-]+/)+([\w.+-]*)")
+
+
+def strip_paths(text: str) -> str:
+    """``text`` without the absolute paths of the machine that built it: the repository's become relative
+    (``figures/x.png``), any other keeps its last part (``…/x.png``)."""
+    from vinepaper import paths
+
+    root = str(paths.ROOT) + "/"
+    text = text.replace(root, "")
+    return _ABSOLUTE.sub(lambda m: "…/" + m.group(1), text)
+
+
 def stamp_text(profile: str, map_source: str, seeds: dict, version: str | None = None) -> str:
     """The one line every page carries: ``vinepaper 0.1.0 · profile quick · map aerial · seeds SAC 0-4, ... ·
     commit 1a2b3c4`` (the commit that built it, ``(dirty)`` when the code differed from it)."""
@@ -89,6 +102,18 @@ def notebook_page(nb_path: Path, stamp: str) -> str:
     for cell in nb.cells:
         if cell.cell_type == "markdown":
             cell.source = tex_to_mathml(cell.source)
+        elif cell.cell_type == "code":
+            cell.source = strip_paths(cell.source)
+            for out in cell.get("outputs", []):
+                data = out.get("data", {})
+                if "text/markdown" in data:  # a Markdown() output: its TeX drawn like the markdown cells'
+                    data["text/markdown"] = tex_to_mathml(data["text/markdown"])
+                    data.pop("text/plain", None)
+                for key in ("text/plain", "text/html", "text/markdown"):
+                    if key in data:
+                        data[key] = strip_paths(data[key] if isinstance(data[key], str) else "".join(data[key]))
+                if "text" in out:
+                    out["text"] = strip_paths(out["text"] if isinstance(out["text"], str) else "".join(out["text"]))
     nb.metadata.pop("widgets", None)  # widget views need the widget manager's script from a CDN
     exporter = HTMLExporter(template_name="vinepaper-site", extra_template_basedirs=[str(TEMPLATE_DIR)])
     body, _ = exporter.from_notebook_node(nb, resources={"vinepaper_stamp": stamp, "metadata": {"name": nb_path.stem}})
