@@ -344,12 +344,17 @@ def test_site_renders_in_a_real_browser(smoke):
         page.goto(f"{base}/index.html")
         assert broken_images(page) == [] and page.evaluate("document.images.length") >= 10
         links = page.eval_on_selector_all("a[href^='notebooks/']", "as => as.map(a => a.getAttribute('href'))")
-        assert len(links) == len(NOTEBOOKS)
+        assert sorted(links) == sorted([f"notebooks/{n}.html" for n in NOTEBOOKS]
+                                       + ["notebooks/runs.html", "notebooks/campaign.html"])
         for link in links:
             page.goto(f"{base}/{link}")
-            assert page.evaluate("document.images.length") > 0, link
+            if link != "notebooks/campaign.html":  # (the campaign page is a table)
+                assert page.evaluate("document.images.length") > 0, link
             assert broken_images(page) == [], link
             assert "profile smoke" in page.inner_text(".vp-stamp"), link
+        page.goto(f"{base}/notebooks/runs.html")  # every run's page links to its executed notebooks
+        for link in page.eval_on_selector_all("a[href$='.html']", "as => as.map(a => a.getAttribute('href'))"):
+            assert page.goto(f"{base}/notebooks/{link}").ok, link
         assert problems == []
 
 
