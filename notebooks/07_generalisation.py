@@ -263,14 +263,18 @@ if len(chosen):
 # %%
 both = pd.concat([legs, tracker], ignore_index=True)
 ctrl = gen.controller_table(both)
-save_table(ctrl, "benchmark_hybrid", fig_dir, note=note)
+# compute per query is a measurement (the tracker's planning is timed now): apart, in figures/timings/
+ms = ["plan_ms", "inference_ms", "compute_ms_per_query"]
+save_table(ctrl.drop(columns=ms), "benchmark_hybrid", fig_dir, note=note)
+if measure_timings:
+    save_timings(ctrl[["agent", "controller", "k_m", *ms]], "benchmark_compute_ms", fig_dir, note=note)
 fig, ax = plt.subplots(figsize=(8, 4.2))
 plot_k_sweep(ctrl, ax=ax)
 ax.set_title("The hybrid's k sweep (dashed: the same agent on the raw waypoints)")
 save_figure(fig, "benchmark_hybrid_k_sweep", fig_dir, note=note)
 plt.show()
 best = pd.concat([ctrl[ctrl["controller"] != "hybrid"], gen.best_k(ctrl)]).sort_values(["agent", "controller"])
-save_table(best, "benchmark_hybrid_best", fig_dir, note=note)
+save_table(best.drop(columns=ms), "benchmark_hybrid_best", fig_dir, note=note)
 display(Markdown(to_markdown(best.drop(columns=["profile", "algo"]))))
 
 # %% [markdown]

@@ -160,3 +160,9 @@ def test_bench_pipeline_plans_a_fresh_clone(capsys):
     out = capsys.readouterr().out
     assert "fresh clone of" in out and "rc 0" in out
     assert "steps: {" in out and "'train': 4" in out  # the smoke profile has no committed runs: it trains
+
+
+def test_bench_stats_runs_tiny(capsys):
+    _load("bench_stats").main(["--reps", "50", "--agents", "3"])
+    out = capsys.readouterr().out
+    assert "6 ordered pairs" in out and "speed-up:" in out

@@ -83,3 +83,25 @@ def test_table1_opens_each_scenario_with_completion_over_every_seed():
     assert shown.iloc[0]["SAC"] == "3/4 [30-95 %]" and shown.iloc[1]["SAC"] == "2/4 [15-85 %]"
     assert shown.iloc[0]["PPO"].startswith("1/2 ") and shown.iloc[1]["PPO"].startswith("1/2 ")
     assert shown.iloc[2]["SAC"].startswith("21.00 [20.50-21.50] (3/4 finished)")  # medians over finished seeds
+
+
+def test_poi_with_ci_is_rliables_statistic_and_its_interval_agrees_with_rliables_bootstrap():
+    from rliable import library, metrics
+
+    from vinepaper.analysis.stats import poi_with_ci, probability_of_improvement
+
+    # by hand: lower is better; x = [1, 2] both beat y = [3]; a tie counts one half
+    assert poi_with_ci(np.array([[1.0], [2.0]]), np.array([[3.0]]))[0] == 1.0
+    assert poi_with_ci(np.array([[1.0], [3.0]]), np.array([[3.0]]))[0] == 0.75
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rng.integers(0, 4, size=(10, 2)).astype(float)  # ties on purpose
+        y = rng.integers(0, 4, size=(7, 2)).astype(float)
+        assert poi_with_ci(x, y, reps=10)[0] == pytest.approx(probability_of_improvement(x, y), abs=1e-12)
+    x, y = rng.normal(size=(10, 2)), rng.normal(size=(10, 2)) + 0.5
+    p, lo, hi = poi_with_ci(x, y, reps=4000, seed=0)
+    np.random.seed(0)  # noqa: NPY002 (rliable's generator)
+    _, ci = library.get_interval_estimates({"xy": (-x, -y)}, metrics.probability_of_improvement, reps=4000)
+    assert lo == pytest.approx(float(ci["xy"][0, 0]), abs=0.03) and hi == pytest.approx(float(ci["xy"][1, 0]), abs=0.03)
+    assert lo <= p <= hi
+    assert poi_with_ci(x, y, reps=500, seed=3) == poi_with_ci(x, y, reps=500, seed=3)  # one seed, one answer

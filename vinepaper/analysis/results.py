@@ -250,7 +250,8 @@ def table1_display(t1, algos=AGENTS, df=None):
             out[label] = "-" if np.isnan(v) else f"{v:.2f}"
             out[f"{label} paper"] = "-" if np.isnan(p) else f"{p:.2f}"
         rows.append(out)
-    return pd.DataFrame(rows)
+    columns = next((list(r) for r in rows if r["metric"] in METRIC_LABELS.values()), None)
+    return pd.DataFrame(rows, columns=columns)
 
 
 def success_table(df, algos=AGENTS):

@@ -101,26 +101,45 @@ def probability_of_improvement(x, y, *, lower_is_better: bool = True) -> float:
     return float(metrics.probability_of_improvement(sign * x, sign * y))
 
 
+def _beats(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per task, the pairwise matrix ``[x_i > y_j] + [x_i == y_j] / 2``: ``(num_tasks, n_x, n_y)``."""
+    xt, yt = x.T[:, :, None], y.T[:, None, :]
+    return (xt > yt) + 0.5 * (xt == yt)
+
+
+def poi_with_ci(x, y, *, lower_is_better: bool = True, reps: int = 2000, seed: int = 0,
+                confidence: float = 0.95) -> tuple[float, float, float]:
+    """``(p, lo, hi)``: P(a run of X beats a run of Y on a task), averaged over tasks — the Mann-Whitney U over
+    ``n_x n_y`` as :func:`probability_of_improvement` (rliable's statistic) — with a stratified percentile
+    bootstrap interval: each rep resamples X's and Y's runs with replacement within each task, as rliable's
+    ``StratifiedBootstrap`` does. Vectorised: a resample's statistic is ``w_x^T B w_y / (n_x n_y)`` with ``B``
+    the pairwise matrix and ``w`` the resample's counts, so ``reps`` resamples cost one ``einsum`` instead of
+    ``reps x tasks`` calls of SciPy's test (about 500x faster at 2000 reps; ``benchmarks/bench_stats.py``)."""
+    sign = -1.0 if lower_is_better else 1.0
+    x, y = sign * np.asarray(x, dtype=np.float64), sign * np.asarray(y, dtype=np.float64)
+    (nx, tasks), ny = x.shape, y.shape[0]
+    b = _beats(x, y)
+    point = float(b.mean(axis=(1, 2)).mean())
+    rng = np.random.default_rng(seed)
+    wx = rng.multinomial(nx, np.full(nx, 1 / nx), size=(reps, tasks)).astype(np.float64)
+    wy = rng.multinomial(ny, np.full(ny, 1 / ny), size=(reps, tasks)).astype(np.float64)
+    boot = np.einsum("rti,tij,rtj->rt", wx, b, wy).mean(axis=1) / (nx * ny)
+    lo, hi = np.percentile(boot, [50 * (1 - confidence), 50 * (1 + confidence)])
+    return point, float(lo), float(hi)
+
+
 def improvement_matrix(scores: Mapping[str, np.ndarray], *, lower_is_better: bool = True, reps: int = 2000,
                        seed: int = 0, confidence: float = 0.95) -> list[dict]:
-    """P(X beats Y) for every ordered pair of algorithms with a stratified bootstrap CI.
+    """P(X beats Y) for every ordered pair of algorithms with a stratified bootstrap CI (:func:`poi_with_ci`,
+    each pair with its own seeded stream).
 
     :return: rows ``{"x", "y", "p", "lo", "hi"}``.
     """
-    from rliable import library, metrics
-
     scores = _check(scores)
-    sign = -1.0 if lower_is_better else 1.0
     names = list(scores)
-    pairs = {f"{a},{b}": (sign * scores[a], sign * scores[b]) for a in names for b in names if a != b}
-    if not pairs:
-        return []
-    with _seeded(seed):
-        point, ci = library.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps,
-                                                   confidence_interval_size=confidence)
     rows = []
-    for key in pairs:
-        a, b = key.split(",")
-        rows.append({"x": a, "y": b, "p": float(np.squeeze(point[key])), "lo": float(np.ravel(ci[key])[0]),
-                     "hi": float(np.ravel(ci[key])[1])})
+    for k, (a, b) in enumerate((a, b) for a in names for b in names if a != b):
+        p, lo, hi = poi_with_ci(scores[a], scores[b], lower_is_better=lower_is_better, reps=reps, seed=seed + k,
+                                confidence=confidence)
+        rows.append({"x": a, "y": b, "p": p, "lo": lo, "hi": hi})
     return rows
