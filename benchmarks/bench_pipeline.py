@@ -64,6 +64,9 @@ def main(argv=None) -> None:
         jobs = jobs_by_rule(log)
         why = [line for line in log.splitlines() if line.startswith("vinepaper: ")]
         print(f"  rc {rc}, {wall:.1f} s wall; steps: {jobs or 'none'}")
+        if rc:
+            print("  the pipeline failed; its log ends:\n" + "\n".join("    " + x for x in log.splitlines()[-15:]))
+            return
         for line in why:
             print("  " + line[:300])
         computed = {k: v for k, v in jobs.items() if k in ("train", "evaluate", "benchmark")}

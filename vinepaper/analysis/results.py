@@ -646,7 +646,7 @@ def torque_use_summary(torques):
         rows.append({"agent": agent_label(algo), "rollouts": len(g),
                      "steps at the clip (median)": f"{g['at_limit_pct'].median():.1f} %",
                      "steps at the clip (range)": _span(g["at_limit_pct"], ".1f") + " %",
-                     "median abs. torque (N m)": f"{g["mean_abs_torque"].median():.2f}"})
+                     "median abs. torque (N m)": f"{g['mean_abs_torque'].median():.2f}"})
     return pd.DataFrame(rows)
 
 
