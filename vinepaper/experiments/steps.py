@@ -81,7 +81,7 @@ def _digest(path: str, size: int, mtime_ns: int) -> str:  # size and time only k
     return sha256_file(path)
 
 
-def file_sha256(path) -> str:
+def file_digest(path) -> str:
     """The content digest of a file (:func:`content_digest`; cached per process while its size and time stay the
     same)."""
     st = Path(path).stat()
@@ -113,9 +113,9 @@ def input_hashes(name: str, policy=None, *, code_root=None, data_root=None) -> d
     for key, path in input_files(name, code_root=code_root, data_root=data_root).items():
         if not path.is_file():
             raise FileNotFoundError(f"step {name!r} reads {key}, which is missing at {path}")
-        out[key] = file_sha256(path)
+        out[key] = file_digest(path)
     if policy is not None:
-        out["policy"] = file_sha256(policy)
+        out["policy"] = file_digest(policy)
     return dict(sorted(out.items()))
 
 
