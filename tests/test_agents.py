@@ -118,6 +118,45 @@ def test_recurrent_agents_carry_state_and_round_trip(algo, vec, tmp_path):
         load_agent("td3" if algo == "sac" else "sac", tmp_path / "m.zip", device="cpu")
 
 
+def test_memory_ablation_is_recurrent_sac_without_memory(vec, tmp_path):
+    """``sac_nomem``: the same networks and parameter count as recurrent SAC, and an output that depends on the
+    current observation only, in acting (the state it is handed is ignored) and over training sequences."""
+    assert parameter_count("sac_nomem") == parameter_count("sac")
+    hyper = {"batch_size": 4, "buffer_size": 3000, "learning_starts": 60}
+    model = make_agent("sac_nomem", vec, hyper, seed=0, device="cpu")
+    sac = make_agent("sac", vec, hyper, seed=0, device="cpu")
+    assert [p.shape for p in model.actor.parameters()] == [p.shape for p in sac.actor.parameters()]
+    model.learn(150)
+    assert model._n_updates > 0
+    rng = np.random.default_rng(1)
+    obs, other = (rng.uniform(0, 1, (3, 407)).astype(np.float32) for _ in range(2))
+    a0, s0 = model.predict(obs, None, np.ones(3, bool), deterministic=True)
+    _, s_other = model.predict(other, None, np.ones(3, bool), deterministic=True)
+    a1, _ = model.predict(obs, s_other, np.zeros(3, bool), deterministic=True)  # after another observation
+    np.testing.assert_array_equal(a0, a1)
+    seq = torch.as_tensor(rng.uniform(0, 1, (2, 10, 407)), dtype=torch.float32)
+    with torch.no_grad():
+        whole = model.actor(seq)[0][:, -1]
+        alone = model.actor(seq[:, -1:])[0][:, 0]
+        q_whole = model.critics[0](seq, torch.zeros(2, 10, 4))[0][:, -1]
+        q_alone = model.critics[0](seq[:, -1:], torch.zeros(2, 1, 4))[0][:, 0]
+    torch.testing.assert_close(whole, alone)
+    torch.testing.assert_close(q_whole, q_alone)
+    sac.actor.load_state_dict(model.actor.state_dict())  # the same weights with memory: the past matters
+    b0, _ = sac.predict(obs, None, np.ones(3, bool), deterministic=True)
+    b1, _ = sac.predict(obs, s_other, np.zeros(3, bool), deterministic=True)
+    np.testing.assert_allclose(a0, b0, rtol=1e-5, atol=1e-5)
+    assert not np.allclose(b0, b1)
+    from vinepaper.agents.registry import save_policy
+    from vinepaper.agents.policyfile import read_policy
+
+    save_policy(model, tmp_path / "policy.safetensors")
+    again = read_policy("sac_nomem", tmp_path / "policy.safetensors", device="cpu")
+    c1, _ = again.predict(obs, None, np.zeros(3, bool), deterministic=True)
+    np.testing.assert_allclose(c1, a0, rtol=1e-5, atol=1e-5)
+    assert not again.actor.body.memory
+
+
 def test_sac_actions_stay_within_the_torque_limit(vec):
     model = make_agent("sac", vec, {"learning_starts": 0, "batch_size": 2, "buffer_size": 1000}, device="cpu")
     obs = np.random.default_rng(0).normal(0, 5, (64, 407)).astype(np.float32)

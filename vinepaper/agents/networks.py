@@ -3,6 +3,10 @@
 Recurrent modules take ``(batch, seq, features)`` tensors and an optional state and return
 ``(output, state)``; a state is a tuple of ``(h, c)`` pairs, one per LSTM layer, each ``(1, batch, hidden)``.
 ``None`` means zeros (an episode start).
+
+Every module takes ``memory=True``; ``memory=False`` is the memory ablation (docs/model.md#memory-ablation): the same
+layers and parameters, but every LSTM starts each step from a zero state, so an output depends on that step's
+input only (a ``(batch, seq)`` input runs as ``batch * seq`` sequences of one step; the incoming state is ignored).
 """
 
 from __future__ import annotations
@@ -36,8 +40,9 @@ def head(layer: nn.Linear, h: torch.Tensor) -> torch.Tensor:
 class RecurrentBlock(nn.Module):
     """A chain of (Linear + ReLU) and LSTM layers, e.g. ``["fc128", "lstm128", "fc64"]``."""
 
-    def __init__(self, in_dim: int, spec: list[str]) -> None:
+    def __init__(self, in_dim: int, spec: list[str], memory: bool = True) -> None:
         super().__init__()
+        self.memory = memory
         self.layers = nn.ModuleList()
         self.kinds = []
         d = in_dim
@@ -59,6 +64,13 @@ class RecurrentBlock(nn.Module):
         for kind, layer in zip(self.kinds, self.layers, strict=True):
             if kind == "fc":
                 x = layer(x)
+            elif not self.memory:
+                b, t = x.shape[:2]
+                x, (h, c) = layer(x.reshape(b * t, 1, x.shape[-1]), None)
+                x = x.reshape(b, t, -1)
+                # the state after each sequence's last step, shaped as with memory (nothing reads it back)
+                new_state.append(tuple(v.reshape(1, b, t, -1)[:, :, -1].contiguous() for v in (h, c)))
+                k += 1
             else:
                 x, s = layer(x, None if state is None else state[k])
                 # a batch-first LSTM returns a transposed view; a linear layer whose weights take no gradient
@@ -77,9 +89,10 @@ class SACActor(nn.Module):
     ``tanh`` and scaled by 10 (SAC's usual change of variables), so actions stay inside [-10, 10]^4.
     """
 
-    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, scale: float = ACTION_LIMIT) -> None:
+    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, scale: float = ACTION_LIMIT,
+                 memory: bool = True) -> None:
         super().__init__()
-        self.body = RecurrentBlock(obs_dim, ["fc256", "lstm128", "fc128"])
+        self.body = RecurrentBlock(obs_dim, ["fc256", "lstm128", "fc128"], memory)
         self.mean = nn.Linear(128, act_dim)
         self.std = nn.Linear(128, act_dim)
         self.scale = scale
@@ -94,11 +107,11 @@ class SACActor(nn.Module):
 class SACCritic(nn.Module):
     """obs -> FC 256 + ReLU and action -> FC 256 + ReLU, summed, LSTM 128, FC 128 + ReLU, FC 1."""
 
-    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM) -> None:
+    def __init__(self, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, memory: bool = True) -> None:
         super().__init__()
         self.obs_fc = nn.Sequential(nn.Linear(obs_dim, 256), nn.ReLU())
         self.act_fc = nn.Sequential(nn.Linear(act_dim, 256), nn.ReLU())
-        self.trunk = RecurrentBlock(256, ["lstm128", "fc128"])
+        self.trunk = RecurrentBlock(256, ["lstm128", "fc128"], memory)
         self.q = nn.Linear(128, 1)
 
     def forward(self, obs, act, state=None):

@@ -440,12 +440,13 @@ class RecurrentSAC(RecurrentOffPolicy):
     """Soft Actor-Critic with LSTM actor and twin LSTM critics and a learned entropy temperature (target -4)."""
 
     algo = "sac"
+    memory = True  #: False: every LSTM restarts from zeros at each step (:class:`RecurrentSACNoMemory`)
 
     def _build(self) -> None:
-        cfg, dev = self.config, self.device
-        self.actor = SACActor(scale=cfg.action_scale).to(dev)
-        self.critics = torch.nn.ModuleList([SACCritic(), SACCritic()]).to(dev)
-        self.critics_target = torch.nn.ModuleList([SACCritic(), SACCritic()]).to(dev)
+        cfg, dev, m = self.config, self.device, self.memory
+        self.actor = SACActor(scale=cfg.action_scale, memory=m).to(dev)
+        self.critics = torch.nn.ModuleList([SACCritic(memory=m), SACCritic(memory=m)]).to(dev)
+        self.critics_target = torch.nn.ModuleList([SACCritic(memory=m), SACCritic(memory=m)]).to(dev)
         self.critics_target.load_state_dict(self.critics.state_dict())
         self.critics_target.requires_grad_(False)
         self.log_alpha = torch.tensor([math.log(cfg.init_alpha)], device=dev, requires_grad=True)
@@ -634,6 +635,15 @@ class RecurrentTD3(RecurrentOffPolicy):
         _polyak(self.critics, self.critics_target, cfg.tau)
         stats["noise_std"] = self.noise_std
         return stats
+
+
+class RecurrentSACNoMemory(RecurrentSAC):
+    """The memory ablation (``sac_nomem``, docs/model.md#memory-ablation): recurrent SAC exactly (networks,
+    parameters, sequence buffer, windows, hyperparameters, budget) with every LSTM of the actor and the critics
+    started from a zero state at each step, so nothing carries from one step to the next."""
+
+    algo = "sac_nomem"
+    memory = False
 
 
 class RecurrentTD3BC(RecurrentTD3):

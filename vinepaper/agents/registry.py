@@ -4,6 +4,7 @@
 |---|---|---|
 | ``ppo`` | Stable-Baselines3 PPO, actor 407-256-256-4, critic 407-256-256-1 (the paper's) | none |
 | ``sac`` | :class:`~vinepaper.agents.recurrent.RecurrentSAC` (the paper's) | LSTM |
+| ``sac_nomem`` | :class:`~vinepaper.agents.recurrent.RecurrentSACNoMemory`: recurrent SAC, LSTM state zeroed at every step (ablation) | removed |
 | ``td3`` | :class:`~vinepaper.agents.recurrent.RecurrentTD3` (the paper's) | LSTM |
 | ``sac_ff`` | Stable-Baselines3 SAC, 256-256 MLPs (ablation) | none |
 | ``td3_ff`` | Stable-Baselines3 TD3, 256-256 MLPs (ablation) | none |
@@ -162,6 +163,9 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]}}),
     _spec("sac", "recurrent SAC (the paper's)", "vinepaper.agents.recurrent:RecurrentSAC", True,
           _offpolicy_defaults(), networks=("SACActor", "SACCritic")),
+    _spec("sac_nomem", "recurrent SAC with its memory removed (ablation: LSTM state reset at every step)",
+          "vinepaper.agents.recurrent:RecurrentSACNoMemory", True, _offpolicy_defaults(),
+          networks=("SACActor", "SACCritic")),
     _spec("td3", "recurrent TD3 (the paper's)", "vinepaper.agents.recurrent:RecurrentTD3", True,
           _offpolicy_defaults(), networks=("TD3Actor", "TD3Critic")),
     _spec("td3_bc", "recurrent TD3 with demonstrations and TD3+BC (vinepaper's labelled variant)",
