@@ -13,7 +13,7 @@ from vinepaper import paths
 
 PKG = paths.PACKAGE
 BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.limits", "vinepaper.paths",
-        "vinepaper.provenance"}
+        "vinepaper.provenance", "vinepaper.vocabulary"}
 #: room -> the rooms (besides itself and the base modules) it may import
 ALLOWED = {
     "sim": set(),
@@ -21,7 +21,7 @@ ALLOWED = {
     "agents": {"sim"},
     "analysis": {"sim"},
     "experiments": {"sim", "planners", "agents", "analysis", "profiles"},
-    "profiles": {"agents.registry"},
+    "profiles": {"agents.registry", "sim.mdp"},  # sim.mdp inside a function: the reward settings, when asked
 }
 NO_TORCH = ("sim", "planners", "analysis")
 #: what the package itself re-exports from the rooms, imported lazily (in its module ``__getattr__``), so that

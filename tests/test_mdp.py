@@ -198,3 +198,54 @@ def test_inplace_gives_the_same_result():
         np.testing.assert_array_equal(t1.obs, t2.obs)
         np.testing.assert_array_equal(t1.reward, t2.reward)
         s, s_copy = t1.state, t2.state
+
+
+def _robots(*rows):
+    """``(N, 7)`` robot states from ``(x, y, theta, v)`` rows."""
+    r = np.zeros((len(rows), 7))
+    for i, (x, y, th, v) in enumerate(rows):
+        r[i, robot.X], r[i, robot.Y], r[i, robot.THETA], r[i, robot.V] = x, y, th, v
+    return r
+
+
+def test_lookahead_impassability_by_hand():
+    grid = np.zeros((60, 60), np.float32)
+    grid[41:, :] = 1.0  # impassable from x = 4.05 m on
+    maps = world(grid)
+    # ten points every 0.2 m from x = 3.0: cells 32, 34, ..., 50; those from 42 on (five) are impassable
+    robots = _robots((3.0, 3.0, 0.0, 1.0), (3.0, 3.0, 0.0, -1.0), (3.0, 3.0, math.pi, 1.0),
+                     (5.5, 3.0, math.pi / 2, 1.0), (3.0, 5.5, math.pi / 2, 1.0))
+    t = mdp.lookahead_impassability(robots, np.zeros(5, np.int64), maps, 2.0, 10)
+    # forward 0.5; backing up looks behind (cells 28..10, free); facing -x likewise; along +y on the band 1.0;
+    # along +y near the edge: columns 57, 59 on the map (free), then the padding (eight points, 1.0)
+    np.testing.assert_allclose(t, [0.5, 0.0, 0.0, 1.0, 0.8])
+    half = mdp.lookahead_impassability(robots[:1], np.zeros(1, np.int64), maps, 1.0, 5)
+    assert half[0] == 0.0  # cells 32..40: all before the band
+
+
+def test_lookahead_safe_speed_term_is_off_by_default_and_adds_w_v_t():
+    grid = np.zeros((60, 60), np.float32)
+    grid[41:, :] = 1.0
+    maps = world(grid)
+    s = one(3.0, 3.0, 0.0, (3.0, 5.0), v=2.0)
+    plain = mdp.transition(s, np.zeros((1, 4)), maps)
+    assert "r_ahead" not in plain.terms  # the paper's reward
+    on = MDPParams(reward=RewardParams(lookahead_weight=4.0))
+    tr = mdp.transition(s, np.zeros((1, 4)), maps, on)
+    v1, x1 = tr.state.robot[0, robot.V], tr.state.robot[0, robot.X]
+    cells = np.floor((x1 + 0.2 * np.arange(1, 11)) / 0.1 + 0.5)
+    t_ahead = np.mean(cells >= 41)
+    assert 0 < t_ahead < 1
+    assert tr.terms["t_ahead"][0] == pytest.approx(t_ahead)
+    assert tr.terms["r_ahead"][0] == pytest.approx(4.0 * v1 * t_ahead)
+    assert tr.reward[0] == pytest.approx(plain.reward[0] - 4.0 * v1 * t_ahead)
+    np.testing.assert_array_equal(tr.obs, plain.obs)  # the term changes the reward only
+    np.testing.assert_array_equal(tr.state.robot, plain.state.robot)
+
+
+@pytest.mark.parametrize("bad, message", [({"lookahead_weight": -1.0}, "magnitude"),
+                                          ({"lookahead_distance": 3.0}, "padding"),
+                                          ({"lookahead_points": 0}, "lookahead_points")])
+def test_lookahead_settings_are_checked(bad, message):
+    with pytest.raises(ValueError, match=message):
+        RewardParams(**bad)

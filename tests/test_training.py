@@ -134,6 +134,7 @@ def test_every_profile_loads_and_a_typo_is_named(tmp_path):
     for name in profile_names():
         prof = load_profile(name)
         assert isinstance(prof, Profile) and prof.name == name and prof.algos
+        prof.reward_params()  # every profile's reward settings are valid
     quick = load_profile("quick")
     assert quick.seeds == tuple(range(10)) and quick.budget("sac").total_timesteps == 800_000
     assert quick.budget("sac").hyper["batch_size"] == 32
@@ -155,6 +156,29 @@ def test_every_profile_loads_and_a_typo_is_named(tmp_path):
         load_profile("x", bad)
     with pytest.raises(ConfigError, match="unknown profile 'quik'. Did you mean 'quick'"):
         load_profile("quik")
+
+
+def test_a_profile_switches_the_lookahead_reward_on_and_the_run_records_it(tmp_path):
+    from vinepaper.config import ConfigError
+    from vinepaper.profiles import load_profile
+
+    prof = load_profile("quick-safespeed")
+    assert prof.reward_params().lookahead_weight == 4.0 and load_profile("quick").reward_params().lookahead_weight == 0
+    bad = tmp_path / "p.json"
+    base = {"seeds": [0], "eval_every": 10, "checkpoint_every": 10, "algos": {"ppo": {"total_timesteps": 5}}}
+    bad.write_text(json.dumps({"x": {**base, "reward": {"lookahed_weight": 1.0}}}))
+    with pytest.raises(ConfigError, match="unknown setting 'lookahed_weight'. Did you mean 'lookahead_weight'"):
+        load_profile("x", bad).reward_params()
+    bad.write_text(json.dumps({"x": {**base, "reward": {"lookahead_distance": 5.0}}}))
+    with pytest.raises(ConfigError, match="profile 'x': reward: .*padding"):
+        load_profile("x", bad).reward_params()
+    run = train(TrainArgs(algo="sac", profile="quick-safespeed", map_source="synthetic", runs_dir=str(tmp_path),
+                          progress_bar=False, total_timesteps=300, n_envs=2,
+                          hyper={"buffer_size": 2000, "batch_size": 4, "learning_starts": 100}))
+    config = json.loads((run / "config.json").read_text())
+    assert config["mdp"]["reward"]["lookahead_weight"] == 4.0
+    assert config["profile_spec"]["reward"]["lookahead_weight"] == 4.0
+    assert len(_rows(run / "episodes.csv")) > 1
 
 
 def test_threads_are_set_for_the_run(monkeypatch):

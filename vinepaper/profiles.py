@@ -15,9 +15,9 @@ from typing import Any
 
 from vinepaper import paths
 from vinepaper.config import ConfigError, from_dict
+from vinepaper.vocabulary import PIPELINE_ALGOS  # noqa: F401  (the pipeline's agents, in table order; re-exported)
 
 PROFILES_FILE = paths.DATA / "profiles.json"
-PIPELINE_ALGOS = ("sac", "td3", "td3_bc", "ppo")  # the pipeline's agents, in the paper's order (+ the TD3 variant)
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,7 @@ class Profile:
     bootstrap_reps: int = 2000  # resamples of notebook 06's bootstrap intervals
     notebooks: dict = field(default_factory=dict)  # notebook -> {papermill parameter: value}
     task: str = "paper"  # paper: the paper's five routes; general: routes across the training region
+    reward: dict = field(default_factory=dict)  # RewardParams overrides in training (e.g. the look-ahead term)
     comment: str = ""
 
     def __post_init__(self) -> None:
@@ -77,6 +78,9 @@ class Profile:
             raise ConfigError(f"profile {self.name!r}: task must be 'paper' or 'general', got {self.task!r}")
         if not self.seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
             raise ConfigError(f"profile {self.name!r}: seeds must be a non-empty list of integers >= 0")
+        if not isinstance(self.reward, dict):  # its settings are checked by reward_params (importing the MDP costs
+            # seconds, and the pipeline reads profiles often): training asks for them before it starts
+            raise ConfigError(f"profile {self.name!r}: reward must map RewardParams fields to values")
         for algo in self.algos:
             if algo not in ALGOS:
                 raise ConfigError(f"profile {self.name!r}: unknown algorithm {algo!r}; use one of {', '.join(ALGOS)}")
@@ -88,6 +92,18 @@ class Profile:
         except KeyError:
             raise ConfigError(f"profile {self.name!r} gives {algo!r} no budget; it trains "
                               f"{', '.join(self.algos)} (data/profiles.json)") from None
+
+    def reward_params(self):
+        """The :class:`~vinepaper.sim.mdp.RewardParams` this profile trains with: the paper's, with its ``reward``."""
+        from vinepaper.config import from_dict
+        from vinepaper.sim.mdp import RewardParams
+
+        try:
+            return from_dict(RewardParams, self.reward, where=f"profile {self.name!r}: reward")
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"profile {self.name!r}: reward: {exc}") from None
 
     @property
     def pipeline_algos(self) -> list[str]:
@@ -105,6 +121,7 @@ class Profile:
                 "eval_episodes_per_route": self.eval_episodes_per_route, "checkpoint_every": self.checkpoint_every,
                 "max_steps": self.max_steps, "bootstrap_reps": self.bootstrap_reps,
                 **({"task": self.task} if self.task != "paper" else {}),
+                **({"reward": dict(self.reward)} if self.reward else {}),
                 "algos": {a: {k: v for k, v in vars(b).items() if v is not None and v != {}}
                           for a, b in self.algos.items()}}
 

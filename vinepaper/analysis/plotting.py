@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vinepaper import vocabulary
 from vinepaper.io import atomic_write
 from vinepaper.sim.layout import ACTION_LIMIT, REWARD_TERMS
 from vinepaper.sim.render import map_image, render_frame
@@ -158,18 +159,14 @@ def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
 
 
 # ------------------------------------------------------------------------------------------ results plots
-AGENT_COLORS = {"sac": "C0", "td3": "C1", "ppo": "C2",  # the paper's: SAC blue, TD3 orange, PPO green
-                "td3_bc": "C4",  # vinepaper's TD3 variant: purple
-                "ppo@paper": "C8"}  # PPO trained at the paper's protocol (pretrained/paper/): olive
-#: How tables and figures name each agent: the paper's TD3 and vinepaper's labelled variant side by side.
-AGENT_LABELS = {"sac": "SAC", "td3": "TD3 (paper settings)", "td3_bc": "TD3 (demonstrations + BC)", "ppo": "PPO",
-                "sac_ff": "SAC (feed-forward)", "td3_ff": "TD3 (feed-forward)", "recurrent_ppo": "PPO (LSTM)",
-                "ppo@paper": "PPO (paper protocol)"}
+#: Figure colours and table names of the agents, from the one table of them (:mod:`vinepaper.vocabulary`).
+AGENT_COLORS = {t.name: t.colour for t in vocabulary.TERMS if t.family == "agent" and t.colour is not None}
+AGENT_LABELS = {t.name: t.label for t in vocabulary.TERMS if t.family == "agent"}
 
 
 def agent_label(algo: str) -> str:
-    """The name tables and figures give ``algo`` (:data:`AGENT_LABELS`; else the name in capitals)."""
-    return AGENT_LABELS.get(algo, algo.upper())
+    """The name tables and figures give ``algo`` (:func:`vinepaper.vocabulary.label`; else the name in capitals)."""
+    return vocabulary.label(algo)
 
 
 def plot_waypoints(waypoints_cells, *, ax=None, **kw):

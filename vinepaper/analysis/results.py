@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vinepaper import vocabulary
 from vinepaper.analysis import stats
 from vinepaper.analysis.paper import CLAIMS, paper_entry, paper_value
 from vinepaper.analysis.plotting import agent_label
@@ -56,8 +57,9 @@ def read_episodes(run):
     return pd.read_csv(path if path.exists() or not (run / "episodes.csv.gz").exists() else run / "episodes.csv.gz")
 
 
-#: Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations.
-KNOWN_ALGOS = ("sac", "td3", "td3_bc", "ppo", "sac_ff", "td3_ff", "recurrent_ppo")
+#: Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations
+#: (:data:`vinepaper.vocabulary.ALGOS`).
+KNOWN_ALGOS = vocabulary.ALGOS
 
 
 def evaluated(root, agent: str) -> list[int]:
@@ -245,7 +247,7 @@ def table1_display(t1, algos=AGENTS, df=None):
                 paper = paper_entry(r["scenario"], r["metric"], algo)
                 cell = "" if paper is None else f"{paper[0]:.2f} [{paper[1]:.2f}-{paper[2]:.2f}]"
                 out[f"{algo.upper()} paper"] = cell
-        for method, label in (("weighted_astar", "W-A*"), ("straight_line", "straight")):
+        for method, label in ((m, vocabulary.label(m)) for m in ("weighted_astar", "straight_line")):
             v, p = r[method], r[f"paper_{method}"]
             out[label] = "-" if np.isnan(v) else f"{v:.2f}"
             out[f"{label} paper"] = "-" if np.isnan(p) else f"{p:.2f}"

@@ -15,7 +15,14 @@ from vinepaper.sim.terrain import MAP_CHOICES
 
 def main(argv=None) -> int:
     from vinepaper import __version__
+    from vinepaper.config import ConfigError
+    from vinepaper.profiles import profile_names
+    from vinepaper.vocabulary import PIPELINE_ALGOS
 
+    try:  # the parser is built for every command, --version included: a broken profiles file must not stop it
+        profiles = f"one of {', '.join(profile_names())} (data/profiles.json)"
+    except ConfigError as exc:
+        profiles = f"a profile of data/profiles.json ({exc})"
     parser = argparse.ArgumentParser(prog="vinepaper", description=__doc__)
     parser.add_argument("--version", action="version", version=f"vinepaper {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -24,7 +31,7 @@ def main(argv=None) -> int:
                          "committed pretrained policies), evaluate[algo, seed], results. Only missing or "
                          "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
                          "slurm, -- --dry-run).")
-    res.add_argument("--profile", default="quick", help="smoke, quick (default) or paper (data/profiles.json)")
+    res.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     res.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto",
                      help="auto: the aerial map if it is available or can be downloaded, else synthetic")
     res.add_argument("--no-download", action="store_true", help="never try to download the aerial map")
@@ -34,14 +41,14 @@ def main(argv=None) -> int:
     res.add_argument("--seeds", type=lambda v: [x for x in v.split(",") if x], default=None,
                      help="comma-separated subset of the profile's seeds")
     res.add_argument("--algos", type=lambda v: [x for x in v.split(",") if x], default=None,
-                     help="comma-separated, default sac,td3,td3_bc,ppo")
+                     help=f"comma-separated, default {','.join(PIPELINE_ALGOS)} (those the profile has budgets for)")
     res.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="more workflow config, e.g. --set seeds_td3=0,1 (see workflow/Snakefile)")
     res.add_argument("--figures-dir", default=None, help="default figures/ (quick) or build/<profile>/figures")
     res.add_argument("--build-dir", default=None, help="executed notebooks (default build/<profile>)")
     res.add_argument("--runs-dir", default=None, help="run directories go under <runs-dir>/<profile>/ (default runs/)")
     pub = sub.add_parser("publish", help="copy finished runs' weights, logs and evaluations into pretrained/")
-    pub.add_argument("--profile", default="quick")
+    pub.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     pub.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
     cv = sub.add_parser("convert-policy", help="convert a trusted SB3-style policy zip into a policy.safetensors",
@@ -54,7 +61,7 @@ def main(argv=None) -> int:
     st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
                         "does it itself)", description="Every executed notebook as a page with its figures, "
                         "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
-    st.add_argument("--profile", default="quick")
+    st.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     st.add_argument("--map", dest="map_source", default="aerial", help="the map the results used (for the stamp)")
     st.add_argument("--seeds", default=None, help='JSON {"algo": [seeds]} for the stamp (default: the executed '
                     "training notebooks' agents and seeds)")
@@ -68,7 +75,7 @@ def main(argv=None) -> int:
                         "and by the hybrid W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.")
     bm.add_argument("--algo", required=True)
     bm.add_argument("--seed", type=int, required=True)
-    bm.add_argument("--profile", default="quick")
+    bm.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
     bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     vf = sub.add_parser("verify", help="re-derive committed results from committed weights and report differences",
@@ -76,7 +83,7 @@ def main(argv=None) -> int:
                         "bit, and a sample of its benchmark legs; every leg with --all) and report per file: same, "
                         "or the first differing field with both values. rc 0: no difference; 1: differences; "
                         "2: missing or refused files.")
-    vf.add_argument("--profile", default="quick")
+    vf.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     vf.add_argument("--all", dest="all_legs", action="store_true", help="drive every benchmark leg, not a sample")
     vf.add_argument("--runs", default=None, help="comma-separated run names (e.g. sac-seed0,ppo-seed3); default all")
     vf.add_argument("--no-benchmark", action="store_true", help="check the test evaluations only")
@@ -92,16 +99,11 @@ def main(argv=None) -> int:
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     from vinepaper.agents.registry import ALGOS
-    from vinepaper.config import ConfigError
     from vinepaper.experiments.training import TrainArgs, field_help
-    from vinepaper.profiles import profile_names
 
     helps = field_help(TrainArgs)  # the choices are named, not enforced here: TrainArgs' messages suggest the fix
     helps["algo"] = f"one of {', '.join(ALGOS)}"
-    try:  # the parser is built for every command, --version included: a broken profiles file must not stop it
-        helps["profile"] = f"one of {', '.join(profile_names())} (data/profiles.json)"
-    except ConfigError as exc:
-        helps["profile"] = f"a profile of data/profiles.json ({exc})"
+    helps["profile"] = profiles
     import dataclasses
 
     # the defaults as declared (building TrainArgs() would read data/profiles.json, which may be broken)

@@ -43,9 +43,9 @@ EPISODE_FIELDS = ("episode", "timesteps", "robot", "return", "length", "success"
 class TrainArgs:
     """Arguments of one training run (every field is also a papermill parameter of notebook 04)."""
 
-    algo: str = "ppo"  # ppo, sac, td3 (the paper's), td3_bc (the labelled TD3 variant), sac_ff, td3_ff, recurrent_ppo
+    algo: str = "ppo"  # an agent of vinepaper.agents.registry.ALGOS (ppo, sac, td3: the paper's; variants, ablations)
     seed: int = 0  # fixes the whole run: networks, exploration, episode draws
-    profile: str = "quick"  # smoke, quick or paper (data/profiles.json); notebook 04 defaults to smoke (seconds)
+    profile: str = "quick"  # a profile of data/profiles.json; notebook 04 defaults to smoke (seconds)
     map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.terrain.MAP_CHOICES)
     n_envs: int | None = None  # parallel robots (None: the profile's)
     device: str = "auto"  # auto (CUDA when present), cpu or cuda
@@ -391,6 +391,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     check_algo(args.algo)
     prof = load_profile(args.profile)
     spec = prof.budget(args.algo)
+    reward = prof.reward_params()  # an unknown or out-of-range reward setting, before anything is written
     hyper = {**spec.hyper, **(args.hyper or {})}  # the profile's, then the run's own overrides
     if args.hyper:
         check_hyper(args.algo, hyper)
@@ -423,7 +424,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
                                f"{ck} and the run's episodes.csv and eval.csv to start it over")
     finished = (run / "summary.json").exists() and (run / model_file(args.algo, "model")).exists()
     threads = set_threads(args.threads)
-    params = MDPParams(max_steps=prof.max_steps)
+    params = MDPParams(max_steps=prof.max_steps, reward=reward)
     task = make_task(args.map_source, kind=prof.task)  # a missing map is named before the run directory exists
     run.mkdir(parents=True, exist_ok=True)
     eval_task = task if prof.task == "paper" else general_eval_task(task)

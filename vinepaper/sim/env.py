@@ -97,7 +97,7 @@ def action_space(params: MDPParams) -> spaces.Box:
 
 
 def _info(tr: mdp.Transition, i: int) -> dict[str, Any]:
-    terms = {k: float(tr.terms[k][i]) for k in REWARD_TERMS}
+    terms = {k: float(tr.terms[k][i]) for k in (*REWARD_TERMS, "r_ahead") if k in tr.terms}
     return {
         "rewards": terms,
         "t_diff": float(tr.terms["t_diff"][i]),

@@ -19,6 +19,10 @@ Reward (eqs. 8-13)::
     r_fin      = +100 on reaching the goal (d < 0.3 m); -500 on collision, leaving the map, entrapment,
                  a non-finite state, or the step limit
 
+Beyond the paper (its future work; off unless ``RewardParams.lookahead_weight > 0``, docs/model.md#look-ahead-
+safe-speed): ``R -= r_ahead``, ``r_ahead = w_a |v| T_ahead``, with ``T_ahead`` the mean impassability of K points
+spaced evenly over the look-ahead distance L along the direction of travel (:func:`lookahead_impassability`).
+
 Episode end (reasons, in priority order when several hold): ``non_finite``, ``off_map`` (the robot's cell
 leaves its segment), ``collision`` (at least 5 hitbox cells exactly 1.0), ``goal``, ``entrapment`` (after 100
 steps, less than 0.2 m net displacement over the last 50), ``step_limit`` (a failure with -500 as in the paper,
@@ -73,6 +77,11 @@ class RewardParams:
     heading_weight: float = 6.0  # [-] (eq. 11)
     speed_weight: float = 5.0  # [s^2/m^2] (eq. 12)
     v_safe_max: float = 2.0  # [m/s] safe speed on free ground (eq. 13)
+    # The look-ahead safe-speed term (beyond the paper: its future work; docs/model.md#look-ahead-safe-speed):
+    # r_ahead = lookahead_weight |v| T_ahead, T_ahead the mean impassability over lookahead_distance ahead. 0: off
+    lookahead_weight: float = 0.0  # [s/m]
+    lookahead_distance: float = 2.0  # [m] L, along the direction of travel (the heading, reversed when v < 0)
+    lookahead_points: int = 10  # K points at L/K, 2L/K, ..., L (every 0.2 m by default: two map cells)
 
     def __post_init__(self) -> None:
         from vinepaper.config import check_fields
@@ -81,10 +90,18 @@ class RewardParams:
         for name, value in self.__dict__.items():
             if not math.isfinite(value):
                 raise ValueError(f"RewardParams.{name} must be a finite number, got {value!r}")
+        if isinstance(self.lookahead_points, bool) or not isinstance(self.lookahead_points, int) \
+                or not 1 <= self.lookahead_points <= 100:
+            raise ValueError(f"RewardParams.lookahead_points must be a whole number in 1..100, "
+                             f"got {self.lookahead_points!r}")
+        if not 0 < self.lookahead_distance <= 2.0:
+            raise ValueError(f"RewardParams.lookahead_distance is in m along the heading, within the map's 2 m of "
+                             f"padding: 0 < L <= 2, got {self.lookahead_distance!r}")
         for name in ("goal_radius", "v_safe_max", "progress_gate"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"RewardParams.{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("goal_reward", "failure_penalty", "progress_weight", "heading_weight", "speed_weight"):
+        for name in ("goal_reward", "failure_penalty", "progress_weight", "heading_weight", "speed_weight",
+                     "lookahead_weight"):
             if getattr(self, name) < 0:
                 raise ValueError(f"RewardParams.{name} is a magnitude (its sign is in eqs. 8-13): must be >= 0, "
                                  f"got {getattr(self, name)!r}")
@@ -251,7 +268,8 @@ def observe(state: NavState, maps: MapStack, params: MDPParams = MDPParams()) ->
 class Transition:
     """What :func:`transition` returns; every array has leading dimension N.
 
-    ``terms`` maps each name of :data:`REWARD_TERMS` (and ``t_diff``, ``v_safe``, ``distance``) to ``(N,)``.
+    ``terms`` maps each name of :data:`REWARD_TERMS` (and ``t_diff``, ``v_safe``, ``distance``) to ``(N,)``; with the
+    look-ahead term on, also ``r_ahead`` and ``t_ahead`` (:func:`lookahead_impassability`).
     ``reason`` indexes :data:`REASONS`.
     """
 
@@ -329,8 +347,32 @@ def transition(state: NavState, action, maps: MapStack, params: MDPParams = MDPP
     truncated = reason == STEP_LIMIT if not params.step_limit_is_failure else np.zeros(n, dtype=bool)
     terminated = (reason != NONE) & ~truncated
     new = NavState(new_robot, state.map_id, state.goal, state.d0, distance, new_t, history)
-    return Transition(new, obs, reward, terminated, truncated, reason,
-                      {k: terms[:, c] for c, k in enumerate(STEP_TERMS)})
+    named = {k: terms[:, c] for c, k in enumerate(STEP_TERMS)}
+    rp = params.reward
+    if rp.lookahead_weight > 0:
+        t_ahead = lookahead_impassability(new_robot, state.map_id, maps, rp.lookahead_distance,
+                                          rp.lookahead_points, params.resolution)
+        r_ahead = np.where(reason == NON_FINITE, 0.0, rp.lookahead_weight * np.abs(new_robot[:, 3]) * t_ahead)
+        reward -= r_ahead
+        named.update(r_ahead=r_ahead, t_ahead=t_ahead)
+    return Transition(new, obs, reward, terminated, truncated, reason, named)
+
+
+def lookahead_impassability(robot: np.ndarray, map_id: np.ndarray, maps: MapStack, distance: float, points: int,
+                            resolution: float = RESOLUTION) -> np.ndarray:
+    """``T_ahead`` ``(N,)``: the mean impassability of the cells under ``points`` points at ``distance * k /
+    points`` (k = 1..points) [m] from each robot along its direction of travel (its heading; the heading reversed
+    when ``v < 0``), each point at its nearest cell as the hitbox's (``floor(x / res + 0.5)``). Points off the
+    segment read its padding, 1.0 (leaving the map is impassable); ``distance`` is at most the padding's 2 m."""
+    x, y, th, v = robot[:, 0], robot[:, 1], robot[:, 2], robot[:, 3]
+    heading = np.where(v < 0, th + math.pi, th)
+    s = distance * np.arange(1, points + 1) / points
+    px = x[:, None] + s[None, :] * np.cos(heading)[:, None]
+    py = y[:, None] + s[None, :] * np.sin(heading)[:, None]
+    pad, (_, h, w) = maps.PAD, maps.stack.shape
+    row = np.clip(np.floor(np.nan_to_num(px) / resolution + 0.5).astype(np.int64) + pad, 0, h - 1)
+    col = np.clip(np.floor(np.nan_to_num(py) / resolution + 0.5).astype(np.int64) + pad, 0, w - 1)
+    return maps.stack[map_id[:, None], row, col].mean(axis=1, dtype=np.float64)
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -1,0 +1,46 @@
+"""The one table of names, labels and colours (vinepaper.vocabulary) names exactly what the registries hold, and
+every table, figure and command-line list that names agents reads it."""
+
+import pytest
+
+from vinepaper import vocabulary
+
+
+def test_the_vocabulary_names_every_registered_agent_and_planner_and_nothing_else():
+    from vinepaper.agents.registry import ALGOS
+    from vinepaper.planners import PLANNERS
+    from vinepaper.profiles import load_profile, profile_names
+
+    assert set(vocabulary.ALGOS) == set(ALGOS)
+    assert {t.name for t in vocabulary.TERMS if t.family == "planner"} == set(PLANNERS)
+    for t in vocabulary.TERMS:
+        if "@" in t.name:  # an agent of another profile: that profile trains it
+            algo, profile = t.name.split("@")
+            assert algo in ALGOS and profile in profile_names() and algo in load_profile(profile).algos, t.name
+    assert vocabulary.PIPELINE_ALGOS == ("sac", "td3", "td3_bc", "ppo")  # the paper's order, the TD3 variant
+
+
+def test_labels_and_colours_come_from_the_table():
+    from vinepaper.analysis import plotting, results
+    from vinepaper.profiles import PIPELINE_ALGOS
+
+    assert plotting.agent_label("sac_nomem") == "SAC (memory removed)" == vocabulary.label("sac_nomem")
+    assert plotting.agent_label("unknown_agent") == "UNKNOWN_AGENT"
+    assert plotting.AGENT_COLORS["sac"] == "C0" and "sac_ff" not in plotting.AGENT_COLORS  # the default cycle
+    assert results.KNOWN_ALGOS == vocabulary.ALGOS and PIPELINE_ALGOS == vocabulary.PIPELINE_ALGOS
+    colours = [c for c in vocabulary.colours().values()]
+    assert len(colours) == len(set(colours))  # no two methods share a colour
+    with pytest.raises(ValueError, match="family"):
+        vocabulary.Term("x", "X", "robot", False)
+
+
+def test_the_command_line_lists_the_real_profiles_and_agents(capsys):
+    from vinepaper.experiments import cli
+    from vinepaper.profiles import profile_names
+
+    with pytest.raises(SystemExit):
+        cli.main(["results", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in profile_names():
+        assert name in text.replace("- ", "-")
+    assert ",".join(vocabulary.PIPELINE_ALGOS) in text

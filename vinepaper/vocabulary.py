@@ -1,0 +1,94 @@
+"""One table of what vinepaper compares, and how tables, figures, the command line and the pipeline name it.
+
+Every agent (a learned controller, by its ``algo`` name, or ``"<algo>@<profile>"`` for one trained under another
+profile and shown beside the profile's own) and every planner has one :class:`Term`: its label, its colour in
+figures, its family, whether it is in the paper's comparison, and whether the pipeline trains it by default. The
+order of :data:`TERMS` is the order of every table and legend. Plain data, importing nothing else of vinepaper (nor
+torch), so that :mod:`vinepaper.analysis`, the command line and the pipeline read it cheaply.
+
+A new agent is one :class:`Term` here and one ``AgentSpec`` in :mod:`vinepaper.agents.registry` (a test checks the
+two name the same agents); a new planner is one :class:`Term` and one entry of :mod:`vinepaper.planners`'s registry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+FAMILIES = ("agent", "planner")
+
+
+@dataclass(frozen=True)
+class Term:
+    """How one method is named and drawn.
+
+    :param name: the algorithm's name (``"sac"``), ``"<algo>@<profile>"``, or the planner's name.
+    :param label: its name in tables, legends and the site.
+    :param family: ``"agent"`` (learned) or ``"planner"`` (classical).
+    :param paper: in the paper's comparison (else beyond the paper: an ablation, a variant, an addition).
+    :param colour: its matplotlib colour, or None for the default cycle.
+    :param pipeline: the pipeline trains and evaluates it by default (where the profile has a budget for it).
+    """
+
+    name: str
+    label: str
+    family: str
+    paper: bool
+    colour: str | None = None
+    pipeline: bool = False
+
+    def __post_init__(self) -> None:
+        if self.family not in FAMILIES:
+            raise ValueError(f"{self.name}: family must be one of {FAMILIES}, got {self.family!r}")
+
+
+TERMS: tuple[Term, ...] = (
+    # the paper's three agents (its colours: SAC blue, TD3 orange, PPO green) and vinepaper's TD3 variant
+    Term("sac", "SAC", "agent", True, "C0", pipeline=True),
+    Term("td3", "TD3 (paper settings)", "agent", True, "C1", pipeline=True),
+    Term("td3_bc", "TD3 (demonstrations + BC)", "agent", False, "C4", pipeline=True),
+    Term("ppo", "PPO", "agent", True, "C2", pipeline=True),
+    # ablations
+    Term("sac_nomem", "SAC (memory removed)", "agent", False, "C9"),
+    Term("sac_ff", "SAC (feed-forward)", "agent", False),
+    Term("td3_ff", "TD3 (feed-forward)", "agent", False),
+    Term("recurrent_ppo", "PPO (LSTM)", "agent", False, "C6"),
+    # agents of another profile shown beside a profile's own
+    Term("ppo@paper", "PPO (paper protocol)", "agent", True, "C8"),
+    Term("sac@quick-safespeed", "SAC (look-ahead safe speed)", "agent", False, "C5"),
+    # the classical planners
+    Term("weighted_astar", "W-A*", "planner", True),
+    Term("astar", "A*", "planner", True),
+    Term("chomp", "CHOMP", "planner", True),
+    Term("stomp", "STOMP", "planner", True),
+    Term("straight_line", "straight", "planner", True),
+)
+BY_NAME = {t.name: t for t in TERMS}
+if len(BY_NAME) != len(TERMS):  # pragma: no cover - a duplicate is a typo in the table above
+    raise RuntimeError("vinepaper.vocabulary: a name appears twice in TERMS")
+
+#: The agents trained under their own profile (``algo`` names), in table order.
+ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and "@" not in t.name)
+#: The agents the pipeline trains by default, in table order (those a profile has budgets for).
+PIPELINE_ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and t.pipeline)
+
+
+def term(name: str) -> Term | None:
+    """The :class:`Term` of ``name``, or None."""
+    return BY_NAME.get(name)
+
+
+def label(name: str) -> str:
+    """What tables and figures call ``name``: its :class:`Term`'s label, else the name in capitals."""
+    t = BY_NAME.get(name)
+    return t.label if t is not None else name.upper()
+
+
+def colour(name: str) -> str | None:
+    """The figure colour of ``name``, or None (the default cycle)."""
+    t = BY_NAME.get(name)
+    return t.colour if t is not None else None
+
+
+def colours() -> dict[str, str]:
+    """Every name with a fixed colour -> its colour."""
+    return {t.name: t.colour for t in TERMS if t.colour is not None}
