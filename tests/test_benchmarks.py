@@ -49,6 +49,19 @@ def test_bench_planners_runs_tiny(capsys):
         assert lo - 0.5 <= speedup <= hi + 0.5, r
 
 
+def test_bench_paper_cost_runs_tiny_and_its_projection_is_its_figures(capsys, tmp_path):
+    out = _load("bench_paper_cost").main(["--updates", "1", "--steps", "2", "--batch", "8", "--precisions", "fp32",
+                                          "--write", str(tmp_path)])
+    assert [r["algo"] for r in out["rows"]] == ["sac", "td3"]
+    for r in out["rows"]:
+        assert r["updates_per_s"] > 0 and r["vector_step_ms"] > 0 and r["mean_episode_steps"] > 0
+        vec = r["episodes"] * r["mean_episode_steps"] / 16
+        assert r["projected_s"] == pytest.approx(vec * (1 / r["updates_per_s"] + r["vector_step_ms"] / 1e3))
+        assert r["projected_s_at_step_limit"] >= r["projected_s"]
+    assert "projected wall time per seed" in (tmp_path / "paper_cost.md").read_text()
+    assert "TD3 | fp32 | cpu" in capsys.readouterr().out
+
+
 def test_bench_training_runs_tiny(capsys):
     _load("bench_training").main(["--seconds", "0.1", "--algos", "ppo", "sac", "--n-envs", "4",
                                   "--learning-starts", "100", "--repeats", "10"])

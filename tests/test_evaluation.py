@@ -104,3 +104,34 @@ def test_bad_rollout_counts_are_named_before_anything_runs():
             evaluate_agent(object(), [], n_per_leg=bad)
     with pytest.raises(ValueError, match="seed must be a whole number >= 0"):
         evaluate_agent(object(), [], seed=-3)
+
+
+@pytest.mark.parametrize("until", ["route", "episode"])
+def test_the_one_loop_drives_each_robot_of_a_batch_as_it_would_alone(until):
+    """``drive`` is every evaluation's loop: robots that reach their goals, hit a wall, leave the map or run out
+    of steps, driven together, give each exactly the trace it gets alone (``rollout``)."""
+    from vinepaper.sim.terrain import MapStack
+
+    grid = FREE.copy()
+    grid[60:, :] = 1.0  # a wall across the far end
+    maps = MapStack([grid])
+    routes = [np.array(r, dtype=np.float64) for r in (
+        [[2.0, 2.0], [2.0, 5.0], [4.0, 5.0]],  # two legs on free ground
+        [[3.0, 3.0], [7.5, 3.0]],  # a goal behind the wall
+        [[2.0, 2.0], [2.2, 2.0]],  # a goal at once
+        [[6.5, 6.5], [1.0, 1.0]],  # a long way, out of steps
+    )]
+    headings = np.array([np.pi / 2, 0.0, 0.3, -2.0])
+    together = evaluation.drive(ScriptedAgent(), maps, [0] * 4, routes, theta0=headings, max_steps=250,
+                                until=until)
+    ends = set()
+    for d, r, th in zip(together, routes, headings, strict=True):
+        alone = evaluation.rollout(ScriptedAgent(), grid, r, theta0=float(th), max_steps=250, until=until)
+        np.testing.assert_array_equal(d.states, alone.states)
+        np.testing.assert_array_equal(d.actions, alone.actions)
+        np.testing.assert_array_equal(d.rewards, alone.rewards)
+        np.testing.assert_array_equal(d.reached, alone.reached)
+        assert (d.end_reason, d.first_failure) == (alone.end_reason, alone.first_failure)
+        ends.add(d.end_reason)
+    assert "goal" in ends and len(ends) >= 2  # the batch mixes outcomes
+    assert together[0].finished and together[0].reached[0] == 0 and (np.diff(together[0].reached) > 0).all()

@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vinepaper.analysis.generalisation import LEG_COLUMNS, legs_finished_ci, scenario_table  # noqa: F401
+from vinepaper.experiments import evaluation
 from vinepaper.planners import PlanningError, weighted_astar
 from vinepaper.planners.tracking import TrackerParams, track_path
 from vinepaper.sim import mdp, metrics
@@ -45,7 +46,7 @@ from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.terrain import MapStack
 
 LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md#episode-end)
-HEADING = math.pi / 2  # [rad] the test protocol's initial heading
+HEADING = evaluation.TEST_HEADING  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
 CONTROLLERS = ("raw", "hybrid", "tracker")
 K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
 SWITCH_M = 0.6  # [m] the hybrid's intermediate waypoints count as reached this close: the tracker's lookahead
@@ -88,80 +89,18 @@ def plan_leg(grid, a, b) -> tuple[np.ndarray | None, float]:
 
 def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS, theta0: float = HEADING,
           params: mdp.MDPParams | None = None, switch_m: float | None = None, reset_state: bool = True) -> list[dict]:
-    """Drive N robots at once, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on map
-    ``map_ids[i]`` of ``maps``, by the leg protocol; returns per robot ``{points, thetas, finished, end_reason}``.
-
-    Each control step is one batched policy call and one :func:`~vinepaper.sim.mdp.transition`; a robot that
-    has ended is parked at its start with zero torque (its rows are ignored).
+    """The leg protocol for N robots at once: :func:`vinepaper.experiments.evaluation.drive` (the one episode
+    loop) by the test protocol's rules, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on map
+    ``map_ids[i]``; returns per robot ``{points, thetas, finished, end_reason}``.
 
     :param switch_m: [m] an intermediate waypoint (not a chain's last) also counts as reached within this
         distance (None: only the MDP's acceptance radius, 0.3 m).
     :param reset_state: reset the policy's recurrent state when a waypoint is reached (the test protocol).
     """
-    params = replace(params or mdp.MDPParams(), max_steps=max_steps + 1)
-    chains = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in chains]
-    n = len(chains)
-    if n == 0:
-        return []
-    map_ids = np.asarray(map_ids, dtype=np.int64)
-    starts = np.stack([c[0] for c in chains])
-    active = np.ones(n, dtype=np.int64)
-    state = mdp.reset_state(map_ids, starts, np.stack([c[1] for c in chains]), theta0, params)
-    parked = state
-    obs = mdp.observe(state, maps, params)
-    parked_obs = obs.copy()
-    done = np.zeros(n, dtype=bool)
-    finished = np.zeros(n, dtype=bool)
-    end = np.array(["step_limit"] * n, dtype=object)
-    last = np.full(n, max_steps, dtype=np.int64)
-    xs = np.empty((max_steps + 1, n, 3))
-    xs[0] = state.robot[:, :3]
-    rstate, start = None, np.ones(n, dtype=bool)
-    n_last = np.array([len(c) for c in chains])
-    for t in range(max_steps):
-        action, rstate = policy.predict(obs, rstate, start, deterministic=True)
-        action = mdp.protocol_action(action, n, params)
-        action[done] = 0.0
-        tr = mdp.transition(state, action, maps, params)
-        state, obs = tr.state, tr.obs
-        xs[t + 1] = state.robot[:, :3]
-        start = np.zeros(n, dtype=bool)
-        reason = tr.reason
-        goal = (reason == mdp.REASONS.index("goal")) & ~done
-        if switch_m is not None:
-            near = np.hypot(*(state.robot[:, :2] - state.goal).T) < switch_m
-            goal |= near & (active < n_last - 1) & ~done
-        if goal.any():
-            active[goal] += 1
-            last_wp = goal & (active == n_last)
-            finished |= last_wp
-            end[last_wp] = "goal"
-            more = goal & ~last_wp
-            if more.any():
-                nxt = np.stack([chains[i][min(active[i], n_last[i] - 1)] for i in range(n)])
-                state = mdp.set_goal(state, nxt, more)
-                obs = np.where(more[:, None], mdp.observe(state, maps, params), obs)
-                start = more.copy() if reset_state else start
-            newly = last_wp
-        else:
-            newly = np.zeros(n, dtype=bool)
-        for name in ("off_map", "non_finite"):
-            hit = (reason == mdp.REASONS.index(name)) & ~done & ~newly
-            end[hit] = name
-            newly = newly | hit
-        last[newly] = t + 1
-        done |= newly
-        if done.all():
-            break
-        if newly.any():  # park the ended robots where nothing can go wrong
-            idx = np.flatnonzero(done)
-            rows = mdp.NavState(*(getattr(parked, f)[idx] for f in mdp.NavState.__dataclass_fields__))
-            state = mdp.NavState(*(getattr(state, f).copy() for f in mdp.NavState.__dataclass_fields__))
-            mdp.assign(state, idx, rows)
-            obs = obs.copy()
-            obs[idx] = parked_obs[idx]
-    return [{"points": xs[: last[i] + 1, i, :2].copy(), "thetas": xs[: last[i] + 1, i, 2].copy(),
-             "finished": bool(finished[i]), "end_reason": str(end[i])} for i in range(n)]
+    runs = evaluation.drive(policy, maps, map_ids, chains, theta0=theta0, max_steps=max_steps, params=params,
+                            until="route", switch_m=switch_m, reset_state=reset_state)
+    return [{"points": d.states[:, :2].copy(), "thetas": d.states[:, 2].copy(), "finished": d.finished,
+             "end_reason": d.end_reason} for d in runs]
 
 
 def _legs(scenarios):

@@ -1,6 +1,6 @@
-"""Running a policy through the MDP: the one episode loop (:func:`rollout`) behind the test protocol, the
-periodic evaluation on the training routes and the notebooks' example episodes (paper Sec. 4; the protocol is
-``docs/model.md#test-protocol``).
+"""Running a policy through the MDP: the one episode loop (:func:`drive`, batched over robots) behind the test
+protocol (:func:`rollout`, one robot), the periodic evaluation on the training routes, the notebooks' example
+episodes and the benchmark's legs and controllers (paper Sec. 4; the protocol is ``docs/model.md#test-protocol``).
 
 The protocol, from the authors' code:
 
@@ -36,8 +36,9 @@ from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.terrain import MapStack
 from vinepaper.sim.trace import Trace, save_results, save_trace, segment_path, trace_path
 
-TEST_MAX_STEPS = 2000  # [steps] the test protocol's limit (docs/model.md#test-protocol)
-TEST_HEADING = math.pi / 2  # [rad] the test protocol's initial heading
+#: The protocol's constants, defined here only (the benchmark's leg protocol reads them; docs/model.md#test-protocol)
+TEST_MAX_STEPS = 2000  # [steps] the test protocol's limit for a whole route (docs/model.md#test-protocol)
+TEST_HEADING = math.pi / 2  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
 UNTIL = ("route", "episode")
 
 
@@ -63,90 +64,182 @@ def _check_policy(policy) -> None:
                         f"got {type(policy).__name__}")
 
 
-def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_steps: int | None = None,
-            params: mdp.MDPParams | None = None, deterministic: bool = True, reset_state_at_waypoint: bool = True,
-            until: str = "route", map_id: int = 0) -> Trace:
-    """Drive ``policy`` from ``waypoints_m[0]`` through the rest of ``waypoints_m`` ``(n, 2)`` [m] on ``grid``.
+@dataclass(frozen=True)
+class Drive:
+    """What :func:`drive` records for one robot: every control step until it ended.
 
-    The one episode loop: at each control step the policy acts on the observation, the torques are clipped to
-    the action limit and :func:`vinepaper.sim.mdp.transition` steps the robot. On reaching the active waypoint
-    the next one becomes active (``d0`` restarts from the current position) and, with
-    ``reset_state_at_waypoint``, the policy's recurrent state is reset.
+    :param states: ``(T + 1, 7)`` robot states, the initial one first.
+    :param actions: ``(T, 4)`` [N m] the torques applied (:func:`vinepaper.sim.mdp.protocol_action`).
+    :param rewards: ``(T,)``; ``terms``: each of :data:`vinepaper.sim.mdp.STEP_TERMS` as ``(T,)``.
+    :param waypoint: ``(T,)`` the index of the waypoint active during each step.
+    :param reached: ``(n_waypoints,)`` the step each waypoint was reached at (-1: never; the first is 0).
+    :param end_reason: ``"goal"`` (the last waypoint), ``"step_limit"``, ``"off_map"``, ``"non_finite"``, and where
+        the drive stops at the MDP's episode end (``until="episode"``) also ``"collision"`` or ``"entrapment"``.
+    :param first_failure: ``(reason, step)`` of the first collision or entrapment, or ``("none", -1)``.
+    """
 
-    :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``.
-    :param grid: ``(rows, cols)`` passability, a :class:`~vinepaper.sim.terrain.PassabilityMap`, or a
-        :class:`~vinepaper.sim.terrain.MapStack` (then ``map_id`` picks the grid).
-    :param until: ``"route"`` (the test protocol): collisions and entrapment are recorded in
-        ``first_failure`` and the robot drives on, until the last waypoint, leaving the map, a non-finite state
-        or ``max_steps`` (default 2000); ``"episode"`` (training's evaluation and the notebooks' episodes): stop
-        where the MDP ends an episode, its step limit included (``max_steps`` default ``params.max_steps``).
-    :param params: the MDP (for ``"route"`` its step limit is lifted above ``max_steps``).
+    states: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terms: dict
+    waypoint: np.ndarray
+    reached: np.ndarray
+    end_reason: str
+    first_failure: tuple
+
+    @property
+    def finished(self) -> bool:
+        return self.end_reason == "goal"
+
+
+def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_steps: int | None = None,
+          params: mdp.MDPParams | None = None, until: str = "route", switch_m: float | None = None,
+          reset_state: bool = True, deterministic: bool = True) -> list[Drive]:
+    """The one episode loop: N robots at once, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on
+    map ``map_ids[i]`` of ``maps``. Every evaluation drives through it: the test protocol (:func:`rollout`, one
+    robot), the periodic evaluation on the training routes, Fig. 3's rollouts and the benchmark's legs and
+    controllers (:mod:`vinepaper.experiments.benchmark`, all legs at once).
+
+    Each control step is one batched policy call, the torques made the protocol's
+    (:func:`vinepaper.sim.mdp.protocol_action`), and one :func:`vinepaper.sim.mdp.transition`. On reaching the
+    active waypoint the next one becomes active (``d0`` restarts from the current position) and, with
+    ``reset_state``, the policy's recurrent state of that robot is reset. A robot that has ended is parked at its
+    start with zero torque (its rows are ignored), so it never disturbs the others: a robot drives exactly as it
+    would alone (float64 policies, rounded torques: ``docs/model.md#exact-evaluation``).
+
+    :param theta0: [rad] the initial heading, one for all or one per robot.
+    :param until: ``"route"`` (the test protocol, ``docs/model.md#test-protocol``): collisions and entrapment are
+        recorded in ``first_failure`` and the robot drives on, until its last waypoint, leaving the map, a
+        non-finite state or ``max_steps`` (default :data:`TEST_MAX_STEPS`; the MDP's step limit is lifted above
+        it); ``"episode"``: stop where the MDP ends an episode, its step limit included (``max_steps`` default
+        ``params.max_steps``).
+    :param switch_m: [m] an intermediate waypoint (not a chain's last) also counts as reached within this distance
+        (None: only the MDP's acceptance radius).
     """
     _check_policy(policy)
     if until not in UNTIL:
         raise ValueError(f"unknown until={until!r}: use 'route' (the test protocol) or 'episode' (stop where the "
                          f"MDP ends an episode)")
-    wps = np.asarray(waypoints_m, dtype=np.float64).reshape(-1, 2)
-    if len(wps) < 2:
-        raise ValueError(f"a route needs at least two waypoints, got {len(wps)}")
     params = params or mdp.MDPParams()
     if until == "route":
         max_steps = TEST_MAX_STEPS if max_steps is None else max_steps
         params = replace(params, max_steps=max_steps + 1)
     else:
         max_steps = params.max_steps if max_steps is None else max_steps
+    chains = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in chains]
+    n = len(chains)
+    if n == 0:
+        return []
+    if any(len(c) < 2 for c in chains):
+        raise ValueError(f"a route needs at least two waypoints, got {min(len(c) for c in chains)}")
+    map_ids = np.broadcast_to(np.asarray(map_ids, dtype=np.int64), (n,))
+    n_last = np.array([len(c) for c in chains])
+    state = mdp.reset_state(map_ids, np.stack([c[0] for c in chains]), np.stack([c[1] for c in chains]), theta0,
+                            params)
+    parked = state
+    obs = mdp.observe(state, maps, params)
+    parked_obs = obs.copy()
+    active = np.ones(n, dtype=np.int64)
+    reached = [np.full(len(c), -1, dtype=np.int64) for c in chains]
+    for r in reached:
+        r[0] = 0
+    done = np.zeros(n, dtype=bool)
+    end = np.array(["step_limit"] * n, dtype=object)
+    failure = [("none", -1)] * n
+    last = np.full(n, max_steps, dtype=np.int64)
+    states = np.empty((max_steps + 1, n, 7))
+    states[0] = state.robot
+    actions = np.empty((max_steps, n, mdp.ACTION_DIM))
+    rewards = np.empty((max_steps, n))
+    waypoint = np.empty((max_steps, n), dtype=np.int64)
+    terms: dict[str, np.ndarray] = {}
+    rstate, start = None, np.ones(n, dtype=bool)
+    goal_code, ends_route = mdp.GOAL, (mdp.OFF_MAP, mdp.NON_FINITE)
+    for t in range(max_steps):
+        action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
+        action = mdp.protocol_action(action, n, params)
+        action[done] = 0.0
+        tr = mdp.transition(state, action, maps, params)
+        state, obs = tr.state, tr.obs
+        states[t + 1], actions[t], rewards[t], waypoint[t] = state.robot, action, tr.reward, active
+        if not terms:
+            terms = {k: np.empty((max_steps, n)) for k in tr.terms}
+        for k, v in tr.terms.items():
+            terms[k][t] = v
+        start = np.zeros(n, dtype=bool)
+        reason = tr.reason
+        goal = (reason == goal_code) & ~done
+        if switch_m is not None:
+            near = np.hypot(*(state.robot[:, :2] - state.goal).T) < switch_m
+            goal |= near & (active < n_last - 1) & ~done
+        newly = np.zeros(n, dtype=bool)
+        if goal.any():
+            for i in np.flatnonzero(goal):
+                reached[i][active[i]] = t + 1
+            active[goal] += 1
+            newly = goal & (active == n_last)
+            end[newly] = "goal"
+            more = goal & ~newly
+            if more.any():
+                nxt = np.stack([chains[i][min(active[i], n_last[i] - 1)] for i in range(n)])
+                state = mdp.set_goal(state, nxt, more)
+                obs = np.where(more[:, None], mdp.observe(state, maps, params), obs)
+                if reset_state:
+                    start = more.copy()
+        for i in np.flatnonzero((reason != mdp.NONE) & (reason != goal_code) & ~done & ~newly):
+            name = mdp.REASONS[int(reason[i])]
+            if name in ("collision", "entrapment") and failure[i][0] == "none":
+                failure[i] = (name, t + 1)
+            if until == "episode" or reason[i] in ends_route:
+                end[i] = name
+                newly[i] = True
+        last[newly] = t + 1
+        done |= newly
+        if done.all():
+            break
+        if newly.any():  # park the ended robots where nothing can go wrong
+            idx = np.flatnonzero(done)
+            rows = mdp.NavState(*(getattr(parked, f)[idx] for f in mdp.NavState.__dataclass_fields__))
+            state = mdp.NavState(*(getattr(state, f).copy() for f in mdp.NavState.__dataclass_fields__))
+            mdp.assign(state, idx, rows)
+            obs = obs.copy()
+            obs[idx] = parked_obs[idx]
+    out = []
+    for i in range(n):
+        T = int(last[i])
+        out.append(Drive(states[: T + 1, i].copy(), actions[:T, i].copy(), rewards[:T, i].copy(),
+                         {k: v[:T, i].copy() for k, v in terms.items()}, waypoint[:T, i].copy(), reached[i],
+                         str(end[i]), failure[i]))
+    return out
+
+
+def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_steps: int | None = None,
+            params: mdp.MDPParams | None = None, deterministic: bool = True, reset_state_at_waypoint: bool = True,
+            until: str = "route", map_id: int = 0) -> Trace:
+    """Drive ``policy`` from ``waypoints_m[0]`` through the rest of ``waypoints_m`` ``(n, 2)`` [m] on ``grid``:
+    :func:`drive` for one robot, as a :class:`~vinepaper.sim.trace.Trace` with the driven path's impassability.
+
+    :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``.
+    :param grid: ``(rows, cols)`` passability, a :class:`~vinepaper.sim.terrain.PassabilityMap`, or a
+        :class:`~vinepaper.sim.terrain.MapStack` (then ``map_id`` picks the grid).
+    :param until: ``"route"`` (the test protocol) or ``"episode"`` (training's evaluation and the notebooks'
+        episodes), as :func:`drive`.
+    """
+    _check_policy(policy)
+    wps = np.asarray(waypoints_m, dtype=np.float64).reshape(-1, 2)
+    if len(wps) < 2:
+        raise ValueError(f"a route needs at least two waypoints, got {len(wps)}")
     if isinstance(grid, MapStack):
         maps = grid
         grid = grid.grid(map_id)
     else:
         grid = np.asarray(getattr(grid, "grid", grid))
         maps, map_id = MapStack([grid]), 0
-    state = mdp.reset_state(map_id, wps[0], wps[1], theta0, params)
-    obs = mdp.observe(state, maps, params)
-    active, reached = 1, np.full(len(wps), -1, dtype=np.int64)
-    reached[0] = 0
-    rstate, start = None, np.ones(1, dtype=bool)
-    states, actions, rewards, waypoint = [state.robot[0].copy()], [], [], []
-    terms: dict[str, list] = {k: [] for k in mdp.STEP_TERMS}
-    end, failure = "step_limit", ("none", -1)
-    for t in range(max_steps):
-        action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
-        action = mdp.protocol_action(action, 1, params)
-        start = np.zeros(1, dtype=bool)
-        tr = mdp.transition(state, action, maps, params)
-        state, obs = tr.state, tr.obs
-        states.append(state.robot[0].copy())
-        actions.append(action[0])
-        rewards.append(tr.reward[0])
-        for k in terms:
-            terms[k].append(tr.terms[k][0])
-        waypoint.append(active)
-        reason = mdp.REASONS[int(tr.reason[0])]
-        if reason == "goal":
-            reached[active] = t + 1
-            active += 1
-            if active == len(wps):
-                end = "goal"
-                break
-            state = mdp.set_goal(state, wps[active])
-            obs = mdp.observe(state, maps, params)
-            if reset_state_at_waypoint:
-                start = np.ones(1, dtype=bool)
-        elif until == "episode" and reason != "none":
-            end = reason
-            if reason in ("collision", "entrapment"):
-                failure = (reason, t + 1)
-            break
-        elif reason in ("off_map", "non_finite"):
-            end = reason
-            break
-        elif reason in ("collision", "entrapment") and failure[0] == "none":
-            failure = (reason, t + 1)
-    states = np.array(states)
-    imp = metrics.impassability_series(grid, states[:, :2])
-    terms_arr = {k: np.array(v) for k, v in terms.items()}
-    return Trace(states, np.array(actions).reshape(-1, mdp.ACTION_DIM), imp, terms_arr["t_diff"],
-                 np.array(rewards), np.array(waypoint, dtype=np.int64), reached, end, failure, terms=terms_arr)
+    (d,) = drive(policy, maps, [map_id], [wps], theta0=theta0, max_steps=max_steps, params=params, until=until,
+                 reset_state=reset_state_at_waypoint, deterministic=deterministic)
+    imp = metrics.impassability_series(grid, d.states[:, :2])
+    return Trace(d.states, d.actions, imp, d.terms["t_diff"], d.rewards, d.waypoint, d.reached, d.end_reason,
+                 d.first_failure, terms=dict(d.terms))
 
 
 def task_episode(policy, task: mdp.Task, rng: np.random.Generator, params: mdp.MDPParams | None = None, *,
