@@ -147,8 +147,8 @@ def test_memory_ablation_is_recurrent_sac_without_memory(vec, tmp_path):
     b1, _ = sac.predict(obs, s_other, np.zeros(3, bool), deterministic=True)
     np.testing.assert_allclose(a0, b0, rtol=1e-5, atol=1e-5)
     assert not np.allclose(b0, b1)
-    from vinepaper.agents.registry import save_policy
     from vinepaper.agents.policyfile import read_policy
+    from vinepaper.agents.registry import save_policy
 
     save_policy(model, tmp_path / "policy.safetensors")
     again = read_policy("sac_nomem", tmp_path / "policy.safetensors", device="cpu")

@@ -44,3 +44,15 @@ def test_the_command_line_lists_the_real_profiles_and_agents(capsys):
     for name in profile_names():
         assert name in text.replace("- ", "-")
     assert ",".join(vocabulary.PIPELINE_ALGOS) in text
+
+
+def test_a_run_id_names_its_directory_and_parses_back(tmp_path):
+    from vinepaper.paths import RunId
+
+    rid = RunId("quick", "td3_bc", 7)
+    assert rid.name == "td3_bc-seed7" and rid.dir(tmp_path) == tmp_path / "quick" / "td3_bc-seed7"
+    assert RunId.parse("quick", rid.name) == rid and RunId.of(rid.pretrained(tmp_path)) == rid
+    assert RunId.parse("paper", "sac_nomem-seed12") == RunId("paper", "sac_nomem", 12)
+    for bad in ("sac", "sac-seed", "sac-seedx", "-seed3", "checkpoints"):
+        with pytest.raises(ValueError, match="not a run's name"):
+            RunId.parse("quick", bad)

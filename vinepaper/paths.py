@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 PACKAGE = Path(__file__).resolve().parent
 ROOT = PACKAGE.parent
@@ -43,3 +45,48 @@ def figures_out(figures_dir=None) -> Path:
     out = SCRATCH / "figures" if figures_dir is None else Path(figures_dir).expanduser()
     out.mkdir(parents=True, exist_ok=True)
     return out
+
+
+@dataclass(frozen=True, order=True)
+class RunId:
+    """One training run's identity: (profile, algorithm, seed), and everything named from it — its directory name
+    ``<algo>-seed<seed>``, where it lives under ``runs/`` or ``pretrained/``, and how it is parsed back.
+
+    >>> RunId("quick", "sac", 3).name
+    'sac-seed3'
+    >>> RunId.parse("quick", "td3_bc-seed10")
+    RunId(profile='quick', algo='td3_bc', seed=10)
+    """
+
+    profile: str
+    algo: str
+    seed: int
+
+    SEPARATOR: ClassVar[str] = "-seed"
+
+    @property
+    def name(self) -> str:
+        """The run directory's name: ``<algo>-seed<seed>``."""
+        return f"{self.algo}{self.SEPARATOR}{self.seed}"
+
+    def dir(self, runs_root=None) -> Path:
+        """Where the run trains: ``<runs_root or runs/>/<profile>/<algo>-seed<seed>/``."""
+        return Path(runs_root or RUNS) / self.profile / self.name
+
+    def pretrained(self, root=None) -> Path:
+        """Where the run is committed: ``<root or pretrained/>/<profile>/<algo>-seed<seed>/``."""
+        return Path(root or PRETRAINED) / self.profile / self.name
+
+    @classmethod
+    def parse(cls, profile: str, name: str) -> RunId:
+        """The run called ``name`` (``<algo>-seed<seed>``) under ``profile``; anything else is a ``ValueError``."""
+        algo, sep, seed = str(name).rpartition(cls.SEPARATOR)
+        if not (sep and algo and seed.isdigit()):
+            raise ValueError(f"{name!r} is not a run's name: runs are named <algo>-seed<seed>, e.g. sac-seed0")
+        return cls(profile, algo, int(seed))
+
+    @classmethod
+    def of(cls, run_dir) -> RunId:
+        """The run whose directory is ``run_dir`` (``.../<profile>/<algo>-seed<seed>``)."""
+        run_dir = Path(run_dir)
+        return cls.parse(run_dir.parent.name, run_dir.name)

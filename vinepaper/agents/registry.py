@@ -4,7 +4,7 @@
 |---|---|---|
 | ``ppo`` | Stable-Baselines3 PPO, actor 407-256-256-4, critic 407-256-256-1 (the paper's) | none |
 | ``sac`` | :class:`~vinepaper.agents.recurrent.RecurrentSAC` (the paper's) | LSTM |
-| ``sac_nomem`` | :class:`~vinepaper.agents.recurrent.RecurrentSACNoMemory`: recurrent SAC, LSTM state zeroed at every step (ablation) | removed |
+| ``sac_nomem`` | :class:`~vinepaper.agents.recurrent.RecurrentSACNoMemory` (ablation: LSTM state zeroed) | removed |
 | ``td3`` | :class:`~vinepaper.agents.recurrent.RecurrentTD3` (the paper's) | LSTM |
 | ``sac_ff`` | Stable-Baselines3 SAC, 256-256 MLPs (ablation) | none |
 | ``td3_ff`` | Stable-Baselines3 TD3, 256-256 MLPs (ablation) | none |

@@ -28,7 +28,9 @@ METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impa
 
 
 def run_name(algo: str, seed: int) -> str:
-    return f"{algo}-seed{seed}"
+    from vinepaper.paths import RunId
+
+    return RunId("", algo, seed).name
 
 
 def split_agent(agent: str) -> tuple[str, str | None]:
@@ -666,8 +668,12 @@ def campaign_table(root=None):
     root = Path(root or paths.PRETRAINED)
     rows = []
     for run in sorted(root.glob("*/*-seed*")):
-        algo, _, seed = run.name.rpartition("-seed")
-        if not seed.isdigit() or not (run / "summary.json").exists():
+        try:
+            rid = paths.RunId.of(run)
+        except ValueError:  # not a run
+            continue
+        algo, seed = rid.algo, str(rid.seed)
+        if not (run / "summary.json").exists():
             continue
         try:
             summary = json.loads((run / "summary.json").read_text())

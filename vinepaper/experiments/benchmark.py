@@ -368,7 +368,7 @@ def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", com
     parts = []
     for algo, seeds in seed_map.items():
         for s in seeds:
-            run = root / f"{algo}-seed{s}"
+            run = root / paths.RunId(root.name, algo, s).name
             f = run / RESULT_FILE
             t = pd.read_csv(f) if f.exists() else None
             stale = t is None or "bench_id" not in t or set(t["bench_id"]) != {want_id} or set(t["map"]) != {want_map}

@@ -193,7 +193,7 @@ def main(argv=None) -> int:
         from vinepaper.profiles import load_profile
         from vinepaper.sim.terrain import AerialMapUnavailable
 
-        run = Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
+        run = paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
         try:
             check_algo(args.algo)
             load_profile(args.profile)

@@ -25,7 +25,7 @@ EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:
-    return Path(root or PRETRAINED) / profile / f"{algo}-seed{seed}"
+    return paths.RunId(profile, algo, seed).pretrained(root or PRETRAINED)
 
 
 def available(profile: str, algo: str, seed: int, root: Path | None = None) -> bool:
@@ -49,7 +49,8 @@ def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device:
     path = pretrained_dir(profile, algo, seed, root) / POLICY
     if not path.exists():
         base = Path(root or PRETRAINED) / profile
-        have = sorted(int(p.parent.name.rsplit("-seed", 1)[1]) for p in base.glob(f"{algo}-seed*/{POLICY}"))
+        have = sorted(paths.RunId.of(p.parent).seed for p in base.glob(f"{algo}-seed*/{POLICY}")
+                      if paths.RunId.of(p.parent).algo == algo)
         there = (f"seeds {have} are there" if have else f"none of {algo} is committed for profile {profile!r} "
                  f"(train one: vinepaper train --algo {algo} --profile {profile})")
         raise FileNotFoundError(f"no committed {algo} policy for seed {seed} under {base}: {there}")
@@ -105,7 +106,7 @@ def publish(run: Path, dst: Path) -> Path:
     run, dst = Path(run), Path(dst)
     if not (run / POLICY).exists():
         if (run / "policy.zip").exists():
-            algo = run.name.rsplit("-seed", 1)[0]
+            algo = paths.RunId.of(run).algo
             raise FileNotFoundError(
                 f"{run} holds a policy.zip and no {POLICY}: publish reads no zip (unpickling runs code); if you "
                 f"trust it, convert it first: vinepaper convert-policy {run / 'policy.zip'} --algo {algo} --trusted")

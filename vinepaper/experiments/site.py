@@ -25,6 +25,7 @@ import shutil
 from pathlib import Path
 
 from vinepaper.io import atomic_write
+from vinepaper.paths import RunId
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "site_template"
 FIGURE_SUFFIXES = (".png", ".gif", ".svg", ".jpg")
@@ -143,9 +144,11 @@ def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
     runs_dir, figures_dir, notebooks_dir = Path(runs_dir), Path(figures_dir), Path(notebooks_dir)
     parts, n = [], 0
     for run in sorted(p for p in runs_dir.glob("*-seed*") if p.is_dir()):
-        algo, _, seed = run.name.rpartition("-seed")
-        if not seed.isdigit():
+        try:
+            rid = RunId.of(run)
+        except ValueError:  # not a run
             continue
+        algo, seed = rid.algo, str(rid.seed)
         n += 1
         cfg, ev, summary = ({} for _ in range(3))
         for name, box in (("config.json", cfg), ("evaluation.json", ev), ("summary.json", summary)):

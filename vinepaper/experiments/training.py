@@ -173,7 +173,7 @@ def general_eval_task(task, n_segments: int = 20):
 
 
 def run_dir(args: TrainArgs) -> Path:
-    return Path(args.runs_dir or paths.RUNS) / args.profile / f"{args.algo}-seed{args.seed}"
+    return paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
 
 
 def versions() -> dict:

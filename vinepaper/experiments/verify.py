@@ -302,7 +302,7 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
     benchmark = benchmark and any((run / RESULT_FILE).exists() for run in runs)
     checks: list[Check] = []
     for run in runs:
-        algo = run.name.rsplit("-seed", 1)[0]
+        algo = paths.RunId.of(run).algo
         for c in verify_evaluation(run, algo, world) + (verify_benchmark(run, algo, world, all_legs=all_legs)
                                                         if benchmark else []):
             log(c.line())
@@ -322,7 +322,8 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
     world = World("aerial" if needs_aerial(runs) else "synthetic")
     written = []
     for run in runs:
-        algo = run.name.rsplit("-seed", 1)[0]
+        rid = paths.RunId.of(run)
+        algo = rid.algo
         old = {}
         try:
             old = json.loads((run / EVALUATION_FILE).read_text())
@@ -331,7 +332,7 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         proto = old.get("protocol") or {}
         evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)),
                      rollout_seed=int(proto.get("rollout_seed", 0)),
-                     profile=profile, seed=int(run.name.rsplit("-seed", 1)[1]), world=world)
+                     profile=profile, seed=rid.seed, world=world)
         written.append(run / EVALUATION_FILE)
         log(f"{run}: {EVALUATION_FILE} and its traces written")
         if (run / eb.RESULT_FILE).exists():
