@@ -4,7 +4,7 @@ time of one ``paper``-profile seed (SAC 4,000 episodes, TD3 7,000; 16 robots; on
 
     python benchmarks/bench_paper_cost.py                        # ~2 minutes on one thread
     python benchmarks/bench_paper_cost.py --updates 1 --steps 4 --batch 16 --precisions fp32   # tiny (CI)
-    python benchmarks/bench_paper_cost.py --write figures/timings   # also the table the README quotes
+    python benchmarks/bench_paper_cost.py --write figures/timings   # also the table docs/training.md quotes
 
 The projection: ``vector steps V = episodes x mean episode length / robots`` (the mean length of the committed
 ``quick`` runs' training episodes of the same agent, over as many episodes as the paper's budget, and, as an upper

@@ -355,6 +355,15 @@ def test_site_renders_in_a_real_browser(smoke):
         page.goto(f"{base}/notebooks/runs.html")  # every run's page links to its executed notebooks
         for link in page.eval_on_selector_all("a[href$='.html']", "as => as.map(a => a.getAttribute('href'))"):
             assert page.goto(f"{base}/notebooks/{link}").ok, link
+        page.goto(f"{base}/index.html")  # the documentation pages, and every link between them
+        docs = page.eval_on_selector_all("a[href^='docs/']", "as => as.map(a => a.getAttribute('href'))")
+        assert {"docs/model.html", "docs/pipeline.html", "docs/architecture.html"} <= set(docs)
+        for doc in docs:
+            assert page.goto(f"{base}/{doc}").ok and "profile smoke" in page.inner_text(".vp-stamp"), doc
+            for link in page.eval_on_selector_all("a[href]", "as => as.map(a => a.getAttribute('href'))"):
+                if not link.startswith(("http", "#", "mailto:")) and ".html" in link:
+                    assert page.goto(f"{base}/docs/{link.split('#')[0]}").ok, (doc, link)
+                    page.goto(f"{base}/{doc}")
         assert problems == []
 
 

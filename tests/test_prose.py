@@ -57,3 +57,17 @@ def test_the_weighted_astar_numbers_docs_quote_are_those_of_the_baselines_table(
         got = [float(x) for x in m.groups()]
         want = [wa.loc[scen, f"geo_{k}"] for k in ("path_length_m", "avg_impassability_pct", "max_impassability_pct")]
         assert got == [round(w, 2) for w in want], (scen, got, want)
+
+
+def test_the_readme_is_short_and_every_page_it_links_exists():
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 150
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+    assert {"docs/model.md", "docs/pipeline.md", "docs/training.md", "docs/results.md"} <= set(links)
+    for link in links:
+        assert link.startswith("http") or (ROOT / link).exists(), link
+    for doc in sorted((ROOT / "docs").glob("*.md")):  # and the pages' links to each other
+        for link in re.findall(r"\]\(([^)#:]+\.md)(?:#[^)]*)?\)", doc.read_text()):
+            assert (doc.parent / link).exists(), (doc.name, link)

@@ -47,13 +47,13 @@ class RecurrentState(NamedTuple):
 @functools.lru_cache(maxsize=1)
 def _warn_if_bf16_emulated() -> None:
     """Once per process: bf16 updates on a CPU without native bfloat16 (AVX-512 BF16 or AMX) still train, but
-    slower than float32 (README, "Performance", per CPU kind)."""
+    slower than float32 (docs/training.md, "Faster updates", per CPU kind)."""
     from vinepaper.provenance import cpu
 
     isa = cpu()["isa"]
     if isa not in ("AMX", "AVX-512 BF16"):
         warnings.warn(f"precision='bf16' on a CPU without native bfloat16 ({isa}): the updates are emulated and run "
-                      "slower than with precision='fp32' here (see the README's performance figures per CPU kind)",
+                      "slower than with precision='fp32' here (docs/training.md gives the measured figures per CPU kind)",
                       RuntimeWarning, stacklevel=3)
 
 

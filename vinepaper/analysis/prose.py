@@ -23,7 +23,7 @@ BEGIN = "<!-- generated from {src}: do not edit, `python -m vinepaper.analysis.p
 END = "<!-- end generated -->"
 BLOCK = re.compile(r"<!-- generated from (?P<src>[^\s:]+):[^\n]*-->\n(?P<body>.*?)" + re.escape(END), re.S)
 #: The documents whose blocks the results step rewrites.
-DOCUMENTS = ("README.md", "docs/model.md")
+DOCUMENTS = ("README.md", "docs/model.md", "docs/results.md", "docs/training.md", "docs/pipeline.md")
 
 
 def render(src: Path) -> str:

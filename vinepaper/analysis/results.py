@@ -621,7 +621,7 @@ def _span(values, fmt: str) -> str:
 def learning_summary(learned):
     """Per agent, over its seeds (:func:`training_success_table`): the budget, the median and range of the best
     and of the final training-route success, and how many seeds ended below their best (the published policy is
-    each run's best, chosen on these routes). What the README quotes."""
+    each run's best, chosen on these routes). What docs/results.md quotes."""
     import pandas as pd
 
     from vinepaper.analysis.plotting import agent_label
@@ -640,7 +640,7 @@ def learning_summary(learned):
 
 def torque_use_summary(torques):
     """Per agent, over every seed's test rollouts (:func:`torque_summary`): the share of control steps with a torque
-    at the clip (median and range) and the median |torque|. What the README quotes."""
+    at the clip (median and range) and the median |torque|. What docs/results.md quotes."""
     import pandas as pd
 
     from vinepaper.analysis.plotting import agent_label

@@ -24,6 +24,7 @@ import re
 import shutil
 from pathlib import Path
 
+from vinepaper import paths
 from vinepaper.io import atomic_write
 from vinepaper.paths import RunId
 
@@ -181,8 +182,22 @@ def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
     return "\n".join(parts), n
 
 
+_MD_LINK = re.compile(r'href="(?!https?:|#)([^"#]+?)\.md(#[^"]*)?"')
+
+
+def doc_page(md: Path, stamp: str) -> str:
+    """A documentation page (``docs/<name>.md``) as a site page: its Markdown, TeX as MathML, and every link to
+    another page of the documentation (``x.md#anchor``) pointing at that page's HTML; ``../README.md`` is the
+    site's index."""
+    body = _markdown(tex_to_mathml(Path(md).read_text()))
+    body = body.replace('href="../README.md"', 'href="../index.html"')
+    body = _MD_LINK.sub(lambda m: f'href="{m.group(1)}.html{m.group(2) or ""}"', body)
+    title = next((line[2:].strip() for line in Path(md).read_text().splitlines() if line.startswith("# ")), md.stem)
+    return _page(f"vinepaper — {title}", stamp, body)
+
+
 def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str, seeds: dict,
-               runs_dir=None, log=print) -> Path:
+               runs_dir=None, docs_dir=None, log=print) -> Path:
     """Render ``notebooks_dir/*.ipynb`` (the pipeline's executed copies) and ``figures_dir`` into the site
     ``out/`` (``index.html``, ``notebooks/<name>.html``, ``figures/``). Built beside ``out`` and swapped in
     whole, so an interrupted build leaves the previous site. Returns ``out/index.html``.
@@ -219,6 +234,17 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
         parts.append(f'<li><a href="notebooks/{html.escape(nb.stem)}.html">{html.escape(nb.stem)}</a>'
                      f"{' — ' + html.escape(title) if title else ''}</li>")
     parts.append("</ul>")
+    docs = sorted(Path(docs_dir or paths.ROOT / "docs").glob("*.md"))
+    if docs:
+        (tmp / "docs").mkdir()
+        (tmp / "docs" / "site.css").write_text(css)
+        parts += ["<h2>Documentation</h2>", "<ul>"]
+        for md in docs:
+            (tmp / "docs" / f"{md.stem}.html").write_text(doc_page(md, stamp), encoding="utf-8")
+            first = next((line[2:].strip() for line in md.read_text().splitlines() if line.startswith("# ")), "")
+            parts.append(f'<li><a href="docs/{html.escape(md.stem)}.html">{html.escape(md.stem)}</a>'
+                         f"{' — ' + html.escape(first) if first else ''}</li>")
+        parts.append("</ul>")
     if runs_dir is not None and Path(runs_dir).is_dir():
         body, n_runs = runs_page(runs_dir, figures_dir, notebooks_dir)
         if n_runs:
