@@ -30,8 +30,8 @@ FACADE = {"vinepaper.experiments.pretrained"}
 HEAVY = ("torch", "stable_baselines3", "sb3_contrib")
 
 
-def _module(path: Path) -> str:
-    rel = path.relative_to(PKG.parent).with_suffix("")
+def _module(path: Path, pkg: Path = PKG) -> str:
+    rel = path.relative_to(pkg.parent).with_suffix("")
     parts = list(rel.parts)
     if parts[-1] == "__init__":
         parts = parts[:-1]
@@ -50,10 +50,12 @@ def _room(module: str) -> str | None:
     return parts[1] if is_module else None  # else an attribute of the package (vinepaper.__version__)
 
 
-def _imports(path: Path):
-    """Every module ``path`` imports (absolute names; relative imports resolved), with its line."""
+def _imports(path: Path, module: str | None = None):
+    """Every module ``path`` imports (absolute names; relative imports resolved), with its line; ``module``: the
+    module's name (default: from its place in the package)."""
     tree = ast.parse(path.read_text())
-    package = _module(path) if path.name == "__init__.py" else _module(path).rsplit(".", 1)[0]
+    module = module or _module(path)
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             for alias in node.names:
@@ -80,17 +82,18 @@ def test_every_module_lives_in_a_room_or_the_base():
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: _module(p))
-def test_imports_point_down(path):
-    me = _room(_module(path))
+def test_imports_point_down(path, module=None):
+    module = module or _module(path)
+    me = _room(module)
     if me is None:  # the base imports nothing of vinepaper but itself (the package: its lazy facade too)
-        facade = FACADE if _module(path) == "vinepaper" else set()
-        bad = [(m, n) for m, n in _imports(path) if m.startswith("vinepaper.") and _room(m) is not None
+        facade = FACADE if module == "vinepaper" else set()
+        bad = [(m, n) for m, n in _imports(path, module) if m.startswith("vinepaper.") and _room(m) is not None
                and m not in facade and m.rsplit(".", 1)[0] not in facade]
-        assert bad == [], f"{_module(path)} (base) imports {bad}"
+        assert bad == [], f"{module} (base) imports {bad}"
         return
     allowed = ALLOWED[me] | {me}
     bad = []
-    for mod, line in _imports(path):
+    for mod, line in _imports(path, module):
         if not mod.startswith("vinepaper.") or _is_base(mod):
             continue
         target = _room(mod)
@@ -99,7 +102,7 @@ def test_imports_point_down(path):
         sub = ".".join(mod.split(".")[1:3])
         if target not in allowed and sub not in allowed:
             bad.append(f"line {line}: {mod}")
-    assert bad == [], f"{_module(path)} ({me}) may import only {sorted(allowed)} and the base; found {bad}"
+    assert bad == [], f"{module} ({me}) may import only {sorted(allowed)} and the base; found {bad}"
 
 
 @pytest.mark.parametrize("room", NO_TORCH)
@@ -110,14 +113,14 @@ def test_no_torch_below_the_agents(room):
 
 
 def test_the_import_rules_catch_a_violation(tmp_path):
-    """The checker itself: a sim module importing the agents is reported."""
-    fake = PKG / "sim" / "_probe_violation.py"
+    """The checker itself: a sim module importing the agents is reported (the probe is written outside the
+    package and checked under a sim module's name)."""
+    fake = tmp_path / "_probe_violation.py"
     fake.write_text("def f():\n    from vinepaper.agents import registry\n")
-    try:
-        with pytest.raises(AssertionError, match="line 2: vinepaper.agents"):
-            test_imports_point_down(fake)
-    finally:
-        fake.unlink()
+    with pytest.raises(AssertionError, match="line 2: vinepaper.agents"):
+        test_imports_point_down(fake, module="vinepaper.sim._probe_violation")
+    fake.write_text("def f():\n    from vinepaper.sim import mdp\n")
+    test_imports_point_down(fake, module="vinepaper.planners._probe_fine")  # planners may import sim
 
 
 @pytest.mark.parametrize("code", [
