@@ -266,10 +266,6 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     cwd.mkdir(parents=True, exist_ok=True)
     _clear_stale_lock(cmd, cwd, env, log)
     pipe = subprocess.PIPE if capture else None
-    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True, start_new_session=True)
-    pidfile = cwd / ".snakemake" / PIDFILE
-    pidfile.parent.mkdir(parents=True, exist_ok=True)
-    pidfile.write_text(str(proc.pid))
     interrupts, out, err = 0, "", ""
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 
@@ -278,21 +274,39 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
 
     forwarded = (signal.SIGTERM, signal.SIGHUP)
     previous = {}
+    # the handlers go in before Snakemake starts: a signal that arrives while it starts is forwarded too, never
+    # the default that would end this process and leave Snakemake and its jobs running
     if threading.current_thread() is threading.main_thread():
         previous = {s: signal.signal(s, _as_interrupt) for s in forwarded}
+    pidfile = cwd / ".snakemake" / PIDFILE
+    proc = None
+
+    def stop():
+        nonlocal interrupts
+        sig = sigs[min(interrupts, len(sigs) - 1)]
+        interrupts += 1
+        log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
     try:
+        try:
+            proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True,
+                                    start_new_session=True)
+            pidfile.parent.mkdir(parents=True, exist_ok=True)
+            pidfile.write_text(str(proc.pid))
+        except KeyboardInterrupt:
+            if proc is None:  # stopped before Snakemake started: nothing to stop
+                raise
+            stop()
         while True:
             try:
                 out, err = proc.communicate()
                 break
             except KeyboardInterrupt:
-                sig = sigs[min(interrupts, len(sigs) - 1)]
-                interrupts += 1
-                log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
-                try:
-                    os.killpg(proc.pid, sig)
-                except ProcessLookupError:
-                    pass
+                stop()
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
