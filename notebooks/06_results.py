@@ -103,6 +103,52 @@ save_table(completed, "table1_completion", fig_dir, note=note)
 completed
 
 # %% [markdown]
+# ## The perturbed-rollout protocol: how much of a cell is one chaotic rollout
+#
+# Table 1 rests on one deterministic closed-loop rollout per seed and scenario (the paper's protocol, above). A
+# closed loop is chaotic, so here each seed drives each test scenario 32 times from the nominal start perturbed
+# far below anything a robot could control (heading within ±0.5°, position within ±1 cm, seeded;
+# `vinepaper.experiments.perturbed`). Per seed: the share of its rollouts that finish and the mean of each metric
+# over its finished ones; below, over seeds: the mean finish rate with a 95 % bootstrap interval over seeds, each
+# metric's median over seeds [IQR], and the typical spread of the steps among one seed's rollouts. The nominal
+# column repeats the paper protocol's seeds finished.
+
+# %%
+from vinepaper.analysis import perturbed as pert
+
+rolls = pert.collect(root, agents, seed_map)
+if len(rolls):
+    per_seed = pert.per_seed(rolls)
+    over = pert.over_seeds(per_seed, df, reps=bootstrap_reps)
+    save_table(per_seed, "perturbed_per_seed", fig_dir, note=note)
+    save_table(pert.display_table(over), "perturbed_table1", fig_dir, note=note)
+    display(Markdown(to_markdown(pert.display_table(over))))
+    shown_agents = [a for a in agents if a in set(per_seed["algo"])]
+    fig, axes = plt.subplots(1, per_seed["scenario"].nunique(), figsize=(11, 3.6), sharey=True, squeeze=False)
+    for ax, (scen, g) in zip(axes[0], per_seed.groupby("scenario", sort=True), strict=True):
+        for i, a in enumerate(shown_agents):
+            sub = g[g["algo"] == a]
+            jitter = np.linspace(-0.15, 0.15, max(len(sub), 1))[: len(sub)]
+            ax.scatter(i + jitter, 100 * sub["finished_rate"], s=14, color=AGENT_COLORS.get(a), alpha=0.8)
+            row = over[(over["algo"] == a) & (over["scenario"] == scen)].iloc[0]
+            ax.errorbar(i + 0.3, row["finished_pct"], yerr=[[row["finished_pct"] - row["finished_lo"]],
+                                                            [row["finished_hi"] - row["finished_pct"]]],
+                        fmt="D", color="k", ms=4, capsize=3)
+            nom = df[(df["algo"] == a) & (df["scenario"] == scen)]
+            ax.scatter(np.full(len(nom), i - 0.3), 100 * nom["success"].astype(float), marker="x", color="0.4", s=18)
+        ax.set_xticks(range(len(shown_agents)), [agent_label(a).replace(" (", "\n(") for a in shown_agents],
+                      fontsize=7)
+        ax.set_title(f"scenario {scen}")
+        ax.set_ylim(-5, 105)
+    axes[0, 0].set_ylabel("rollouts finished per seed [%]")
+    fig.suptitle("Perturbed starts: each dot a seed (32 rollouts); diamond: mean over seeds, 95 % CI; "
+                 "x: the nominal rollout (0 or 100 %)", fontsize=9)
+    save_figure(fig, "perturbed_finished", fig_dir, note=note)
+    plt.show()
+else:
+    print("no perturbed rollouts here (vinepaper perturb, or the pipeline's perturb step, writes them)")
+
+# %% [markdown]
 # ## Fig. 3 — executed trajectories
 #
 # Randomised-start single-leg rollouts (every seed, thin lines), shown for route shape, as in the paper.

@@ -135,3 +135,26 @@ def test_the_one_loop_drives_each_robot_of_a_batch_as_it_would_alone(until):
         ends.add(d.end_reason)
     assert "goal" in ends and len(ends) >= 2  # the batch mixes outcomes
     assert together[0].finished and together[0].reached[0] == 0 and (np.diff(together[0].reached) > 0).all()
+
+
+def test_perturbed_starts_stay_within_their_bounds_and_each_rollout_is_the_test_protocol_from_its_start():
+    from vinepaper.experiments import perturbed
+
+    d = perturbed.perturbations(64, seed=3, scenario_index=1)
+    assert d.shape == (64, 3) and np.abs(d[:, 0]).max() <= 0.5 and np.abs(d[:, 1:]).max() <= 0.01
+    assert np.abs(d[:, 0]).max() > 0.4 and np.abs(d[:, 1:]).max() > 0.008  # the whole range is drawn
+    np.testing.assert_array_equal(d, perturbed.perturbations(64, seed=3, scenario_index=1))
+    assert not np.array_equal(d, perturbed.perturbations(64, seed=3, scenario_index=0))
+    with pytest.raises(ValueError, match="k must be"):
+        perturbed.perturbations(0, seed=0, scenario_index=0)
+    sc = scenario()
+    rows = perturbed.perturbed_rollouts(ScriptedAgent(), sc, k=3, seed=0, max_steps=400)
+    assert [r["rollout"] for r in rows] == [0, 1, 2] and all(r["success"] for r in rows)
+    draws = perturbed.perturbations(3, seed=0, scenario_index=0)
+    for r, (dth, dx, dy) in zip(rows, draws, strict=True):
+        start = sc.waypoints_m.copy()
+        start[0] += (dx, dy)
+        alone = evaluation.rollout(ScriptedAgent(), sc.map.grid, start, theta0=np.pi / 2 + np.radians(dth),
+                                   max_steps=400)
+        m = metrics.route_metrics(sc.map.grid, alone.points)
+        assert r["n_steps"] == m.n_steps and r["path_length_m"] == m.path_length_m and r["dtheta_deg"] == dth

@@ -105,3 +105,37 @@ def test_poi_with_ci_is_rliables_statistic_and_its_interval_agrees_with_rliables
     assert lo == pytest.approx(float(ci["xy"][0, 0]), abs=0.03) and hi == pytest.approx(float(ci["xy"][1, 0]), abs=0.03)
     assert lo <= p <= hi
     assert poi_with_ci(x, y, reps=500, seed=3) == poi_with_ci(x, y, reps=500, seed=3)  # one seed, one answer
+
+
+def test_the_perturbed_protocol_statistics_by_hand():
+    import pandas as pd
+
+    from vinepaper.analysis import perturbed
+
+    # two seeds, four rollouts each on one scenario: seed 0 finishes 3 (one without collision), seed 1 none
+    rows = pd.DataFrame({
+        "algo": ["sac"] * 8, "seed": [0] * 4 + [1] * 4, "scenario": ["1"] * 8,
+        "success": [True, True, True, False, False, False, False, False],
+        "collision_steps": [0, 2, 4, 9, 1, 1, 1, 1],
+        "path_length_m": [20.0, 22.0, 24.0, 5.0, 1, 1, 1, 1],
+        "avg_impassability_pct": [10.0, 20.0, 30.0, 0, 0, 0, 0, 0],
+        "max_impassability_pct": [50.0, 60.0, 70.0, 0, 0, 0, 0, 0],
+        "n_steps": [400, 500, 600, 2000, 2000, 2000, 2000, 2000],
+    })
+    seeds = perturbed.per_seed(rows)
+    s0, s1 = seeds.iloc[0], seeds.iloc[1]
+    assert (s0["finished"], s0["finished_rate"], s0["finished_no_collision_rate"]) == (3, 0.75, 0.25)
+    assert s0["path_length_m_mean"] == 22.0 and s0["n_steps_sd"] == pytest.approx(np.std([400, 500, 600]))
+    assert s0["collision_steps_mean"] == 15 / 4
+    assert s1["finished_rate"] == 0 and np.isnan(s1["path_length_m_mean"])
+    nominal = pd.DataFrame({"algo": ["sac", "sac"], "seed": [0, 1], "scenario": ["1", "1"], "success": [True, False]})
+    t = perturbed.over_seeds(seeds, nominal, reps=500)
+    r = t.iloc[0]
+    assert r["finished_pct"] == pytest.approx(37.5) and r["finished_lo"] == 0 and r["finished_hi"] == 75
+    assert r["path_length_m_median"] == 22.0 and r["seeds_with_a_finish"] == 1  # the seed with no finish has none
+    assert r["nominal_finished"] == "1/2" and r["n_steps_within_seed_sd"] == pytest.approx(np.std([400, 500, 600]))
+    shown = perturbed.display_table(t)
+    assert shown.iloc[0]["finished (of 4 per seed)"] == "38 % [0-75]" and "(1/2 seeds)" in shown.iloc[0]["path (m)"]
+    m, lo, hi = perturbed.mean_with_ci([1.0, 1.0, 1.0])
+    assert (m, lo, hi) == (1.0, 1.0, 1.0)
+    assert all(np.isnan(perturbed.mean_with_ci([])))

@@ -11,6 +11,7 @@ import pytest
 
 from vinepaper import paths
 from vinepaper.experiments import steps
+from vinepaper.sim.terrain import AERIAL_MAP_SHA256
 
 RUN = paths.PRETRAINED / "quick" / "ppo-seed0"
 
@@ -76,29 +77,39 @@ def _stamped_run(tmp_path):
     legs = pd.read_csv(run / "benchmark.csv.gz", float_precision="round_trip")
     legs["inputs"] = json.dumps(steps.input_hashes("benchmark", run / paths.POLICY_FILE), sort_keys=True)
     legs.to_csv(run / "benchmark.csv.gz", index=False)
+    rolls = pd.DataFrame({"scenario": ["1"], "success": [True], "map": ["aerial"], "map_sha256": [AERIAL_MAP_SHA256],
+                          "inputs": [json.dumps(steps.input_hashes("perturb", run / paths.POLICY_FILE),
+                                                sort_keys=True)]})
+    rolls.to_csv(run / "perturbed.csv.gz", index=False)
     return run
 
 
 def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_path, code):
-    from vinepaper.sim.terrain import AERIAL_MAP_SHA256
 
     run = _stamped_run(tmp_path)
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {"evaluate": None, "benchmark": None}
+    assert state == {"evaluate": None, "benchmark": None, "perturb": None}
     edited = code / "vinepaper" / "experiments" / "benchmark.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
-    assert state["evaluate"] is None and "vinepaper/experiments/benchmark.py" in state["benchmark"]
+    assert state["evaluate"] is None and state["perturb"] is None
+    assert "vinepaper/experiments/benchmark.py" in state["benchmark"]
+    edited = code / "vinepaper" / "experiments" / "perturbed.py"
+    edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+                                         code_root=code / "vinepaper")
+    assert state["evaluate"] is None and "vinepaper/experiments/perturbed.py" in state["perturb"]
     policy = run / paths.POLICY_FILE
     policy.write_bytes(policy.read_bytes() + b"\0")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {"evaluate": "policy changed since it was computed",
-                     "benchmark": "policy changed since it was computed"}
+    assert state == {name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb")}
     assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
         "it was computed on the aerial map")
     (run / "evaluation.json").unlink()
-    assert steps.committed_result_state(run, map_name="aerial", map_sha256=None)["evaluate"] == "no evaluation.json"
+    (run / "perturbed.csv.gz").unlink()
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=None)
+    assert state["evaluate"] == "no evaluation.json" and state["perturb"] == "no perturbed.csv.gz"
 
 
 def test_every_committed_result_records_its_inputs():

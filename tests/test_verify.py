@@ -209,3 +209,18 @@ def test_bench_verify_runs_tiny(aerial_path, capsys):
     assert out.startswith("CPU: ")
     (row,) = [line.split() for line in out.splitlines() if line.startswith("ppo-seed1")]
     assert float(row[1]) > 0 and float(row[2]) > 0 and row[-1] == "2/2"
+
+
+def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp_path, capsys, world):
+    from vinepaper.experiments.perturbed import RESULT_FILE, perturb_run
+
+    root, run = _copy(committed, tmp_path)
+    perturb_run(run, "ppo", k=2, world=world, log=lambda *_: None)
+    rc, out = _verify(root, capsys, "--no-benchmark")
+    assert rc == 0 and f"{RESULT_FILE}: 4 perturbed rollouts re-driven (k = 2)" in out.out, out.out
+    table = pd.read_csv(run / RESULT_FILE)
+    real = int(table.loc[3, "n_steps"])
+    table.loc[3, "n_steps"] = real + 7
+    table.to_csv(run / RESULT_FILE, index=False)
+    rc, out = _verify(root, capsys, "--no-benchmark")
+    assert rc == 1 and f"rollout 1: n_steps: committed {real + 7}, now {real}" in out.out, out.out

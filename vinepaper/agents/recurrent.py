@@ -53,7 +53,7 @@ def _warn_if_bf16_emulated() -> None:
     isa = cpu()["isa"]
     if isa not in ("AMX", "AVX-512 BF16"):
         warnings.warn(f"precision='bf16' on a CPU without native bfloat16 ({isa}): the updates are emulated and run "
-                      "slower than with precision='fp32' here (docs/training.md gives the measured figures per CPU kind)",
+                      "slower than with precision='fp32' here (docs/training.md: measured figures per CPU kind)",
                       RuntimeWarning, stacklevel=3)
 
 

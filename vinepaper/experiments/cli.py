@@ -70,14 +70,20 @@ def main(argv=None) -> int:
     st.add_argument("--out", default=None, help="default build/<profile>/site")
     st.add_argument("--runs", default=None, help="the profile's run directories, for the page of every run "
                     "(default runs/<profile>)")
-    bm = sub.add_parser("benchmark", help="drive one run's policy over the scenario benchmark",
-                        description="Every leg of the scenario benchmark and of the two test scenarios, driven raw "
-                        "and by the hybrid W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.")
-    bm.add_argument("--algo", required=True)
-    bm.add_argument("--seed", type=int, required=True)
-    bm.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
-    bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
-    bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+    for name, what, desc in (
+            ("benchmark", "drive one run's policy over the scenario benchmark",
+             "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid W-A* + "
+             "agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz."),
+            ("perturb", "drive one run's policy over the test scenarios from perturbed starts",
+             "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the "
+             "nominal start perturbed by up to 0.5 degrees of heading and 1 cm of position; writes "
+             "<run>/perturbed.csv.gz.")):
+        bm = sub.add_parser(name, help=what, description=desc)
+        bm.add_argument("--algo", required=True)
+        bm.add_argument("--seed", type=int, required=True)
+        bm.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+        bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
+        bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     vf = sub.add_parser("verify", help="re-derive committed results from committed weights and report differences",
                         description="Evaluate every committed run of a profile again (the test evaluation, bit for "
                         "bit, and a sample of its benchmark legs; every leg with --all) and report per file: same, "
@@ -186,10 +192,12 @@ def main(argv=None) -> int:
         print(index)
         return 0
 
-    if args.command == "benchmark":
+    if args.command in ("benchmark", "perturb"):
         from vinepaper.agents.registry import check_algo
         from vinepaper.config import ConfigError
         from vinepaper.experiments.benchmark import benchmark_run
+        from vinepaper.experiments.perturbed import RESULT_FILE as PERTURBED
+        from vinepaper.experiments.perturbed import perturb_run
         from vinepaper.profiles import load_profile
         from vinepaper.sim.terrain import AerialMapUnavailable
 
@@ -199,13 +207,14 @@ def main(argv=None) -> int:
             load_profile(args.profile)
             if not (run / paths.POLICY_FILE).exists() and args.runs_dir is None:
                 committed = paths.PRETRAINED / args.profile / run.name
+                table = "benchmark.csv.gz" if args.command == "benchmark" else PERTURBED
                 hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
-                        "its benchmark.csv.gz there") if (committed / paths.POLICY_FILE).exists() else ""
+                        f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
                 raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
                                         f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
-            benchmark_run(run, args.algo, map_source=args.map_source)
+            (benchmark_run if args.command == "benchmark" else perturb_run)(run, args.algo, map_source=args.map_source)
         except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
-            print(f"vinepaper benchmark: {exc}", file=sys.stderr)
+            print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
             return 2
         return 0
 

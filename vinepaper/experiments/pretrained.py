@@ -22,6 +22,8 @@ PRETRAINED = paths.PRETRAINED
 POLICY = paths.POLICY_FILE
 KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.gz")
+#: Published with a run too (and installed only where current: the pipeline says which)
+PERTURBED = "perturbed.csv.gz"
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:
@@ -79,13 +81,16 @@ def install(src: Path, run: Path) -> Path:
     return run
 
 
-def install_results(src: Path, run: Path) -> Path:
+def install_results(src: Path, run: Path, *, perturbed: bool = False) -> Path:
     """:func:`install`, and the committed test evaluation (``evaluation.json`` with its traces) and leg table with
     it: what the pipeline does for a run whose committed results are current
     (:func:`vinepaper.experiments.steps.committed_result_state`), so nothing is computed again. The evaluation
-    is copied last: its presence says the traces are there."""
+    is copied last: its presence says the traces are there. ``perturbed``: the perturbed rollouts too (where the
+    pipeline found them current)."""
     src, run = Path(src), Path(run)
     install(src, run)
+    if perturbed:
+        copy(src / PERTURBED, run / PERTURBED)
     for pattern in EVALUATION:
         for f in sorted(src.glob(pattern)):
             if f.name != "evaluation.json":
@@ -122,7 +127,7 @@ def publish(run: Path, dst: Path) -> Path:
                 shutil.copyfileobj(fin, fout)
 
         atomic_write(dst / "episodes.csv.gz", gz)
-    for pattern in EVALUATION:
+    for pattern in (*EVALUATION, PERTURBED):
         for f in run.glob(pattern):
             copy(f, dst / f.name)
     return dst

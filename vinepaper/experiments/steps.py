@@ -47,7 +47,11 @@ STEPS = {
     "benchmark": Step("benchmark", ("experiments/benchmark.py", "sim/benchmark.py", "planners/base.py",
                                     "planners/astar.py", "planners/tracking.py", *_PROTOCOL),
                       ("benchmark.json", "scenarios.json")),
+    "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
+                    ("scenarios.json",)),
 }
+#: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).
+TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz"}
 
 
 def code_digest(source: str) -> str:
@@ -147,7 +151,8 @@ def out_of_date(recorded: dict | None, current: dict[str, str], *, map_name: str
 
 
 def recorded_inputs_of_legs(table) -> dict | None:
-    """The provenance a leg table (``benchmark.csv.gz``) records, as :func:`out_of_date` reads it: its rows'
+    """The provenance a leg table (``benchmark.csv.gz``; the perturbed rollouts' ``perturbed.csv.gz`` alike)
+    records, as :func:`out_of_date` reads it: its rows'
     ``inputs``, ``map`` and ``map_sha256`` (None when the rows disagree or record none)."""
     if table is None or "inputs" not in table or table["inputs"].nunique() != 1:
         return None
@@ -161,7 +166,7 @@ def recorded_inputs_of_legs(table) -> dict | None:
 
 def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, code_root=None,
                            data_root=None) -> dict[str, str | None]:
-    """``{"evaluate": reason or None, "benchmark": reason or None}`` for the committed run directory ``run``:
+    """``{"evaluate": reason or None, "benchmark": ..., "perturb": ...}`` for the committed run directory ``run``:
     None where its result there is current (it can be installed instead of re-derived)."""
     import pandas as pd
 
@@ -169,7 +174,7 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
     policy = run / paths.POLICY_FILE
     out: dict[str, str | None] = {}
     if not policy.exists():
-        return {"evaluate": "no policy", "benchmark": "no policy"}
+        return {name: "no policy" for name in STEPS}
     ev = run / "evaluation.json"
     if ev.exists():
         try:
@@ -181,15 +186,16 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
                                       map_name=map_name, map_sha256=map_sha256)
     else:
         out["evaluate"] = "no evaluation.json"
-    legs = run / "benchmark.csv.gz"
-    if legs.exists():
-        try:
-            table = pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
-        except (OSError, ValueError):
-            table = None
-        out["benchmark"] = out_of_date(recorded_inputs_of_legs(table),
-                                       input_hashes("benchmark", policy, code_root=code_root, data_root=data_root),
-                                       map_name=map_name, map_sha256=map_sha256)
-    else:
-        out["benchmark"] = "no benchmark.csv.gz"
+    for name, file in TABLES.items():
+        legs = run / file
+        if legs.exists():
+            try:
+                table = pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
+            except (OSError, ValueError):
+                table = None
+            out[name] = out_of_date(recorded_inputs_of_legs(table),
+                                    input_hashes(name, policy, code_root=code_root, data_root=data_root),
+                                    map_name=map_name, map_sha256=map_sha256)
+        else:
+            out[name] = f"no {file}"
     return out

@@ -254,6 +254,42 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
                   f"measurements, not compared{missing_prov}")]
 
 
+def verify_perturbed(run: Path, algo: str, world) -> list[Check]:
+    """Drive ``run/perturbed.csv.gz``'s rollouts again (every one: they are one batch per scenario) and compare
+    every rollout's row; none where the run has no perturbed rollouts."""
+    import pandas as pd
+
+    from vinepaper import provenance
+    from vinepaper.experiments import perturbed as ep
+
+    path = run / ep.RESULT_FILE
+    if not path.exists():
+        return []
+    rel = provenance.repo_path(path)
+    rid = paths.RunId.of(run)
+    fix = f"drive them again: vinepaper perturb --algo {algo} --seed {rid.seed} --profile {rid.profile}"
+    try:
+        table = pd.read_csv(path, dtype={"scenario": str})
+        k, seed = int(table["k"].iloc[0]), int(table["perturb_seed"].iloc[0])
+    except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
+        return [Check(rel, "refused", f"not a table of perturbed rollouts ({type(e).__name__}: {e}); {fix}")]
+    want = provenance.sha256_file(run / paths.POLICY_FILE)
+    if "policy_sha256" in table and set(table["policy_sha256"]) != {want}:
+        return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table records: "
+                      f"the policy changed after it was driven; {fix}")]
+    new = _csv_roundtrip(ep.perturb_run(run, algo, k=k, seed=seed, world=world, write=False, log=lambda *_: None))
+    new["scenario"] = new["scenario"].astype(str)
+    cols = ["algo", "seed", *ep.COLUMNS]
+    old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
+    if len(old) != len(new):
+        return [Check(rel, "differs", f"the table holds {len(old)} rollouts, driving gives {len(new)}; {fix}")]
+    for i in range(len(new)):
+        d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
+        if d:
+            return [Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} rollout {new.iloc[i]['rollout']}: {d}")]
+    return [Check(rel, "same", f"{len(new)} perturbed rollouts re-driven (k = {k})")]
+
+
 # ------------------------------------------------------------------------------------------- one profile
 def committed_runs(profile: str, root: Path | None = None, only: list[str] | None = None) -> list[Path]:
     """The run directories of ``profile`` under ``root`` (default ``pretrained/``), or those named in ``only``
@@ -303,8 +339,9 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
     checks: list[Check] = []
     for run in runs:
         algo = paths.RunId.of(run).algo
-        for c in verify_evaluation(run, algo, world) + (verify_benchmark(run, algo, world, all_legs=all_legs)
-                                                        if benchmark else []):
+        for c in (verify_evaluation(run, algo, world)
+                  + (verify_benchmark(run, algo, world, all_legs=all_legs) if benchmark else [])
+                  + verify_perturbed(run, algo, world)):
             log(c.line())
             checks.append(c)
     return checks
@@ -361,24 +398,23 @@ def restamp_evaluation(run: Path) -> Path:
     return path
 
 
-def restamp_legs(run: Path) -> Path:
-    """The same for ``run/benchmark.csv.gz`` after :func:`verify_benchmark` re-drove every leg identically: its
-    ``commit``, ``dirty`` and ``inputs`` columns rewritten, every other cell kept as the text it was (the measured
-    times included)."""
+def restamp_legs(run: Path, step: str = "benchmark") -> Path:
+    """The same for ``run/benchmark.csv.gz`` after :func:`verify_benchmark` re-drove every leg identically (or,
+    ``step="perturb"``, for ``run/perturbed.csv.gz`` after :func:`verify_perturbed`): its ``commit``, ``dirty`` and
+    ``inputs`` columns rewritten, every other cell kept as the text it was (the measured times included)."""
     import csv
     import gzip
 
     from vinepaper import provenance
     from vinepaper.experiments import steps
-    from vinepaper.experiments.benchmark import RESULT_FILE
     from vinepaper.io import atomic_write
 
-    path = run / RESULT_FILE
+    path = run / steps.TABLES[step]
     rows = list(csv.reader(io.StringIO(gzip.decompress(path.read_bytes()).decode())))
     header = rows[0]
     commit, dirty = provenance.git_state()
     new = {"commit": commit, "dirty": str(bool(dirty)),
-           "inputs": json.dumps(steps.input_hashes("benchmark", run / paths.POLICY_FILE), sort_keys=True)}
+           "inputs": json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE), sort_keys=True)}
     if "inputs" not in header:
         header.insert(header.index("versions") + 1 if "versions" in header else len(header), "inputs")
         for r in rows[1:]:
@@ -411,10 +447,13 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
     for run in runs:
         rel = provenance.repo_path(run)
         mine = [c for c in checks if c.path.startswith(rel + "/")]
-        ev = [c for c in mine if "benchmark.csv.gz" not in c.path]
+        ev = [c for c in mine if "benchmark.csv.gz" not in c.path and "perturbed.csv.gz" not in c.path]
         legs = [c for c in mine if "benchmark.csv.gz" in c.path]
+        rolls = [c for c in mine if "perturbed.csv.gz" in c.path]
         if ev and all(c.status == "same" for c in ev):
             written.append(restamp_evaluation(run))
+        if rolls and all(c.status == "same" for c in rolls):
+            written.append(restamp_legs(run, "perturb"))
         if legs and all_legs and all(c.status == "same" for c in legs):
             written.append(restamp_legs(run))
         elif legs and not all_legs:
