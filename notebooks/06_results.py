@@ -106,7 +106,8 @@ completed
 # ## The perturbed-rollout protocol: how much of a cell is one chaotic rollout
 #
 # Table 1 rests on one deterministic closed-loop rollout per seed and scenario (the paper's protocol, above). A
-# closed loop is chaotic, so here each seed drives each test scenario 32 times from the nominal start perturbed
+# closed loop is chaotic, so here each seed drives each test scenario K times (the profile's `perturbed_rollouts`:
+# 32 at `quick`) from the nominal start perturbed
 # far below anything a robot could control (heading within ±0.5°, position within ±1 cm, seeded;
 # `vinepaper.experiments.perturbed`). Per seed: the share of its rollouts that finish and the mean of each metric
 # over its finished ones; below, over seeds: the mean finish rate with a 95 % bootstrap interval over seeds, each
@@ -141,7 +142,7 @@ if len(rolls):
         ax.set_title(f"scenario {scen}")
         ax.set_ylim(-5, 105)
     axes[0, 0].set_ylabel("rollouts finished per seed [%]")
-    fig.suptitle("Perturbed starts: each dot a seed (32 rollouts); diamond: mean over seeds, 95 % CI; "
+    fig.suptitle(f"Perturbed starts: each dot a seed ({int(per_seed['k'].max())} rollouts); diamond: mean over seeds, 95 % CI; "
                  "x: the nominal rollout (0 or 100 %)", fontsize=9)
     save_figure(fig, "perturbed_finished", fig_dir, note=note)
     plt.show()

@@ -212,7 +212,11 @@ def main(argv=None) -> int:
                         f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
                 raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
                                         f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
-            (benchmark_run if args.command == "benchmark" else perturb_run)(run, args.algo, map_source=args.map_source)
+            if args.command == "benchmark":
+                benchmark_run(run, args.algo, map_source=args.map_source)
+            else:
+                perturb_run(run, args.algo, map_source=args.map_source,
+                            k=load_profile(args.profile).perturbed_rollouts)
         except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
             print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
             return 2
