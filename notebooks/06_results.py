@@ -33,6 +33,7 @@ bootstrap_reps = 2000  # stratified bootstrap resamples (rliable)
 max_lag = 60  # [steps] of the lagged speed/impassability correlation
 animate = True  # write and show one GIF per agent (first seed, scenario 1)
 beside = []  # agents of other profiles' committed runs shown beside, e.g. ["ppo@paper"]: PPO at the paper's protocol
+apart = {}  # seeds reported apart from every table: those a setting was chosen on, e.g. {"td3_bc": [0]}
 
 # %%
 from pathlib import Path
@@ -67,6 +68,10 @@ root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
 for extra in beside:  # every committed seed of another profile's agent (pretrained/<profile>/)
     seed_map[extra] = results.evaluated(root, extra)
     found += f"; {extra}: committed seeds {seed_map[extra]}"
+apart_seeds = {a: [s for s in seed_map.get(a, []) if s in set(v)] for a, v in apart.items()}
+for a, v in apart_seeds.items():  # a setting chosen on a seed is reported apart from the seeds that judge it
+    seed_map[a] = [s for s in seed_map[a] if s not in set(v)]
+    found += f"; {a}: seeds {v} reported apart (a setting was chosen on them)"
 agents = list(seed_map)
 fig_dir = figures_out(figures_dir)
 baselines_csv = baselines_table or next(p for p in (fig_dir / "03_table1_baselines_vs_paper.csv",
@@ -101,6 +106,23 @@ display(Markdown(to_markdown(shown)))
 completed = results.success_table(df, agents)
 save_table(completed, "table1_completion", fig_dir, note=note)
 completed
+
+# %% [markdown]
+# ### Seeds reported apart
+#
+# A setting chosen on a seed is judged on the others: the labelled TD3 variant's settings were chosen in a sweep
+# on seed 0 (`docs/model.md#exploration`), so Table 1 and every statistic here count its seeds 1–9, and seed 0's
+# test outcome is shown on its own.
+
+# %%
+if any(apart_seeds.values()):
+    df_apart = results.collect(root, list(apart_seeds), apart_seeds)
+    shown_apart = df_apart[["algo", "seed", "scenario", "success", "end_reason", "n_steps", "path_length_m",
+                            "avg_impassability_pct", "max_impassability_pct", "collision_steps"]]
+    save_table(shown_apart, "table1_seeds_apart", fig_dir, note=note)
+    display(Markdown(to_markdown(shown_apart)))
+else:
+    print("no seeds reported apart in this profile")
 
 # %% [markdown]
 # ## The perturbed-rollout protocol: how much of a cell is one chaotic rollout
@@ -279,7 +301,10 @@ plt.show()
 # ## Learning on the training routes
 #
 # The periodic deterministic evaluation every run makes on the five training routes (both directions). The
-# policy each run keeps for the test scenarios is its best one here (selected on training routes only).
+# policy each run keeps for the test scenarios is its best one here (selected on training routes only). That
+# best value is therefore a **selection score**, not a measure of performance: it is the maximum over the very
+# episodes that chose the checkpoint, biased upward. The test scenarios, the perturbed protocol and the benchmark,
+# which played no part in the choice, report performance.
 
 # %%
 evals = results.eval_curves(root, agents, seed_map)

@@ -619,9 +619,10 @@ def _span(values, fmt: str) -> str:
 
 
 def learning_summary(learned):
-    """Per agent, over its seeds (:func:`training_success_table`): the budget, the median and range of the best
-    and of the final training-route success, and how many seeds ended below their best (the published policy is
-    each run's best, chosen on these routes). What docs/results.md quotes."""
+    """Per agent, over its seeds (:func:`training_success_table`): the budget, the median and range of the
+    selection score (the best periodic training-route success: it chose the published checkpoint on these very
+    episodes, so it is biased upward and is no estimate of performance) and of the final training-route success,
+    and how many seeds ended below their selection score. What docs/results.md quotes."""
     import pandas as pd
 
     from vinepaper.analysis.plotting import agent_label
@@ -630,11 +631,11 @@ def learning_summary(learned):
     for algo, g in learned.groupby("algo", sort=False):
         rows.append({"agent": agent_label(algo), "seeds": len(g),
                      "env steps": _span(g["timesteps"] / 1e6, ".2f") + " M",
-                     "best success (median)": f"{100 * g['best_success'].median():.1f} %",
-                     "best (range)": _span(100 * g["best_success"], ".0f") + " %",
+                     "selection score (median)": f"{100 * g['best_success'].median():.1f} %",
+                     "selection score (range)": _span(100 * g["best_success"], ".0f") + " %",
                      "final success (median)": f"{100 * g['final_success'].median():.1f} %",
                      "final (range)": _span(100 * g["final_success"], ".0f") + " %",
-                     "seeds ending below their best": int((g["final_success"] < g["best_success"]).sum())})
+                     "seeds ending below their selection score": int((g["final_success"] < g["best_success"]).sum())})
     return pd.DataFrame(rows)
 
 
