@@ -179,3 +179,12 @@ def test_bench_stats_runs_tiny(capsys):
     _load("bench_stats").main(["--reps", "50", "--agents", "3"])
     out = capsys.readouterr().out
     assert "6 ordered pairs" in out and "speed-up:" in out
+
+
+def test_bench_controllers_runs_tiny(capsys):
+    rows = _load("bench_controllers").main(["--tiny", "--map", "synthetic"])
+    assert [r["controller"] for r in rows] == ["tracker", "MPPI"]
+    assert all(r["ms_per_step"] > 0 and r["steps"] > 0 for r in rows)
+    out = capsys.readouterr().out
+    (ref,) = _rows(out, "MPPI rollouts one sample at a time (reference):")
+    assert ref[0] > 0 and ref[-1] == pytest.approx(ref[0] / rows[-1]["ms_per_step"], rel=0.1, abs=1)

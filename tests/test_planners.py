@@ -217,3 +217,47 @@ def test_save_table_writes_csv_and_markdown(tmp_path):
     assert pd.read_csv(csv)["x"].iloc[0] == 1.234
     text = md.read_text()
     assert text.startswith("note line") and "| a | 1.23 |" in text and "| b |  |" in text
+
+
+def test_mppi_improves_its_own_cost_over_iterations_and_drives_a_path_around_a_block():
+    import math
+
+    from vinepaper.planners import weighted_astar
+    from vinepaper.planners.mppi import MPPIParams, ground_maps, mppi_path, mppi_update
+    from vinepaper.planners.tracking import _resample
+    from vinepaper.sim import metrics
+    from vinepaper.sim.robot import RobotParams
+
+    grid = np.zeros((80, 80))
+    grid[30:40, 20:45] = 1.0  # a block the straight line would cross
+    path = weighted_astar(grid, (10, 10), (70, 70)).points
+    maps = ground_maps(grid, _resample(path, 0.05))
+    rng = np.random.default_rng(0)
+    state = np.array([path[0, 0], path[0, 1], math.pi / 2, 0, 0, 0, 0])
+    nominal, costs = np.zeros((20, 4)), []
+    for _ in range(6):
+        nominal, c = mppi_update(state, nominal, maps, MPPIParams(), RobotParams(), rng)
+        costs.append(c)
+    assert costs[-1] < costs[0] - 20 and np.abs(nominal).max() <= 10.0  # the plan gets better, within the limit
+    run = mppi_path(path, grid=grid, params=MPPIParams(samples=64))
+    m = metrics.route_metrics(grid, run.points)
+    assert run.reached and m.collision_steps == 0 and run.cross_track.max() < 0.6
+    assert np.abs(run.torques).max() <= 10.0 and run.n_steps < 300
+    again = mppi_path(path, grid=grid, params=MPPIParams(samples=64))
+    np.testing.assert_array_equal(run.states, again.states)  # seeded: the same run twice
+    with pytest.raises(ValueError, match="temperature"):
+        MPPIParams(temperature=0.0)
+
+
+def test_ground_maps_by_hand():
+    from vinepaper.planners.mppi import ground_maps
+    from vinepaper.planners.tracking import _resample
+
+    grid = np.zeros((10, 10))
+    grid[0:3, 0:2] = 1.0  # six cells at 1.0 in the corner
+    m = ground_maps(grid, _resample(np.array([[0.0, 0.5], [0.9, 0.5]]), 0.05))  # as mppi_path gives it
+    # the corner cell's 5 x 5 hitbox: 16 cells off the grid (impassable) and the 6 at 1.0 in the grid
+    assert m.t_diff[0, 0] == pytest.approx((16 + 6) / 25) and m.collision[0, 0]
+    assert m.t_diff[9, 9] == pytest.approx(16 / 25) and not m.collision[5, 5]
+    assert m.arc[0, 5] == 0.0 and m.arc[9, 5] == pytest.approx(0.9) and m.deviation[9, 5] == pytest.approx(0.0)
+    assert m.deviation[5, 0] == pytest.approx(0.5)
