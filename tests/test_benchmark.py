@@ -332,3 +332,37 @@ def test_cli_benchmark_names_the_fix(capsys, tmp_path, monkeypatch):
     assert "has no policy.safetensors" in err and "--runs-dir" in err and "pretrained" in err
     assert main(["benchmark", "--algo", "ppo", "--seed", "0", "--profile", "quik"]) == 2
     assert "Did you mean 'quick'" in capsys.readouterr().err
+
+
+def test_the_validation_scenarios_share_no_cell_with_the_benchmark_the_tests_or_any_training_crop(aerial_path):
+    from vinepaper.sim import benchmark as sb
+    from vinepaper.sim.terrain import load_passability
+    from vinepaper.sim.validation import excluded_mask, validation_scenarios
+
+    aerial = load_passability(aerial_path)
+    pool = sb.training_pool(aerial, n_synthetic=0)
+    val = validation_scenarios(aerial, pool=pool)
+    kinds = [s.kind for s in val]
+    assert kinds.count("aerial") == 2 and kinds.count("synthetic") == 16
+    blocked = excluded_mask(aerial, pool=pool)
+    train = sb.Split().training(aerial.shape)
+    bench = [e for e in sb.read_spec()["aerial"].values()]
+    taken = np.zeros(aerial.shape, dtype=bool)
+    for s in val:
+        assert s.n_legs >= sb.N_LEGS[0] and s.choice == "validation"
+        if s.kind != "aerial":
+            continue
+        mine = sb.box_mask(aerial.shape, sb.crop_box(s.corners))
+        assert not (mine & blocked).any() and (mine <= train).all() and not (mine & taken).any(), s.name
+        for e in bench:  # no benchmark crop, and no crop of the general pool, shares a cell
+            assert not sb.overlap_cells(sb.crop_box(s.corners), sb.crop_box(e["corners"])), s.name
+        for seg in pool:
+            assert not sb.overlap_cells(sb.crop_box(s.corners), sb.crop_box(seg.corners)), (s.name, seg.name)
+        for box in sb.paper_boxes().values():
+            assert not sb.overlap_cells(sb.crop_box(s.corners), box), s.name
+        taken |= mine
+    again = validation_scenarios(aerial, pool=pool)
+    assert [(s.name, s.waypoints.tolist()) for s in again] == [(s.name, s.waypoints.tolist()) for s in val]
+    bench_seeds = {e["map_seed"] for e in sb.read_spec()["synthetic"].values()}
+    val_seeds = {s.generator["map_seed"] for s in val if s.kind == "synthetic"}
+    assert len(val_seeds) == 16 and not bench_seeds & val_seeds
