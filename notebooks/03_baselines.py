@@ -146,7 +146,8 @@ for scen in world.tests:
                             "vinepaper": getattr(run.geometric, metric), "paper": ref})
 compare = pd.DataFrame(compare)
 compare["difference"] = compare["vinepaper"] - compare["paper"]
-save_table(compare.round(3), "03_table1_baselines_vs_paper", fig_dir,
+# four decimals, not three: Table 1 rounds these to two, and 23.3347 m rounded to 23.335 first reads 23.34 there
+save_table(compare.round(4), "03_table1_baselines_vs_paper", fig_dir,
            note=world.note + "; the paper's test maps are not published, so the test crops differ")
 compare.round(2)
 

@@ -108,6 +108,42 @@ save_table(completed, "table1_completion", fig_dir, note=note)
 completed
 
 # %% [markdown]
+# ## How much is the choice of test crops?
+#
+# The paper's test maps were never published; vinepaper chose its two crops (`data/README.md`). Here every method
+# drives 20 alternative crops per scenario — the same size and waypoints (so the straight line is the paper's
+# exactly), elsewhere in the aerial map's held-out region, under the rules the chosen crops were picked by
+# (`vinepaper.sim.crops`) — and each box shows the spread over crops (an agent's value on a crop: the median over
+# its seeds that finished there). The diamond is vinepaper's chosen crop (Table 1), the star the paper's number;
+# the table gives the percentile at which each falls among the alternative crops.
+
+# %%
+from vinepaper.analysis import crops as crop_stats
+from vinepaper.experiments import crops as crop_runs
+
+crop_rows = crop_stats.collect(root, agents, seed_map)
+if len(crop_rows) and world.is_aerial:
+    sets = crop_runs.crop_sets(world, n=int(crop_rows.groupby(["algo", "seed", "scenario"]).size().max()))
+    per_crop = crop_stats.per_crop(crop_rows, crop_runs.planner_rows(sets))
+    chosen, paper_at = {}, {}
+    for r in t1.to_dict("records"):
+        for a in [*agents, "weighted_astar", "straight_line"]:
+            key = (a, str(r["scenario"]), r["metric"])
+            chosen[key] = r.get(f"{a}_median", r.get(a))
+            paper_at[key] = r.get(f"paper_{a}", np.nan)
+    crop_summary = crop_stats.summary(per_crop, chosen, paper_at)
+    save_table(per_crop, "crops_per_crop", fig_dir, note=note)
+    save_table(crop_summary.round(3), "crops_sensitivity", fig_dir, note=note)
+    fig = crop_stats.plot(per_crop, crop_summary, order=[*agents, "weighted_astar"])
+    save_figure(fig, "crops_sensitivity", fig_dir, note=note)
+    plt.show()
+    display(Markdown(to_markdown(crop_summary[["method", "scenario", "metric", "crops_with_a_finish", "median", "p5",
+                                               "p95", "chosen_crop", "chosen_percentile", "paper",
+                                               "paper_percentile"]].round(2))))
+else:
+    print("no alternative-crop rollouts here (they need the aerial map; vinepaper crops, or the pipeline, writes them)")
+
+# %% [markdown]
 # ### Seeds reported apart
 #
 # A setting chosen on a seed is judged on the others: the labelled TD3 variant's settings were chosen in a sweep

@@ -406,3 +406,13 @@ def test_a_failed_step_keeps_its_partial_notebook_under_a_failed_name_and_says_w
     from nbformat.sign import NotebookNotary
 
     assert NotebookNotary().check_signature(nbformat.read(dst, as_version=4))  # JupyterLab opens it trusted
+
+
+def test_a_profiles_mapping_parameter_reaches_its_notebook_whole(tmp_path):
+    """Notebook parameters from data/profiles.json that are JSON mappings (quick: 06's ``apart``) keep their braces
+    through the Snakefile's shell command (a brace there is a Snakemake wildcard unless doubled)."""
+    done = pipeline.run_pipeline(profile="quick", map_source="synthetic", cores=1, capture=True, log=lambda *_: None,
+                                 extra=("--dry-run", "--printshellcmds"), **_dirs(tmp_path))
+    text = done.stdout + done.stderr
+    assert done.returncode == 0, text[-2000:]
+    assert """-p apart '{"td3_bc": [0]}'""" in text

@@ -272,3 +272,15 @@ def test_a_table_records_its_commit_and_a_regeneration_that_changes_no_number_le
         assert (tmp_path / "u.md").read_text().startswith("made by commit 2222222 (dirty)\n\n")
     finally:
         provenance.git_state.cache_clear()
+
+
+def test_table1_rounds_the_straight_line_once():
+    """The straight line through scenario 1's waypoints is 23.3347 m: Table 1 says 23.33 m, as the paper does (a
+    baselines table rounded to three decimals first made it 23.335, then 23.34)."""
+    import pandas as pd
+
+    from vinepaper import paths
+
+    base = pd.read_csv(paths.FIGURES / "03_table1_baselines_vs_paper.csv", dtype={"scenario": str})
+    straight = base[(base["method"] == "straight_line") & (base["scenario"] == "1")]["vinepaper"].iloc[0]
+    assert f"{straight:.2f}" == "23.33"

@@ -77,7 +77,10 @@ def main(argv=None) -> int:
             ("perturb", "drive one run's policy over the test scenarios from perturbed starts",
              "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the "
              "nominal start perturbed by up to 0.5 degrees of heading and 1 cm of position; writes "
-             "<run>/perturbed.csv.gz.")):
+             "<run>/perturbed.csv.gz."),
+            ("crops", "drive one run's policy over the alternative test crops",
+             "Each test scenario's 20 alternative crops (the same size and waypoints elsewhere in the aerial map's "
+             "held-out region) driven by the test protocol; writes <run>/crops.csv.gz.")):
         bm = sub.add_parser(name, help=what, description=desc)
         bm.add_argument("--algo", required=True)
         bm.add_argument("--seed", type=int, required=True)
@@ -192,12 +195,13 @@ def main(argv=None) -> int:
         print(index)
         return 0
 
-    if args.command in ("benchmark", "perturb"):
+    if args.command in ("benchmark", "perturb", "crops"):
         from vinepaper.agents.registry import check_algo
         from vinepaper.config import ConfigError
         from vinepaper.experiments.benchmark import benchmark_run
-        from vinepaper.experiments.perturbed import RESULT_FILE as PERTURBED
+        from vinepaper.experiments.crops import crops_run
         from vinepaper.experiments.perturbed import perturb_run
+        from vinepaper.experiments.steps import TABLES
         from vinepaper.profiles import load_profile
         from vinepaper.sim.terrain import AerialMapUnavailable
 
@@ -207,13 +211,15 @@ def main(argv=None) -> int:
             load_profile(args.profile)
             if not (run / paths.POLICY_FILE).exists() and args.runs_dir is None:
                 committed = paths.PRETRAINED / args.profile / run.name
-                table = "benchmark.csv.gz" if args.command == "benchmark" else PERTURBED
+                table = TABLES[args.command]
                 hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
                         f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
                 raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
                                         f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
             if args.command == "benchmark":
                 benchmark_run(run, args.algo, map_source=args.map_source)
+            elif args.command == "crops":
+                crops_run(run, args.algo, map_source=args.map_source)
             else:
                 perturb_run(run, args.algo, map_source=args.map_source,
                             k=load_profile(args.profile).perturbed_rollouts)

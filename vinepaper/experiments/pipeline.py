@@ -317,14 +317,17 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     return rc
 
 
-def install_current(pretrained: Path, runs: Path, names: list[str], *, perturbed=(), log=print) -> list[Path]:
+def install_current(pretrained: Path, runs: Path, names: list[str], *, tables=None, log=print) -> list[Path]:
     """The pipeline's ``install`` step: copy the committed runs ``names`` (``sac-seed0`` ...) of ``pretrained``
     (``pretrained/<profile>/``) into ``runs`` with their evaluations and leg tables, whose recorded inputs the
-    Snakefile found current: nothing is trained, evaluated or driven. The runs in ``perturbed`` bring their
-    perturbed rollouts too (current as well); for the others that step runs."""
+    Snakefile found current: nothing is trained, evaluated or driven. ``tables``: ``{file: runs}``, the other result
+    tables (perturbed rollouts, alternative crops) current too and copied with them; for the others those steps
+    run."""
     from vinepaper.experiments.pretrained import install_results
 
-    out = [install_results(Path(pretrained) / n, Path(runs) / n, perturbed=n in set(perturbed)) for n in names]
+    tables = tables or {}
+    out = [install_results(Path(pretrained) / n, Path(runs) / n, tables=[f for f, ns in tables.items() if n in ns])
+           for n in names]
     log(f"installed {len(out)} committed run(s) whose evaluations and leg tables are current "
         f"(their recorded inputs match): {', '.join(names)}")
     return out
@@ -343,10 +346,12 @@ def main(argv=None) -> int:
     inst.add_argument("pretrained")
     inst.add_argument("runs")
     inst.add_argument("names", nargs="+")
-    inst.add_argument("--perturbed", nargs="*", default=[], help="runs whose perturbed rollouts are current too")
+    inst.add_argument("--table", action="append", default=[], metavar="FILE=RUN,RUN",
+                      help="a result table current too for these runs (repeatable)")
     args = parser.parse_args(argv)
     if args.command == "install":
-        install_current(Path(args.pretrained), Path(args.runs), args.names, perturbed=args.perturbed)
+        tables = {f: set(ns.split(",")) for f, _, ns in (t.partition("=") for t in args.table)}
+        install_current(Path(args.pretrained), Path(args.runs), args.names, tables=tables)
         return 0
     try:
         execute(args.src, args.dst, {k: _value(v) for k, v in args.p})

@@ -24,6 +24,8 @@ KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.gz")
 #: Published with a run too (and installed only where current: the pipeline says which)
 PERTURBED = "perturbed.csv.gz"
+CROPS = "crops.csv.gz"
+TABLES = (PERTURBED, CROPS)
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:
@@ -81,16 +83,16 @@ def install(src: Path, run: Path) -> Path:
     return run
 
 
-def install_results(src: Path, run: Path, *, perturbed: bool = False) -> Path:
+def install_results(src: Path, run: Path, *, tables=()) -> Path:
     """:func:`install`, and the committed test evaluation (``evaluation.json`` with its traces) and leg table with
     it: what the pipeline does for a run whose committed results are current
     (:func:`vinepaper.experiments.steps.committed_result_state`), so nothing is computed again. The evaluation
-    is copied last: its presence says the traces are there. ``perturbed``: the perturbed rollouts too (where the
-    pipeline found them current)."""
+    is copied last: its presence says the traces are there. ``tables``: the other result tables to copy too (of
+    :data:`TABLES`: those the pipeline found current)."""
     src, run = Path(src), Path(run)
     install(src, run)
-    if perturbed:
-        copy(src / PERTURBED, run / PERTURBED)
+    for name in tables:
+        copy(src / name, run / name)
     for pattern in EVALUATION:
         for f in sorted(src.glob(pattern)):
             if f.name != "evaluation.json":
@@ -127,7 +129,7 @@ def publish(run: Path, dst: Path) -> Path:
                 shutil.copyfileobj(fin, fout)
 
         atomic_write(dst / "episodes.csv.gz", gz)
-    for pattern in (*EVALUATION, PERTURBED):
+    for pattern in (*EVALUATION, *TABLES):
         for f in run.glob(pattern):
             copy(f, dst / f.name)
     return dst

@@ -290,6 +290,41 @@ def verify_perturbed(run: Path, algo: str, world) -> list[Check]:
     return [Check(rel, "same", f"{len(new)} perturbed rollouts re-driven (k = {k})")]
 
 
+def verify_crops(run: Path, algo: str, world) -> list[Check]:
+    """Drive ``run/crops.csv.gz``'s alternative crops again and compare every row; none where the run has none."""
+    import pandas as pd
+
+    from vinepaper import provenance
+    from vinepaper.experiments import crops as ec
+
+    path = run / ec.RESULT_FILE
+    if not path.exists():
+        return []
+    rel = provenance.repo_path(path)
+    rid = paths.RunId.of(run)
+    fix = f"drive them again: vinepaper crops --algo {algo} --seed {rid.seed} --profile {rid.profile}"
+    try:
+        table = pd.read_csv(path, dtype={"scenario": str, "crop": str})
+        n = int(table.groupby("scenario").size().max())
+    except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
+        return [Check(rel, "refused", f"not a table of alternative crops ({type(e).__name__}: {e}); {fix}")]
+    want = provenance.sha256_file(run / paths.POLICY_FILE)
+    if "policy_sha256" in table and set(table["policy_sha256"]) != {want}:
+        return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table records: "
+                      f"the policy changed after it was driven; {fix}")]
+    new = _csv_roundtrip(ec.crops_run(run, algo, n=n, world=world, write=False, log=lambda *_: None))
+    new["scenario"], new["crop"] = new["scenario"].astype(str), new["crop"].astype(str)
+    cols = ["algo", "seed", *ec.COLUMNS]
+    old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
+    if len(old) != len(new):
+        return [Check(rel, "differs", f"the table holds {len(old)} crops, driving gives {len(new)}; {fix}")]
+    for i in range(len(new)):
+        d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
+        if d:
+            return [Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} crop {new.iloc[i]['crop']}: {d}")]
+    return [Check(rel, "same", f"{len(new)} alternative crops re-driven")]
+
+
 # ------------------------------------------------------------------------------------------- one profile
 def committed_runs(profile: str, root: Path | None = None, only: list[str] | None = None) -> list[Path]:
     """The run directories of ``profile`` under ``root`` (default ``pretrained/``), or those named in ``only``
@@ -341,7 +376,7 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
         algo = paths.RunId.of(run).algo
         for c in (verify_evaluation(run, algo, world)
                   + (verify_benchmark(run, algo, world, all_legs=all_legs) if benchmark else [])
-                  + verify_perturbed(run, algo, world)):
+                  + verify_perturbed(run, algo, world) + verify_crops(run, algo, world)):
             log(c.line())
             checks.append(c)
     return checks
@@ -447,13 +482,15 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
     for run in runs:
         rel = provenance.repo_path(run)
         mine = [c for c in checks if c.path.startswith(rel + "/")]
-        ev = [c for c in mine if "benchmark.csv.gz" not in c.path and "perturbed.csv.gz" not in c.path]
+        tables = {"perturb": "perturbed.csv.gz", "crops": "crops.csv.gz"}
+        ev = [c for c in mine if not c.path.endswith(".csv.gz")]
         legs = [c for c in mine if "benchmark.csv.gz" in c.path]
-        rolls = [c for c in mine if "perturbed.csv.gz" in c.path]
         if ev and all(c.status == "same" for c in ev):
             written.append(restamp_evaluation(run))
-        if rolls and all(c.status == "same" for c in rolls):
-            written.append(restamp_legs(run, "perturb"))
+        for step, file in tables.items():
+            got = [c for c in mine if c.path.endswith(file)]
+            if got and all(c.status == "same" for c in got):
+                written.append(restamp_legs(run, step))
         if legs and all_legs and all(c.status == "same" for c in legs):
             written.append(restamp_legs(run))
         elif legs and not all_legs:

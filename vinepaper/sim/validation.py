@@ -26,10 +26,11 @@ VALIDATION_SEED = 9_100_003  # the seed stream of the validation draws (the benc
 SIZE = 101  # [cells] crop side: the benchmark's smaller size (the training region left free holds more of them)
 
 
-def excluded_mask(aerial: PassabilityMap, split: sb.Split = sb.Split(), pool=None) -> np.ndarray:
+def excluded_mask(aerial: PassabilityMap, split: sb.Split | None = None, pool=None) -> np.ndarray:
     """``(rows, cols)`` bool: the cells a validation crop may not touch — the held-out region, segments A and B,
     the test crops, and every aerial crop of the ``general`` training pool (``pool``: its segments; default: drawn
     as the profile draws them)."""
+    split = split or sb.Split()
     shape = aerial.shape
     out = split.held_out(shape).copy()
     for box in sb.paper_boxes().values():
@@ -42,12 +43,13 @@ def excluded_mask(aerial: PassabilityMap, split: sb.Split = sb.Split(), pool=Non
 
 
 def validation_scenarios(aerial: PassabilityMap | None, *, n_aerial: int = 2, n_synthetic: int = 16,
-                         seed: int = 0, split: sb.Split = sb.Split(), pool=None) -> list[sb.BenchmarkScenario]:
+                         seed: int = 0, split: sb.Split | None = None, pool=None) -> list[sb.BenchmarkScenario]:
     """``n_aerial`` aerial crops (none when ``aerial`` is None) and ``n_synthetic`` synthetic vineyards, each with
     waypoints by the benchmark's rule, no two aerial crops sharing a cell.
 
     :raises ScenarioError: too few free crops for ``n_aerial``.
     """
+    split = split or sb.Split()
     rng = np.random.default_rng(VALIDATION_SEED + seed)
     out: list[sb.BenchmarkScenario] = []
     if aerial is not None and n_aerial:
