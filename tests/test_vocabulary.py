@@ -56,3 +56,18 @@ def test_a_run_id_names_its_directory_and_parses_back(tmp_path):
     for bad in ("sac", "sac-seed", "sac-seedx", "-seed3", "checkpoints"):
         with pytest.raises(ValueError, match="not a run's name"):
             RunId.parse("quick", bad)
+
+
+def test_every_unknown_name_is_answered_with_the_closest_known_one():
+    from vinepaper.agents.registry import agent_spec
+    from vinepaper.config import ConfigError, did_you_mean
+    from vinepaper.planners import get_planner
+    from vinepaper.profiles import load_profile
+
+    assert did_you_mean("quik", ["smoke", "quick"]) == " Did you mean 'quick'?" and did_you_mean("zzz", ["a"]) == ""
+    with pytest.raises(ValueError, match="Did you mean 'sac_nomem'"):
+        agent_spec("sac_nomen")
+    with pytest.raises(ValueError, match="Did you mean 'weighted_astar'"):
+        get_planner("weighted_astr")
+    with pytest.raises(ConfigError, match="Did you mean 'quick-safespeed'"):
+        load_profile("quick-safespeeed")

@@ -19,6 +19,13 @@ class ConfigError(ValueError):
     """A configuration names an unknown key or holds a value of the wrong kind."""
 
 
+def did_you_mean(name, choices) -> str:
+    """`` Did you mean 'x'?`` for the closest of ``choices`` to ``name`` (difflib's), or ``""``: the one hint every
+    "unknown ..." message of vinepaper ends its first sentence with."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1)
+    return f" Did you mean {close[0]!r}?" if close else ""
+
+
 class CheckpointError(RuntimeError):
     """A run's checkpoint cannot be resumed (the message names what is wrong and how to restore it or start over);
     nothing of the run was changed."""
@@ -47,10 +54,9 @@ def from_dict(cls: type[T], data: dict[str, Any] | T | None, *, where: str | Non
     unknown = [k for k in data if k not in fields]
     if unknown:
         key = unknown[0]
-        close = difflib.get_close_matches(key, list(fields), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
         raise ConfigError(
-            f"{where or cls.__name__}: unknown setting {key!r}.{hint} Known settings: {', '.join(sorted(fields))}."
+            f"{where or cls.__name__}: unknown setting {key!r}.{did_you_mean(key, fields)} Known settings: "
+            f"{', '.join(sorted(fields))}."
         )
     hints = typing.get_type_hints(cls)
     kwargs = {}

@@ -150,11 +150,10 @@ def load_profile(name: str, path: str | Path = PROFILES_FILE) -> Profile:
     data = _read(path)
     profiles = {k: v for k, v in data.items() if not k.startswith("_")}
     if name not in profiles:
-        import difflib
+        from vinepaper.config import did_you_mean
 
-        close = difflib.get_close_matches(str(name), list(profiles), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"unknown profile {name!r}.{hint} Use one of {', '.join(profiles)} ({path})")
+        raise ConfigError(f"unknown profile {name!r}.{did_you_mean(name, profiles)} Use one of {', '.join(profiles)} "
+                          f"({path})")
     raw = dict(profiles[name])
     if not isinstance(raw, dict):
         raise ConfigError(f"profile {name!r} in {path} must be a mapping of settings")

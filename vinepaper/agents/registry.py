@@ -187,11 +187,10 @@ def agent_spec(algo: str) -> AgentSpec:
     try:
         return AGENTS[algo]
     except (KeyError, TypeError):
-        import difflib
+        from vinepaper.config import did_you_mean
 
-        close = difflib.get_close_matches(str(algo), ALGOS, n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown algorithm {algo!r}.{hint} Use one of {', '.join(ALGOS)}") from None
+        raise ValueError(f"unknown algorithm {algo!r}.{did_you_mean(algo, ALGOS)} Use one of {', '.join(ALGOS)}") \
+            from None
 
 
 def check_algo(algo: str) -> str:
@@ -249,10 +248,9 @@ def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
 
     :raises ConfigError: naming the key and, for an unknown one, the closest known name.
     """
-    import difflib
     import inspect
 
-    from vinepaper.config import ConfigError, from_dict
+    from vinepaper.config import ConfigError, did_you_mean, from_dict
 
     spec = agent_spec(algo)
     if not isinstance(hyper, dict) or not all(isinstance(k, str) for k in hyper):
@@ -268,9 +266,7 @@ def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
     known |= {"horizon"}
     for key in hyper:
         if key not in known:
-            close = difflib.get_close_matches(key, sorted(known), n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"{algo} has no hyperparameter {key!r}.{hint}")
+            raise ConfigError(f"{algo} has no hyperparameter {key!r}.{did_you_mean(key, sorted(known))}")
     try:
         _check_sb3_hyper(algo, hyper)
     except (TypeError, ValueError) as exc:

@@ -102,12 +102,10 @@ class TrainArgs:
             check_hyper(self.algo, self.hyper)
         names = profile_names()
         if self.profile not in names:
-            import difflib
+            from vinepaper.config import did_you_mean
 
-            close = difflib.get_close_matches(self.profile, names, n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"TrainArgs.profile: unknown profile {self.profile!r}.{hint} "
-                              f"Use one of {', '.join(names)} (data/profiles.json)")
+            raise ConfigError(f"TrainArgs.profile: unknown profile {self.profile!r}.{did_you_mean(self.profile, names)}"
+                              f" Use one of {', '.join(names)} (data/profiles.json)")
 
 
 def field_help(cls) -> dict[str, str]:

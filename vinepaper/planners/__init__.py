@@ -28,7 +28,10 @@ def get_planner(name: str):
     try:
         return PLANNERS[name]
     except KeyError:
-        raise ValueError(f"unknown planner {name!r}: use one of {', '.join(PLANNERS)}") from None
+        from vinepaper.config import did_you_mean
+
+        raise ValueError(f"unknown planner {name!r}.{did_you_mean(name, PLANNERS)} Use one of {', '.join(PLANNERS)}") \
+            from None
 
 
 __all__ = ["PLANNERS", "PlanResult", "PlanningError", "astar", "chomp", "chomp_objective", "get_planner",
