@@ -71,3 +71,11 @@ def test_every_unknown_name_is_answered_with_the_closest_known_one():
         get_planner("weighted_astr")
     with pytest.raises(ConfigError, match="Did you mean 'quick-safespeed'"):
         load_profile("quick-safespeeed")
+
+
+def test_every_subcommand_is_one_function_of_the_dispatch_table():
+    from vinepaper.experiments import cli
+
+    sub = next(a for a in cli.build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert set(sub.choices) == set(cli.COMMANDS)
+    assert all(callable(f) for f in cli.COMMANDS.values())

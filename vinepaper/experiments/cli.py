@@ -13,7 +13,8 @@ from vinepaper import paths
 from vinepaper.sim.terrain import MAP_CHOICES
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``vinepaper`` command line: one subparser per subcommand of :data:`COMMANDS`."""
     from vinepaper import __version__
     from vinepaper.config import ConfigError
     from vinepaper.profiles import profile_names
@@ -131,230 +132,256 @@ def main(argv=None) -> int:
         else:
             kind = int if name in ("seed", "n_envs", "total_timesteps", "threads") else str
             tr.add_argument(flag, type=kind, **kw)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1 :] if "--" in argv else []
     argv = argv[: argv.index("--")] if "--" in argv else argv
     args = parser.parse_args(argv)
+    return COMMANDS[args.command](args, extra)
 
-    if args.command == "train":
-        import dataclasses
 
-        from vinepaper.config import ConfigError
-        from vinepaper.experiments.training import train
+def _train(args, extra) -> int:
+    import dataclasses
 
-        fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)}
-        try:
-            fields["hyper"] = _key_values(args.hyper, "--hyper")
-            targs = TrainArgs(**fields)
-        except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
-            print(f"vinepaper train: {exc}", file=sys.stderr)
-            return 2
-        from vinepaper.config import CheckpointError
-        from vinepaper.experiments.training import TrainingInterrupted, resume_command
-        from vinepaper.sim.terrain import AerialMapUnavailable, MapError
+    from vinepaper.config import ConfigError
+    from vinepaper.experiments.training import TrainArgs, train
 
-        try:
-            print(f"run directory: {train(targs)}")
-        except TrainingInterrupted as exc:
-            print(f"vinepaper train: {exc}", file=sys.stderr)
-            return 130
-        except AerialMapUnavailable as exc:  # a missing map: one line with the fix
-            print(f"vinepaper train: {str(exc).splitlines()[0]}; point ${paths.AERIAL_MAP_ENV} at the map file, "
-                  "or train on --map synthetic", file=sys.stderr)
-            return 2
-        except (ConfigError, MapError, CheckpointError) as exc:  # a refused resume, a corrupt map: one line
-            print(f"vinepaper train: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
-            return 2
-        except KeyboardInterrupt:
-            print(f"vinepaper train: stopped. The last checkpoint is kept; resume with: {resume_command(targs)}",
-                  file=sys.stderr)
-            return 130
-        return 0
+    fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)}
+    try:
+        fields["hyper"] = _key_values(args.hyper, "--hyper")
+        targs = TrainArgs(**fields)
+    except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
+        print(f"vinepaper train: {exc}", file=sys.stderr)
+        return 2
+    from vinepaper.config import CheckpointError
+    from vinepaper.experiments.training import TrainingInterrupted, resume_command
+    from vinepaper.sim.terrain import AerialMapUnavailable, MapError
 
-    if args.command == "site":
-        import json
-
-        from vinepaper.experiments.site import build_site, seeds_of
-
-        build = paths.BUILD / args.profile
-        notebooks = args.notebooks or build / "notebooks"
-        try:
-            seeds = seeds_of(notebooks) if args.seeds is None else json.loads(args.seeds)
-            if not isinstance(seeds, dict):
-                raise ValueError
-        except ValueError:
-            print(f'vinepaper site: --seeds takes JSON like {{"ppo": [0, 1]}}, got {args.seeds!r}', file=sys.stderr)
-            return 2
-        figures = args.figures or (paths.FIGURES if args.profile == "quick" else build / "figures")
-        try:
-            index = build_site(notebooks, figures, args.out or build / "site", profile=args.profile,
-                               map_source=args.map_source, seeds=seeds, runs_dir=args.runs or paths.RUNS / args.profile)
-        except FileNotFoundError as exc:
-            print(f"vinepaper site: {exc}", file=sys.stderr)
-            return 2
-        print(index)
-        return 0
-
-    if args.command in ("benchmark", "perturb", "crops"):
-        from vinepaper.agents.registry import check_algo
-        from vinepaper.config import ConfigError
-        from vinepaper.experiments.benchmark import benchmark_run
-        from vinepaper.experiments.crops import crops_run
-        from vinepaper.experiments.perturbed import perturb_run
-        from vinepaper.experiments.steps import TABLES
-        from vinepaper.profiles import load_profile
-        from vinepaper.sim.terrain import AerialMapUnavailable
-
-        run = paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
-        try:
-            check_algo(args.algo)
-            load_profile(args.profile)
-            if not (run / paths.POLICY_FILE).exists() and args.runs_dir is None:
-                committed = paths.PRETRAINED / args.profile / run.name
-                table = TABLES[args.command]
-                hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
-                        f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
-                raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
-                                        f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
-            if args.command == "benchmark":
-                benchmark_run(run, args.algo, map_source=args.map_source)
-            elif args.command == "crops":
-                crops_run(run, args.algo, map_source=args.map_source)
-            else:
-                perturb_run(run, args.algo, map_source=args.map_source,
-                            k=load_profile(args.profile).perturbed_rollouts)
-        except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
-            print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
-            return 2
-        return 0
-
-    if args.command == "convert-policy":
-        from vinepaper.agents.policyfile import import_sb3_zip
-
-        if not Path(args.path).is_file():
-            print(f"vinepaper convert-policy: no such file: {args.path}", file=sys.stderr)
-            return 2
-        if not args.trusted:
-            print(f"{args.path}: converting a zip unpickles it, which can run code; add --trusted if you or "
-                  "vinepaper wrote it", file=sys.stderr)
-            return 2
-        print(f"{args.path} -> {import_sb3_zip(args.algo, args.path, args.out, trusted=True)}")
-        return 0
-
-    if args.command == "verify":
-        from vinepaper.experiments.verify import verify_profile
-        from vinepaper.sim.terrain import AerialMapUnavailable, MapError
-
-        if args.threads is not None:
-            from vinepaper.experiments.training import set_threads
-
-            try:
-                set_threads(args.threads)
-            except ValueError as e:
-                print(f"vinepaper verify: {e}", file=sys.stderr)
-                return 2
-        t0 = time.perf_counter()
-        try:
-            if args.update:
-                from vinepaper.experiments.verify import rederive_profile
-
-                rederive_profile(args.profile, root=Path(args.root) if args.root else None,
-                                 only=[r for r in (args.runs or "").split(",") if r] or None)
-            only = [r for r in (args.runs or "").split(",") if r] or None
-            if args.restamp:
-                from vinepaper import provenance
-
-                if provenance.git_state()[1]:
-                    print("vinepaper verify --restamp: the checkout differs from its commit; commit first (a stamp "
-                          "names the commit that re-derived the result)", file=sys.stderr)
-                    return 2
-            checks = verify_profile(args.profile, root=Path(args.root) if args.root else None, only=only,
-                                    all_legs=args.all_legs, benchmark=not args.no_benchmark)
-            if args.restamp:
-                from vinepaper.experiments.verify import committed_runs, restamp_profile
-
-                restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
-                                all_legs=args.all_legs)
-        except (FileNotFoundError, MapError, AerialMapUnavailable) as e:
-            print(f"vinepaper verify: {e}", file=sys.stderr)
-            return 2
-        counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
-        print(f"vinepaper verify --profile {args.profile}: {counts['differs']} differences, "
-              f"{counts['missing']} missing, {counts['refused']} refused, {counts['same']} same "
-              f"({time.perf_counter() - t0:.0f} s)")
-        return 2 if counts["missing"] or counts["refused"] else (1 if counts["differs"] else 0)
-
-    if args.command == "publish":
-        import re
-
-        from vinepaper.experiments.pretrained import pretrained_dir, publish
-
-        root = Path(args.runs_dir or paths.RUNS) / args.profile
-        found = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
-        if not found:
-            print(f"no finished runs (with {paths.POLICY_FILE}) under {root}")
-            return 1
-        refused = 0
-        for run in found:
-            name = re.fullmatch(r"(?P<algo>[a-z0-9_]+)-seed(?P<seed>\d{1,9})", run.name)
-            if name is None:
-                print(f"vinepaper publish: skipped {run}: not a run directory name (<algo>-seed<N>)", file=sys.stderr)
-                refused += 1
-                continue
-            try:
-                dst = publish(run, pretrained_dir(args.profile, name["algo"], int(name["seed"]), args.to))
-            except FileNotFoundError as e:
-                print(f"vinepaper publish: skipped {e}", file=sys.stderr)
-                refused += 1
-                continue
-            print(f"{run} -> {dst}")
-        return 2 if refused else 0
-
-    if args.command == "results":
-        from vinepaper.experiments.pipeline import run_pipeline
-        from vinepaper.sim.terrain import resolve_map
-
-        t0 = time.perf_counter()
-        bad = [kv for kv in args.set if "=" not in kv]
-        if bad:
-            print(f"vinepaper results: --set takes KEY=VALUE, got {bad[0]!r}", file=sys.stderr)
-            return 2
-        from vinepaper.config import ConfigError
-        from vinepaper.experiments.pipeline import snakemake_command
-
-        try:  # every value checked before anything runs
-            snakemake_command(profile=args.profile, map_source=args.map_source if args.map_source != "auto"
-                              else "synthetic", cores=args.cores, out=args.build_dir, figures=args.figures_dir,
-                              runs=args.runs_dir, seeds=args.seeds, algos=args.algos,
-                              settings=dict(kv.split("=", 1) for kv in args.set))
-        except (ValueError, ConfigError) as exc:
-            print(f"vinepaper results: {exc}", file=sys.stderr)
-            return 2
-        resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
-        how = "retraining every agent" if args.retrain else "pretrained policies where committed"
-        print(f"profile {args.profile}, map {resolved}, {how}")
-        try:
-            rc = run_pipeline(profile=args.profile, map_source=resolved, retrain=args.retrain, cores=args.cores,
-                              out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
-                              algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
-        except RuntimeError as exc:  # another pipeline holds this directory
-            print(f"vinepaper results: {exc}", file=sys.stderr)
-            return 2
-        if rc:
-            print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
-            return rc
-        if {"-n", "--dry-run", "--dryrun"} & set(extra):
-            print("dry run: nothing was executed")
-        else:
-            if args.profile == "quick" and args.figures_dir is None:  # the committed figures: the prose quotes them
-                from vinepaper.analysis import prose
-
-                for name in prose.DOCUMENTS:
-                    for src in prose.sync(paths.ROOT / name):
-                        print(f"{name}: the block quoting {src} rewritten")
-            print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
+    try:
+        print(f"run directory: {train(targs)}")
+    except TrainingInterrupted as exc:
+        print(f"vinepaper train: {exc}", file=sys.stderr)
+        return 130
+    except AerialMapUnavailable as exc:  # a missing map: one line with the fix
+        print(f"vinepaper train: {str(exc).splitlines()[0]}; point ${paths.AERIAL_MAP_ENV} at the map file, "
+              "or train on --map synthetic", file=sys.stderr)
+        return 2
+    except (ConfigError, MapError, CheckpointError) as exc:  # a refused resume, a corrupt map: one line
+        print(f"vinepaper train: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"vinepaper train: stopped. The last checkpoint is kept; resume with: {resume_command(targs)}",
+              file=sys.stderr)
+        return 130
     return 0
 
+
+def _site(args, extra) -> int:
+    import json
+
+    from vinepaper.experiments.site import build_site, seeds_of
+
+    build = paths.BUILD / args.profile
+    notebooks = args.notebooks or build / "notebooks"
+    try:
+        seeds = seeds_of(notebooks) if args.seeds is None else json.loads(args.seeds)
+        if not isinstance(seeds, dict):
+            raise ValueError
+    except ValueError:
+        print(f'vinepaper site: --seeds takes JSON like {{"ppo": [0, 1]}}, got {args.seeds!r}', file=sys.stderr)
+        return 2
+    figures = args.figures or (paths.FIGURES if args.profile == "quick" else build / "figures")
+    try:
+        index = build_site(notebooks, figures, args.out or build / "site", profile=args.profile,
+                           map_source=args.map_source, seeds=seeds, runs_dir=args.runs or paths.RUNS / args.profile)
+    except FileNotFoundError as exc:
+        print(f"vinepaper site: {exc}", file=sys.stderr)
+        return 2
+    print(index)
+    return 0
+
+
+def _drive(args, extra) -> int:
+    from vinepaper.agents.registry import check_algo
+    from vinepaper.config import ConfigError
+    from vinepaper.experiments.benchmark import benchmark_run
+    from vinepaper.experiments.crops import crops_run
+    from vinepaper.experiments.perturbed import perturb_run
+    from vinepaper.experiments.steps import TABLES
+    from vinepaper.profiles import load_profile
+    from vinepaper.sim.terrain import AerialMapUnavailable
+
+    run = paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
+    try:
+        check_algo(args.algo)
+        load_profile(args.profile)
+        if not (run / paths.POLICY_FILE).exists() and args.runs_dir is None:
+            committed = paths.PRETRAINED / args.profile / run.name
+            table = TABLES[args.command]
+            hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
+                    f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
+            raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
+                                    f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
+        if args.command == "benchmark":
+            benchmark_run(run, args.algo, map_source=args.map_source)
+        elif args.command == "crops":
+            crops_run(run, args.algo, map_source=args.map_source)
+        else:
+            perturb_run(run, args.algo, map_source=args.map_source,
+                        k=load_profile(args.profile).perturbed_rollouts)
+    except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
+        print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _convert_policy(args, extra) -> int:
+    from vinepaper.agents.policyfile import import_sb3_zip
+
+    if not Path(args.path).is_file():
+        print(f"vinepaper convert-policy: no such file: {args.path}", file=sys.stderr)
+        return 2
+    if not args.trusted:
+        print(f"{args.path}: converting a zip unpickles it, which can run code; add --trusted if you or "
+              "vinepaper wrote it", file=sys.stderr)
+        return 2
+    print(f"{args.path} -> {import_sb3_zip(args.algo, args.path, args.out, trusted=True)}")
+    return 0
+
+
+def _verify(args, extra) -> int:
+    from vinepaper.experiments.verify import verify_profile
+    from vinepaper.sim.terrain import AerialMapUnavailable, MapError
+
+    if args.threads is not None:
+        from vinepaper.experiments.training import set_threads
+
+        try:
+            set_threads(args.threads)
+        except ValueError as e:
+            print(f"vinepaper verify: {e}", file=sys.stderr)
+            return 2
+    t0 = time.perf_counter()
+    try:
+        if args.update:
+            from vinepaper.experiments.verify import rederive_profile
+
+            rederive_profile(args.profile, root=Path(args.root) if args.root else None,
+                             only=[r for r in (args.runs or "").split(",") if r] or None)
+        only = [r for r in (args.runs or "").split(",") if r] or None
+        if args.restamp:
+            from vinepaper import provenance
+
+            if provenance.git_state()[1]:
+                print("vinepaper verify --restamp: the checkout differs from its commit; commit first (a stamp "
+                      "names the commit that re-derived the result)", file=sys.stderr)
+                return 2
+        checks = verify_profile(args.profile, root=Path(args.root) if args.root else None, only=only,
+                                all_legs=args.all_legs, benchmark=not args.no_benchmark)
+        if args.restamp:
+            from vinepaper.experiments.verify import committed_runs, restamp_profile
+
+            restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
+                            all_legs=args.all_legs)
+    except (FileNotFoundError, MapError, AerialMapUnavailable) as e:
+        print(f"vinepaper verify: {e}", file=sys.stderr)
+        return 2
+    counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
+    print(f"vinepaper verify --profile {args.profile}: {counts['differs']} differences, "
+          f"{counts['missing']} missing, {counts['refused']} refused, {counts['same']} same "
+          f"({time.perf_counter() - t0:.0f} s)")
+    return 2 if counts["missing"] or counts["refused"] else (1 if counts["differs"] else 0)
+
+
+def _publish(args, extra) -> int:
+    import re
+
+    from vinepaper.experiments.pretrained import pretrained_dir, publish
+
+    root = Path(args.runs_dir or paths.RUNS) / args.profile
+    found = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
+    if not found:
+        print(f"no finished runs (with {paths.POLICY_FILE}) under {root}")
+        return 1
+    refused = 0
+    for run in found:
+        name = re.fullmatch(r"(?P<algo>[a-z0-9_]+)-seed(?P<seed>\d{1,9})", run.name)
+        if name is None:
+            print(f"vinepaper publish: skipped {run}: not a run directory name (<algo>-seed<N>)", file=sys.stderr)
+            refused += 1
+            continue
+        try:
+            dst = publish(run, pretrained_dir(args.profile, name["algo"], int(name["seed"]), args.to))
+        except FileNotFoundError as e:
+            print(f"vinepaper publish: skipped {e}", file=sys.stderr)
+            refused += 1
+            continue
+        print(f"{run} -> {dst}")
+    return 2 if refused else 0
+
+
+def _results(args, extra) -> int:
+    from vinepaper.experiments.pipeline import run_pipeline
+    from vinepaper.sim.terrain import resolve_map
+
+    t0 = time.perf_counter()
+    bad = [kv for kv in args.set if "=" not in kv]
+    if bad:
+        print(f"vinepaper results: --set takes KEY=VALUE, got {bad[0]!r}", file=sys.stderr)
+        return 2
+    from vinepaper.config import ConfigError
+    from vinepaper.experiments.pipeline import snakemake_command
+
+    try:  # every value checked before anything runs
+        snakemake_command(profile=args.profile, map_source=args.map_source if args.map_source != "auto"
+                          else "synthetic", cores=args.cores, out=args.build_dir, figures=args.figures_dir,
+                          runs=args.runs_dir, seeds=args.seeds, algos=args.algos,
+                          settings=dict(kv.split("=", 1) for kv in args.set))
+    except (ValueError, ConfigError) as exc:
+        print(f"vinepaper results: {exc}", file=sys.stderr)
+        return 2
+    resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
+    how = "retraining every agent" if args.retrain else "pretrained policies where committed"
+    print(f"profile {args.profile}, map {resolved}, {how}")
+    try:
+        rc = run_pipeline(profile=args.profile, map_source=resolved, retrain=args.retrain, cores=args.cores,
+                          out=args.build_dir, figures=args.figures_dir, runs=args.runs_dir, seeds=args.seeds,
+                          algos=args.algos, settings=dict(kv.split("=", 1) for kv in args.set), extra=extra)
+    except RuntimeError as exc:  # another pipeline holds this directory
+        print(f"vinepaper results: {exc}", file=sys.stderr)
+        return 2
+    if rc:
+        print(f"the pipeline stopped (exit {rc}); finished steps are kept: run the same command to continue")
+        return rc
+    if {"-n", "--dry-run", "--dryrun"} & set(extra):
+        print("dry run: nothing was executed")
+    else:
+        if args.profile == "quick" and args.figures_dir is None:  # the committed figures: the prose quotes them
+            from vinepaper.analysis import prose
+
+            for name in prose.DOCUMENTS:
+                for src in prose.sync(paths.ROOT / name):
+                    print(f"{name}: the block quoting {src} rewritten")
+        print(f"all results up to date after {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+#: The subcommands, each one function of ``(args, extra) -> exit status``.
+COMMANDS = {
+    "train": _train,
+    "site": _site,
+    "benchmark": _drive,
+    "perturb": _drive,
+    "crops": _drive,
+    "convert-policy": _convert_policy,
+    "verify": _verify,
+    "publish": _publish,
+    "results": _results,
+}
 
 
 def _key_values(items, flag: str) -> dict | None:
