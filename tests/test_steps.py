@@ -131,3 +131,20 @@ def test_a_module_is_hashed_by_its_code_not_its_comments_docstrings_or_layout():
                              "    return x + 1\n") == base  # a leading string literal is a docstring
     assert steps.code_digest("import os\ndef f(x):\n    y = 'kept'\n    return x + 1\n") != base
     assert steps.content_digest(b'{"a": 1}', "data/x.json") != steps.content_digest(b'{"a":1}', "data/x.json")
+
+
+@pytest.mark.parametrize("profile", ["quick", "general", "paper"])
+def test_the_committed_results_of_the_pipeline_profiles_are_current_with_this_code(profile):
+    """What the pipeline installs on a fresh clone instead of computing: every committed result of the profiles it
+    runs records the digests of the files in front of you. A change to the dynamics, the MDP, the metrics or a
+    protocol module fails here until `vinepaper verify --profile P --all --restamp` has re-derived and stamped
+    them (or `--update` has written them again)."""
+    stale = {}
+    for run in sorted((paths.PRETRAINED / profile).glob("*-seed*")):
+        if not (run / paths.POLICY_FILE).exists() or not (run / "evaluation.json").exists():
+            continue
+        state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+        why = {k: v for k, v in state.items() if v and not v.startswith("no ")}  # a table not made is no staleness
+        if why:
+            stale[run.name] = why
+    assert stale == {}, f"{len(stale)} committed runs of {profile} are out of date: {next(iter(stale.items()))}"
