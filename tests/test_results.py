@@ -284,3 +284,13 @@ def test_table1_rounds_the_straight_line_once():
     base = pd.read_csv(paths.FIGURES / "03_table1_baselines_vs_paper.csv", dtype={"scenario": str})
     straight = base[(base["method"] == "straight_line") & (base["scenario"] == "1")]["vinepaper"].iloc[0]
     assert f"{straight:.2f}" == "23.33"
+
+
+def test_every_committed_figure_has_a_caption():
+    from vinepaper import paths
+    from vinepaper.analysis.captions import caption
+
+    figures = sorted(p.name for p in paths.FIGURES.glob("*") if p.suffix in (".png", ".gif"))
+    assert figures and [f for f in figures if not caption(f)] == []
+    assert caption("04_train_quick_sac_nomem_seed3.png").startswith("Learning curve of one training run")
+    assert caption("no_such_figure.png") == ""

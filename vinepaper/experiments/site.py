@@ -275,8 +275,11 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
             parts += [f'<h2 id="{name[:-3]}">{heading}</h2>', _markdown((figures_dir / name).read_text())]
     if figures:
         parts.append("<h2>Figures</h2>")
-        parts += [f'<figure><img src="figures/{html.escape(f.name)}" alt="{html.escape(f.stem)}" loading="lazy">'
-                  f"<figcaption>{html.escape(f.name)}</figcaption></figure>" for f in figures]
+        from vinepaper.analysis.captions import caption
+
+        parts += [f'<figure><img src="figures/{html.escape(f.name)}" alt="{html.escape(caption(f.name) or f.stem)}" '
+                  f'loading="lazy"><figcaption>{html.escape(caption(f.name))} <code>{html.escape(f.name)}</code>'
+                  "</figcaption></figure>" for f in figures]
     (tmp / "index.html").write_text(_page(f"vinepaper results ({profile})", stamp, "\n".join(parts)), encoding="utf-8")
     atomic_write(tmp / "site.json", lambda p: Path(p).write_text(json.dumps(
         {"profile": profile, "map": map_source, "seeds": seeds, "stamp": stamp,
