@@ -49,8 +49,8 @@ STEPS = {
                       ("benchmark.json", "scenarios.json")),
     "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
                     ("scenarios.json",)),
-    "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/benchmark.py", "planners/base.py",
-                            "planners/astar.py", "experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
+    "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/benchmark.py", "experiments/evaluation.py",
+                            *_PROTOCOL), ("scenarios.json",)),
 }
 #: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).
 TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz", "crops": "crops.csv.gz"}

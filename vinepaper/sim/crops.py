@@ -22,14 +22,12 @@ STRIDE = 10  # [cells] the lattice candidate crops are taken on
 
 
 def _connected(grid, waypoints) -> bool:
-    from vinepaper.planners import PlanningError, weighted_astar
+    """Whether weighted A* joins every consecutive pair: the same 8-connected component of cells below 1.0
+    (:func:`vinepaper.sim.scenarios._connectivity`, exactly the pairs it can join)."""
+    from vinepaper.sim.scenarios import _connectivity
 
-    try:
-        for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
-            weighted_astar(grid, tuple(int(v) for v in a), tuple(int(v) for v in b))
-    except PlanningError:
-        return False
-    return True
+    connected = _connectivity(grid)
+    return all(connected(a, b) for a, b in zip(waypoints[:-1], waypoints[1:], strict=True))
 
 
 def alternative_crops(aerial: PassabilityMap, scenario: Scenario, *, n: int = 20, seed: int = 0,

@@ -1,0 +1,196 @@
+"""The paper's findings checked on this reproduction (notebook 06): one checker per claim of
+:data:`vinepaper.analysis.paper.CLAIMS`, each judged holds / partial / does not hold / cannot judge with the values
+it rests on, from Table 1's numbers (:func:`vinepaper.analysis.results.table1`). Pure pandas; no torch."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vinepaper.analysis import stats
+from vinepaper.analysis.paper import CLAIMS
+
+AGENTS = ("sac", "td3", "ppo")  # the paper's order
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One of the paper's claims (:data:`vinepaper.analysis.paper.CLAIMS`) checked on this reproduction.
+
+    :param holds: True or False, or None where it cannot be judged (a value it rests on is missing).
+    :param values: the numbers it was judged on, by name (e.g. ``{"S1 SAC": 23.7, "S1 W-A*": 28.2}``).
+    """
+
+    id: str
+    holds: bool | None
+    detail: str
+    values: dict = field(default_factory=dict)
+    #: parts of the claim that could not be judged (an agent with no finished run, say)
+    unjudged: tuple = ()
+
+    @property
+    def claim(self) -> str:
+        return CLAIMS[self.id][0]
+
+    @property
+    def paper(self) -> str:
+        return CLAIMS[self.id][1]
+
+    @property
+    def status(self) -> str:
+        """One of :data:`STATUSES`: ``holds``; ``partial`` (holds where it can be judged, some part cannot be);
+        ``does not hold``; ``cannot judge``."""
+        if self.holds is None:
+            return "cannot judge"
+        if not self.holds:
+            return "does not hold"
+        return "partial" if self.unjudged else "holds"
+
+    def row(self) -> dict:
+        return {"claim": self.claim, "paper": self.paper, "status": self.status, "detail": self.detail}
+
+
+#: The four verdicts a finding can have.
+STATUSES = ("holds", "partial", "does not hold", "cannot judge")
+
+
+def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=()) -> Finding:
+    """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN."""
+    ok = None if holds is None or any(np.isnan(v) for v in values.values()) else bool(holds)
+    return Finding(claim_id, ok, detail, values, tuple(unjudged))
+
+
+def _cell(t1, scenario, metric, column) -> float:
+    r = t1[(t1["scenario"] == scenario) & (t1["metric"] == metric)]
+    return float(r[column].iloc[0]) if len(r) else np.nan
+
+
+def _pct(v) -> str:
+    return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
+
+
+def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
+    """A claim "every agent vs W-A*", judged on the agents that finished; the others are named."""
+    scen = sorted(t1["scenario"].unique())
+    vals = [(s, a, _cell(t1, s, metric, f"{a}_median"), _cell(t1, s, metric, "weighted_astar"))
+            for s in scen for a in algos]
+    judged = [v for v in vals if np.isfinite(v[2])]
+    missing = sorted({f"S{s} {a.upper()}" for s, a, m, _ in vals if not np.isfinite(m)})
+    detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
+    if missing:
+        detail += f" (no finished run, not judged: {', '.join(missing)})"
+    values = {}
+    for s, a, m, b in judged:
+        values[f"S{s} {a.upper()}"] = m
+        values[f"S{s} W-A*"] = b
+    return _finding(claim_id, all(better(m, b) for *_, m, b in judged) if judged else None, detail, values,
+                    unjudged=missing)
+
+
+def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Finding:
+    return _versus_wastar("paths_shorter_than_wastar", t1, algos, "path_length_m", lambda m, b: m < b, "m", ".2f")
+
+
+def claim_peaks_above_wastar(t1, algos=AGENTS, **_) -> Finding:
+    return _versus_wastar("peaks_above_wastar", t1, algos, "max_impassability_pct", lambda m, b: m > b, "%", ".1f")
+
+
+def claim_safety_reversal(t1, algos=AGENTS, **_) -> Finding | None:
+    scen = sorted(t1["scenario"].unique())
+    if not {"sac", "td3"} <= set(algos) or len(scen) < 2:
+        return None
+    s1, s2 = scen[0], scen[1]
+    m = {(s, a): _cell(t1, s, "avg_impassability_pct", f"{a}_median") for s in (s1, s2) for a in ("sac", "td3")}
+    return _finding("safety_reversal", m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
+                    "; ".join(f"S{s} SAC {_pct(m[(s, 'sac')])} vs TD3 {_pct(m[(s, 'td3')])}" for s in (s1, s2)),
+                    {f"S{s} {a.upper()}": v for (s, a), v in m.items()})
+
+
+def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Finding | None:
+    if len(algos) != 3 or "ppo" not in algos:
+        return None
+    scen = sorted(t1["scenario"].unique())
+    values, middle = {}, []
+    for s in scen:
+        for metric in stats.METRICS:
+            v = {a: _cell(t1, s, metric, f"{a}_median") for a in algos}
+            values.update({f"S{s} {metric} {a.upper()}": x for a, x in v.items()})
+            middle.append(sorted(algos, key=lambda a: v[a])[1] == "ppo")
+    lacking = sorted({a.upper() for s in scen for a in algos
+                      if not np.isfinite(_cell(t1, s, "path_length_m", f"{a}_median"))})
+    detail = (f"{', '.join(lacking)} finished no run: no ranking" if lacking else
+              f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
+    return _finding("ppo_in_the_middle", all(middle), detail, values)
+
+
+def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Finding | None:
+    if steps is None or not {"ppo", "sac", "td3"} <= set(algos):
+        return None
+    scen = sorted(t1["scenario"].unique())
+    col = "median_steps_finished" if "median_steps_finished" in steps else "median_steps"
+    st = {(r["algo"], r["scenario"]): r[col] for r in steps.to_dict("records")}
+    vals = [(s, a, st.get((a, s), np.nan)) for s in scen for a in ("ppo", "sac", "td3")]
+    missing = [f"S{s} {a.upper()}" for s, a, v in vals if not np.isfinite(v)]
+    judged = [(s, {a: v for s_, a, v in vals if s_ == s and np.isfinite(v)}) for s in scen]
+    detail = "; ".join(f"S{s} " + ", ".join(f"{a.upper()} {v:.0f}" for a, v in d.items()) for s, d in judged)
+    if missing:
+        detail += f" (no finished run, not judged: {', '.join(missing)})"
+    comparable = all("ppo" in d and len(d) > 1 for _, d in judged)
+    holds = all(d["ppo"] < min(v for a, v in d.items() if a != "ppo") for _, d in judged) if comparable else None
+    return _finding("ppo_fewest_steps", holds, detail,
+                    {f"S{s} {a.upper()}": v for s, d in judged for a, v in d.items()})
+
+
+def claim_speed_follows_terrain(t1, algos=AGENTS, speed=None, **_) -> Finding | None:
+    if speed is None or not len(speed):
+        return None
+    pos = int((speed["r_zero_lag"] > 0).sum())
+    return _finding("speed_follows_terrain", pos > len(speed) / 2, f"{pos} of {len(speed)} rollouts",
+                    {"positive": float(pos), "rollouts": float(len(speed))})
+
+
+#: One checker per claim of :data:`vinepaper.analysis.paper.CLAIMS`, in the paper's order.
+CHECKS = {
+    "paths_shorter_than_wastar": claim_paths_shorter_than_wastar,
+    "peaks_above_wastar": claim_peaks_above_wastar,
+    "safety_reversal": claim_safety_reversal,
+    "ppo_in_the_middle": claim_ppo_in_the_middle,
+    "ppo_fewest_steps": claim_ppo_fewest_steps,
+    "speed_follows_terrain": claim_speed_follows_terrain,
+}
+
+
+def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Finding]:
+    """The paper's claims (Sec. 5) checked on this reproduction's Table 1, by claim id; a claim that needs an
+    input not given (the step counts, the speed summary, SAC and TD3 both) is left out.
+
+    Claims about every agent against W-A* are judged on the agents with a finished run (a median in ``t1``) and
+    name the others in ``detail``; rankings and pairwise claims that need a missing median have ``holds`` None.
+
+    :param t1: :func:`table1`; :param steps: :func:`success_table`; :param speed: :func:`speed_terrain_summary`.
+    """
+    out = {}
+    for cid, check in CHECKS.items():
+        f = check(t1, algos=algos, steps=steps, speed=speed)
+        if f is not None:
+            out[cid] = f
+    return out
+
+
+def stand_in(t1, steps=None, variant: str = "td3_bc", role: str = "td3"):
+    """``(t1, steps)`` with ``variant``'s results under ``role``'s name (its own dropped), so that the paper's
+    claims about ``role`` can be judged on vinepaper's variant: the paper's TD3 claims on ``td3_bc``, whose
+    departures from the paper's TD3 are stated in docs/model.md. The paper's published columns stay."""
+    own = [c for c in t1.columns if c == role or (c.startswith(f"{role}_") and not c.startswith(f"{variant}"))]
+    t = t1.drop(columns=own)
+    t = t.rename(columns={c: role + c[len(variant):] for c in t.columns if c == variant or c.startswith(f"{variant}_")})
+    if steps is not None:
+        steps = steps[steps["algo"] != role].replace({"algo": {variant: role}})
+    return t, steps
+
+
+def findings(t1, steps=None, speed=None, algos=AGENTS) -> list[dict]:
+    """:func:`check_claims` as table rows ``{"claim", "paper", "status", "detail"}`` (``figures/findings.md``;
+    ``status`` one of :data:`STATUSES`)."""
+    return [f.row() for f in check_claims(t1, steps, speed, algos).values()]

@@ -1,0 +1,106 @@
+"""Where a profile's runs are and which of them are evaluated: run names and paths (an agent of another profile,
+``"<algo>@<profile>"``, lives in ``pretrained/<profile>/``), episode logs, and the discovery notebook 06 starts from.
+Pure paths and pandas; no torch."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vinepaper import vocabulary
+
+#: Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations
+#: (:data:`vinepaper.vocabulary.ALGOS`).
+KNOWN_ALGOS = vocabulary.ALGOS
+
+
+def run_name(algo: str, seed: int) -> str:
+    from vinepaper.paths import RunId
+
+    return RunId("", algo, seed).name
+
+
+def split_agent(agent: str) -> tuple[str, str | None]:
+    """``"ppo@paper"`` -> ``("ppo", "paper")``: an agent of another profile's committed runs, shown beside this
+    profile's (Table 1's "PPO (paper protocol)"); ``"ppo"`` -> ``("ppo", None)``."""
+    algo, _, profile = agent.partition("@")
+    return algo, (profile or None)
+
+
+def run_path(root, agent: str, seed: int) -> Path:
+    """The run directory of ``agent``'s ``seed``: ``root/<algo>-seed<seed>/``, or for ``"<algo>@<profile>"`` the
+    committed ``pretrained/<profile>/<algo>-seed<seed>/``."""
+    from vinepaper import paths
+
+    algo, profile = split_agent(agent)
+    return (paths.PRETRAINED / profile if profile else Path(root)) / run_name(algo, seed)
+
+
+def read_episodes(run):
+    """The episode log of a run (``episodes.csv``: one row per finished training episode) as a DataFrame;
+    a committed pretrained run keeps it as ``episodes.csv.gz``."""
+    import pandas as pd
+
+    run = Path(run)
+    path = run / "episodes.csv"
+    return pd.read_csv(path if path.exists() or not (run / "episodes.csv.gz").exists() else run / "episodes.csv.gz")
+
+
+def evaluated(root, agent: str) -> list[int]:
+    """The seeds of ``agent`` with an ``evaluation.json`` under ``root`` (``<algo>-seed<seed>/``; for
+    ``"<algo>@<profile>"`` under ``pretrained/<profile>/``), sorted."""
+    import re
+
+    algo, _ = split_agent(agent)
+    root = run_path(root, agent, 0).parent
+    pat = re.compile(rf"^{re.escape(algo)}-seed(\d+)$")
+    return sorted(int(m.group(1)) for d in (root.iterdir() if root.is_dir() else ())
+                  if (m := pat.match(d.name)) and (d / "evaluation.json").exists())
+
+
+def discover(profile: str, runs_dir=None, algos=None, seeds=None):
+    """Where notebook 06 reads its runs, and which: ``(root, {algo: [seeds]}, note)``.
+
+    With ``runs_dir`` given, its ``<profile>/`` folder. Without, ``runs/<profile>/`` when it holds any evaluated
+    run (04 and 05 run with their defaults put one there), else the committed ``pretrained/<profile>/``. ``algos``
+    None: every known agent with an evaluated seed there. ``seeds`` None: each agent's evaluated seeds; a list
+    or ``{algo: [...]}``: exactly those (a missing one is an error in :func:`collect`).
+
+    :raises FileNotFoundError: nothing evaluated for ``profile`` anywhere (naming where it looked, and the fix).
+    """
+    from vinepaper import paths
+
+    if runs_dir is not None:
+        roots = [Path(runs_dir).expanduser() / profile]
+    else:
+        roots = [paths.RUNS / profile, paths.PRETRAINED / profile]
+    found = None
+    for root in roots:
+        have = {a: evaluated(root, a) for a in (algos or KNOWN_ALGOS)}
+        if any(have.values()):
+            found = root, have
+            break
+    if found is None:
+        raise FileNotFoundError(
+            f"no evaluated runs of profile {profile!r} in {' or '.join(str(r) for r in roots)}: run notebooks 04 and "
+            f"05 (or `vinepaper results --profile {profile}`), or pick a profile with committed runs (quick)")
+    root, have = found
+    algos = list(algos) if algos is not None else [a for a in KNOWN_ALGOS if have[a]]
+    seed_map = seed_sets(algos, seeds) if seeds is not None else {a: have[a] for a in algos}
+    where = "committed pretrained runs" if root == paths.PRETRAINED / profile else "runs"
+    note = f"{where} in {root}: " + ", ".join(f"{a} seeds {seed_map[a]}" for a in algos)
+    return root, seed_map, note
+
+
+def seed_sets(algos, seeds) -> dict[str, list[int]]:
+    """``{algo: [seeds]}`` from one list for every agent or a dict per agent (missing agents: error)."""
+    if isinstance(seeds, dict):
+        missing = [a for a in algos if a not in seeds]
+        if missing:
+            raise ValueError(f"no seeds given for {', '.join(missing)}")
+        return {a: [int(s) for s in seeds[a]] for a in algos}
+    return {a: [int(s) for s in seeds] for a in algos}
+
+
+def _pairs(algos, seeds):
+    sets = seed_sets(algos, seeds)
+    return [(a, s) for a in algos for s in sets[a]]
