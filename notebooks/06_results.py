@@ -125,12 +125,7 @@ crop_rows = crop_stats.collect(root, agents, seed_map)
 if len(crop_rows) and world.is_aerial:
     sets = crop_runs.crop_sets(world, n=int(crop_rows.groupby(["algo", "seed", "scenario"]).size().max()))
     per_crop = crop_stats.per_crop(crop_rows, crop_runs.planner_rows(sets))
-    chosen, paper_at = {}, {}
-    for r in t1.to_dict("records"):
-        for a in [*agents, "weighted_astar", "straight_line"]:
-            key = (a, str(r["scenario"]), r["metric"])
-            chosen[key] = r.get(f"{a}_median", r.get(a))
-            paper_at[key] = r.get(f"paper_{a}", np.nan)
+    chosen, paper_at = crop_stats.reference_values(t1, [*agents, "weighted_astar", "straight_line"])
     crop_summary = crop_stats.summary(per_crop, chosen, paper_at)
     save_table(per_crop, "crops_per_crop", fig_dir, note=note)
     save_table(crop_summary.round(3), "crops_sensitivity", fig_dir, note=note)
@@ -182,26 +177,7 @@ if len(rolls):
     save_table(per_seed, "perturbed_per_seed", fig_dir, note=note)
     save_table(pert.display_table(over), "perturbed_table1", fig_dir, note=note)
     display(Markdown(to_markdown(pert.display_table(over))))
-    shown_agents = [a for a in agents if a in set(per_seed["algo"])]
-    fig, axes = plt.subplots(1, per_seed["scenario"].nunique(), figsize=(11, 3.6), sharey=True, squeeze=False)
-    for ax, (scen, g) in zip(axes[0], per_seed.groupby("scenario", sort=True), strict=True):
-        for i, a in enumerate(shown_agents):
-            sub = g[g["algo"] == a]
-            jitter = np.linspace(-0.15, 0.15, max(len(sub), 1))[: len(sub)]
-            ax.scatter(i + jitter, 100 * sub["finished_rate"], s=14, color=AGENT_COLORS.get(a), alpha=0.8)
-            row = over[(over["algo"] == a) & (over["scenario"] == scen)].iloc[0]
-            ax.errorbar(i + 0.3, row["finished_pct"], yerr=[[row["finished_pct"] - row["finished_lo"]],
-                                                            [row["finished_hi"] - row["finished_pct"]]],
-                        fmt="D", color="k", ms=4, capsize=3)
-            nom = df[(df["algo"] == a) & (df["scenario"] == scen)]
-            ax.scatter(np.full(len(nom), i - 0.3), 100 * nom["success"].astype(float), marker="x", color="0.4", s=18)
-        ax.set_xticks(range(len(shown_agents)), [agent_label(a).replace(" (", "\n(") for a in shown_agents],
-                      fontsize=7)
-        ax.set_title(f"scenario {scen}")
-        ax.set_ylim(-5, 105)
-    axes[0, 0].set_ylabel("rollouts finished per seed [%]")
-    fig.suptitle(f"Perturbed starts: each dot a seed ({int(per_seed['k'].max())} rollouts); diamond: mean over seeds, 95 % CI; "
-                 "x: the nominal rollout (0 or 100 %)", fontsize=9)
+    fig = pert.plot_finished(per_seed, over, df, [a for a in agents if a in set(per_seed["algo"])])
     save_figure(fig, "perturbed_finished", fig_dir, note=note)
     plt.show()
 else:

@@ -139,3 +139,26 @@ def test_the_perturbed_protocol_statistics_by_hand():
     m, lo, hi = perturbed.mean_with_ci([1.0, 1.0, 1.0])
     assert (m, lo, hi) == (1.0, 1.0, 1.0)
     assert all(np.isnan(perturbed.mean_with_ci([])))
+
+
+def test_the_crop_statistics_by_hand():
+    import pandas as pd
+
+    from vinepaper.analysis import crops
+
+    rows = pd.DataFrame({"algo": ["sac"] * 4, "seed": [0, 1, 0, 1], "scenario": ["1"] * 4, "crop": ["a", "a", "b", "b"],
+                         "success": [True, True, False, True], "path_length_m": [20.0, 22.0, 9.0, 30.0],
+                         "avg_impassability_pct": [10.0, 20.0, 0, 40.0], "max_impassability_pct": [1.0] * 4})
+    per = crops.per_crop(rows, [{"algo": "weighted_astar", "scenario": "1", "crop": "a", "path_length_m": 25.0,
+                                 "avg_impassability_pct": 12.0, "max_impassability_pct": 30.0}])
+    sac = per[(per["algo"] == "sac") & (per["metric"] == "avg_impassability_pct")].set_index("crop")
+    assert sac.loc["a", "value"] == 15.0 and sac.loc["b", "value"] == 40.0  # the seeds that finished only
+    assert sac.loc["a", "finished"] == 1.0 and sac.loc["b", "finished"] == 0.5
+    t1 = pd.DataFrame({"scenario": ["1"], "metric": ["avg_impassability_pct"], "sac_median": [30.0],
+                       "paper_sac": [11.4], "weighted_astar": [14.8], "paper_weighted_astar": [9.79]})
+    chosen, paper = crops.reference_values(t1, ["sac", "weighted_astar"])
+    assert chosen[("sac", "1", "avg_impassability_pct")] == 30.0 and paper[("weighted_astar", "1",
+                                                                             "avg_impassability_pct")] == 9.79
+    s = crops.summary(per, chosen, paper).set_index(["algo", "metric"]).loc[("sac", "avg_impassability_pct")]
+    assert s["median"] == 27.5 and s["chosen_percentile"] == 50.0 and s["paper_percentile"] == 0.0
+    assert crops.percentile_of([1, 2, 3, 4], 2) == 37.5 and np.isnan(crops.percentile_of([], 1))

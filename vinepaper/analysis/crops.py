@@ -106,9 +106,22 @@ def plot(crops_table, summary_table, metrics=("avg_impassability_pct", "max_impa
                     ax.scatter([k + 0.3], [r["chosen_crop"]], marker="D", color="k", s=22, zorder=3)
                     if np.isfinite(r["paper"]):
                         ax.scatter([k + 0.3], [r["paper"]], marker="*", color="C3", s=60, zorder=3)
-            ax.set_xticks(range(len(methods)), [label(a).replace(" (", "\n(") for a in methods], fontsize=7)
+            ax.set_xticks(range(len(methods)), [label(a) for a in methods], fontsize=7, rotation=25, ha="right")
             ax.set_title(f"scenario {s}: {m.replace('_pct', ' (%)').replace('_', ' ')}", fontsize=9)
     fig.suptitle("Alternative test crops: boxes over crops; diamond: vinepaper's chosen crop; star: the paper",
                  fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def reference_values(t1, methods) -> tuple[dict, dict]:
+    """From Table 1's numbers (:func:`vinepaper.analysis.results.table1`): ``(chosen, paper)``, each
+    ``{(method, scenario, metric): value}`` — an agent's median over seeds (a planner's value) on vinepaper's chosen
+    crop, and the paper's number (NaN where the paper has none)."""
+    chosen, paper = {}, {}
+    for r in t1.to_dict("records"):
+        for a in methods:
+            key = (a, str(r["scenario"]), r["metric"])
+            chosen[key] = r.get(f"{a}_median", r.get(a, np.nan))
+            paper[key] = r.get(f"paper_{a}", np.nan)
+    return chosen, paper

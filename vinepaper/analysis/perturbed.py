@@ -131,3 +131,35 @@ def files_of(root: Path, agents, seed_map) -> list[Path]:
 
     return [run_path(root, a, s) / RESULT_FILE for a in agents for s in seed_map.get(a, [])
             if (run_path(root, a, s) / RESULT_FILE).exists()]
+
+
+def plot_finished(seeds_table, table, nominal, agents):
+    """Per scenario: each seed's share of its perturbed rollouts finished (dots), the mean over seeds with its
+    bootstrap interval (diamond), and the nominal rollout's outcome (x: 0 or 100 %). Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    from vinepaper.analysis.plotting import AGENT_COLORS
+
+    scens = sorted(seeds_table["scenario"].unique())
+    fig, axes = plt.subplots(1, len(scens), figsize=(11, 3.6), sharey=True, squeeze=False)
+    for ax, scen in zip(axes[0], scens, strict=True):
+        g = seeds_table[seeds_table["scenario"] == scen]
+        for i, a in enumerate(agents):
+            sub = g[g["algo"] == a]
+            if not len(sub):
+                continue
+            jitter = np.linspace(-0.15, 0.15, len(sub))
+            ax.scatter(i + jitter, 100 * sub["finished_rate"], s=14, color=AGENT_COLORS.get(a), alpha=0.8)
+            row = table[(table["algo"] == a) & (table["scenario"] == scen)].iloc[0]
+            ax.errorbar(i + 0.3, row["finished_pct"], yerr=[[row["finished_pct"] - row["finished_lo"]],
+                                                            [row["finished_hi"] - row["finished_pct"]]],
+                        fmt="D", color="k", ms=4, capsize=3)
+            nom = nominal[(nominal["algo"] == a) & (nominal["scenario"].astype(str) == str(scen))]
+            ax.scatter(np.full(len(nom), i - 0.3), 100 * nom["success"].astype(float), marker="x", color="0.4", s=18)
+        ax.set_xticks(range(len(agents)), [label(a) for a in agents], fontsize=7, rotation=25, ha="right")
+        ax.set_title(f"scenario {scen}")
+        ax.set_ylim(-5, 105)
+    axes[0, 0].set_ylabel("rollouts finished per seed [%]")
+    fig.suptitle(f"Perturbed starts: each dot a seed ({int(seeds_table['k'].max())} rollouts); diamond: mean over "
+                 "seeds, 95 % CI; x: the nominal rollout (0 or 100 %)", fontsize=9)
+    return fig
