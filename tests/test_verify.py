@@ -195,7 +195,10 @@ def test_the_committed_results_re_derive_one_run_per_agent_family(aerial_path, c
     TD3 with demonstrations) re-derives bit for bit, test evaluation and a sample of benchmark legs."""
     rc, out = _verify(ROOT / "pretrained", capsys, "--runs", "ppo-seed0,sac-seed1,td3_bc-seed2")
     assert rc == 0, out.out
-    assert out.out.count("same     ") == 9 and "0 differences, 0 missing, 0 refused" in out.out
+    lines = [ln for ln in out.out.splitlines() if ln.startswith(("same", "differs", "missing", "refused"))]
+    assert all(ln.startswith("same     ") for ln in lines) and "0 differences, 0 missing, 0 refused" in out.out
+    core = [ln for ln in lines if ln.endswith("evaluation.json") or "traces" in ln or "benchmark.csv.gz" in ln]
+    assert len(core) == 9  # evaluation, traces and legs of each of the three runs (then their other tables)
 
 
 def test_bench_verify_runs_tiny(aerial_path, capsys):
