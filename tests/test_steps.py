@@ -88,7 +88,8 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
 
     run = _stamped_run(tmp_path)
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {"evaluate": None, "benchmark": None, "perturb": None}
+    assert state == {"evaluate": None, "benchmark": None, "perturb": None, "crops": state["crops"]}
+    assert state["crops"] in (None, "no crops.csv.gz")
     edited = code / "vinepaper" / "experiments" / "benchmark.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
@@ -103,7 +104,8 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     policy = run / paths.POLICY_FILE
     policy.write_bytes(policy.read_bytes() + b"\0")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb")}
+    assert {k: v for k, v in state.items() if k != "crops"} == {
+        name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb")}
     assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
         "it was computed on the aerial map")
     (run / "evaluation.json").unlink()

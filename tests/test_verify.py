@@ -211,7 +211,8 @@ def test_bench_verify_runs_tiny(aerial_path, capsys):
     out = capsys.readouterr().out
     assert out.startswith("CPU: ")
     (row,) = [line.split() for line in out.splitlines() if line.startswith("ppo-seed1")]
-    assert float(row[1]) > 0 and float(row[2]) > 0 and row[-1] == "2/2"
+    same, total = (int(v) for v in row[-1].split("/"))
+    assert float(row[1]) > 0 and float(row[2]) > 0 and same == total >= 2  # evaluation and traces (then its tables)
 
 
 def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp_path, capsys, world):
