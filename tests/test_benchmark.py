@@ -366,3 +366,23 @@ def test_the_validation_scenarios_share_no_cell_with_the_benchmark_the_tests_or_
     bench_seeds = {e["map_seed"] for e in sb.read_spec()["synthetic"].values()}
     val_seeds = {s.generator["map_seed"] for s in val if s.kind == "synthetic"}
     assert len(val_seeds) == 16 and not bench_seeds & val_seeds
+
+
+def test_an_alternative_crop_is_the_box_it_was_checked_as(aerial_path):
+    """Each alternative crop's grid is exactly the aerial cells of the 0-based box its name gives, inside the
+    held-out region, clear of segments A and B (corners are 1-based: an off-by-one would shift it up-left)."""
+    from vinepaper.sim import benchmark as sb
+    from vinepaper.sim.crops import alternative_crops
+    from vinepaper.sim.scenarios import held_out_scenarios
+    from vinepaper.sim.terrain import load_passability
+
+    aerial = load_passability(aerial_path)
+    test1 = held_out_scenarios(aerial)[0]
+    held = sb.Split().held_out(aerial.shape)
+    for c in alternative_crops(aerial, test1, n=5):
+        r0, c0 = (int(v) for v in c.name.split("@")[1].split("-"))
+        h, w = c.map.grid.shape
+        assert sb.crop_box(c.corners) == (r0, c0, r0 + h, c0 + w), c.name
+        np.testing.assert_array_equal(c.map.grid, aerial.grid[r0:r0 + h, c0:c0 + w])
+        assert held[r0:r0 + h, c0:c0 + w].all()
+        assert not any(sb.overlap_cells((r0, c0, r0 + h, c0 + w), sb.paper_boxes()[k]) for k in ("A", "B"))

@@ -376,7 +376,7 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
         algo = paths.RunId.of(run).algo
         for c in (verify_evaluation(run, algo, world)
                   + (verify_benchmark(run, algo, world, all_legs=all_legs) if benchmark else [])
-                  + verify_perturbed(run, algo, world) + verify_crops(run, algo, world)):
+                  + (verify_perturbed(run, algo, world) + verify_crops(run, algo, world) if benchmark else [])):
             log(c.line())
             checks.append(c)
     return checks
@@ -410,6 +410,18 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         if (run / eb.RESULT_FILE).exists():
             eb.benchmark_run(run, algo, map_source=world.map_name, log=log)
             written.append(run / eb.RESULT_FILE)
+        from vinepaper.experiments import crops as ec
+        from vinepaper.experiments import perturbed as ep
+
+        if (run / ep.RESULT_FILE).exists():  # the run's other tables, with the settings they were made with
+            import pandas as pd
+
+            t = pd.read_csv(run / ep.RESULT_FILE)
+            ep.perturb_run(run, algo, k=int(t["k"].iloc[0]), seed=int(t["perturb_seed"].iloc[0]), world=world, log=log)
+            written.append(run / ep.RESULT_FILE)
+        if (run / ec.RESULT_FILE).exists():
+            ec.crops_run(run, algo, world=world, log=log)
+            written.append(run / ec.RESULT_FILE)
     return written
 
 

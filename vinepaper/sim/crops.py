@@ -57,7 +57,8 @@ def alternative_crops(aerial: PassabilityMap, scenario: Scenario, *, n: int = 20
         if len(out) == n:
             break
         r0, c0 = cands[i]
-        corners = [[r0, c0], [r0, c0 + size_c - 1], [r0 + size_r - 1, c0 + size_c - 1], [r0 + size_r - 1, c0]]
+        # 1-based inclusive corners (the scenario files' and cut_segment's convention) of the 0-based box
+        corners = [[r0 + 1, c0 + 1], [r0 + 1, c0 + size_c], [r0 + size_r, c0 + size_c], [r0 + size_r, c0 + 1]]
         seg = aerial.segment(corners, name=f"{scenario.name}@{r0}-{c0}")
         try:
             for k, w in enumerate(scenario.waypoints):
