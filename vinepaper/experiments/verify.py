@@ -370,12 +370,12 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
 
     # a profile whose runs were never driven over the benchmark (the ablation probes) has no leg tables to check;
     # where some run has one, every run must
-    benchmark = benchmark and any((run / RESULT_FILE).exists() for run in runs)
+    legs = benchmark and any((run / RESULT_FILE).exists() for run in runs)
     checks: list[Check] = []
-    for run in runs:
+    for run in runs:  # (--no-benchmark: the test evaluations only; the other tables where a run has them)
         algo = paths.RunId.of(run).algo
         for c in (verify_evaluation(run, algo, world)
-                  + (verify_benchmark(run, algo, world, all_legs=all_legs) if benchmark else [])
+                  + (verify_benchmark(run, algo, world, all_legs=all_legs) if legs else [])
                   + (verify_perturbed(run, algo, world) + verify_crops(run, algo, world) if benchmark else [])):
             log(c.line())
             checks.append(c)
