@@ -273,21 +273,36 @@ def verify_perturbed(run: Path, algo: str, world) -> list[Check]:
         k, seed = int(table["k"].iloc[0]), int(table["perturb_seed"].iloc[0])
     except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
         return [Check(rel, "refused", f"not a table of perturbed rollouts ({type(e).__name__}: {e}); {fix}")]
-    want = provenance.sha256_file(run / paths.POLICY_FILE)
-    if "policy_sha256" in table and set(table["policy_sha256"]) != {want}:
-        return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table records: "
-                      f"the policy changed after it was driven; {fix}")]
+    if (bad := _policy_changed(run, table, rel, fix)) is not None:
+        return [bad]
     new = _csv_roundtrip(ep.perturb_run(run, algo, k=k, seed=seed, world=world, write=False, log=lambda *_: None))
     new["scenario"] = new["scenario"].astype(str)
-    cols = ["algo", "seed", *ep.COLUMNS]
+    return [_compare_rows(rel, table, new, ["algo", "seed", *ep.COLUMNS], "rollout", "rollouts", fix)
+            or Check(rel, "same", f"{len(new)} perturbed rollouts re-driven (k = {k})")]
+
+
+def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
+    """A ``refused`` check when the run's policy file is not the one ``table`` records it drove, else None."""
+    from vinepaper import provenance
+
+    want = provenance.sha256_file(run / paths.POLICY_FILE)
+    if "policy_sha256" in table and set(table["policy_sha256"]) != {want}:
+        return Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table records: "
+                     f"the policy changed after it was driven; {fix}")
+    return None
+
+
+def _compare_rows(rel: str, table, new, cols, key: str, what: str, fix: str) -> Check | None:
+    """A ``differs`` check naming the first row (by its scenario and ``key``) where ``table`` and the re-driven
+    ``new`` differ in ``cols``, else None."""
     old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
     if len(old) != len(new):
-        return [Check(rel, "differs", f"the table holds {len(old)} rollouts, driving gives {len(new)}; {fix}")]
+        return Check(rel, "differs", f"the table holds {len(old)} {what}, driving gives {len(new)}; {fix}")
     for i in range(len(new)):
         d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
         if d:
-            return [Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} rollout {new.iloc[i]['rollout']}: {d}")]
-    return [Check(rel, "same", f"{len(new)} perturbed rollouts re-driven (k = {k})")]
+            return Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} {key} {new.iloc[i][key]}: {d}")
+    return None
 
 
 def verify_crops(run: Path, algo: str, world) -> list[Check]:
@@ -308,21 +323,12 @@ def verify_crops(run: Path, algo: str, world) -> list[Check]:
         n = int(table.groupby("scenario").size().max())
     except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
         return [Check(rel, "refused", f"not a table of alternative crops ({type(e).__name__}: {e}); {fix}")]
-    want = provenance.sha256_file(run / paths.POLICY_FILE)
-    if "policy_sha256" in table and set(table["policy_sha256"]) != {want}:
-        return [Check(rel, "refused", f"{paths.POLICY_FILE} has sha256 {want[:12]}…, not the one the table records: "
-                      f"the policy changed after it was driven; {fix}")]
+    if (bad := _policy_changed(run, table, rel, fix)) is not None:
+        return [bad]
     new = _csv_roundtrip(ec.crops_run(run, algo, n=n, world=world, write=False, log=lambda *_: None))
     new["scenario"], new["crop"] = new["scenario"].astype(str), new["crop"].astype(str)
-    cols = ["algo", "seed", *ec.COLUMNS]
-    old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
-    if len(old) != len(new):
-        return [Check(rel, "differs", f"the table holds {len(old)} crops, driving gives {len(new)}; {fix}")]
-    for i in range(len(new)):
-        d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
-        if d:
-            return [Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} crop {new.iloc[i]['crop']}: {d}")]
-    return [Check(rel, "same", f"{len(new)} alternative crops re-driven")]
+    return [_compare_rows(rel, table, new, ["algo", "seed", *ec.COLUMNS], "crop", "crops", fix)
+            or Check(rel, "same", f"{len(new)} alternative crops re-driven")]
 
 
 # ------------------------------------------------------------------------------------------- one profile
