@@ -147,8 +147,8 @@ def test_memory_ablation_is_recurrent_sac_without_memory(vec, tmp_path):
     b1, _ = sac.predict(obs, s_other, np.zeros(3, bool), deterministic=True)
     np.testing.assert_allclose(a0, b0, rtol=1e-5, atol=1e-5)
     assert not np.allclose(b0, b1)
+    from vinepaper.agents import save_policy
     from vinepaper.agents.policyfile import read_policy
-    from vinepaper.agents.registry import save_policy
 
     save_policy(model, tmp_path / "policy.safetensors")
     again = read_policy("sac_nomem", tmp_path / "policy.safetensors", device="cpu")
@@ -200,16 +200,21 @@ def test_tracker_warmup_drives_the_robots_to_their_goals():
     """The demonstrations of the TD3 variant: W-A* + pure pursuit on each robot's drawn route reach the goal."""
     from collections import Counter
 
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.demos import TrackerWarmup
+    from vinepaper.agents.factory import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
-    from vinepaper.experiments.demos import TrackerWarmup
 
     env = VineyardVecEnv(4, "synthetic", seed=0)
     model = make_agent("td3", env, {"batch_size": 4, "buffer_size": 5000, "learning_starts": 3000,
                                     "warmup": "tracker"}, seed=0, device="cpu")
+    assert isinstance(model.warmup_policy, TrackerWarmup)  # make_agent builds what warmup="tracker" means
+    model.warmup_policy = None
     with pytest.raises(ValueError, match="needs a warm-up policy"):
         model.learn(8)
     model.warmup_policy = TrackerWarmup()
+    td3_bc = make_agent("td3_bc", env, {"batch_size": 4, "buffer_size": 5000}, seed=0, device="cpu")
+    assert isinstance(td3_bc.warmup_policy, TrackerWarmup) and td3_bc.config.bc_weight > 0
+    assert make_agent("td3", env, {"batch_size": 4, "buffer_size": 5000}, seed=0, device="cpu").warmup_policy is None
     ends = Counter()
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -230,9 +235,9 @@ def test_tracker_warmup_drives_the_robots_to_their_goals():
 
 def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
     """With bc_weight the actor's loss has an imitation term on the warm-up's steps; it falls as the actor learns."""
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.demos import TrackerWarmup
+    from vinepaper.agents.factory import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
-    from vinepaper.experiments.demos import TrackerWarmup
 
     env = VineyardVecEnv(4, "synthetic", seed=0)
     model = make_agent("td3", env, {"batch_size": 16, "buffer_size": 20000, "learning_starts": 2000,
@@ -251,9 +256,9 @@ def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
 
 def test_td3_bc_batch_draws_demonstrations_only():
     """bc_batch samples its imitation mini-batch from the warm-up's slots, however full the buffer is."""
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.demos import TrackerWarmup
+    from vinepaper.agents.factory import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
-    from vinepaper.experiments.demos import TrackerWarmup
 
     env = VineyardVecEnv(4, "synthetic", seed=0)
     model = make_agent("td3", env, {"batch_size": 8, "buffer_size": 20000, "learning_starts": 400,
@@ -276,7 +281,7 @@ def test_td3_bc_batch_draws_demonstrations_only():
 def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
     import torch
 
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
 
     def run():
@@ -311,14 +316,14 @@ def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
     ("sac_ff", {"buffer_size": "big"}, "buffer_size must be a whole number"),
 ])
 def test_hyperparameters_out_of_range_are_named(vec, algo, hyper, message):
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
 
     with pytest.raises(ValueError, match=message):
         make_agent(algo, vec, hyper)
 
 
 def test_make_agent_names_a_wrong_env_hyper_or_seed(vec):
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
 
     with pytest.raises(TypeError, match="env must be an SB3 VecEnv"):
         make_agent("ppo", None)
@@ -330,7 +335,7 @@ def test_make_agent_names_a_wrong_env_hyper_or_seed(vec):
 
 def test_the_labelled_td3_variant_is_its_own_algorithm_with_its_departures(vec, tmp_path):
     from vinepaper.agents import load_policy, save_policy
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
 
     paper = make_agent("td3", vec, {"buffer_size": 100})
     variant = make_agent("td3_bc", vec, {"buffer_size": 100})
@@ -420,8 +425,8 @@ def test_one_actor_pass_over_l_plus_1_steps_holds_the_pass_over_l(net):
 def test_target_update_is_sb3s_polyak_update():
     from stable_baselines3.common.utils import polyak_update
 
+    from vinepaper.agents.common import _polyak
     from vinepaper.agents.networks import SACCritic
-    from vinepaper.agents.recurrent import _polyak
 
     torch.manual_seed(0)
     net, a, b = SACCritic(), SACCritic(), SACCritic()
@@ -461,11 +466,11 @@ def test_bf16_on_a_cpu_without_native_bf16_warns_once(monkeypatch, isa, warns):
     import warnings
 
     from vinepaper import provenance
-    from vinepaper.agents import recurrent
+    from vinepaper.agents import common, recurrent
     from vinepaper.agents.registry import OffPolicyConfig
 
     monkeypatch.setattr(provenance, "cpu", lambda: {"model": "x", "isa": isa, "cores": 2})
-    recurrent._warn_if_bf16_emulated.cache_clear()
+    common._warn_if_bf16_emulated.cache_clear()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for _ in range(2):
@@ -475,4 +480,4 @@ def test_bf16_on_a_cpu_without_native_bf16_warns_once(monkeypatch, isa, warns):
     assert len(mine) == (1 if warns else 0)
     if warns:
         assert isa in str(mine[0].message) and mine[0].category is RuntimeWarning
-    recurrent._warn_if_bf16_emulated.cache_clear()
+    common._warn_if_bf16_emulated.cache_clear()

@@ -18,7 +18,7 @@ BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.limits", "vi
 ALLOWED = {
     "sim": set(),
     "planners": {"sim"},
-    "agents": {"sim"},
+    "agents": {"sim", "planners"},  # the warm-up's demonstrator drives the planners' W-A* + tracker
     "analysis": {"sim"},
     "experiments": {"sim", "planners", "agents", "analysis", "profiles"},
     "profiles": {"agents.registry", "sim.mdp"},  # sim.mdp inside a function: the reward settings, when asked

@@ -13,7 +13,9 @@ from vinepaper.analysis import generalisation as gen
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments.evaluation import rollout
 from vinepaper.sim import benchmark as bm
+from vinepaper.sim import split as sp
 from vinepaper.sim.scenarios import ScenarioError, held_out_scenarios, training_segments
+from vinepaper.sim.tasks import training_pool
 from vinepaper.sim.terrain import synthetic_vineyard
 
 SPEC = bm.read_spec()
@@ -45,18 +47,18 @@ def test_sizes_and_counts():
 
 
 def test_split_masks_keep_training_and_held_out_apart(aerial):
-    split = bm.Split(**SPEC["split"])
+    split = sp.Split(**SPEC["split"])
     train = split.training(aerial.shape)
-    boxes = bm.paper_boxes()
+    boxes = sp.paper_boxes()
     assert _box_in(train, boxes["A"]) and _box_in(train, boxes["B"])
     assert not train[boxes["test1"][0]:boxes["test1"][2], boxes["test1"][1]:boxes["test1"][3]].any()
     assert not train[boxes["test2"][0]:boxes["test2"][2], boxes["test2"][1]:boxes["test2"][3]].any()
     for name, e in SPEC["aerial"].items():
-        box = bm.crop_box(e["corners"])
+        box = sp.crop_box(e["corners"])
         assert not train[box[0]:box[2], box[1]:box[3]].any(), name
         assert e["overlap_cells"]["test1"] == e["overlap_cells"]["test2"] == 0
         assert e["overlap_cells"]["training_region"] == 0
-        assert bm.overlap_cells(box, boxes["test1"]) == bm.overlap_cells(box, boxes["test2"]) == 0
+        assert sp.overlap_cells(box, boxes["test1"]) == sp.overlap_cells(box, boxes["test2"]) == 0
 
 
 def test_general_training_pool_never_sees_a_held_out_cell(aerial):
@@ -65,11 +67,11 @@ def test_general_training_pool_never_sees_a_held_out_cell(aerial):
     from vinepaper.sim.env import make_task
 
     task = make_task(aerial, kind="general")
-    train = bm.Split(**SPEC["split"]).training(aerial.shape)
+    train = sp.Split(**SPEC["split"]).training(aerial.shape)
     aerial_segs = [s for s in task.segments if s.corners is not None]
     assert len(aerial_segs) == 40 and len(task.segments) == 64
     for s in aerial_segs:
-        assert _box_in(train, bm.crop_box(s.corners)), s.name
+        assert _box_in(train, sp.crop_box(s.corners)), s.name
     bench = {bm.synthetic_map(e).grid.tobytes() for e in SPEC["synthetic"].values()}
     assert not any(s.map.grid.tobytes() in bench for s in task.segments if s.corners is None)
     for s in task.segments:  # routes by the benchmark's rule: 3-10 m
@@ -319,7 +321,7 @@ def test_the_split_refuses_another_map():
     with pytest.raises(ScenarioError, match="whole 882 x 1600 aerial map"):
         bm.generate_aerial(crop)
     with pytest.raises(ScenarioError, match="whole 882 x 1600 aerial map"):
-        bm.training_pool(crop)
+        training_pool(crop)
 
 
 def test_cli_benchmark_names_the_fix(capsys, tmp_path, monkeypatch):
@@ -340,26 +342,26 @@ def test_the_validation_scenarios_share_no_cell_with_the_benchmark_the_tests_or_
     from vinepaper.sim.validation import excluded_mask, validation_scenarios
 
     aerial = load_passability(aerial_path)
-    pool = sb.training_pool(aerial, n_synthetic=0)
+    pool = training_pool(aerial, n_synthetic=0)
     val = validation_scenarios(aerial, pool=pool)
     kinds = [s.kind for s in val]
     assert kinds.count("aerial") == 2 and kinds.count("synthetic") == 16
     blocked = excluded_mask(aerial, pool=pool)
-    train = sb.Split().training(aerial.shape)
+    train = sp.Split().training(aerial.shape)
     bench = [e for e in sb.read_spec()["aerial"].values()]
     taken = np.zeros(aerial.shape, dtype=bool)
     for s in val:
         assert s.n_legs >= sb.N_LEGS[0] and s.choice == "validation"
         if s.kind != "aerial":
             continue
-        mine = sb.box_mask(aerial.shape, sb.crop_box(s.corners))
+        mine = sp.box_mask(aerial.shape, sp.crop_box(s.corners))
         assert not (mine & blocked).any() and (mine <= train).all() and not (mine & taken).any(), s.name
         for e in bench:  # no benchmark crop, and no crop of the general pool, shares a cell
-            assert not sb.overlap_cells(sb.crop_box(s.corners), sb.crop_box(e["corners"])), s.name
+            assert not sp.overlap_cells(sp.crop_box(s.corners), sp.crop_box(e["corners"])), s.name
         for seg in pool:
-            assert not sb.overlap_cells(sb.crop_box(s.corners), sb.crop_box(seg.corners)), (s.name, seg.name)
-        for box in sb.paper_boxes().values():
-            assert not sb.overlap_cells(sb.crop_box(s.corners), box), s.name
+            assert not sp.overlap_cells(sp.crop_box(s.corners), sp.crop_box(seg.corners)), (s.name, seg.name)
+        for box in sp.paper_boxes().values():
+            assert not sp.overlap_cells(sp.crop_box(s.corners), box), s.name
         taken |= mine
     again = validation_scenarios(aerial, pool=pool)
     assert [(s.name, s.waypoints.tolist()) for s in again] == [(s.name, s.waypoints.tolist()) for s in val]
@@ -371,18 +373,17 @@ def test_the_validation_scenarios_share_no_cell_with_the_benchmark_the_tests_or_
 def test_an_alternative_crop_is_the_box_it_was_checked_as(aerial_path):
     """Each alternative crop's grid is exactly the aerial cells of the 0-based box its name gives, inside the
     held-out region, clear of segments A and B (corners are 1-based: an off-by-one would shift it up-left)."""
-    from vinepaper.sim import benchmark as sb
     from vinepaper.sim.crops import alternative_crops
     from vinepaper.sim.scenarios import held_out_scenarios
     from vinepaper.sim.terrain import load_passability
 
     aerial = load_passability(aerial_path)
     test1 = held_out_scenarios(aerial)[0]
-    held = sb.Split().held_out(aerial.shape)
+    held = sp.Split().held_out(aerial.shape)
     for c in alternative_crops(aerial, test1, n=5):
         r0, c0 = (int(v) for v in c.name.split("@")[1].split("-"))
         h, w = c.map.grid.shape
-        assert sb.crop_box(c.corners) == (r0, c0, r0 + h, c0 + w), c.name
+        assert sp.crop_box(c.corners) == (r0, c0, r0 + h, c0 + w), c.name
         np.testing.assert_array_equal(c.map.grid, aerial.grid[r0:r0 + h, c0:c0 + w])
         assert held[r0:r0 + h, c0:c0 + w].all()
-        assert not any(sb.overlap_cells((r0, c0, r0 + h, c0 + w), sb.paper_boxes()[k]) for k in ("A", "B"))
+        assert not any(sp.overlap_cells((r0, c0, r0 + h, c0 + w), sp.paper_boxes()[k]) for k in ("A", "B"))

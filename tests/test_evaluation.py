@@ -55,6 +55,14 @@ def test_starts_at_rest_heading_pi_over_2_and_stops_at_the_step_limit():
     assert (tr.reached[1:] == -1).all()
 
 
+@pytest.mark.parametrize("until", ["route", "episode"])
+def test_a_step_limit_below_one_is_refused_with_its_name(until):
+    for bad in (0, -5, 2.5, True, "10"):
+        with pytest.raises(ValueError, match="max_steps must be a whole number of steps >= 1"):
+            evaluation.rollout(Zero(), FREE, scenario().waypoints_m, max_steps=bad, until=until)
+    assert len(evaluation.rollout(Zero(), FREE, scenario().waypoints_m, max_steps=1, until=until)) == 1
+
+
 def test_collisions_are_recorded_but_do_not_stop_the_run_and_off_map_does():
     grid = FREE.copy()
     grid[:, 40:] = 1.0  # a wall the straight-driving robot runs into and then leaves the map through

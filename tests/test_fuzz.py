@@ -95,7 +95,7 @@ STATE_KEYS = ("timesteps", "episodes", "next_eval", "next_ckpt", "checkpoint", "
 @given(key=st.sampled_from(STATE_KEYS), value=json_values)
 def test_any_value_of_a_checkpoint_record_is_read_or_refused_with_checkpoint_error(tmp_path, key, value):
     from vinepaper.config import CheckpointError
-    from vinepaper.experiments.training import _read_state
+    from vinepaper.experiments.rundir import read_state as _read_state
 
     state = {"timesteps": 1600, "episodes": 12, "next_eval": 3200, "next_ckpt": 3200,
              "checkpoint": "step-000000001600", "best_success": 0.25, "last_eval": 1600}

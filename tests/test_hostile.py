@@ -147,7 +147,7 @@ def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig):
     marker = tmp_path / "alive"
     proc = subprocess.Popen([sys.executable, "-c", _FAKE_PIPELINE, str(marker), str(tmp_path / "work")],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 60
+    deadline = time.time() + 240  # a loaded machine starts Python slowly; the wait ends as soon as both are up
     while not (marker.exists() and (tmp_path / "alive.job").exists()) and time.time() < deadline:
         time.sleep(0.1)
     assert marker.exists(), proc.stdout.read() if proc.poll() is not None else "the stand-in never started"

@@ -336,17 +336,21 @@ def test_a_checkpoint_with_a_missing_file_is_refused_and_nothing_deleted(tmp_pat
     assert _rows(run / "episodes.csv") == rows  # the logs were not deleted
 
 
-def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_the_resumed_run_is_the_same(tmp_path):
+def test_ctrl_c_saves_a_checkpoint_and_the_printed_command_resumes_the_same_run_hyper_included(tmp_path):
+    """A run with ``--hyper`` is interrupted by Ctrl-C and resumed by the very command it prints: the resumed run
+    keeps the overrides and writes the episode log of a run never interrupted."""
+    import re
+    import shlex
     import signal
     import subprocess
     import sys
     import time
 
     steps = 4000
-    whole = train(_args(tmp_path / "whole", "sac", total_timesteps=steps))
+    whole = train(_args(tmp_path / "whole", "sac", total_timesteps=steps, hyper={"gamma": 0.98}))
     cmd = [sys.executable, "-m", "vinepaper.experiments.cli", "train", "--algo", "sac", "--profile", "smoke",
            "--map", "synthetic", "--runs-dir", str(tmp_path / "cut"), "--no-progress-bar",
-           "--total-timesteps", str(steps)]
+           "--total-timesteps", str(steps), "--hyper", "gamma=0.98"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run = tmp_path / "cut" / "smoke" / "sac-seed0"
     t0 = time.perf_counter()
@@ -356,11 +360,17 @@ def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_the_resumed_run_is_the
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
     assert p.returncode == 130, err[-2000:]
-    assert "Resume with: vinepaper train --algo sac --seed 0 --profile smoke" in err and "Traceback" not in err
+    assert "Traceback" not in err
+    printed = re.search(r"resume with: (vinepaper train .*)$", err, re.M | re.I)
+    assert printed, err[-2000:]
+    argv = shlex.split(printed.group(1))
+    assert "--hyper" in argv and "gamma=0.98" in argv
     state = json.loads((run / "checkpoints" / "state.json").read_text())
     assert 0 < state["timesteps"] < steps and not (run / "summary.json").exists()
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    done = subprocess.run([sys.executable, "-m", "vinepaper.experiments.cli", *argv[1:], "--no-progress-bar"],
+                          capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads((run / "config.json").read_text())["hyper"]["gamma"] == 0.98
     assert _rows(run / "episodes.csv") == _rows(whole / "episodes.csv")
 
 
@@ -371,9 +381,9 @@ def test_a_checkpoint_inside_the_tracker_warm_up_resumes_exactly(tmp_path):
     from stable_baselines3.common.vec_env import VecMonitor
 
     from vinepaper.agents import make_agent, savefile
+    from vinepaper.agents.demos import TrackerWarmup
     from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.experiments import checkpoint as ckpt
-    from vinepaper.experiments.demos import TrackerWarmup
 
     hyper = {"batch_size": 8, "buffer_size": 20000, "learning_starts": 800, "warmup": "tracker"}
 

@@ -143,7 +143,7 @@ def test_restamp_records_the_code_that_re_derived_a_result_and_moves_no_number(c
 
     from vinepaper import provenance
     from vinepaper.experiments import steps
-    from vinepaper.experiments.verify import restamp_legs
+    from vinepaper.experiments.restamp import restamp_legs
 
     root, run = _copy(committed, tmp_path)
     ev = json.loads((run / "evaluation.json").read_text())

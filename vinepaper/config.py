@@ -143,3 +143,23 @@ def check_fields(obj: Any) -> None:
     for f in dataclasses.fields(obj):
         check_value(f"{type(obj).__name__}.{f.name}", getattr(obj, f.name), hints.get(f.name))
 
+
+def key_values(items, flag: str) -> dict | None:
+    """Repeated ``KEY=VALUE`` flags, ``["lr=1e-4", "net=[64, 64]"]``, as ``{"lr": 0.0001, "net": [64, 64]}``
+    (each value read as JSON, else as text); ``flag`` names the flag in the error."""
+    import json
+
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ValueError(f"{flag} takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except RecursionError:
+            raise ValueError(f"{flag} {key}: the value is nested too deeply") from None
+        except ValueError:
+            out[key] = value
+    return out

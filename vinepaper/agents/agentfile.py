@@ -3,7 +3,7 @@
 Recurrent SAC and TD3 write their own (:meth:`RecurrentOffPolicy.save`); the SB3 agents' parameters
 (``get_parameters()``: the policy's and every optimiser's state dicts, plus tensors such as SAC's
 ``log_ent_coef``) go into a :mod:`vinepaper.agents.savefile` file with the hyperparameters that rebuild the
-agent through :func:`vinepaper.agents.registry.make_agent`. Unlike SB3's ``save``/``load`` (a zip whose
+agent through :func:`vinepaper.agents.factory.make_agent`. Unlike SB3's ``save``/``load`` (a zip whose
 ``":serialized:"`` entries are unpickled), loading runs nothing from the file.
 """
 
@@ -48,7 +48,7 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
         raise savefile.SaveFileError(f"{path} holds a {meta.get('algo')!r} {meta.get('kind')!r}, not a {algo} agent")
     from stable_baselines3.common.save_util import recursive_getattr
 
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
 
     hyper = dict(meta["hyper"])
     if env is None:  # to act: any env of the right spaces; no replay memory

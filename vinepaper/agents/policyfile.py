@@ -297,7 +297,7 @@ def export_sb3_zip(algo: str, src, dst) -> Path:
                 "num_timesteps": policy.num_timesteps, "n_updates": 0}
         save_to_zip_file(dst, data=data, params={"actor": policy.actor.state_dict()})
         return dst
-    from vinepaper.agents.registry import make_agent
+    from vinepaper.agents.factory import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
 
     meta = savefile.read_meta(src)["meta"]

@@ -1,4 +1,6 @@
-"""One table of every agent (:data:`AGENTS`) and one way to make, load and size each, by name.
+"""One table of every agent (:data:`AGENTS`): its class, memory, default hyperparameters and network shapes, and
+the checks of its name and hyperparameters. Agents are built by :func:`vinepaper.agents.factory.make_agent` and
+stored by :mod:`.agentfile` (whole agents) and :mod:`.policyfile` (policies).
 
 | name | algorithm | memory |
 |---|---|---|
@@ -14,8 +16,8 @@ Every agent has ``learn(total_timesteps, callback=..., progress_bar=...)``,
 ``predict(obs, state=None, episode_start=None, deterministic=False) -> (action, state)``, ``save(path)`` and
 ``Class.load(path, env=...)``.
 
-This module imports neither torch nor SB3 until an agent is made or loaded, so reading a profile or checking
-an algorithm's name stays cheap.
+This module is data and checks: it imports no other agents module, and neither torch nor SB3 until a class is
+asked for, so reading a profile or checking an algorithm's name stays cheap.
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ class OffPolicyConfig:
     warmup: str = "random"  # who acts during the first learning_starts steps: "random" (the paper's) or "tracker"
     bc_weight: float = 0.0  # TD3+BC: the actor also imitates the warm-up's (demonstration) actions with this weight,
     # its Q term normalised by mean |Q| (Fujimoto & Gu 2021); 0: the paper's actor loss
-    # (weighted A* + pure pursuit, vinepaper.experiments.demos; the training run attaches it as warmup_policy)
+    # (weighted A* + pure pursuit, vinepaper.agents.demos; make_agent attaches it as warmup_policy)
     bc_batch: int = 0  # sequences per actor update of a demonstration mini-batch of its own for the BC term, drawn
     # from the warm-up's slots only, so imitation keeps its weight as the buffer fills; 0: the BC term covers the
     # demonstration steps that happen to be in the TD mini-batch
@@ -211,37 +213,6 @@ def _activation(name: str):
         raise ValueError(f"unknown activation {name!r}: use 'relu' or 'tanh'") from None
 
 
-def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int = 0, device: str = "auto",
-               tensorboard_log: str | None = None):
-    """A new agent of ``algo`` on ``env`` (an SB3 VecEnv) with ``hyper`` overriding its defaults.
-
-    Unknown hyperparameter names are rejected (by the dataclass config or by SB3's constructor).
-    """
-    spec = agent_spec(algo)
-    if hyper is not None and not isinstance(hyper, dict):
-        raise TypeError(f"hyper must be a dict of hyperparameters, got {type(hyper).__name__}")
-    if not (hasattr(env, "num_envs") and hasattr(env, "observation_space")):
-        raise TypeError(f"env must be an SB3 VecEnv (vinepaper.agents.vecenv.VineyardVecEnv(n, 'synthetic'), or "
-                        f"stable_baselines3.common.env_util.make_vec_env), got {type(env).__name__}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
-    cls = spec.load_class()
-    hyper = dict(hyper or {})
-    if spec.networks is not None:
-        from vinepaper.config import from_dict
-
-        return cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
-                   tensorboard_log=tensorboard_log)
-    act = _activation(hyper.pop("activation", "relu"))
-    _check_sb3_hyper(algo, hyper)
-    kw = {**spec.defaults, **hyper}
-    if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
-        kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
-    policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
-    return cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
-               tensorboard_log=tensorboard_log, verbose=0, **kw)
-
-
 def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
     """Reject hyperparameters ``algo`` does not have, or values of the wrong kind or range, before anything is
     built or written (the same checks :func:`make_agent` makes).
@@ -324,58 +295,3 @@ def _plain(mapping) -> dict:
     import copy
 
     return copy.deepcopy({k: dict(v) if isinstance(v, MappingProxyType) else v for k, v in mapping.items()})
-
-
-def load_agent(algo: str, path, env=None, device: str = "auto"):
-    """Load a saved agent of ``algo`` (weights and settings; attach ``env`` to keep training) from a data-only
-    file (:func:`vinepaper.agents.agentfile.load_agent`; SB3 zips are refused)."""
-    from vinepaper.agents.agentfile import load_agent as _load
-
-    return _load(algo, path, env=env, device=device)
-
-
-def save_policy(model, path) -> None:
-    """Save only the weights acting needs (no optimiser state, replay buffer or target networks) as a data-only
-    policy file (:mod:`vinepaper.agents.policyfile`; ``policy.safetensors``).
-
-    Recurrent SAC/TD3 keep their actor; the SB3 agents their ``policy`` (for PPO actor and critic, 0.34 M) with
-    the settings that rebuild it (net_arch, activation, LSTM sizes).
-    """
-    from vinepaper.agents.policyfile import write_policy
-
-    write_policy(model, path)
-
-
-def load_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
-    """What :func:`save_policy` wrote, as an object with ``predict(obs, state, episode_start, deterministic)``.
-
-    Reads only vinepaper's data-only policy files: an SB3 zip (pickle-based) or any other file is refused with a
-    clear error before anything in it is read as code (:func:`vinepaper.agents.policyfile.read_policy`).
-    ``dtype="float64"`` (default) acts the same on every CPU (:mod:`vinepaper.agents.exact`); ``"float32"`` is
-    the weights' own precision.
-    """
-    from vinepaper.agents.policyfile import read_policy
-
-    return read_policy(algo, path, device=device, dtype=dtype)
-
-
-def parameter_count(algo: str) -> int:
-    """Trainable parameters of the agent as the paper counts them: actor plus critics, without target copies
-    (and without SAC's entropy temperature). ``sac`` 0.96 M, ``td3`` 1.11 M, ``ppo`` 0.34 M."""
-    import torch
-
-    from vinepaper.agents import networks
-
-    spec = agent_spec(algo)
-    if spec.networks is not None:
-        actor, critic = (getattr(networks, n) for n in spec.networks)
-        return networks.count(actor()) + 2 * networks.count(critic())
-    from vinepaper.sim.env import action_space, observation_space
-    from vinepaper.sim.mdp import MDPParams
-
-    cls = spec.load_class()
-    policy = cls.policy_aliases[spec.policy](observation_space(), action_space(MDPParams()), lambda _: 3e-4,
-                                             **{**_plain(spec.policy_kwargs), "activation_fn": torch.nn.ReLU})
-    if hasattr(policy, "actor") and hasattr(policy, "critic"):  # SB3's SAC and TD3 keep target copies too
-        return networks.count(policy.actor) + networks.count(policy.critic)
-    return networks.count(policy)

@@ -53,10 +53,10 @@ class CueMemoryEnv(gym.Env):
 def open_field_task(size: int = 60, route_m: float = 2.5, n_routes: int = 4, seed: int = 0):
     """An easy navigation task: an open (all-free) square segment with short routes from its centre.
 
-    :return: a :class:`vinepaper.sim.mdp.Task`.
+    :return: a :class:`vinepaper.sim.tasks.Task`.
     """
-    from vinepaper.sim.mdp import Task
     from vinepaper.sim.scenarios import Segment
+    from vinepaper.sim.tasks import Task
     from vinepaper.sim.terrain import PassabilityMap
 
     rng = np.random.default_rng(seed)

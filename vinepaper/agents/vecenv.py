@@ -17,7 +17,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from vinepaper.sim import mdp
 from vinepaper.sim.env import action_space, make_task, observation_space
-from vinepaper.sim.mdp import REASONS, MDPParams, Task
+from vinepaper.sim.mdp import REASONS, MDPParams
+from vinepaper.sim.tasks import Task
 from vinepaper.sim.terrain import PassabilityMap
 
 

@@ -147,12 +147,12 @@ def main(argv=None) -> int:
 def _train(args, extra) -> int:
     import dataclasses
 
-    from vinepaper.config import ConfigError
+    from vinepaper.config import ConfigError, key_values
     from vinepaper.experiments.training import TrainArgs, train
 
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainArgs)}
     try:
-        fields["hyper"] = _key_values(args.hyper, "--hyper")
+        fields["hyper"] = key_values(args.hyper, "--hyper")
         targs = TrainArgs(**fields)
     except (ConfigError, ValueError) as exc:  # a user error: one line, no traceback, nothing written
         print(f"vinepaper train: {exc}", file=sys.stderr)
@@ -268,7 +268,7 @@ def _verify(args, extra) -> int:
     t0 = time.perf_counter()
     try:
         if args.update:
-            from vinepaper.experiments.verify import rederive_profile
+            from vinepaper.experiments.restamp import rederive_profile
 
             rederive_profile(args.profile, root=Path(args.root) if args.root else None,
                              only=[r for r in (args.runs or "").split(",") if r] or None)
@@ -283,7 +283,8 @@ def _verify(args, extra) -> int:
         checks = verify_profile(args.profile, root=Path(args.root) if args.root else None, only=only,
                                 all_legs=args.all_legs, benchmark=not args.no_benchmark)
         if args.restamp:
-            from vinepaper.experiments.verify import committed_runs, restamp_profile
+            from vinepaper.experiments.restamp import restamp_profile
+            from vinepaper.experiments.verify import committed_runs
 
             restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
                             all_legs=args.all_legs)
@@ -382,26 +383,6 @@ COMMANDS = {
     "publish": _publish,
     "results": _results,
 }
-
-
-def _key_values(items, flag: str) -> dict | None:
-    """``["lr=1e-4", "net=[64, 64]"]`` as ``{"lr": 0.0001, "net": [64, 64]}`` (JSON values, else text)."""
-    import json
-
-    if not items:
-        return None
-    out = {}
-    for item in items:
-        key, eq, value = item.partition("=")
-        if not eq or not key:
-            raise ValueError(f"{flag} takes KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except RecursionError:
-            raise ValueError(f"{flag} {key}: the value is nested too deeply") from None
-        except ValueError:
-            out[key] = value
-    return out
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ import numpy as np
 
 from vinepaper.sim import mdp, metrics
 from vinepaper.sim.scenarios import Scenario
+from vinepaper.sim.tasks import Task
 from vinepaper.sim.terrain import MapStack
 from vinepaper.sim.trace import Trace, save_results, save_trace, segment_path, trace_path
 
@@ -118,14 +119,14 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     """
     _check_policy(policy)
     if until not in UNTIL:
-        raise ValueError(f"unknown until={until!r}: use 'route' (the test protocol) or 'episode' (stop where the "
-                         f"MDP ends an episode)")
+        raise ValueError(f"unknown until={until!r}: use 'route' (the test protocol) or 'episode' (the MDP's end)")
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer)
+                                  or max_steps < 1):
+        raise ValueError(f"max_steps must be a whole number of steps >= 1 (or None for the default), got {max_steps!r}")
     params = params or mdp.MDPParams()
+    max_steps = int(max_steps if max_steps is not None else TEST_MAX_STEPS if until == "route" else params.max_steps)
     if until == "route":
-        max_steps = TEST_MAX_STEPS if max_steps is None else max_steps
         params = replace(params, max_steps=max_steps + 1)
-    else:
-        max_steps = params.max_steps if max_steps is None else max_steps
     chains = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in chains]
     n = len(chains)
     if n == 0:
@@ -141,7 +142,7 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     parked_obs = obs.copy()
     active = np.ones(n, dtype=np.int64)
     reached = [np.full(len(c), -1, dtype=np.int64) for c in chains]
-    for r in reached:
+    for r in reached:  # the start counts as reached at step 0
         r[0] = 0
     done = np.zeros(n, dtype=bool)
     end = np.array(["step_limit"] * n, dtype=object)
@@ -221,7 +222,7 @@ def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_step
 
     :param policy: anything with SB3's ``predict(obs, state, episode_start, deterministic)``.
     :param grid: ``(rows, cols)`` passability, a :class:`~vinepaper.sim.terrain.PassabilityMap`, or a
-        :class:`~vinepaper.sim.terrain.MapStack` (then ``map_id`` picks the grid).
+        :class:`~vinepaper.sim.passability.MapStack` (then ``map_id`` picks the grid).
     :param until: ``"route"`` (the test protocol) or ``"episode"`` (training's evaluation and the notebooks'
         episodes), as :func:`drive`.
     """
@@ -242,7 +243,7 @@ def rollout(policy, grid, waypoints_m, *, theta0: float = TEST_HEADING, max_step
                  d.first_failure, terms=dict(d.terms))
 
 
-def task_episode(policy, task: mdp.Task, rng: np.random.Generator, params: mdp.MDPParams | None = None, *,
+def task_episode(policy, task: Task, rng: np.random.Generator, params: mdp.MDPParams | None = None, *,
                  deterministic: bool = True) -> tuple[Trace, tuple]:
     """One training episode: a segment, route and heading drawn from ``task`` with ``rng`` (as the env's reset
     draws them), then :func:`rollout` until the MDP ends it.
@@ -256,7 +257,7 @@ def task_episode(policy, task: mdp.Task, rng: np.random.Generator, params: mdp.M
                    map_id=k, deterministic=deterministic), draw
 
 
-def evaluate_on_routes(model, task: mdp.Task, params: mdp.MDPParams, *, episodes_per_route: int = 1,
+def evaluate_on_routes(model, task: Task, params: mdp.MDPParams, *, episodes_per_route: int = 1,
                        seed: int = 12345) -> tuple[float, float]:
     """Deterministic success rate and mean return on every training route in both directions, with headings
     drawn from a fixed seed (the same for every evaluation): training's periodic evaluation."""

@@ -28,8 +28,9 @@ from vinepaper import paths
 #: the policy as it acts (its network built from the file's settings, in float64), package-relative. The tensor file
 #: reader (``agents/savefile.py``) is not among them: it returns the saved tensors bit for bit, each checked against
 #: its recorded sha256, or refuses the file; the file's own hash is an input.
-_PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/terrain.py", "sim/layout.py", "sim/scenarios.py",
-             "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py", "agents/policyfile.py")
+_PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/passability.py", "sim/terrain.py", "sim/layout.py",
+             "sim/scenarios.py", "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py",
+             "agents/policyfile.py")
 
 
 @dataclass(frozen=True)
@@ -44,12 +45,12 @@ class Step:
 
 STEPS = {
     "evaluate": Step("evaluate", ("experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
-    "benchmark": Step("benchmark", ("experiments/benchmark.py", "sim/benchmark.py", "planners/base.py",
+    "benchmark": Step("benchmark", ("experiments/benchmark.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
                                     "planners/astar.py", "planners/tracking.py", *_PROTOCOL),
                       ("benchmark.json", "scenarios.json")),
     "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
                     ("scenarios.json",)),
-    "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/benchmark.py", "experiments/evaluation.py",
+    "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/split.py", "experiments/evaluation.py",
                             *_PROTOCOL), ("scenarios.json",)),
 }
 #: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).

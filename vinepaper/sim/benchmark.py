@@ -4,11 +4,9 @@ The paper trains on five routes of segments A and B and tests on two crops. Two 
 an agent has learned the task or its routes, so this module builds more, by a seeded, documented procedure,
 and stores them in ``data/benchmark.json`` (regenerated bit for bit by :func:`generate`; a test checks it):
 
-* **A spatial split of the aerial map** (:class:`Split`): the held-out region is the southern row band
-  (rows >= 580) and the eastern column band (columns >= 1205) of the 882 x 1600 map; the rest is the training
-  region. Segments A and B lie in the training region; the paper's two test crops and every benchmark crop lie in
-  the held-out region. Training that generalises (the ``general`` profile) draws its routes only from the
-  training region (:func:`training_pool`).
+* **A spatial split of the aerial map** (:class:`vinepaper.sim.split.Split`): a held-out region (a southern row
+  band and an eastern column band) holds the paper's two test crops and every benchmark crop; segments A and B
+  and the ``general`` profile's routes (:func:`vinepaper.sim.tasks.training_pool`) lie in the training region.
 * **Aerial crops** of 101 x 101 and 121 x 121 cells inside the held-out region and the surveyed field, sharing
   no cell with the test crops (nor segments A and B) and at most 30 % of their cells with the other
   benchmark crops together (each crop's overlap with everything else is recorded, in cells). Overlapping crops
@@ -19,8 +17,7 @@ and stores them in ``data/benchmark.json`` (regenerated bit for bit by :func:`ge
   cell, at least 0.5 m from the crop's edge; legs of 3-10 m, alternating along-row and cross-row moves where
   the crop has a dominant row direction (:func:`row_orientation`); every leg connected by weighted A*; 4-6 legs.
 
-Pure numpy/scipy; no torch. Evaluation on the benchmark is
-:mod:`vinepaper.experiments.benchmark`.
+Pure numpy/scipy; no torch. Evaluation on the benchmark is :mod:`vinepaper.experiments.benchmark`.
 """
 
 from __future__ import annotations
@@ -34,7 +31,9 @@ import numpy as np
 
 from vinepaper import paths
 from vinepaper.io import write_text
-from vinepaper.sim.scenarios import Scenario, ScenarioError, Segment, _connectivity, check_cell, load_spec
+from vinepaper.sim import split as sp
+from vinepaper.sim.scenarios import Scenario, ScenarioError, _connectivity, check_cell
+from vinepaper.sim.split import DEFAULT_SPLIT, Split, box_corners, crops_within, overlap_cells, paper_boxes
 from vinepaper.sim.terrain import PassabilityMap, surveyed_mask, synthetic_vineyard
 
 BENCHMARK_FILE = paths.DATA / "benchmark.json"
@@ -48,67 +47,6 @@ ALONG_DEG, CROSS_DEG = 30.0, 60.0  # [deg] a leg within 30 deg of the rows runs 
 MAX_SHARED = 0.3  # no crop shares more than 30 % of its cells with the other benchmark crops
 AERIAL_SHAPE = (882, 1600)  # [cells] the aerial map the split is stated on
 COHERENT = 0.15  # structure-tensor coherence above which a crop has a dominant row direction
-
-
-# ------------------------------------------------------------------------------------------------ the split
-@dataclass(frozen=True)
-class Split:
-    """The spatial split of the aerial map (0-based cells): held out = rows >= ``row_min`` or cols >= ``col_min``.
-
-    The L-shaped held-out region (a southern band and an eastern band) is the simplest split that keeps segments
-    A (rows 279-399, cols 399-519) and B (rows 474-574, cols 1099-1199) out of it and both test crops (rows
-    698-798, cols 498-598; rows 500-620, cols 1227-1347) in it: no single band of rows or of columns separates
-    them. It holds 52 % of the surveyed field (5 rows and 5 columns of margin beyond segment B).
-    """
-
-    row_min: int = 580  # [cell] first held-out row (the southern band)
-    col_min: int = 1205  # [cell] first held-out column (the eastern band)
-
-    def held_out(self, shape) -> np.ndarray:
-        """``(rows, cols)`` bool mask of the held-out region."""
-        rr, cc = np.indices(shape)
-        return (rr >= self.row_min) | (cc >= self.col_min)
-
-    def training(self, shape) -> np.ndarray:
-        """``(rows, cols)`` bool mask of the training region (the complement)."""
-        return ~self.held_out(shape)
-
-    def to_json(self) -> dict:
-        return {"row_min": self.row_min, "col_min": self.col_min}
-
-
-def crop_box(corners) -> tuple[int, int, int, int]:
-    """0-based half-open ``(r0, c0, r1, c1)`` of 1-based inclusive axis-aligned ``corners`` (4, 2)."""
-    c = np.asarray(corners, dtype=np.int64).reshape(4, 2)
-    return int(c[:, 0].min()) - 1, int(c[:, 1].min()) - 1, int(c[:, 0].max()), int(c[:, 1].max())
-
-
-def box_corners(r0: int, c0: int, size: int) -> list[list[int]]:
-    """1-based inclusive corners (the scenario files' convention) of the crop with 0-based top-left (r0, c0)."""
-    r1, c1 = r0 + size, c0 + size
-    return [[r0 + 1, c0 + 1], [r0 + 1, c1], [r1, c1], [r1, c0 + 1]]
-
-
-def box_mask(shape, box) -> np.ndarray:
-    m = np.zeros(shape, dtype=bool)
-    r0, c0, r1, c1 = box
-    m[max(r0, 0):r1, max(c0, 0):c1] = True
-    return m
-
-
-def overlap_cells(a, b) -> int:
-    """Cells shared by two half-open boxes ``(r0, c0, r1, c1)``."""
-    dr = min(a[2], b[2]) - max(a[0], b[0])
-    dc = min(a[3], b[3]) - max(a[1], b[1])
-    return max(dr, 0) * max(dc, 0)
-
-
-def paper_boxes(path=None) -> dict[str, tuple]:
-    """The boxes of the paper's training segments (``"A"``, ``"B"``) and test crops (``"test1"``, ``"test2"``)."""
-    spec = load_spec(path) if path else load_spec()
-    out = {name: crop_box(e["corners"]) for name, e in spec["training_segments"].items()}
-    out.update({f"test{name}": crop_box(e["corners"]) for name, e in spec["test_scenarios"].items()})
-    return out
 
 
 # ------------------------------------------------------------------------------------------- row direction
@@ -239,15 +177,6 @@ def _orientation(grid) -> float | None:
     return round(angle, 1) if coherence >= COHERENT else None
 
 
-def crops_within(mask, size: int, stride: int = 10) -> list[tuple[int, int]]:
-    """Top-left cells ``(r0, c0)`` on a ``stride`` lattice of every ``size`` x ``size`` crop lying wholly where
-    ``mask`` is True (a summed-area table: one pass over the map)."""
-    sat = np.pad(np.asarray(mask, dtype=np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
-    rows, cols = np.shape(mask)
-    return [(r0, c0) for r0 in range(0, rows - size + 1, stride) for c0 in range(0, cols - size + 1, stride)
-            if sat[r0 + size, c0 + size] - sat[r0, c0 + size] - sat[r0 + size, c0] + sat[r0, c0] == size * size]
-
-
 def aerial_candidates(aerial: PassabilityMap, split: Split, sizes=SIZES, stride: int = 10) -> list[tuple]:
     """Every crop ``(r0, c0, size)`` on a ``stride`` lattice inside the held-out region and the surveyed field
     that shares no cell with the paper's segments or test crops."""
@@ -257,7 +186,7 @@ def aerial_candidates(aerial: PassabilityMap, split: Split, sizes=SIZES, stride:
             if not any(overlap_cells((r0, c0, r0 + size, c0 + size), b) for b in boxes)]
 
 
-def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split: Split = Split()) -> dict:
+def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split: Split = DEFAULT_SPLIT) -> dict:
     """``n`` aerial crops by the benchmark's procedure (seeded): candidates from :func:`aerial_candidates` in a
     seeded order, alternating the two sizes, each kept if afterwards no kept crop (itself included) has more
     than :data:`MAX_SHARED` of its cells inside the other kept crops, and :func:`place_waypoints` succeeds on it.
@@ -281,7 +210,7 @@ def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split
             kb = (k[0], k[1], k[0] + k[2], k[1] + k[2])
             if not overlap_cells(kb, box):
                 continue
-            inside = count[kb[0]:kb[2], kb[1]:kb[3]] - 1 + box_mask(aerial.shape, box)[kb[0]:kb[2], kb[1]:kb[3]]
+            inside = count[kb[0]:kb[2], kb[1]:kb[3]] - 1 + sp.box_mask(aerial.shape, box)[kb[0]:kb[2], kb[1]:kb[3]]
             if (inside > 0).sum() > MAX_SHARED * k[2] * k[2]:
                 return False
         return True
@@ -313,12 +242,12 @@ def generate_aerial(aerial: PassabilityMap, *, seed: int = 0, n: int = 24, split
     boxes = paper_boxes()
     train = split.training(aerial.shape)
     for name, e in entries.items():
-        box = crop_box(e["corners"])
-        mine = box_mask(aerial.shape, box)
+        box = sp.crop_box(e["corners"])
+        mine = sp.box_mask(aerial.shape, box)
         others = np.zeros(aerial.shape, dtype=bool)
         for k, o in entries.items():
             if k != name:
-                others |= box_mask(aerial.shape, crop_box(o["corners"]))
+                others |= sp.box_mask(aerial.shape, sp.crop_box(o["corners"]))
         e["overlap_cells"] = {
             "test1": overlap_cells(box, boxes["test1"]), "test2": overlap_cells(box, boxes["test2"]),
             "segments_A_B": overlap_cells(box, boxes["A"]) + overlap_cells(box, boxes["B"]),
@@ -383,7 +312,7 @@ def generate_synthetic(*, seed: int = 0, n: int = 24) -> dict:
 
 
 def generate(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 24, n_synthetic: int = 24,
-             split: Split = Split()) -> dict:
+             split: Split = DEFAULT_SPLIT) -> dict:
     """The whole benchmark specification (what ``data/benchmark.json`` holds). Without the aerial map only the
     synthetic part is generated (``"aerial"`` is then empty)."""
     spec = {
@@ -449,55 +378,6 @@ def load_benchmark(aerial: PassabilityMap | None = None, *, kinds=KINDS, path: s
                 "benchmark", kind=kind, generator=dict(e.get("generator", {})), row_angle_deg=e["row_angle_deg"],
                 leg_kinds=tuple(e["leg_kinds"]), overlap=dict(e.get("overlap_cells", {}))))
     return out
-
-
-# ------------------------------------------------------------------------------------- training pool
-def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 40, n_synthetic: int = 24,
-                  routes_per_map: int = 12, split: Split = Split()) -> list[Segment]:
-    """The ``general`` profile's training segments: 121 x 121 crops of the aerial map's training region and
-    synthetic vineyards from the same generator family, each with ``routes_per_map`` start/goal pairs drawn by
-    the benchmark's waypoint rule (free, 3-10 m, connected by weighted A*).
-
-    No crop shares a cell with the held-out region (a test checks the masks); the synthetic maps use seeds
-    drawn from another stream than the benchmark's.
-    """
-    rng = np.random.default_rng(7_000_001 + seed)
-    out: list[Segment] = []
-    size = 121
-    if aerial is not None:
-        _check_full_map(aerial)
-        cands = crops_within(split.training(aerial.shape) & surveyed_mask(aerial.grid), size)
-        for i in rng.permutation(len(cands)):
-            if sum(s.corners is not None for s in out) == n_aerial:
-                break
-            r0, c0 = cands[i]
-            corners = box_corners(r0, c0, size)
-            seg_map = aerial.segment(corners, name=f"train-{r0}-{c0}")
-            routes = _routes(seg_map.grid, rng, routes_per_map)
-            if routes is not None:
-                out.append(Segment(f"train-{r0}-{c0}", seg_map, np.asarray(corners), routes))
-    for k in range(n_synthetic):
-        for _ in range(20):
-            entry = {"shape": [size, size], "map_seed": int(rng.integers(2**31)),
-                     "generator": synthetic_parameters(rng)}
-            seg_map = synthetic_map(entry)
-            routes = _routes(seg_map.grid, rng, routes_per_map)
-            if routes is not None:
-                out.append(Segment(f"synthetic-train-{k:02d}", seg_map, None, routes))
-                break
-    return out
-
-
-def _routes(grid, rng, n: int, tries: int = 40):
-    """``(n, 2, 2)`` start/goal cells: one-leg chains of :func:`place_waypoints` (any direction)."""
-    routes = []
-    for _ in range(tries * n):
-        placed = place_waypoints(grid, rng, n_legs=1, row_angle_deg=None, tries=3)
-        if placed is not None:
-            routes.append(placed[0])
-            if len(routes) == n:
-                return np.asarray(routes, dtype=np.int64)
-    return None
 
 
 def main(argv=None) -> int:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vinepaper.sim import benchmark as sb
+from vinepaper.sim import split as sp
 from vinepaper.sim.scenarios import Scenario, ScenarioError, check_cell
 from vinepaper.sim.terrain import PassabilityMap, surveyed_mask
 
@@ -31,24 +31,24 @@ def _connected(grid, waypoints) -> bool:
 
 
 def alternative_crops(aerial: PassabilityMap, scenario: Scenario, *, n: int = 20, seed: int = 0,
-                      split: sb.Split | None = None) -> list[Scenario]:
+                      split: sp.Split | None = None) -> list[Scenario]:
     """``n`` alternative crops of ``scenario`` (a test scenario cut from ``aerial``): the same size and waypoints,
     elsewhere, by the rules of this module's docstring; named ``<scenario>@<r0>-<c0>``.
 
     :raises ScenarioError: fewer than ``n`` crops qualify.
     """
-    split = split or sb.Split()
+    split = split or sp.Split()
     size_r, size_c = scenario.map.grid.shape
-    box0 = sb.crop_box(scenario.corners)
+    box0 = sp.crop_box(scenario.corners)
     allowed = split.held_out(aerial.shape) & surveyed_mask(aerial.grid)
-    boxes = sb.paper_boxes()
+    boxes = sp.paper_boxes()
     cands = []
     for r0 in range(0, aerial.shape[0] - size_r + 1, STRIDE):
         for c0 in range(0, aerial.shape[1] - size_c + 1, STRIDE):
             box = (r0, c0, r0 + size_r, c0 + size_c)
             if box[:2] == box0[:2] or not allowed[r0:r0 + size_r, c0:c0 + size_c].all():
                 continue
-            if any(sb.overlap_cells(box, boxes[k]) for k in ("A", "B")):
+            if any(sp.overlap_cells(box, boxes[k]) for k in ("A", "B")):
                 continue
             cands.append((r0, c0))
     rng = np.random.default_rng([CROP_SEED, int(seed), int(scenario.name) if scenario.name.isdigit() else 0])

@@ -16,64 +16,9 @@ import numpy as np
 from gymnasium import spaces
 
 from vinepaper.sim import mdp
-from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams, Task
-from vinepaper.sim.terrain import MAP_CHOICES, PassabilityMap, load_aerial_map, resolve_map
-
-TASK_KINDS = ("paper", "general")
-
-
-def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0, kind: str = "paper") -> Task:
-    """The task episodes are drawn from.
-
-    :param map_source: ``"aerial"`` (the paper's five training routes on segments A and B of the aerial map; fails
-        if the map is not available), ``"synthetic"`` (two seeded synthetic vineyard segments), ``"auto"``
-        (aerial if a local copy exists, else synthetic with a warning), an aerial :class:`PassabilityMap`, or a
-        ready :class:`Task`.
-    :param seed: seed of the synthetic segments (and of the general pool).
-    :param kind: ``"paper"`` (the paper's routes, above) or ``"general"`` (the ``general`` profile's pool:
-        routes drawn across the training region of the aerial map and over synthetic vineyards,
-        :func:`vinepaper.sim.benchmark.training_pool`; synthetic vineyards only where the aerial map is not used).
-    """
-    from vinepaper.sim.scenarios import synthetic_segments, training_segments
-
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"task_seed must be a whole number >= 0, got {seed!r}")
-    if kind not in TASK_KINDS:
-        raise ValueError(f"unknown task kind {kind!r}: use one of {', '.join(TASK_KINDS)}")
-    if isinstance(map_source, Task):
-        return map_source
-    if kind == "general":
-        from vinepaper.sim.benchmark import training_pool
-
-        if isinstance(map_source, PassabilityMap):
-            aerial = map_source
-        elif isinstance(map_source, str) and map_source in MAP_CHOICES:
-            aerial = load_aerial_map() if resolve_map(map_source) == "aerial" else None
-        else:
-            raise ValueError(f"unknown map {map_source!r}: use one of {', '.join(MAP_CHOICES)} or a PassabilityMap")
-        where = "aerial" if aerial is not None else "synthetic"
-        return Task(f"general({where}, seed={seed})", tuple(training_pool(aerial, seed=seed)))
-    if isinstance(map_source, PassabilityMap):
-        return Task(f"paper-training({map_source.source})", tuple(training_segments(map_source)))
-    if not isinstance(map_source, str) or map_source not in MAP_CHOICES:
-        raise ValueError(f"unknown map {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a "
-                         "Task")
-    if resolve_map(map_source) == "aerial":
-        return Task("paper-training(aerial)", tuple(training_segments(_aerial_or_one_error())))
-    return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
-
-
-def _aerial_or_one_error():
-    """The aerial map, or one exception that says what to do: a failed download's chain of network errors (dozens
-    of lines before the useful one) is kept on the exception as ``.cause``, not printed."""
-    from vinepaper.sim.terrain import AerialMapUnavailable
-
-    try:
-        return load_aerial_map()
-    except AerialMapUnavailable as exc:
-        err = AerialMapUnavailable(str(exc))
-        err.cause = exc.__cause__ or exc
-        raise err from None
+from vinepaper.sim.mdp import OBS_DIM, REASONS, REWARD_TERMS, MDPParams
+from vinepaper.sim.tasks import TASK_KINDS, Task, make_task  # noqa: F401  (re-exported)
+from vinepaper.sim.terrain import PassabilityMap
 
 
 def observation_space(params: MDPParams | None = None) -> spaces.Box:

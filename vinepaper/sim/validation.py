@@ -20,43 +20,45 @@ import math
 import numpy as np
 
 from vinepaper.sim import benchmark as sb
+from vinepaper.sim import split as sp
+from vinepaper.sim.tasks import training_pool
 from vinepaper.sim.terrain import PassabilityMap, surveyed_mask
 
 VALIDATION_SEED = 9_100_003  # the seed stream of the validation draws (the benchmark's is 0, the pool's 7,000,001)
 SIZE = 101  # [cells] crop side: the benchmark's smaller size (the training region left free holds more of them)
 
 
-def excluded_mask(aerial: PassabilityMap, split: sb.Split | None = None, pool=None) -> np.ndarray:
+def excluded_mask(aerial: PassabilityMap, split: sp.Split | None = None, pool=None) -> np.ndarray:
     """``(rows, cols)`` bool: the cells a validation crop may not touch — the held-out region, segments A and B,
     the test crops, and every aerial crop of the ``general`` training pool (``pool``: its segments; default: drawn
     as the profile draws them)."""
-    split = split or sb.Split()
+    split = split or sp.Split()
     shape = aerial.shape
     out = split.held_out(shape).copy()
-    for box in sb.paper_boxes().values():
-        out |= sb.box_mask(shape, box)
-    pool = sb.training_pool(aerial, n_synthetic=0, split=split) if pool is None else pool
+    for box in sp.paper_boxes().values():
+        out |= sp.box_mask(shape, box)
+    pool = training_pool(aerial, n_synthetic=0, split=split) if pool is None else pool
     for seg in pool:
         if seg.corners is not None:
-            out |= sb.box_mask(shape, sb.crop_box(seg.corners))
+            out |= sp.box_mask(shape, sp.crop_box(seg.corners))
     return out
 
 
 def validation_scenarios(aerial: PassabilityMap | None, *, n_aerial: int = 2, n_synthetic: int = 16,
-                         seed: int = 0, split: sb.Split | None = None, pool=None) -> list[sb.BenchmarkScenario]:
+                         seed: int = 0, split: sp.Split | None = None, pool=None) -> list[sb.BenchmarkScenario]:
     """``n_aerial`` aerial crops (none when ``aerial`` is None) and ``n_synthetic`` synthetic vineyards, each with
     waypoints by the benchmark's rule, no two aerial crops sharing a cell.
 
     :raises ScenarioError: too few free crops for ``n_aerial``.
     """
-    split = split or sb.Split()
+    split = split or sp.Split()
     rng = np.random.default_rng(VALIDATION_SEED + seed)
     out: list[sb.BenchmarkScenario] = []
     if aerial is not None and n_aerial:
         sb._check_full_map(aerial)
         blocked = excluded_mask(aerial, split, pool)
         allowed = ~blocked & surveyed_mask(aerial.grid)
-        cands = sb.crops_within(allowed, SIZE)
+        cands = sp.crops_within(allowed, SIZE)
         taken = np.zeros(aerial.shape, dtype=bool)
         for i in rng.permutation(len(cands)):
             if sum(s.kind == "aerial" for s in out) == n_aerial:
@@ -72,8 +74,8 @@ def validation_scenarios(aerial: PassabilityMap | None, *, n_aerial: int = 2, n_
             if placed is None:
                 continue
             wps, kinds = placed
-            taken |= sb.box_mask(aerial.shape, box)
-            corners = sb.box_corners(r0, c0, SIZE)
+            taken |= sp.box_mask(aerial.shape, box)
+            corners = sp.box_corners(r0, c0, SIZE)
             name = f"validation-aerial-{sum(s.kind == 'aerial' for s in out) + 1:02d}"
             out.append(sb.BenchmarkScenario(name, aerial.segment(corners, name=name), np.asarray(corners), wps,
                                             sb._straight(wps), "validation", kind="aerial", row_angle_deg=angle,

@@ -1,0 +1,70 @@
+"""Building agents by name: :func:`make_agent` makes a complete agent of any algorithm of
+:data:`vinepaper.agents.registry.AGENTS` (its warm-up demonstrator included), and :func:`parameter_count` sizes
+one as the paper counts. Files are :mod:`.agentfile`'s and :mod:`.policyfile`'s."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from vinepaper.agents.registry import OffPolicyConfig, _activation, _check_sb3_hyper, _plain, agent_spec
+
+
+def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int = 0, device: str = "auto",
+               tensorboard_log: str | None = None):
+    """A new, complete agent of ``algo`` on ``env`` (an SB3 VecEnv) with ``hyper`` overriding its defaults: what
+    the name means, so ``make_agent("td3_bc", env).learn(n)`` is TD3 with the tracker's demonstrations in its
+    warm-up and the BC term (an agent whose ``warmup`` is ``"tracker"`` gets its
+    :class:`~vinepaper.agents.demos.TrackerWarmup` here).
+
+    Unknown hyperparameter names are rejected (by the dataclass config or by SB3's constructor).
+    """
+    spec = agent_spec(algo)
+    if hyper is not None and not isinstance(hyper, dict):
+        raise TypeError(f"hyper must be a dict of hyperparameters, got {type(hyper).__name__}")
+    if not (hasattr(env, "num_envs") and hasattr(env, "observation_space")):
+        raise TypeError(f"env must be an SB3 VecEnv (vinepaper.agents.vecenv.VineyardVecEnv(n, 'synthetic'), or "
+                        f"stable_baselines3.common.env_util.make_vec_env), got {type(env).__name__}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
+    cls = spec.load_class()
+    hyper = dict(hyper or {})
+    if spec.networks is not None:
+        from vinepaper.config import from_dict
+
+        model = cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
+                    tensorboard_log=tensorboard_log)
+        if model.config.warmup == "tracker":
+            from vinepaper.agents.demos import TrackerWarmup
+
+            model.warmup_policy = TrackerWarmup()
+        return model
+    act = _activation(hyper.pop("activation", "relu"))
+    _check_sb3_hyper(algo, hyper)
+    kw = {**spec.defaults, **hyper}
+    if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
+        kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
+    policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
+    return cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
+               tensorboard_log=tensorboard_log, verbose=0, **kw)
+
+
+def parameter_count(algo: str) -> int:
+    """Trainable parameters of the agent as the paper counts them: actor plus critics, without target copies
+    (and without SAC's entropy temperature). ``sac`` 0.96 M, ``td3`` 1.11 M, ``ppo`` 0.34 M."""
+    import torch
+
+    from vinepaper.agents import networks
+
+    spec = agent_spec(algo)
+    if spec.networks is not None:
+        actor, critic = (getattr(networks, n) for n in spec.networks)
+        return networks.count(actor()) + 2 * networks.count(critic())
+    from vinepaper.sim.env import action_space, observation_space
+    from vinepaper.sim.mdp import MDPParams
+
+    cls = spec.load_class()
+    policy = cls.policy_aliases[spec.policy](observation_space(), action_space(MDPParams()), lambda _: 3e-4,
+                                             **{**_plain(spec.policy_kwargs), "activation_fn": torch.nn.ReLU})
+    if hasattr(policy, "actor") and hasattr(policy, "critic"):  # SB3's SAC and TD3 keep target copies too
+        return networks.count(policy.actor) + networks.count(policy.critic)
+    return networks.count(policy)
