@@ -233,6 +233,7 @@ def test_tracker_warmup_drives_the_robots_to_their_goals():
         make_agent("td3", env, {"warmup": "expert"})
 
 
+@pytest.mark.slow
 def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
     """With bc_weight the actor's loss has an imitation term on the warm-up's steps; it falls as the actor learns."""
     from vinepaper.agents.demos import TrackerWarmup
@@ -254,6 +255,7 @@ def test_td3_bc_term_pulls_the_actor_toward_the_demonstrations():
         make_agent("td3", env, {"bc_weight": -1.0})
 
 
+@pytest.mark.slow
 def test_td3_bc_batch_draws_demonstrations_only():
     """bc_batch samples its imitation mini-batch from the warm-up's slots, however full the buffer is."""
     from vinepaper.agents.demos import TrackerWarmup
@@ -277,6 +279,7 @@ def test_td3_bc_batch_draws_demonstrations_only():
         make_agent("td3", env, {"bc_batch": -1, "bc_weight": 1.0, "warmup": "tracker"})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
     import torch
@@ -437,6 +440,7 @@ def test_target_update_is_sb3s_polyak_update():
     assert not torch.equal(next(a.parameters()), next(SACCritic().parameters()))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_updates_are_deterministic_and_resume_from_an_old_optimiser_state(algo, tmp_path):
     """Same seed, same numbers (fused Adam included); a save from before fused Adam (``fused`` unset in its

@@ -62,6 +62,7 @@ def test_bench_paper_cost_runs_tiny_and_its_projection_is_its_figures(capsys, tm
     assert "TD3 | fp32 | cpu" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_bench_training_runs_tiny(capsys):
     _load("bench_training").main(["--seconds", "0.1", "--algos", "ppo", "sac", "--n-envs", "4",
                                   "--learning-starts", "100", "--repeats", "10"])
@@ -76,7 +77,8 @@ def test_bench_training_runs_tiny(capsys):
 @pytest.mark.slow
 def test_bench_training_side_by_side_runs_tiny(capsys):
     """Four timings in child processes (1 thread / the defaults, alone / two at once), each printed."""
-    _load("bench_training").main(["--side-by-side", "--seconds", "0.1", "--algos", "ppo", "--n-envs", "2"])
+    _load("bench_training").main(["--side-by-side", "--seconds", "0.1", "--algos", "sac", "--n-envs", "2",
+                                  "--learning-starts", "60"])  # a short warm-up: PPO's is a whole rollout
     out = capsys.readouterr().out
     rows = [[float(x.replace(",", "")) for x in NUMBER.findall(line)] for line in out.splitlines()
             if re.match(r"^\s+\d+\s+[12]\s", line)]
@@ -84,6 +86,7 @@ def test_bench_training_side_by_side_runs_tiny(capsys):
     assert [r[1] for r in rows] == [1, 2, 1, 2] and "two runs at once" in out
 
 
+@pytest.mark.slow
 def test_bench_training_precision_runs_tiny(capsys):
     _load("bench_training").main(["--precision", "--seconds", "0.1", "--algos", "sac", "--n-envs", "4",
                                   "--learning-starts", "100"])

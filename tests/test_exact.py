@@ -45,6 +45,7 @@ def _probe(threads: int, dtype: str, extra: dict | None = None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_float64_rollouts_are_the_same_on_another_instruction_set_and_thread_count():
     here = _probe(1, "float64")
     assert _probe(2, "float64", _OTHER_CPU) == here

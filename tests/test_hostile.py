@@ -137,6 +137,7 @@ sys.exit(pipeline.run_pipeline(workdir=sys.argv[2]))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
 def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig):
     import signal
@@ -381,6 +382,7 @@ def _damage_buffer(key, value):
     (_damage_buffer("kin", lambda a: a[:, :1]), "buffer of shape"),
     (_damage_buffer("full", lambda a: __import__("numpy").array([True, False])), "write position"),
 ], ids=["best-type", "path-outside", "negative-steps", "neg-pos", "huge-pos", "slot-range", "shape", "vector-flag"])
+@pytest.mark.slow
 def test_a_refused_resume_changes_no_byte_of_the_run(interrupted_sac, tmp_path, damage, says):
     import dataclasses
     import json

@@ -85,6 +85,7 @@ def test_table1_opens_each_scenario_with_completion_over_every_seed():
     assert shown.iloc[2]["SAC"].startswith("21.00 [20.50-21.50] (3/4 finished)")  # medians over finished seeds
 
 
+@pytest.mark.slow
 def test_poi_with_ci_is_rliables_statistic_and_its_interval_agrees_with_rliables_bootstrap():
     from rliable import library, metrics
 

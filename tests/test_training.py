@@ -20,6 +20,7 @@ def _args(tmp_path, algo, **kw):
                      runs_dir=str(tmp_path), progress_bar=False, **kw)
 
 
+@pytest.mark.slow
 def test_a_run_writes_everything(tmp_path):
     run = train(_args(tmp_path, "ppo"))
     for name in ("config.json", "versions.json", "episodes.csv", "eval.csv", "model.safetensors",
@@ -38,6 +39,7 @@ def test_a_run_writes_everything(tmp_path):
     assert [int(r[0]) for r in rows[1:]] == list(range(len(rows) - 1)) and len(rows) > 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_same_seed_same_episode_log(tmp_path, algo):
     steps = 1024 if algo == "ppo" else 700
@@ -48,6 +50,7 @@ def test_same_seed_same_episode_log(tmp_path, algo):
     assert _rows(a / "episodes.csv") != _rows(c / "episodes.csv")
 
 
+@pytest.mark.slow
 def test_resume_loses_and_duplicates_nothing(tmp_path):
     first = train(_args(tmp_path, "sac", total_timesteps=800))
     state = json.loads((first / "checkpoints" / "state.json").read_text())
@@ -64,6 +67,7 @@ def test_resume_loses_and_duplicates_nothing(tmp_path):
     assert json.loads((again / "summary.json").read_text())["timesteps"] >= 1400
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", [a for a in ALGOS if a not in ("ppo", "sac")])
 def test_every_algorithm_trains_at_smoke_size(tmp_path, algo):
     run = train(_args(tmp_path, algo, total_timesteps=600))
@@ -158,6 +162,7 @@ def test_every_profile_loads_and_a_typo_is_named(tmp_path):
         load_profile("quik")
 
 
+@pytest.mark.slow
 def test_a_profile_switches_the_lookahead_reward_on_and_the_run_records_it(tmp_path):
     from vinepaper.config import ConfigError
     from vinepaper.profiles import load_profile
@@ -260,6 +265,7 @@ def _weights(path):
     return flat
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo, steps", [("ppo", 3072), ("sac", 1800)])
 def test_killed_and_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, monkeypatch, algo, steps):
     import torch
@@ -301,6 +307,7 @@ def test_a_finished_run_reruns_as_a_no_op_and_rewrites_a_missing_policy(tmp_path
         {k: v for k, v in before.items() if k != POLICY_FILE}
 
 
+@pytest.mark.slow
 def test_a_run_killed_after_its_final_checkpoint_completes(tmp_path):
     run = train(_args(tmp_path, "ppo", total_timesteps=1024))
     episodes = _rows(run / "episodes.csv")
@@ -311,6 +318,7 @@ def test_a_run_killed_after_its_final_checkpoint_completes(tmp_path):
     assert _rows(run / "episodes.csv") == episodes
 
 
+@pytest.mark.slow
 def test_a_checkpoint_with_a_missing_file_is_refused_and_nothing_deleted(tmp_path):
     from vinepaper.experiments import training
 
@@ -336,6 +344,7 @@ def test_a_checkpoint_with_a_missing_file_is_refused_and_nothing_deleted(tmp_pat
     assert _rows(run / "episodes.csv") == rows  # the logs were not deleted
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_a_checkpoint_and_the_printed_command_resumes_the_same_run_hyper_included(tmp_path):
     """A run with ``--hyper`` is interrupted by Ctrl-C and resumed by the very command it prints: the resumed run
     keeps the overrides and writes the episode log of a run never interrupted."""
@@ -374,6 +383,7 @@ def test_ctrl_c_saves_a_checkpoint_and_the_printed_command_resumes_the_same_run_
     assert _rows(run / "episodes.csv") == _rows(whole / "episodes.csv")
 
 
+@pytest.mark.slow
 def test_a_checkpoint_inside_the_tracker_warm_up_resumes_exactly(tmp_path):
     """The labelled TD3 variant's demonstrations are part of the run's state too."""
     import numpy as np
@@ -408,6 +418,7 @@ def test_a_checkpoint_inside_the_tracker_warm_up_resumes_exactly(tmp_path):
     np.testing.assert_array_equal(m.buffer.actions, m2.buffer.actions)
 
 
+@pytest.mark.slow
 def test_no_resume_keeps_the_previous_run_and_reruns_refuse_what_they_cannot_continue(tmp_path):
     run = train(_args(tmp_path, "ppo", total_timesteps=1024))
     rows = _rows(run / "episodes.csv")

@@ -66,6 +66,7 @@ def _verify(root, capsys, *extra):
     return rc, capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_a_fresh_evaluation_verifies_the_same_with_other_threads(committed, capsys):
     rc, out = _verify(committed, capsys, "--threads", "2")
     assert rc == 0, out.out
@@ -75,6 +76,7 @@ def test_a_fresh_evaluation_verifies_the_same_with_other_threads(committed, caps
     assert rc == 0 and "benchmark.csv.gz" not in out.out
 
 
+@pytest.mark.slow
 def test_a_tampered_evaluation_names_the_field_and_both_values(committed, tmp_path, capsys):
     root, run = _copy(committed, tmp_path)
     ev = json.loads((run / "evaluation.json").read_text())
@@ -86,6 +88,7 @@ def test_a_tampered_evaluation_names_the_field_and_both_values(committed, tmp_pa
     assert f"rows[0].n_steps: committed {real + 1}, now {real}" in out.out
 
 
+@pytest.mark.slow
 def test_a_tampered_trace_and_leg_table_are_named(committed, tmp_path, capsys):
     from vinepaper.sim.trace import load_trace, save_trace
 
@@ -126,6 +129,7 @@ def test_missing_and_broken_files_are_named_with_the_fix(committed, tmp_path, ca
     assert rc == 2 and "no committed runs for profile" in out.err
 
 
+@pytest.mark.slow
 def test_update_rewrites_what_differs(committed, tmp_path, capsys):
     root, run = _copy(committed, tmp_path)
     ev = json.loads((run / "evaluation.json").read_text())
@@ -137,6 +141,7 @@ def test_update_rewrites_what_differs(committed, tmp_path, capsys):
     assert not (run / "benchmark.csv.gz").exists()
 
 
+@pytest.mark.slow
 def test_restamp_records_the_code_that_re_derived_a_result_and_moves_no_number(committed, tmp_path, capsys,
                                                                                monkeypatch):
     import gzip
@@ -190,6 +195,7 @@ def test_first_difference_is_exact():
     np.testing.assert_equal(first_difference({"x": {"y": 1}}, {"x": {"y": 1}}), None)
 
 
+@pytest.mark.slow
 def test_the_committed_results_re_derive_one_run_per_agent_family(aerial_path, capsys):
     """CI's sample of `vinepaper verify`: one committed run per agent family (SB3's PPO, recurrent SAC, recurrent
     TD3 with demonstrations) re-derives bit for bit, test evaluation and a sample of benchmark legs."""
@@ -215,6 +221,7 @@ def test_bench_verify_runs_tiny(aerial_path, capsys):
     assert float(row[1]) > 0 and float(row[2]) > 0 and same == total >= 2  # evaluation and traces (then its tables)
 
 
+@pytest.mark.slow
 def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp_path, capsys, world):
     from vinepaper.experiments.perturbed import RESULT_FILE, perturb_run
 

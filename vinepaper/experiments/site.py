@@ -196,6 +196,29 @@ def doc_page(md: Path, stamp: str) -> str:
     return _page(f"vinepaper — {title}", stamp, body)
 
 
+#: The tables the front page shows whole, in this order, each under its heading: Table 1 and its completion, the
+#: findings, the benchmark, and the statistics (IQM and probability of improvement) as numbers, not only as images.
+SECTIONS = (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
+            ("findings.md", "The paper's findings, checked"),
+            ("stats_iqm.md", "Interquartile means over seeds, with 95 % stratified-bootstrap intervals"),
+            ("stats_probability_of_improvement.md", "Probability of improvement, with 95 % intervals"),
+            ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),
+            ("findings_generalisation.md", "Beyond the paper's two crops, checked"))
+
+
+def figure_block(fig: Path) -> str:
+    """One figure of the front page: the image with its caption and file name, and, where the pipeline wrote the
+    numbers beside it (the same name ending ``.md``), that table under the image."""
+    from vinepaper.analysis.captions import caption
+
+    name, text = html.escape(fig.name), caption(fig.name)
+    table = fig.with_suffix(".md")
+    numbers = (f'<details class="numbers"><summary>the numbers: <code>{html.escape(table.name)}</code></summary>'
+               f"{_markdown(table.read_text())}</details>") if fig.suffix != ".md" and table.is_file() else ""
+    return (f'<figure><img src="figures/{name}" alt="{html.escape(text or fig.stem)}" loading="lazy"><figcaption>'
+            f"{html.escape(text)} <code>{name}</code></figcaption>{numbers}</figure>")
+
+
 def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str, seeds: dict,
                runs_dir=None, docs_dir=None, log=print) -> Path:
     """Render ``notebooks_dir/*.ipynb`` (the pipeline's executed copies) and ``figures_dir`` into the site
@@ -267,19 +290,12 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
             + _markdown(to_markdown(camp, floatfmt=".2f"))), encoding="utf-8")
         parts.append(f'<p><a href="notebooks/campaign.html">The training campaign</a>: every committed run of '
                      f"every profile ({len(camp)}), its budget, wall time and training-route success.</p>")
-    for name, heading in (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"),
-                          ("findings.md", "The paper's findings, checked"),
-                          ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),
-                          ("findings_generalisation.md", "Beyond the paper's two crops, checked")):
+    for name, heading in SECTIONS:
         if (figures_dir / name).exists():
             parts += [f'<h2 id="{name[:-3]}">{heading}</h2>', _markdown((figures_dir / name).read_text())]
     if figures:
         parts.append("<h2>Figures</h2>")
-        from vinepaper.analysis.captions import caption
-
-        parts += [f'<figure><img src="figures/{html.escape(f.name)}" alt="{html.escape(caption(f.name) or f.stem)}" '
-                  f'loading="lazy"><figcaption>{html.escape(caption(f.name))} <code>{html.escape(f.name)}</code>'
-                  "</figcaption></figure>" for f in figures]
+        parts += [figure_block(f) for f in figures]
     (tmp / "index.html").write_text(_page(f"vinepaper results ({profile})", stamp, "\n".join(parts)), encoding="utf-8")
     atomic_write(tmp / "site.json", lambda p: Path(p).write_text(json.dumps(
         {"profile": profile, "map": map_source, "seeds": seeds, "stamp": stamp,

@@ -1,0 +1,34 @@
+"""The results site's front page, built from a handful of files (the pipeline's own site is checked in
+tests/test_pipeline.py and in a real browser)."""
+
+import nbformat
+
+from vinepaper.experiments.site import build_site
+
+PNG = b"\x89PNG\r\n\x1a\n"  # the site copies figures, it never decodes them
+
+
+def test_a_figure_shows_its_numbers_under_it_and_the_statistics_are_tables_on_the_front_page(tmp_path):
+    notebooks, figures = tmp_path / "notebooks", tmp_path / "figures"
+    notebooks.mkdir()
+    figures.mkdir()
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("# Results")]),
+                   notebooks / "06_results.ipynb")
+    (figures / "stats_iqm.png").write_bytes(PNG)
+    (figures / "stats_iqm.md").write_text("| agent | IQM |\n|---|---|\n| recurrent SAC | 0.515 |\n")
+    (figures / "stats_probability_of_improvement.md").write_text("| X | Y | P(X > Y) |\n|---|---|---|\n"
+                                                                   "| recurrent SAC | PPO | 0.713 |\n")
+    (figures / "fig1_map.png").write_bytes(PNG)
+    index = build_site(notebooks, figures, tmp_path / "site", profile="smoke", map_source="synthetic", seeds={},
+                       docs_dir=tmp_path / "no-docs", log=None)
+    page = index.read_text()
+
+    def block(name):
+        start = page.index(f'src="figures/{name}"')
+        return page[start:page.index("</figure>", start)]
+
+    iqm = block("stats_iqm.png")
+    assert "<table>" in iqm and "0.515" in iqm and "stats_iqm.md" in iqm
+    assert "<table>" not in block("fig1_map.png")  # no numbers beside it: none shown
+    poi = page[page.index("Probability of improvement"):]
+    assert "<table>" in poi and "0.713" in poi.split("</table>")[0]
