@@ -3,6 +3,10 @@ clone as it found it (``git status --porcelain``), and what it plans after every
 
     python benchmarks/bench_pipeline.py                         # quick profile, aerial map (needs the map)
     python benchmarks/bench_pipeline.py --dry-run               # plan only: what a fresh clone would run (CI)
+    python benchmarks/bench_pipeline.py --record                # also write figures/timings/regeneration.md
+
+``--record`` keeps one row per profile and map in ``figures/timings/regeneration.csv`` / ``.md`` (the README quotes
+the table): the wall time of a fresh clone's regeneration on this machine's CPU, with what it ran.
 
 The clone is ``git clone`` of this repository's HEAD, run with this environment's Python and the clone's own
 package first on the path. The plain reference, in the same run, is the notebooks' own execution times (the
@@ -45,6 +49,7 @@ def main(argv=None) -> None:
     ap.add_argument("--map", dest="map_source", default="aerial")
     ap.add_argument("--dry-run", action="store_true", help="plan only (seconds): the steps a fresh clone would run")
     ap.add_argument("--keep", default=None, help="make the clone here and keep it (default: a temporary folder)")
+    ap.add_argument("--record", action="store_true", help="write the row into figures/timings/regeneration.md")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from vinepaper.provenance import cpu_line
@@ -87,6 +92,30 @@ def main(argv=None) -> None:
         wall2, log2, rc2 = results(clone, env, args.profile, args.map_source, "--", "--dry-run")
         print(f"  every committed file touched, then a dry run: rc {rc2}, {wall2:.1f} s; steps: "
               f"{jobs_by_rule(log2) or 'none'}")
+        if args.record:
+            print(f"  recorded in {record(args.profile, args.map_source, wall, jobs, notebooks, status, head)}")
+
+
+def record(profile: str, map_source: str, wall: float, jobs: dict, notebooks: list, status: str, head: str,
+           figures_dir: Path = ROOT / "figures") -> Path:
+    """Put this regeneration's row into ``figures/timings/regeneration.csv`` and ``.md`` (one row per profile and
+    map: a new measurement replaces the old one); returns the Markdown file."""
+    import pandas as pd
+
+    from vinepaper.analysis.tables import TIMINGS, save_timings
+
+    path = figures_dir / TIMINGS / "regeneration.csv"
+    old = pd.read_csv(path) if path.exists() else pd.DataFrame()
+    row = {"profile": profile, "map": map_source, "wall s": round(wall), "steps run": sum(jobs.values()),
+           "trainings, evaluations, benchmarks": sum(v for k, v in jobs.items() if k in ("train", "evaluate",
+                                                                                     "benchmark")),
+           "notebooks executed": len(notebooks), "files changed": len(status.splitlines()), "commit": head}
+    if len(old):
+        old = old[~((old["profile"] == profile) & (old["map"] == map_source))]
+    df = pd.concat([old, pd.DataFrame([row])], ignore_index=True).sort_values(["profile", "map"])
+    save_timings(df, "regeneration", figures_dir, note="A fresh clone's `vinepaper results` (one thread per step; "
+                 "`python benchmarks/bench_pipeline.py --record` measures it)")
+    return figures_dir / TIMINGS / "regeneration.md"
 
 
 if __name__ == "__main__":

@@ -289,9 +289,9 @@ def test_bf16_updates_are_finite_deterministic_and_keep_float32_weights(algo):
 
     def run():
         env = VineyardVecEnv(4, "synthetic", seed=0)
-        m = make_agent(algo, env, {"batch_size": 8, "buffer_size": 5000, "learning_starts": 200,
+        m = make_agent(algo, env, {"batch_size": 8, "buffer_size": 5000, "learning_starts": 100,
                                    "precision": "bf16"}, seed=0, device="cpu")
-        m.learn(400)
+        m.learn(140)  # ten updates: bf16 is emulated (slow) on CPUs without it
         return m, m._update(m.buffer.sample(8, m.rng))
 
     a, stats = run()

@@ -191,3 +191,18 @@ def test_bench_controllers_runs_tiny(capsys):
     out = capsys.readouterr().out
     (ref,) = _rows(out, "MPPI rollouts one sample at a time (reference):")
     assert ref[0] > 0 and ref[-1] == pytest.approx(ref[0] / rows[-1]["ms_per_step"], rel=0.1, abs=1)
+
+
+def test_bench_pipeline_records_one_row_per_profile_and_map(tmp_path):
+    """``--record``: the regeneration table the README quotes keeps the latest measurement of each profile."""
+    import pandas as pd
+
+    record = _load("bench_pipeline").record
+    record("quick", "aerial", 165.4, {"robot_model": 1, "results": 1}, [10.0, 20.0], "", "abc1234", tmp_path)
+    record("smoke", "synthetic", 400.0, {"train": 4, "evaluate": 4}, [1.0] * 9, "", "abc1234", tmp_path)
+    md = record("quick", "aerial", 129.0, {"results": 1}, [5.0], " M figures/x.md\n", "def5678", tmp_path)
+    df = pd.read_csv(tmp_path / "timings" / "regeneration.csv")
+    assert list(df["profile"]) == ["quick", "smoke"] and list(df["wall s"]) == [129, 400]
+    assert list(df["trainings, evaluations, benchmarks"]) == [0, 8] and list(df["files changed"]) == [1, 0]
+    text = md.read_text()
+    assert "bench_pipeline.py --record" in text and "| quick" in text and "def5678" in text
