@@ -138,16 +138,21 @@ sys.exit(pipeline.run_pipeline(workdir=sys.argv[2]))
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("sigint", ["default", "ignored"])
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
-def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig):
+def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig, sigint):
+    """``sigint="ignored"``: started as a shell without job control starts a background job (SIGINT ignored,
+    inherited by every child), the pipeline still stops Snakemake and its jobs."""
     import signal
     import subprocess
     import sys
     import time
 
     marker = tmp_path / "alive"
+    sigint_as = signal.SIG_IGN if sigint == "ignored" else signal.SIG_DFL
     proc = subprocess.Popen([sys.executable, "-c", _FAKE_PIPELINE, str(marker), str(tmp_path / "work")],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, sigint_as))
     deadline = time.time() + 240  # a loaded machine starts Python slowly; the wait ends as soon as both are up
     while not (marker.exists() and (tmp_path / "alive.job").exists()) and time.time() < deadline:
         time.sleep(0.1)

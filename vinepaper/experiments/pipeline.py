@@ -272,7 +272,10 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     def _as_interrupt(signum, frame):  # SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal) stop it too
         raise KeyboardInterrupt
 
-    forwarded = (signal.SIGTERM, signal.SIGHUP)
+    # SIGINT too: a process started in the background by a shell without job control (`vinepaper results &` in a
+    # script) inherits SIGINT ignored, and so would Snakemake and its jobs, deaf to the SIGINT that stops them; with
+    # a handler here they start with the default (exec resets a handled signal, never an ignored one)
+    forwarded = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     previous = {}
     # the handlers go in before Snakemake starts: a signal that arrives while it starts is forwarded too, never
     # the default that would end this process and leave Snakemake and its jobs running
