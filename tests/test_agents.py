@@ -196,7 +196,7 @@ def test_device_auto_picks_cpu_here(vec):
     assert model.device == torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
-def test_tracker_warmup_drives_the_robots_to_their_goals():
+def test_tracker_warmup_drives_the_robots_to_their_goals(tmp_path):
     """The demonstrations of the TD3 variant: W-A* + pure pursuit on each robot's drawn route reach the goal."""
     from collections import Counter
 
@@ -215,6 +215,10 @@ def test_tracker_warmup_drives_the_robots_to_their_goals():
     td3_bc = make_agent("td3_bc", env, {"batch_size": 4, "buffer_size": 5000}, seed=0, device="cpu")
     assert isinstance(td3_bc.warmup_policy, TrackerWarmup) and td3_bc.config.bc_weight > 0
     assert make_agent("td3", env, {"batch_size": 4, "buffer_size": 5000}, seed=0, device="cpu").warmup_policy is None
+    from vinepaper.agents.agentfile import load_agent
+
+    saved = td3_bc.save(tmp_path / "td3_bc")  # a resumed run inside the warm-up goes on with its demonstrator
+    assert isinstance(load_agent("td3_bc", saved, env=env, device="cpu").warmup_policy, TrackerWarmup)
     ends = Counter()
     from stable_baselines3.common.callbacks import BaseCallback
 

@@ -42,7 +42,9 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
     spec = agent_spec(algo)
     path = Path(path)
     if spec.networks is not None:
-        return spec.load_class().load(path, env=env, device=device)
+        from vinepaper.agents.factory import complete
+
+        return complete(spec.load_class().load(path, env=env, device=device))
     meta = savefile.read_meta(path)["meta"]
     if meta.get("kind") != "agent" or meta.get("algo") != spec.name:
         raise savefile.SaveFileError(f"{path} holds a {meta.get('algo')!r} {meta.get('kind')!r}, not a {algo} agent")

@@ -31,13 +31,8 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     if spec.networks is not None:
         from vinepaper.config import from_dict
 
-        model = cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
-                    tensorboard_log=tensorboard_log)
-        if model.config.warmup == "tracker":
-            from vinepaper.agents.demos import TrackerWarmup
-
-            model.warmup_policy = TrackerWarmup()
-        return model
+        return complete(cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
+                            tensorboard_log=tensorboard_log))
     act = _activation(hyper.pop("activation", "relu"))
     _check_sb3_hyper(algo, hyper)
     kw = {**spec.defaults, **hyper}
@@ -68,3 +63,15 @@ def parameter_count(algo: str) -> int:
     if hasattr(policy, "actor") and hasattr(policy, "critic"):  # SB3's SAC and TD3 keep target copies too
         return networks.count(policy.actor) + networks.count(policy.critic)
     return networks.count(policy)
+
+
+def complete(model):
+    """``model`` with what its settings imply beyond its weights: a recurrent off-policy agent whose ``warmup`` is
+    ``"tracker"`` gets its :class:`~vinepaper.agents.demos.TrackerWarmup` (made or loaded: a resumed run inside the
+    warm-up goes on with its demonstrator). Returns ``model``."""
+    config = getattr(model, "config", None)
+    if getattr(config, "warmup", None) == "tracker" and getattr(model, "warmup_policy", None) is None:
+        from vinepaper.agents.demos import TrackerWarmup
+
+        model.warmup_policy = TrackerWarmup()
+    return model
