@@ -272,11 +272,13 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     def _as_interrupt(signum, frame):  # SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal) stop it too
         raise KeyboardInterrupt
 
-    # SIGINT too: a process started in the background by a shell without job control (`vinepaper results &` in a
-    # script) inherits SIGINT ignored, and so would Snakemake and its jobs, deaf to the SIGINT that stops them; with
-    # a handler here they start with the default (exec resets a handled signal, never an ignored one)
-    forwarded = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    forwarded = (signal.SIGTERM, signal.SIGHUP)
     previous = {}
+    # a process started in the background by a shell without job control (`vinepaper results &` in a script)
+    # inherits SIGINT ignored, and so would Snakemake and its jobs, deaf to the SIGINT that stops them: while
+    # Snakemake starts, SIGINT is handled here (exec resets a handled signal to the default, never an ignored
+    # one), then ignored again, so this process still ignores the terminal's Ctrl-C as its shell asked
+    deaf = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) == signal.SIG_IGN
     # the handlers go in before Snakemake starts: a signal that arrives while it starts is forwarded too, never
     # the default that would end this process and leave Snakemake and its jobs running
     if threading.current_thread() is threading.main_thread():
@@ -296,8 +298,14 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
 
     try:
         try:
-            proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True,
-                                    start_new_session=True)
+            if deaf:
+                signal.signal(signal.SIGINT, _as_interrupt)
+            try:
+                proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True,
+                                        start_new_session=True)
+            finally:
+                if deaf:
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
             pidfile.parent.mkdir(parents=True, exist_ok=True)
             pidfile.write_text(str(proc.pid))
         except KeyboardInterrupt:
