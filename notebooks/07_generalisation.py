@@ -69,6 +69,8 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
+from vinepaper.experiments import runtables
+from vinepaper.experiments import validation as ev
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, figures_out
 from vinepaper.sim import benchmark as bm
@@ -256,9 +258,13 @@ if len(chosen):
 # %% [markdown]
 # ## The hybrid controller: weighted A* plans, the agent drives
 #
-# The k sweep: legs finished against the waypoint spacing k, with the agent on the raw waypoints (k = leg
-# length) and W-A* + the tracker as references. Then every controller side by side with its path length,
-# impassability, control steps and compute per query (planning + inference, notebook 03's terms).
+# The k sweep on the benchmark: legs finished against the waypoint spacing k, with the agent on the raw waypoints
+# (k = leg length) and W-A* + the tracker as references. It is **post hoc**: the benchmark's best k is not a result.
+# Each agent's k is chosen on the **validation scenarios** (`<run>/validation.csv.gz`, `vinepaper validate`: two
+# aerial crops of the training region and sixteen synthetic vineyards that share nothing with the benchmark or the
+# test crops, its seeds pooled, a tie to the larger k), and the benchmark is reported at that k. Then every
+# controller side by side with its path length, impassability, control steps and compute per query (planning +
+# inference, notebook 03's terms).
 
 # %%
 both = pd.concat([legs, tracker], ignore_index=True)
@@ -270,18 +276,30 @@ if measure_timings:
     save_timings(ctrl[["agent", "controller", "k_m", *ms]], "benchmark_compute_ms", fig_dir, note=note)
 fig, ax = plt.subplots(figsize=(8, 4.2))
 plot_k_sweep(ctrl, ax=ax)
-ax.set_title("The hybrid's k sweep (dashed: the same agent on the raw waypoints)")
+ax.set_title("The hybrid's k sweep on the benchmark, post hoc (dashed: the same agent on the raw waypoints)")
 save_figure(fig, "benchmark_hybrid_k_sweep", fig_dir, note=note)
 plt.show()
-best = pd.concat([ctrl[ctrl["controller"] != "hybrid"], gen.best_k(ctrl)]).sort_values(["agent", "controller"])
-save_table(best.drop(columns=ms), "benchmark_hybrid_best", fig_dir, note=note)
-display(Markdown(to_markdown(best.drop(columns=["profile", "algo"]))))
+post_hoc = pd.concat([ctrl[ctrl["controller"] != "hybrid"], gen.best_k(ctrl)]).sort_values(["agent", "controller"])
+save_table(post_hoc.drop(columns=ms), "benchmark_hybrid_best", fig_dir,
+           note=note + "; POST HOC: each agent's hybrid at the k best on this benchmark (see benchmark_hybrid_chosen)")
+
+# %%
+val = pd.concat([runtables.collect("validate", r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
+                ignore_index=True)
+chosen = ev.choose_k(val)
+chosen.insert(0, "agent", [gen.agent_name(a, p) for a, p in zip(chosen["algo"], chosen["profile"], strict=True)])
+save_table(chosen, "validation_chosen_k", fig_dir, note=note + "; k chosen on the validation scenarios (sim.validation)")
+at_k = ev.at_chosen_k(ctrl, chosen).sort_values(["agent", "controller"])
+save_table(at_k.drop(columns=ms), "benchmark_hybrid_chosen", fig_dir,
+           note=note + "; each agent's hybrid at the k chosen on the validation scenarios")
+display(Markdown(to_markdown(chosen.drop(columns=["profile", "algo"]))))
+display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 
 # %% [markdown]
 # ## The claims
 
 # %%
-claims = gen.findings(finished, ctrl, per_seed)
+claims = gen.findings(finished, ctrl, per_seed, chosen=chosen)
 text = gen.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

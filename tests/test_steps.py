@@ -81,6 +81,8 @@ def _stamped_run(tmp_path):
                           "inputs": [json.dumps(steps.input_hashes("perturb", run / paths.POLICY_FILE),
                                                 sort_keys=True)]})
     rolls.to_csv(run / "perturbed.csv.gz", index=False)
+    rolls.assign(inputs=json.dumps(steps.input_hashes("validate", run / paths.POLICY_FILE), sort_keys=True)).to_csv(
+        run / "validation.csv.gz", index=False)
     return run
 
 
@@ -88,14 +90,21 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
 
     run = _stamped_run(tmp_path)
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {"evaluate": None, "benchmark": None, "perturb": None, "crops": state["crops"]}
+    assert state == {"evaluate": None, "benchmark": None, "perturb": None, "validate": None, "crops": state["crops"]}
     assert state["crops"] in (None, "no crops.csv.gz")
+    edited = code / "vinepaper" / "sim" / "validation.py"  # the validation scenarios: that table alone
+    edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+                                         code_root=code / "vinepaper")
+    assert "vinepaper/sim/validation.py" in state["validate"]
+    assert state["evaluate"] is None and state["benchmark"] is None and state["perturb"] is None
     edited = code / "vinepaper" / "experiments" / "benchmark.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
     assert state["evaluate"] is None and state["perturb"] is None
     assert "vinepaper/experiments/benchmark.py" in state["benchmark"]
+    assert "vinepaper/experiments/benchmark.py" in state["validate"]  # it drives the benchmark's leg protocol
     edited = code / "vinepaper" / "experiments" / "perturbed.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
@@ -105,7 +114,7 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     policy.write_bytes(policy.read_bytes() + b"\0")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert {k: v for k, v in state.items() if k != "crops"} == {
-        name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb")}
+        name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb", "validate")}
     assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
         "it was computed on the aerial map")
     (run / "evaluation.json").unlink()

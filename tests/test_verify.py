@@ -228,7 +228,7 @@ def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp
     root, run = _copy(committed, tmp_path)
     perturb_run(run, "ppo", k=2, world=world, log=lambda *_: None)
     rc, out = _verify(root, capsys)
-    assert rc == 0 and f"{RESULT_FILE}: 4 perturbed rollouts re-driven (k = 2)" in out.out, out.out
+    assert rc == 0 and f"{RESULT_FILE}: 4 perturbed rollouts re-driven (k = 2, seed = 0)" in out.out, out.out
     table = pd.read_csv(run / RESULT_FILE)
     real = int(table.loc[3, "n_steps"])
     table.loc[3, "n_steps"] = real + 7

@@ -143,7 +143,9 @@ def controller_table(legs) -> pd.DataFrame:
 
 
 def best_k(table: pd.DataFrame) -> pd.DataFrame:
-    """Per agent, the hybrid row with the most legs finished (ties: the larger k, fewer waypoints)."""
+    """Per agent, the hybrid row with the most legs finished (ties: the larger k, fewer waypoints). On the
+    benchmark's own table this is a post-hoc best, not a result: report the benchmark at the ``k`` chosen on
+    validation (:func:`vinepaper.experiments.validation.choose_k`)."""
     h = table[table["controller"] == "hybrid"].sort_values(["legs_finished_pct", "k_m"], ascending=False)
     return h.groupby("agent", sort=False).head(1)
 
@@ -156,8 +158,10 @@ def failure_counts(legs) -> pd.DataFrame:
     return out.groupby(["agent", "kind", "failure"]).size().unstack(fill_value=0).reset_index()
 
 
-def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None) -> list[dict]:
-    """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet)."""
+def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None,
+             chosen: pd.DataFrame | None = None) -> list[dict]:
+    """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet); the
+    hybrid's at each agent's ``k`` chosen on validation (``chosen``, see :func:`_hybrid_claims`)."""
     raw = finished[finished["controller"] == "raw"]
     out = []
     seeds_q = None if per_seed is None else per_seed[per_seed["profile"] != "general"]
@@ -213,25 +217,57 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
                                "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
                                "paper-protocol test %": tq,
                                "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
+    out += _hybrid_claims(controllers, chosen)
+    return out
+
+
+def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> list[dict]:
+    """The hybrid's claims, each agent's hybrid at the ``k`` chosen on the validation scenarios (``chosen``:
+    :func:`vinepaper.experiments.validation.choose_k`); not judged without a choice (choosing it on the
+    benchmark would report the benchmark's best, not a setting made apart from it)."""
+    out = []
+    pick = {} if chosen is None else {(p, a): (k, v) for p, a, k, v in zip(
+        chosen["profile"], chosen["algo"], chosen["k_m"], chosen["legs_finished_pct"], strict=True)}
     bench = controllers[controllers["controller"] != "tracker"]
     for agent, g in bench.groupby("agent", sort=False):
         r = g[g["controller"] == "raw"]
-        h = best_k(g)
-        if r.empty or h.empty:
+        if r.empty or not (g["controller"] == "hybrid").any():
             continue
-        out.append({"claim": f"{agent}: the hybrid (W-A* waypoints every k m) finishes more benchmark legs than the "
-                             "agent on the raw waypoints",
-                    "holds": bool(h["legs_finished_pct"].iloc[0] > r["legs_finished_pct"].iloc[0]),
-                    "values": {"raw %": float(r["legs_finished_pct"].iloc[0]),
-                               f"hybrid k={h['k_m'].iloc[0]:g} m %": float(h["legs_finished_pct"].iloc[0])}})
+        claim = (f"{agent}: the hybrid (W-A* waypoints every k m, k chosen on the validation scenarios) finishes "
+                 "more benchmark legs than the agent on the raw waypoints")
+        key = (g["profile"].iloc[0], g["algo"].iloc[0])
+        if key not in pick:
+            out.append({"claim": claim, "holds": None,
+                        "values": {"note": "no validation legs: k cannot be chosen apart from the benchmark"}})
+            continue
+        k = pick[key][0]
+        h = g[(g["controller"] == "hybrid") & np.isclose(g["k_m"].astype(float), k)]
+        if h.empty:
+            out.append({"claim": claim, "holds": None,
+                        "values": {"note": f"no benchmark legs of the hybrid at the chosen k = {k:g} m"}})
+            continue
+        out.append({"claim": claim, "holds": bool(h["legs_finished_pct"].iloc[0] > r["legs_finished_pct"].iloc[0]),
+                    "values": {"raw %": float(r["legs_finished_pct"].iloc[0]), "chosen k [m]": float(k),
+                               f"hybrid k={k:g} m %": float(h["legs_finished_pct"].iloc[0])}})
     trk = controllers[controllers["controller"] == "tracker"]
+    claim = ("The hybrid of the agent best on validation (at its chosen k) finishes as many benchmark legs as W-A* + "
+             "the pure-pursuit tracker")
     hyb = controllers[controllers["controller"] == "hybrid"]
-    if not trk.empty and not hyb.empty:
-        best = hyb.sort_values("legs_finished_pct", ascending=False).iloc[0]
-        out.append({"claim": "The best hybrid finishes as many benchmark legs as W-A* + the pure-pursuit tracker",
-                    "holds": bool(best["legs_finished_pct"] >= trk["legs_finished_pct"].iloc[0]),
-                    "values": {f"{best['agent']} hybrid k={best['k_m']:g} m %": float(best["legs_finished_pct"]),
-                               "W-A* + tracker %": float(trk["legs_finished_pct"].iloc[0])}})
+    if trk.empty or hyb.empty:
+        return out
+    have = {key: kv for key, kv in pick.items()
+            if ((hyb["profile"] == key[0]) & (hyb["algo"] == key[1]) & np.isclose(hyb["k_m"].astype(float), kv[0])).any()}
+    if not have:
+        out.append({"claim": claim, "holds": None,
+                    "values": {"note": "no validation legs: neither the agent nor its k can be chosen apart from "
+                                       "the benchmark"}})
+        return out
+    (profile, algo), (k, val_pct) = max(have.items(), key=lambda kv: (kv[1][1], kv[1][0]))
+    best = hyb[(hyb["profile"] == profile) & (hyb["algo"] == algo) & np.isclose(hyb["k_m"].astype(float), k)].iloc[0]
+    out.append({"claim": claim, "holds": bool(best["legs_finished_pct"] >= trk["legs_finished_pct"].iloc[0]),
+                "values": {"agent": best["agent"], "its validation legs finished %": float(val_pct),
+                           f"its hybrid k={k:g} m on the benchmark %": float(best["legs_finished_pct"]),
+                           "W-A* + tracker %": float(trk["legs_finished_pct"].iloc[0])}})
     return out
 
 

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from vinepaper import paths
+from vinepaper.experiments import runtables
 from vinepaper.sim.terrain import MAP_CHOICES
 
 
@@ -75,13 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
             ("benchmark", "drive one run's policy over the scenario benchmark",
              "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid W-A* + "
              "agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz."),
-            ("perturb", "drive one run's policy over the test scenarios from perturbed starts",
-             "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the "
-             "nominal start perturbed by up to 0.5 degrees of heading and 1 cm of position; writes "
-             "<run>/perturbed.csv.gz."),
-            ("crops", "drive one run's policy over the alternative test crops",
-             "Each test scenario's 20 alternative crops (the same size and waypoints elsewhere in the aerial map's "
-             "held-out region) driven by the test protocol; writes <run>/crops.csv.gz.")):
+            *((t.step, t.help, t.description) for t in runtables.REGISTRY.values())):
         bm = sub.add_parser(name, help=what, description=desc)
         bm.add_argument("--algo", required=True)
         bm.add_argument("--seed", type=int, required=True)
@@ -209,8 +204,6 @@ def _drive(args, extra) -> int:
     from vinepaper.agents.registry import check_algo
     from vinepaper.config import ConfigError
     from vinepaper.experiments.benchmark import benchmark_run
-    from vinepaper.experiments.crops import crops_run
-    from vinepaper.experiments.perturbed import perturb_run
     from vinepaper.experiments.steps import TABLES
     from vinepaper.profiles import load_profile
     from vinepaper.sim.terrain import AerialMapUnavailable
@@ -228,11 +221,9 @@ def _drive(args, extra) -> int:
                                     f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
         if args.command == "benchmark":
             benchmark_run(run, args.algo, map_source=args.map_source)
-        elif args.command == "crops":
-            crops_run(run, args.algo, map_source=args.map_source)
         else:
-            perturb_run(run, args.algo, map_source=args.map_source,
-                        k=load_profile(args.profile).perturbed_rollouts)
+            spec = runtables.get(args.command)
+            spec.drive(run, args.algo, map_source=args.map_source, **spec.settings_for(load_profile(args.profile)))
     except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
         print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
         return 2
@@ -376,8 +367,7 @@ COMMANDS = {
     "train": _train,
     "site": _site,
     "benchmark": _drive,
-    "perturb": _drive,
-    "crops": _drive,
+    **{step: _drive for step in runtables.REGISTRY},
     "convert-policy": _convert_policy,
     "verify": _verify,
     "publish": _publish,

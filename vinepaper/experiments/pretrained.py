@@ -16,6 +16,7 @@ import shutil
 from pathlib import Path
 
 from vinepaper import paths
+from vinepaper.experiments import runtables
 from vinepaper.io import atomic_write, copy
 
 PRETRAINED = paths.PRETRAINED
@@ -23,9 +24,7 @@ POLICY = paths.POLICY_FILE
 KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.gz")
 #: Published with a run too (and installed only where current: the pipeline says which)
-PERTURBED = "perturbed.csv.gz"
-CROPS = "crops.csv.gz"
-TABLES = (PERTURBED, CROPS)
+TABLES = runtables.published_files()  # perturbed.csv.gz, crops.csv.gz, validation.csv.gz
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:

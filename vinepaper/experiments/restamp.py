@@ -18,7 +18,10 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
     """Write every committed run's test evaluation (and its leg table, where it has one) again with the code in
     front of you: for an intended change of the evaluation code, after which ``verify`` reports no difference.
     Returns the files written."""
+    import pandas as pd
+
     from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import runtables
     from vinepaper.experiments.evaluation import EVALUATION_FILE, evaluate_run
     from vinepaper.sim.world import World
 
@@ -42,18 +45,11 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         if (run / eb.RESULT_FILE).exists():
             eb.benchmark_run(run, algo, map_source=world.map_name, log=log)
             written.append(run / eb.RESULT_FILE)
-        from vinepaper.experiments import crops as ec
-        from vinepaper.experiments import perturbed as ep
-
-        if (run / ep.RESULT_FILE).exists():  # the run's other tables, with the settings they were made with
-            import pandas as pd
-
-            t = pd.read_csv(run / ep.RESULT_FILE)
-            ep.perturb_run(run, algo, k=int(t["k"].iloc[0]), seed=int(t["perturb_seed"].iloc[0]), world=world, log=log)
-            written.append(run / ep.RESULT_FILE)
-        if (run / ec.RESULT_FILE).exists():
-            ec.crops_run(run, algo, world=world, log=log)
-            written.append(run / ec.RESULT_FILE)
+        for spec in runtables.REGISTRY.values():  # the run's other tables, with the settings they were made with
+            if (run / spec.file).exists():
+                settings = spec.settings_of(pd.read_csv(run / spec.file, dtype={c: str for c in spec.text_columns}))
+                spec.drive(run, algo, world=world, log=log, **settings)
+                written.append(run / spec.file)
     return written
 
 
@@ -78,7 +74,7 @@ def restamp_evaluation(run: Path) -> Path:
 
 def restamp_legs(run: Path, step: str = "benchmark") -> Path:
     """The same for ``run/benchmark.csv.gz`` after :func:`verify_benchmark` re-drove every leg identically (or,
-    ``step="perturb"``, for ``run/perturbed.csv.gz`` after :func:`verify_perturbed`): its ``commit``, ``dirty`` and
+    a registered table's ``step``, e.g. ``"perturb"`` for ``run/perturbed.csv.gz``, after :func:`verify_table`): its ``commit``, ``dirty`` and
     ``inputs`` columns rewritten, every other cell kept as the text it was (the measured times included)."""
     import csv
     import gzip
@@ -116,6 +112,7 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
     """After :func:`verify_profile`: restamp each run whose every check was ``same`` (its leg table only when every
     leg was driven, ``all_legs``). Refused on a dirty checkout: a stamp must name a commit that holds the code."""
     from vinepaper import provenance
+    from vinepaper.experiments import runtables
 
     commit, dirty = provenance.git_state()
     if dirty:
@@ -125,7 +122,7 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
     for run in runs:
         rel = provenance.repo_path(run)
         mine = [c for c in checks if c.path.startswith(rel + "/")]
-        tables = {"perturb": "perturbed.csv.gz", "crops": "crops.csv.gz"}
+        tables = {step: spec.file for step, spec in runtables.REGISTRY.items()}
         ev = [c for c in mine if not c.path.endswith(".csv.gz")]
         legs = [c for c in mine if "benchmark.csv.gz" in c.path]
         if ev and all(c.status == "same" for c in ev):

@@ -52,9 +52,13 @@ STEPS = {
                     ("scenarios.json",)),
     "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/split.py", "experiments/evaluation.py",
                             *_PROTOCOL), ("scenarios.json",)),
+    "validate": Step("validate", ("experiments/validation.py", "experiments/benchmark.py", "sim/validation.py",
+                                  "sim/tasks.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
+                                  "planners/astar.py", "planners/tracking.py", *_PROTOCOL), ("scenarios.json",)),
 }
 #: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).
-TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz", "crops": "crops.csv.gz"}
+TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz", "crops": "crops.csv.gz",
+          "validate": "validation.csv.gz"}
 
 
 def code_digest(source: str) -> str:

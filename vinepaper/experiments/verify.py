@@ -254,31 +254,36 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
                   f"measurements, not compared{missing_prov}")]
 
 
-def verify_perturbed(run: Path, algo: str, world) -> list[Check]:
-    """Drive ``run/perturbed.csv.gz``'s rollouts again (every one: they are one batch per scenario) and compare
-    every rollout's row; none where the run has no perturbed rollouts."""
+def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
+    """Drive the run's registered table ``step`` (:mod:`vinepaper.experiments.runtables`: perturbed rollouts,
+    alternative crops, validation legs) again with the settings it records, and compare every row; none where the
+    run has no such table."""
     import pandas as pd
 
     from vinepaper import provenance
-    from vinepaper.experiments import perturbed as ep
+    from vinepaper.experiments import runtables
 
-    path = run / ep.RESULT_FILE
+    spec = runtables.get(step)
+    path = run / spec.file
     if not path.exists():
         return []
     rel = provenance.repo_path(path)
     rid = paths.RunId.of(run)
-    fix = f"drive them again: vinepaper perturb --algo {algo} --seed {rid.seed} --profile {rid.profile}"
+    fix = spec.fix(algo, rid.seed, rid.profile)
     try:
-        table = pd.read_csv(path, dtype={"scenario": str})
-        k, seed = int(table["k"].iloc[0]), int(table["perturb_seed"].iloc[0])
+        table = pd.read_csv(path, dtype={c: str for c in spec.text_columns})
+        settings = spec.settings_of(table)
+        table[spec.compared_columns()]  # noqa: B018 - the columns must exist
     except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
-        return [Check(rel, "refused", f"not a table of perturbed rollouts ({type(e).__name__}: {e}); {fix}")]
+        return [Check(rel, "refused", f"not a table of {spec.what} ({step}; {type(e).__name__}: {e}); {fix}")]
     if (bad := _policy_changed(run, table, rel, fix)) is not None:
         return [bad]
-    new = _csv_roundtrip(ep.perturb_run(run, algo, k=k, seed=seed, world=world, write=False, log=lambda *_: None))
-    new["scenario"] = new["scenario"].astype(str)
-    return [_compare_rows(rel, table, new, ["algo", "seed", *ep.COLUMNS], "rollout", "rollouts", fix)
-            or Check(rel, "same", f"{len(new)} perturbed rollouts re-driven (k = {k})")]
+    new = _csv_roundtrip(spec.drive(run, algo, world=world, write=False, log=lambda *_: None, **settings))
+    for col in spec.text_columns:
+        new[col] = new[col].astype(str)
+    shown = ", ".join(f"{k} = {v}" for k, v in settings.items())
+    return [_compare_rows(rel, table, new, spec.compared_columns(), spec.key, spec.what, fix)
+            or Check(rel, "same", f"{len(new)} {spec.what} re-driven" + (f" ({shown})" if shown else ""))]
 
 
 def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
@@ -303,32 +308,6 @@ def _compare_rows(rel: str, table, new, cols, key: str, what: str, fix: str) -> 
         if d:
             return Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} {key} {new.iloc[i][key]}: {d}")
     return None
-
-
-def verify_crops(run: Path, algo: str, world) -> list[Check]:
-    """Drive ``run/crops.csv.gz``'s alternative crops again and compare every row; none where the run has none."""
-    import pandas as pd
-
-    from vinepaper import provenance
-    from vinepaper.experiments import crops as ec
-
-    path = run / ec.RESULT_FILE
-    if not path.exists():
-        return []
-    rel = provenance.repo_path(path)
-    rid = paths.RunId.of(run)
-    fix = f"drive them again: vinepaper crops --algo {algo} --seed {rid.seed} --profile {rid.profile}"
-    try:
-        table = pd.read_csv(path, dtype={"scenario": str, "crop": str})
-        n = int(table.groupby("scenario").size().max())
-    except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
-        return [Check(rel, "refused", f"not a table of alternative crops ({type(e).__name__}: {e}); {fix}")]
-    if (bad := _policy_changed(run, table, rel, fix)) is not None:
-        return [bad]
-    new = _csv_roundtrip(ec.crops_run(run, algo, n=n, world=world, write=False, log=lambda *_: None))
-    new["scenario"], new["crop"] = new["scenario"].astype(str), new["crop"].astype(str)
-    return [_compare_rows(rel, table, new, ["algo", "seed", *ec.COLUMNS], "crop", "crops", fix)
-            or Check(rel, "same", f"{len(new)} alternative crops re-driven")]
 
 
 # ------------------------------------------------------------------------------------------- one profile
@@ -368,11 +347,12 @@ def needs_aerial(runs: list[Path]) -> bool:
 def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
                    all_legs: bool = False, benchmark: bool = True, log=print) -> list[Check]:
     """Every check of every committed run of ``profile``; each verdict is logged as it comes."""
+    from vinepaper.experiments import runtables
+    from vinepaper.experiments.benchmark import RESULT_FILE
     from vinepaper.sim.world import World
 
     runs = committed_runs(profile, root, only)
     world = World("aerial" if needs_aerial(runs) else "synthetic")
-    from vinepaper.experiments.benchmark import RESULT_FILE
 
     # a profile whose runs were never driven over the benchmark (the ablation probes) has no leg tables to check;
     # where some run has one, every run must
@@ -382,7 +362,8 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
         algo = paths.RunId.of(run).algo
         for c in (verify_evaluation(run, algo, world)
                   + (verify_benchmark(run, algo, world, all_legs=all_legs) if legs else [])
-                  + (verify_perturbed(run, algo, world) + verify_crops(run, algo, world) if benchmark else [])):
+                  + ([c for step in runtables.REGISTRY for c in verify_table(run, algo, world, step)]
+                     if benchmark else [])):
             log(c.line())
             checks.append(c)
     return checks

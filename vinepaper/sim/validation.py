@@ -47,7 +47,8 @@ def excluded_mask(aerial: PassabilityMap, split: sp.Split | None = None, pool=No
 def validation_scenarios(aerial: PassabilityMap | None, *, n_aerial: int = 2, n_synthetic: int = 16,
                          seed: int = 0, split: sp.Split | None = None, pool=None) -> list[sb.BenchmarkScenario]:
     """``n_aerial`` aerial crops (none when ``aerial`` is None) and ``n_synthetic`` synthetic vineyards, each with
-    waypoints by the benchmark's rule, no two aerial crops sharing a cell.
+    waypoints by the benchmark's rule, no two aerial crops sharing a cell. The synthetic vineyards are drawn from
+    a stream of their own: the same whether the aerial map is there or not.
 
     :raises ScenarioError: too few free crops for ``n_aerial``.
     """
@@ -86,7 +87,8 @@ def validation_scenarios(aerial: PassabilityMap | None, *, n_aerial: int = 2, n_
             raise ScenarioError(f"validation: found only {len(out)} of {n_aerial} aerial crops clear of the "
                                 "benchmark, the tests, segments A and B and the general pool")
     k = 0
-    while sum(s.kind == "synthetic" for s in out) < n_synthetic:
+    rng = np.random.default_rng((VALIDATION_SEED, seed, 1))  # the synthetic draws' own stream: the same vineyards
+    while sum(s.kind == "synthetic" for s in out) < n_synthetic:  # with the aerial map and without it
         entry = {"shape": [SIZE, SIZE], "map_seed": int(rng.integers(2**31)), "generator": sb.synthetic_parameters(rng)}
         seg_map = sb.synthetic_map(entry)
         a = math.radians(entry["generator"]["angle_deg"])  # the rows' direction, as the benchmark states it

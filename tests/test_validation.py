@@ -1,0 +1,169 @@
+"""Choices made on validation data: the validation table of a run (driven, verified, collected), the hybrid's k
+chosen from it on hand-computed cases, and the benchmark's hybrid claims judged at that k, never the benchmark's
+own best."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT
+from vinepaper.analysis import generalisation as gen
+from vinepaper.experiments import runtables
+from vinepaper.experiments import validation as ev
+
+
+def _legs(spec):
+    """Validation rows from ``{(algo, seed, k): finished flags}`` (k None: raw)."""
+    rows = []
+    for (algo, seed, k), flags in spec.items():
+        for i, f in enumerate(flags):
+            rows.append({"profile": "quick", "algo": algo, "seed": seed, "controller": "raw" if k is None else "hybrid",
+                         "k_m": np.nan if k is None else float(k), "scenario": f"v{i}", "leg": 0, "finished": f})
+    return pd.DataFrame(rows)
+
+
+def test_choose_k_pools_seeds_and_breaks_ties_toward_the_larger_k():
+    val = _legs({("sac", 0, 1): [1, 1, 0], ("sac", 1, 1): [1, 0, 0],   # k = 1: 3 of 6
+                 ("sac", 0, 2): [1, 1, 1], ("sac", 1, 2): [0, 0, 0],   # k = 2: 3 of 6 (tie with 1 and 3)
+                 ("sac", 0, 3): [1, 0, 1], ("sac", 1, 3): [1, 0, 0],   # k = 3: 3 of 6
+                 ("sac", 0, 4): [0, 0, 0], ("sac", 1, 4): [1, 0, 0],   # k = 4: 1 of 6
+                 ("sac", 0, None): [1, 1, 1], ("sac", 1, None): [1, 1, 1],  # raw: never a candidate
+                 ("ppo", 0, 1): [1, 1], ("ppo", 0, 5): [1, 0]})
+    val["finished"] = val["finished"].astype(bool)
+    chosen = ev.choose_k(val).set_index("algo")
+    assert chosen.loc["sac", "k_m"] == 3.0 and chosen.loc["sac", "tied"] == "2/1"
+    assert chosen.loc["sac", "legs_finished_pct"] == 50.0 and chosen.loc["sac", "legs"] == 6
+    assert chosen.loc["sac", "seeds"] == 2
+    assert chosen.loc["ppo", "k_m"] == 1.0 and chosen.loc["ppo", "legs_finished_pct"] == 100.0
+    assert chosen.loc["ppo", "tied"] == ""
+    with pytest.raises(ValueError, match="no hybrid legs"):
+        ev.choose_k(val[val["controller"] == "raw"])
+
+
+def _benchmark_legs():
+    """Benchmark legs where SAC's hybrid is best at k = 1 (4/4) and worse than raw at k = 3 (1/4)."""
+    rows = []
+    for controller, k, flags in (("raw", None, [1, 1, 0, 0]), ("hybrid", 1.0, [1, 1, 1, 1]),
+                                 ("hybrid", 3.0, [1, 0, 0, 0]), ("tracker", None, [1, 1, 1, 1])):
+        for i, f in enumerate(flags):
+            rows.append({"profile": "quick" if controller != "tracker" else "planner",
+                         "algo": "sac" if controller != "tracker" else "tracker", "seed": 0,
+                         "controller": controller, "k_m": np.nan if k is None else k, "kind": "aerial",
+                         "scenario": f"b{i}", "leg": 0, "finished": bool(f), "path_length_m": 5.0,
+                         "avg_impassability_pct": 10.0, "max_impassability_pct": 20.0, "n_steps": 100,
+                         "collision_steps": 0, "plan_ms": 1.0, "inference_ms": 1.0})
+    return pd.DataFrame(rows)
+
+
+def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmarks_best():
+    ctrl = gen.controller_table(_benchmark_legs())
+    chosen = pd.DataFrame([{"profile": "quick", "algo": "sac", "k_m": 3.0, "legs_finished_pct": 80.0}])
+    claims = {c["claim"].split(":")[0] if ":" in c["claim"] else c["claim"]: c
+              for c in gen._hybrid_claims(ctrl, chosen)}
+    sac = claims["SAC"]
+    assert sac["holds"] is False and sac["values"]["chosen k [m]"] == 3.0  # 25 % < raw's 50 %
+    assert sac["values"]["hybrid k=3 m %"] == 25.0 and sac["values"]["raw %"] == 50.0
+    (vs_tracker,) = [c for c in claims.values() if "tracker" in c["claim"]]
+    assert vs_tracker["holds"] is False and vs_tracker["values"]["its hybrid k=3 m on the benchmark %"] == 25.0
+    at = ev.at_chosen_k(ctrl, chosen)
+    assert sorted(zip(at["controller"], at["k_m"].fillna(0))) == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
+    # the benchmark's own best (k = 1, 100 %) would have said the opposite: the choice is what decides
+    chosen_best = chosen.assign(k_m=1.0)
+    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best)} == {True}
+    # no validation table: not judged
+    assert {c["holds"] for c in gen._hybrid_claims(ctrl, None)} == {None}
+
+
+@pytest.fixture(scope="module")
+def world():
+    from vinepaper.sim.world import World
+
+    return World("synthetic")
+
+
+@pytest.fixture()
+def few_scenarios(monkeypatch, world):
+    """One validation vineyard instead of sixteen (the same code path, a fraction of the legs)."""
+    real = ev.scenarios_for(world)[:1]
+    monkeypatch.setattr(ev, "scenarios_for", lambda w: real)
+    return real
+
+
+@pytest.mark.slow
+def test_a_validation_table_is_driven_verified_and_a_tampered_row_named(tmp_path, capsys, world, few_scenarios):
+    from vinepaper import provenance
+    from vinepaper.experiments.cli import main
+    from vinepaper.experiments.evaluation import evaluate_run
+
+    run = tmp_path / "pre" / "quick" / "ppo-seed0"
+    run.mkdir(parents=True)
+    for f in ("policy.safetensors", "config.json"):
+        shutil.copy(ROOT / "pretrained" / "quick" / "ppo-seed0" / f, run / f)
+    evaluate_run(run, "ppo", profile="quick", seed=0, world=world)
+    table = ev.validation_run(run, "ppo", world=world, log=lambda *_: None)
+    n_legs = sum(s.n_legs for s in few_scenarios)
+    assert len(table) == n_legs * (1 + 5) and set(table["controller"]) == {"raw", "hybrid"}
+    assert sorted(table["k_m"].dropna().unique()) == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert set(table["policy_sha256"]) == {provenance.sha256_file(run / "policy.safetensors")}
+    assert set(table["map"]) == {"synthetic"} and set(table["seed"]) == {0}
+    rc = main(["verify", "--profile", "quick", "--root", str(tmp_path / "pre")])
+    out = capsys.readouterr().out
+    assert rc == 0 and f"validation.csv.gz: {len(table)} validation legs re-driven" in out, out
+    saved = pd.read_csv(run / ev.RESULT_FILE)
+    real = int(saved.loc[2, "n_steps"])
+    saved.loc[2, "n_steps"] = real + 3
+    saved.to_csv(run / ev.RESULT_FILE, index=False)
+    rc = main(["verify", "--profile", "quick", "--root", str(tmp_path / "pre")])
+    out = capsys.readouterr().out
+    assert rc == 1 and f"n_steps: committed {real + 3}, now {real}" in out, out
+
+
+def test_collect_reads_a_current_table_drives_a_missing_one_and_names_the_command(tmp_path, monkeypatch):
+    run = tmp_path / "ppo-seed0"
+    run.mkdir()
+    calls = []
+
+    def fake(run_dir, algo, **kw):
+        calls.append(kw["write"])
+        return pd.DataFrame([{"algo": algo, "map": "synthetic", "finished": True}])
+
+    monkeypatch.setattr(ev, "validation_run", fake)
+    with pytest.raises(FileNotFoundError, match="vinepaper validate --algo ppo --seed 0 --profile smoke"):
+        runtables.collect("validate", tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic",
+                          compute_missing=False)
+    out = runtables.collect("validate", tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    assert calls == [True] and out["finished"].iloc[0]  # missing: driven (and written: not committed)
+    pd.DataFrame([{"algo": "ppo", "map": "synthetic", "finished": False}]).to_csv(run / ev.RESULT_FILE, index=False)
+    out = runtables.collect("validate", tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    assert calls == [True] and not out["finished"].iloc[0]  # current: read as it is
+    pd.DataFrame([{"algo": "ppo", "map": "aerial", "finished": False}]).to_csv(run / ev.RESULT_FILE, index=False)
+    runtables.collect("validate", tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    assert calls == [True, True]  # from another map: driven again
+
+
+def test_every_registered_table_has_its_step_command_and_published_file():
+    from vinepaper.experiments import pretrained, steps
+    from vinepaper.experiments.cli import COMMANDS, build_parser
+
+    parser = build_parser()
+    for step, spec in runtables.REGISTRY.items():
+        assert step in steps.STEPS and spec.file == steps.TABLES[step]
+        assert step in COMMANDS and spec.file in pretrained.TABLES
+        assert parser.parse_args([step, "--algo", "sac", "--seed", "1"]).command == step
+        assert callable(getattr(__import__(f"vinepaper.experiments.{spec.module}", fromlist=["x"]), spec.function))
+    with pytest.raises(ValueError, match="unknown run table 'nope': one of perturb, crops, validate"):
+        runtables.get("nope")
+
+
+def test_the_synthetic_validation_vineyards_are_the_same_with_and_without_the_aerial_map(aerial_path):
+    from vinepaper.sim.terrain import load_passability
+    from vinepaper.sim.validation import validation_scenarios
+
+    with_map = [s for s in validation_scenarios(load_passability(aerial_path)) if s.kind == "synthetic"]
+    without = validation_scenarios(None)
+    assert [(s.name, s.waypoints.tolist()) for s in with_map] == [(s.name, s.waypoints.tolist()) for s in without]
+    assert len(without) == 16

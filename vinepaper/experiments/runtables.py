@@ -1,0 +1,141 @@
+"""The tables a run's policy is driven into besides its test evaluation and its benchmark legs, one registration
+each: what drives it, the CLI command that writes it, and how ``vinepaper verify`` re-derives a committed one.
+
+A table registered here gets, with no other change: its subcommand (``vinepaper <step> --algo A --seed N``), its
+re-derivation and comparison row by row in ``vinepaper verify``, its rewrite in ``--update`` and its re-stamp in
+``--restamp``, and its place among a published run's files. Its step (the files it reads) is in
+:data:`vinepaper.experiments.steps.STEPS` and its file name in :data:`~vinepaper.experiments.steps.TABLES`; the
+pipeline's rule for it is in ``workflow/Snakefile``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import import_module
+
+from vinepaper.experiments import steps
+
+
+@dataclass(frozen=True)
+class RunTable:
+    """One per-run table: ``module.function(run, algo, *, world, write, log, **settings)`` drives it."""
+
+    step: str  # its name in steps.STEPS and steps.TABLES, and its subcommand
+    help: str  # the subcommand's one line
+    description: str  # and its paragraph
+    module: str  # the module (under vinepaper.experiments) that drives it
+    function: str  # and its function
+    columns: tuple[str, ...] = ()  # the columns verify compares (besides algo and seed): the module's COLUMNS
+    key: str = ""  # the column that names a row beside its scenario, in verify's messages
+    what: str = "rows"  # the rows' plural, in verify's messages
+    text_columns: tuple[str, ...] = ("scenario",)  # read as text (a scenario named "1" is not the number 1)
+    aerial_only: bool = False  # cut from the aerial map: a synthetic world has none
+    #: the settings a committed table was driven with, read back from it (for verify and --update)
+    settings_of: Callable = field(default=lambda table: {})
+    #: the settings the subcommand drives with, from the run's profile (a ``Profile``)
+    settings_for: Callable = field(default=lambda profile: {})
+
+    @property
+    def file(self) -> str:
+        return steps.TABLES[self.step]
+
+    def drive(self, run, algo: str, *, world=None, map_source: str = "auto", write: bool = True, log=print,
+              **settings):
+        fn = getattr(import_module(f"vinepaper.experiments.{self.module}"), self.function)
+        return fn(run, algo, world=world, map_source=map_source, write=write, log=log, **settings)
+
+    def compared_columns(self) -> list[str]:
+        cols = self.columns or getattr(import_module(f"vinepaper.experiments.{self.module}"), "COLUMNS")
+        return ["algo", "seed", *cols]
+
+    def command(self, algo: str, seed: int, profile: str) -> str:
+        """The command that drives this table for one run."""
+        return f"vinepaper {self.step} --algo {algo} --seed {seed} --profile {profile}"
+
+    def fix(self, algo: str, seed: int, profile: str) -> str:
+        return f"drive them again: {self.command(algo, seed, profile)}"
+
+
+def _perturb_settings(table) -> dict:
+    return {"k": int(table["k"].iloc[0]), "seed": int(table["perturb_seed"].iloc[0])}
+
+
+def _crops_settings(table) -> dict:
+    return {"n": int(table.groupby("scenario").size().max())}
+
+
+REGISTRY: dict[str, RunTable] = {t.step: t for t in (
+    RunTable("perturb", "drive one run's policy over the test scenarios from perturbed starts",
+             "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the nominal "
+             "start perturbed by up to 0.5 degrees of heading and 1 cm of position; writes <run>/perturbed.csv.gz.",
+             "perturbed", "perturb_run", key="rollout", what="perturbed rollouts", settings_of=_perturb_settings,
+             settings_for=lambda profile: {"k": profile.perturbed_rollouts}),
+    RunTable("crops", "drive one run's policy over the alternative test crops",
+             "Each test scenario's 20 alternative crops (the same size and waypoints elsewhere in the aerial map's "
+             "held-out region) driven by the test protocol; writes <run>/crops.csv.gz.",
+             "crops", "crops_run", key="crop", what="alternative crops", text_columns=("scenario", "crop"), aerial_only=True,
+             settings_of=_crops_settings),
+    RunTable("validate", "drive one run's policy over the validation scenarios",
+             "Every leg of the validation scenarios (apart from the benchmark and the test crops) driven raw and by "
+             "the hybrid at each k of 1-5 m, by the benchmark's leg protocol: where each agent's k is chosen; "
+             "writes <run>/validation.csv.gz.",
+             "validation", "validation_run", key="leg", what="validation legs"),
+)}
+
+
+def get(step: str) -> RunTable:
+    try:
+        return REGISTRY[step]
+    except KeyError:
+        raise ValueError(f"unknown run table {step!r}: one of {', '.join(REGISTRY)}") from None
+
+
+def published_files() -> tuple[str, ...]:
+    """The registered tables' file names (published with a run where it has them)."""
+    return tuple(t.file for t in REGISTRY.values())
+
+
+def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
+            log=print):
+    """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
+
+    A run's table is used when it was driven on this map (its ``map`` column); otherwise, with
+    ``compute_missing``, the run is driven now: written beside a run of ``runs/``, kept in memory for the
+    committed ``pretrained/`` (a notebook never changes committed files). Whether it is current with the code is
+    the pipeline's business (``vinepaper.experiments.steps``), as for every table.
+
+    :raises FileNotFoundError: a table is missing and ``compute_missing`` is False (naming the command that drives
+        it), or ``seed_map`` names no run.
+    """
+    from pathlib import Path
+
+    import pandas as pd
+
+    from vinepaper import paths
+    from vinepaper.sim.terrain import resolve_map
+    from vinepaper.sim.world import World
+
+    spec = get(step)
+    root = Path(root)
+    committed = root.resolve() == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in root.resolve().parents
+    want_map = resolve_map(map_source, log=lambda _: None)
+    world, parts = None, []
+    for algo, seeds in seed_map.items():
+        for s in seeds:
+            run = root / paths.RunId(root.name, algo, s).name
+            f = run / spec.file
+            t = pd.read_csv(f, dtype={c: str for c in spec.text_columns}) if f.exists() else None
+            stale = t is None or "map" not in t or set(t["map"]) != {want_map}
+            if stale and not compute_missing:
+                raise FileNotFoundError(f"{f} is missing or was driven on another map: run "
+                                        f"`{spec.command(algo, s, profile)}`")
+            if stale:
+                why = "missing" if t is None else "from another map"
+                log(f"{run.name}: {spec.file} {why}; driving it now" + (" (kept in memory)" if committed else ""))
+                world = world or World(map_source)
+                t = spec.drive(run, algo, world=world, write=not committed, log=log)
+            parts.append(t.assign(profile=profile, seed=int(s)))
+    if not parts:
+        raise FileNotFoundError(f"no runs to collect under {root}")
+    return pd.concat(parts, ignore_index=True)
