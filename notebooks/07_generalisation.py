@@ -70,7 +70,6 @@ from vinepaper.analysis.plotting import (
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments import runtables
-from vinepaper.experiments import validation as ev
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, figures_out
 from vinepaper.sim import benchmark as bm
@@ -286,10 +285,10 @@ save_table(post_hoc.drop(columns=ms), "benchmark_hybrid_best", fig_dir,
 # %%
 val = pd.concat([runtables.collect("validate", r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
                 ignore_index=True)
-chosen = ev.choose_k(val)
+chosen = gen.choose_k(val)
 chosen.insert(0, "agent", [gen.agent_name(a, p) for a, p in zip(chosen["algo"], chosen["profile"], strict=True)])
 save_table(chosen, "validation_chosen_k", fig_dir, note=note + "; k chosen on the validation scenarios (sim.validation)")
-at_k = ev.at_chosen_k(ctrl, chosen).sort_values(["agent", "controller"])
+at_k = gen.at_chosen_k(ctrl, chosen).sort_values(["agent", "controller"])
 save_table(at_k.drop(columns=ms), "benchmark_hybrid_chosen", fig_dir,
            note=note + "; each agent's hybrid at the k chosen on the validation scenarios")
 display(Markdown(to_markdown(chosen.drop(columns=["profile", "algo"]))))

@@ -34,14 +34,14 @@ def test_choose_k_pools_seeds_and_breaks_ties_toward_the_larger_k():
                  ("sac", 0, None): [1, 1, 1], ("sac", 1, None): [1, 1, 1],  # raw: never a candidate
                  ("ppo", 0, 1): [1, 1], ("ppo", 0, 5): [1, 0]})
     val["finished"] = val["finished"].astype(bool)
-    chosen = ev.choose_k(val).set_index("algo")
+    chosen = gen.choose_k(val).set_index("algo")
     assert chosen.loc["sac", "k_m"] == 3.0 and chosen.loc["sac", "tied"] == "2/1"
     assert chosen.loc["sac", "legs_finished_pct"] == 50.0 and chosen.loc["sac", "legs"] == 6
     assert chosen.loc["sac", "seeds"] == 2
     assert chosen.loc["ppo", "k_m"] == 1.0 and chosen.loc["ppo", "legs_finished_pct"] == 100.0
     assert chosen.loc["ppo", "tied"] == ""
     with pytest.raises(ValueError, match="no hybrid legs"):
-        ev.choose_k(val[val["controller"] == "raw"])
+        gen.choose_k(val[val["controller"] == "raw"])
 
 
 def _benchmark_legs():
@@ -69,8 +69,9 @@ def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmark
     assert sac["values"]["hybrid k=3 m %"] == 25.0 and sac["values"]["raw %"] == 50.0
     (vs_tracker,) = [c for c in claims.values() if "tracker" in c["claim"]]
     assert vs_tracker["holds"] is False and vs_tracker["values"]["its hybrid k=3 m on the benchmark %"] == 25.0
-    at = ev.at_chosen_k(ctrl, chosen)
-    assert sorted(zip(at["controller"], at["k_m"].fillna(0))) == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
+    at = gen.at_chosen_k(ctrl, chosen)
+    kept = sorted(zip(at["controller"], at["k_m"].fillna(0), strict=True))
+    assert kept == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
     # the benchmark's own best (k = 1, 100 %) would have said the opposite: the choice is what decides
     chosen_best = chosen.assign(k_m=1.0)
     assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best)} == {True}
@@ -85,16 +86,10 @@ def world():
     return World("synthetic")
 
 
-@pytest.fixture()
-def few_scenarios(monkeypatch, world):
-    """One validation vineyard instead of sixteen (the same code path, a fraction of the legs)."""
-    real = ev.scenarios_for(world)[:1]
-    monkeypatch.setattr(ev, "scenarios_for", lambda w: real)
-    return real
-
-
 @pytest.mark.slow
-def test_a_validation_table_is_driven_verified_and_a_tampered_row_named(tmp_path, capsys, world, few_scenarios):
+def test_a_validation_table_is_driven_verified_and_a_tampered_row_named(tmp_path, capsys, world):
+    """One validation vineyard instead of sixteen (a profile's setting, as smoke's two): verify reads the number
+    back from the table and drives the same legs."""
     from vinepaper import provenance
     from vinepaper.experiments.cli import main
     from vinepaper.experiments.evaluation import evaluate_run
@@ -104,8 +99,8 @@ def test_a_validation_table_is_driven_verified_and_a_tampered_row_named(tmp_path
     for f in ("policy.safetensors", "config.json"):
         shutil.copy(ROOT / "pretrained" / "quick" / "ppo-seed0" / f, run / f)
     evaluate_run(run, "ppo", profile="quick", seed=0, world=world)
-    table = ev.validation_run(run, "ppo", world=world, log=lambda *_: None)
-    n_legs = sum(s.n_legs for s in few_scenarios)
+    table = ev.validation_run(run, "ppo", world=world, n_synthetic=1, log=lambda *_: None)
+    n_legs = ev.scenarios_for(world, 1)[0].n_legs
     assert len(table) == n_legs * (1 + 5) and set(table["controller"]) == {"raw", "hybrid"}
     assert sorted(table["k_m"].dropna().unique()) == [1.0, 2.0, 3.0, 4.0, 5.0]
     assert set(table["policy_sha256"]) == {provenance.sha256_file(run / "policy.safetensors")}
@@ -157,6 +152,10 @@ def test_every_registered_table_has_its_step_command_and_published_file():
         assert callable(getattr(__import__(f"vinepaper.experiments.{spec.module}", fromlist=["x"]), spec.function))
     with pytest.raises(ValueError, match="unknown run table 'nope': one of perturb, crops, validate"):
         runtables.get("nope")
+    from vinepaper.profiles import load_profile
+
+    assert runtables.get("validate").settings_for(load_profile("smoke")) == {"n_synthetic": 2}
+    assert runtables.get("validate").settings_for(load_profile("quick")) == {"n_synthetic": ev.N_SYNTHETIC}
 
 
 def test_the_synthetic_validation_vineyards_are_the_same_with_and_without_the_aerial_map(aerial_path):

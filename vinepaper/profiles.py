@@ -65,13 +65,14 @@ class Profile:
     task: str = "paper"  # paper: the paper's five routes; general: routes across the training region
     reward: dict = field(default_factory=dict)  # RewardParams overrides in training (e.g. the look-ahead term)
     perturbed_rollouts: int = 32  # K of the perturbed-rollout protocol per seed and scenario (smoke: a few)
+    validation_vineyards: int = 16  # synthetic vineyards among the validation scenarios (smoke: a few)
     comment: str = ""
 
     def __post_init__(self) -> None:
         from vinepaper.agents.registry import ALGOS
 
         for name in ("eval_every", "checkpoint_every", "n_envs", "eval_episodes_per_route", "max_steps",
-                     "bootstrap_reps", "perturbed_rollouts"):
+                     "bootstrap_reps", "perturbed_rollouts", "validation_vineyards"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 raise ConfigError(f"profile {self.name!r}: {name} must be a positive integer, got {v!r}")

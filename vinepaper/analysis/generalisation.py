@@ -145,9 +145,42 @@ def controller_table(legs) -> pd.DataFrame:
 def best_k(table: pd.DataFrame) -> pd.DataFrame:
     """Per agent, the hybrid row with the most legs finished (ties: the larger k, fewer waypoints). On the
     benchmark's own table this is a post-hoc best, not a result: report the benchmark at the ``k`` chosen on
-    validation (:func:`vinepaper.experiments.validation.choose_k`)."""
+    validation (:func:`choose_k`)."""
     h = table[table["controller"] == "hybrid"].sort_values(["legs_finished_pct", "k_m"], ascending=False)
     return h.groupby("agent", sort=False).head(1)
+
+
+def choose_k(table) -> pd.DataFrame:
+    """Per agent (``profile``, ``algo``), the hybrid's ``k`` that finishes the most validation legs, its seeds
+    pooled; a tie goes to the larger ``k`` (fewer waypoints to plan and switch). Columns: ``profile``, ``algo``,
+    ``k_m``, ``legs_finished_pct`` (on validation), ``legs``, ``seeds``, ``tied`` (the other ``k`` that finished as
+    many, "" when none)."""
+    hyb = table[table["controller"] == "hybrid"]
+    if hyb.empty:
+        raise ValueError("no hybrid legs in the validation table: drive them with vinepaper validate")
+    rows = []
+    for (profile, algo), g in hyb.groupby(["profile", "algo"], sort=False):
+        per_k = g.groupby("k_m").agg(finished=("finished", "sum"), legs=("finished", "size"))
+        best = per_k["finished"].max()
+        ks = sorted(per_k.index[per_k["finished"] == best], reverse=True)
+        k = float(ks[0])
+        rows.append({"profile": profile, "algo": algo, "k_m": k,
+                     "legs_finished_pct": round(100.0 * best / per_k.loc[k, "legs"], 2),
+                     "legs": int(per_k.loc[k, "legs"]), "seeds": int(g["seed"].nunique()),
+                     "tied": "/".join(f"{v:g}" for v in ks[1:])})
+    return pd.DataFrame(rows, columns=["profile", "algo", "k_m", "legs_finished_pct", "legs", "seeds", "tied"])
+
+
+def at_chosen_k(controllers, chosen) -> pd.DataFrame:
+    """The rows of ``controllers`` (one per agent, controller and ``k``: e.g.
+    :func:`vinepaper.analysis.generalisation.controller_table`) for each agent's hybrid at its chosen ``k``
+    (:func:`choose_k`), with its other controllers; an agent without a choice keeps no hybrid row."""
+    pick = {(p, a): k for p, a, k in zip(chosen["profile"], chosen["algo"], chosen["k_m"], strict=True)}
+    is_hybrid = controllers["controller"] == "hybrid"
+    keep = [not h or np.isclose(pick.get((p, a), np.nan), k)
+            for h, p, a, k in zip(is_hybrid, controllers["profile"], controllers["algo"], controllers["k_m"],
+                                  strict=True)]
+    return controllers[keep]
 
 
 def failure_counts(legs) -> pd.DataFrame:
@@ -223,7 +256,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
 
 def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> list[dict]:
     """The hybrid's claims, each agent's hybrid at the ``k`` chosen on the validation scenarios (``chosen``:
-    :func:`vinepaper.experiments.validation.choose_k`); not judged without a choice (choosing it on the
+    :func:`choose_k`); not judged without a choice (choosing it on the
     benchmark would report the benchmark's best, not a setting made apart from it)."""
     out = []
     pick = {} if chosen is None else {(p, a): (k, v) for p, a, k, v in zip(
@@ -255,15 +288,17 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> li
     hyb = controllers[controllers["controller"] == "hybrid"]
     if trk.empty or hyb.empty:
         return out
-    have = {key: kv for key, kv in pick.items()
-            if ((hyb["profile"] == key[0]) & (hyb["algo"] == key[1]) & np.isclose(hyb["k_m"].astype(float), kv[0])).any()}
+    def at(key, k):
+        return (hyb["profile"] == key[0]) & (hyb["algo"] == key[1]) & np.isclose(hyb["k_m"].astype(float), k)
+
+    have = {key: kv for key, kv in pick.items() if at(key, kv[0]).any()}
     if not have:
         out.append({"claim": claim, "holds": None,
                     "values": {"note": "no validation legs: neither the agent nor its k can be chosen apart from "
                                        "the benchmark"}})
         return out
     (profile, algo), (k, val_pct) = max(have.items(), key=lambda kv: (kv[1][1], kv[1][0]))
-    best = hyb[(hyb["profile"] == profile) & (hyb["algo"] == algo) & np.isclose(hyb["k_m"].astype(float), k)].iloc[0]
+    best = hyb[at((profile, algo), k)].iloc[0]
     out.append({"claim": claim, "holds": bool(best["legs_finished_pct"] >= trk["legs_finished_pct"].iloc[0]),
                 "values": {"agent": best["agent"], "its validation legs finished %": float(val_pct),
                            f"its hybrid k={k:g} m on the benchmark %": float(best["legs_finished_pct"]),

@@ -74,7 +74,8 @@ def restamp_evaluation(run: Path) -> Path:
 
 def restamp_legs(run: Path, step: str = "benchmark") -> Path:
     """The same for ``run/benchmark.csv.gz`` after :func:`verify_benchmark` re-drove every leg identically (or,
-    a registered table's ``step``, e.g. ``"perturb"`` for ``run/perturbed.csv.gz``, after :func:`verify_table`): its ``commit``, ``dirty`` and
+    a registered table's ``step``, e.g. ``"perturb"`` for ``run/perturbed.csv.gz``, after :func:`verify_table`):
+    its ``commit``, ``dirty`` and
     ``inputs`` columns rewritten, every other cell kept as the text it was (the measured times included)."""
     import csv
     import gzip

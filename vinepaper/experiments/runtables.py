@@ -30,7 +30,6 @@ class RunTable:
     key: str = ""  # the column that names a row beside its scenario, in verify's messages
     what: str = "rows"  # the rows' plural, in verify's messages
     text_columns: tuple[str, ...] = ("scenario",)  # read as text (a scenario named "1" is not the number 1)
-    aerial_only: bool = False  # cut from the aerial map: a synthetic world has none
     #: the settings a committed table was driven with, read back from it (for verify and --update)
     settings_of: Callable = field(default=lambda table: {})
     #: the settings the subcommand drives with, from the run's profile (a ``Profile``)
@@ -46,7 +45,7 @@ class RunTable:
         return fn(run, algo, world=world, map_source=map_source, write=write, log=log, **settings)
 
     def compared_columns(self) -> list[str]:
-        cols = self.columns or getattr(import_module(f"vinepaper.experiments.{self.module}"), "COLUMNS")
+        cols = self.columns or import_module(f"vinepaper.experiments.{self.module}").COLUMNS
         return ["algo", "seed", *cols]
 
     def command(self, algo: str, seed: int, profile: str) -> str:
@@ -65,6 +64,10 @@ def _crops_settings(table) -> dict:
     return {"n": int(table.groupby("scenario").size().max())}
 
 
+def _validation_settings(table) -> dict:
+    return {"n_synthetic": int(table.loc[table["kind"] == "synthetic", "scenario"].nunique())}
+
+
 REGISTRY: dict[str, RunTable] = {t.step: t for t in (
     RunTable("perturb", "drive one run's policy over the test scenarios from perturbed starts",
              "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the nominal "
@@ -74,13 +77,15 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
     RunTable("crops", "drive one run's policy over the alternative test crops",
              "Each test scenario's 20 alternative crops (the same size and waypoints elsewhere in the aerial map's "
              "held-out region) driven by the test protocol; writes <run>/crops.csv.gz.",
-             "crops", "crops_run", key="crop", what="alternative crops", text_columns=("scenario", "crop"), aerial_only=True,
+             "crops", "crops_run", key="crop", what="alternative crops", text_columns=("scenario", "crop"),
              settings_of=_crops_settings),
     RunTable("validate", "drive one run's policy over the validation scenarios",
              "Every leg of the validation scenarios (apart from the benchmark and the test crops) driven raw and by "
              "the hybrid at each k of 1-5 m, by the benchmark's leg protocol: where each agent's k is chosen; "
              "writes <run>/validation.csv.gz.",
-             "validation", "validation_run", key="leg", what="validation legs"),
+             "validation", "validation_run", key="leg", what="validation legs",
+             settings_of=_validation_settings,
+             settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards}),
 )}
 
 
@@ -101,8 +106,9 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
 
     A run's table is used when it was driven on this map (its ``map`` column); otherwise, with
-    ``compute_missing``, the run is driven now: written beside a run of ``runs/``, kept in memory for the
-    committed ``pretrained/`` (a notebook never changes committed files). Whether it is current with the code is
+    ``compute_missing``, the run is driven now with ``profile``'s settings (as its subcommand drives it): written
+    beside a run of ``runs/``, kept in memory for the committed ``pretrained/`` (a notebook never changes committed
+    files). Whether it is current with the code is
     the pipeline's business (``vinepaper.experiments.steps``), as for every table.
 
     :raises FileNotFoundError: a table is missing and ``compute_missing`` is False (naming the command that drives
@@ -113,6 +119,7 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     import pandas as pd
 
     from vinepaper import paths
+    from vinepaper.profiles import load_profile
     from vinepaper.sim.terrain import resolve_map
     from vinepaper.sim.world import World
 
@@ -134,7 +141,8 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
                 why = "missing" if t is None else "from another map"
                 log(f"{run.name}: {spec.file} {why}; driving it now" + (" (kept in memory)" if committed else ""))
                 world = world or World(map_source)
-                t = spec.drive(run, algo, world=world, write=not committed, log=log)
+                settings = spec.settings_for(load_profile(profile))
+                t = spec.drive(run, algo, world=world, write=not committed, log=log, **settings)
             parts.append(t.assign(profile=profile, seed=int(s)))
     if not parts:
         raise FileNotFoundError(f"no runs to collect under {root}")
