@@ -58,6 +58,7 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.plotting import animate as write_gif
 from vinepaper.analysis.tables import save_table, to_markdown
+from vinepaper.experiments import runtables
 from vinepaper.paths import FIGURES, figures_out
 from vinepaper.profiles import load_profile
 from vinepaper.sim import trace
@@ -328,6 +329,22 @@ learned = results.training_success_table(evals)
 save_table(learned, "learning_success_training_routes", fig_dir, note=note)
 save_table(results.learning_summary(learned), "learning_success_summary", fig_dir, note=note)
 learned
+
+# %% [markdown]
+# ### The published policy on fresh episodes
+#
+# Each run's published policy drives its training routes again from eight start headings per route and direction
+# drawn apart from the periodic evaluation's (`<run>/fresh.csv.gz`, `vinepaper fresh`): the same routes, episodes
+# that played no part in choosing it. Its success there, beside the selection score that chose it, measures how
+# much of that score was the choice.
+
+# %%
+fresh_rows = runtables.collect("fresh", root, seed_map, profile=profile, map_source=map_source)
+fresh = results.fresh_table(learned, fresh_rows)
+save_table(fresh, "learning_fresh_episodes", fig_dir, note=note + "; fresh training-route episodes (experiments.fresh)")
+fresh_summary = results.fresh_summary(fresh)
+save_table(fresh_summary, "learning_fresh_summary", fig_dir, note=note + "; fresh training-route episodes")
+display(Markdown(to_markdown(fresh_summary)))
 
 # %% [markdown]
 # ## What the paper did not do: IQM, bootstrap intervals, probability of improvement

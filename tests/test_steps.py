@@ -81,8 +81,9 @@ def _stamped_run(tmp_path):
                           "inputs": [json.dumps(steps.input_hashes("perturb", run / paths.POLICY_FILE),
                                                 sort_keys=True)]})
     rolls.to_csv(run / "perturbed.csv.gz", index=False)
-    rolls.assign(inputs=json.dumps(steps.input_hashes("validate", run / paths.POLICY_FILE), sort_keys=True)).to_csv(
-        run / "validation.csv.gz", index=False)
+    for step in ("validate", "fresh"):
+        rolls.assign(inputs=json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE), sort_keys=True)).to_csv(
+            run / steps.TABLES[step], index=False)
     return run
 
 
@@ -90,7 +91,8 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
 
     run = _stamped_run(tmp_path)
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert state == {"evaluate": None, "benchmark": None, "perturb": None, "validate": None, "crops": state["crops"]}
+    assert state == {"evaluate": None, "benchmark": None, "perturb": None, "validate": None, "fresh": None,
+                     "crops": state["crops"]}
     assert state["crops"] in (None, "no crops.csv.gz")
     edited = code / "vinepaper" / "sim" / "validation.py"  # the validation scenarios: that table alone
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
@@ -114,7 +116,8 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     policy.write_bytes(policy.read_bytes() + b"\0")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert {k: v for k, v in state.items() if k != "crops"} == {
-        name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb", "validate")}
+        name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb", "validate",
+                                                                  "fresh")}
     assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
         "it was computed on the aerial map")
     (run / "evaluation.json").unlink()

@@ -166,3 +166,72 @@ def test_the_synthetic_validation_vineyards_are_the_same_with_and_without_the_ae
     without = validation_scenarios(None)
     assert [(s.name, s.waypoints.tolist()) for s in with_map] == [(s.name, s.waypoints.tolist()) for s in without]
     assert len(without) == 16
+
+
+# ------------------------------------------------------------------------------ fresh training-route episodes
+def test_fresh_episodes_are_the_single_rollouts_from_headings_of_their_own_stream():
+    from vinepaper.agents.scripted import ScriptedAgent
+    from vinepaper.experiments import fresh as ef
+    from vinepaper.experiments.evaluation import rollout
+    from vinepaper.sim.mdp import MDPParams
+    from vinepaper.sim.tasks import make_task
+
+    task, params, agent = make_task("synthetic"), MDPParams(max_steps=120), ScriptedAgent()
+    rows = ef.fresh_episodes(agent, task, params, n=2)
+    n_routes = sum(len(s.routes_m) for s in task.segments)
+    assert len(rows) == n_routes * 2 * 2 and {r["direction"] for r in rows} == {"forward", "back"}
+    assert all(-np.pi <= r["heading"] < np.pi for r in rows) and len({r["heading"] for r in rows}) == len(rows)
+    assert rows == ef.fresh_episodes(agent, task, params, n=2)  # one seed, one set of episodes
+    eval_rng = np.random.default_rng(12345)  # the periodic evaluation's headings are not these
+    assert rows[0]["heading"] != float(eval_rng.uniform(-np.pi, np.pi))
+    for r in (rows[0], rows[3], rows[-1]):
+        k = [s.name for s in task.segments].index(r["segment"])
+        a, b = task.segments[k].routes_m[r["route"]]
+        start, goal = (a, b) if r["direction"] == "forward" else (b, a)
+        tr = rollout(agent, task.maps, np.stack([start, goal]), theta0=r["heading"], params=params,
+                     until="episode", map_id=k)
+        assert (tr.success, tr.end_reason, len(tr.actions)) == (r["success"], r["end_reason"], r["n_steps"])
+        assert r["max_steps"] == 120
+    with pytest.raises(ValueError, match="whole number of episodes"):
+        ef.fresh_episodes(agent, task, params, n=0)
+
+
+def test_fresh_table_sets_the_selection_score_beside_the_fresh_success_with_its_interval():
+    from vinepaper.analysis.learning import fresh_summary, fresh_table
+    from vinepaper.analysis.stats import wilson_interval
+
+    learned = pd.DataFrame({"algo": ["sac", "sac"], "seed": [0, 1], "best_success": [0.9, 0.5]})
+    fresh = pd.DataFrame({"algo": ["sac"] * 8, "seed": [0] * 4 + [1] * 4,
+                          "success": [True, True, True, False, True, True, False, False]})
+    per_seed = fresh_table(learned, fresh).set_index("seed")
+    assert per_seed.loc[0, "selection_score_pct"] == 90.0 and per_seed.loc[0, "fresh_success_pct"] == 75.0
+    lo, hi = wilson_interval(3, 4)
+    assert (per_seed.loc[0, "fresh_ci_low"], per_seed.loc[0, "fresh_ci_high"]) == (round(100 * lo, 1),
+                                                                                   round(100 * hi, 1))
+    assert per_seed.loc[1, "fresh_success_pct"] == 50.0 and per_seed.loc[1, "fresh_episodes"] == 4
+    (row,) = fresh_summary(per_seed.reset_index()).to_dict("records")
+    assert row["seeds below their selection score"] == 1  # seed 0: 75 < 90; seed 1: 50 = 50 is not below
+    assert row["selection score (median)"] == "70.0 %" and row["fresh success (median)"] == "62.5 %"
+    lo, hi = wilson_interval(5, 8)
+    assert row["fresh success (pooled, 95 % CI)"] == f"62.5 % [{100 * lo:.1f}-{100 * hi:.1f}]"
+
+
+@pytest.mark.slow
+def test_a_fresh_table_is_driven_and_verified(tmp_path, world):
+    from vinepaper.experiments import fresh as ef
+    from vinepaper.experiments.verify import verify_table
+
+    run = tmp_path / "quick" / "sac-seed0"
+    run.mkdir(parents=True)
+    for f in ("policy.safetensors", "config.json"):
+        shutil.copy(ROOT / "pretrained" / "quick" / "sac-seed0" / f, run / f)
+    table = ef.fresh_run(run, "sac", world=world, n=2, log=lambda *_: None)
+    assert len(table) == 2 * 2 * sum(len(s.routes_m) for s in world.task.segments)
+    assert set(table["max_steps"]) == {1000} and set(table["map"]) == {"synthetic"}
+    (check,) = verify_table(run, "sac", world, "fresh")
+    assert check.status == "same" and "(n = 2, max_steps = 1000)" in check.detail, check.line()
+    saved = pd.read_csv(run / ef.RESULT_FILE)
+    saved.loc[1, "success"] = not saved.loc[1, "success"]
+    saved.to_csv(run / ef.RESULT_FILE, index=False)
+    (check,) = verify_table(run, "sac", world, "fresh")
+    assert check.status == "differs" and "episode 1: success" in check.detail, check.line()

@@ -106,6 +106,49 @@ def learning_summary(learned):
     return pd.DataFrame(rows)
 
 
+def fresh_table(learned, fresh):
+    """Per agent and seed: the selection score (:func:`training_success_table`'s ``best_success``) beside the
+    published policy's success on fresh training-route episodes (``fresh``: the rows of
+    :mod:`vinepaper.experiments.fresh`, episodes that played no part in choosing it), with the successes, the
+    episodes and a 95 % Wilson interval."""
+    import pandas as pd
+
+    from vinepaper.analysis.stats import wilson_interval
+
+    best = {(a, int(s)): b for a, s, b in zip(learned["algo"], learned["seed"], learned["best_success"], strict=True)}
+    rows = []
+    for (algo, seed), g in fresh.groupby(["algo", "seed"], sort=False):
+        k, n = int(g["success"].sum()), len(g)
+        lo, hi = wilson_interval(k, n)
+        sel = best.get((algo, int(seed)), np.nan)
+        rows.append({"algo": algo, "seed": int(seed), "selection_score_pct": round(100 * sel, 1),
+                     "fresh_success_pct": round(100 * k / n, 1), "fresh_successes": k, "fresh_episodes": n,
+                     "fresh_ci_low": round(100 * lo, 1), "fresh_ci_high": round(100 * hi, 1)})
+    return pd.DataFrame(rows)
+
+
+def fresh_summary(per_seed):
+    """Per agent over its seeds (:func:`fresh_table`): the median selection score, the median fresh success and
+    the pooled one with its Wilson interval, and how many seeds' fresh success fell below their selection
+    score (the selection's optimism, seed by seed)."""
+    import pandas as pd
+
+    from vinepaper.analysis.plotting import agent_label
+    from vinepaper.analysis.stats import wilson_interval
+
+    rows = []
+    for algo, g in per_seed.groupby("algo", sort=False):
+        k, n = int(g["fresh_successes"].sum()), int(g["fresh_episodes"].sum())
+        lo, hi = wilson_interval(k, n)
+        rows.append({"agent": agent_label(algo), "seeds": len(g),
+                     "selection score (median)": f"{g['selection_score_pct'].median():.1f} %",
+                     "fresh success (median)": f"{g['fresh_success_pct'].median():.1f} %",
+                     "fresh success (pooled, 95 % CI)": f"{100 * k / n:.1f} % [{100 * lo:.1f}-{100 * hi:.1f}]",
+                     "seeds below their selection score": int((g["fresh_success_pct"] < g["selection_score_pct"])
+                                                              .sum())})
+    return pd.DataFrame(rows)
+
+
 def campaign_table(root=None):
     """Every committed training run (``pretrained/<profile>/<algo>-seed<N>/``, every profile): its budget, the wall
     time its summary records (the last stretch only where a run was resumed), episodes, the training-route

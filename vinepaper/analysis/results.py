@@ -26,6 +26,8 @@ from vinepaper.analysis.learning import (  # noqa: F401  (so have the learning s
     _span,
     campaign_table,
     eval_curves,
+    fresh_summary,
+    fresh_table,
     learning_summary,
     training_curves,
     training_success_table,

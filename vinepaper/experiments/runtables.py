@@ -64,6 +64,10 @@ def _crops_settings(table) -> dict:
     return {"n": int(table.groupby("scenario").size().max())}
 
 
+def _fresh_settings(table) -> dict:
+    return {"n": int(table["episode"].max()) + 1, "max_steps": int(table["max_steps"].iloc[0])}
+
+
 def _validation_settings(table) -> dict:
     return {"n_synthetic": int(table.loc[table["kind"] == "synthetic", "scenario"].nunique())}
 
@@ -86,6 +90,12 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
              "validation", "validation_run", key="leg", what="validation legs",
              settings_of=_validation_settings,
              settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards}),
+    RunTable("fresh", "drive one run's published policy over fresh training-route episodes",
+             "The published policy on its training routes (both directions) from 8 start headings per route drawn "
+             "apart from the periodic evaluation's, which chose it: its success on episodes that played no part in "
+             "the choice; writes <run>/fresh.csv.gz.",
+             "fresh", "fresh_run", key="episode", what="fresh episodes", text_columns=("segment",),
+             settings_of=_fresh_settings),
 )}
 
 

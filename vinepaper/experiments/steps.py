@@ -55,10 +55,12 @@ STEPS = {
     "validate": Step("validate", ("experiments/validation.py", "experiments/benchmark.py", "sim/validation.py",
                                   "sim/tasks.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
                                   "planners/astar.py", "planners/tracking.py", *_PROTOCOL), ("scenarios.json",)),
+    "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",
+                            "sim/split.py", *_PROTOCOL), ("scenarios.json",)),
 }
 #: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).
 TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz", "crops": "crops.csv.gz",
-          "validate": "validation.csv.gz"}
+          "validate": "validation.csv.gz", "fresh": "fresh.csv.gz"}
 
 
 def code_digest(source: str) -> str:

@@ -282,7 +282,7 @@ def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
     for col in spec.text_columns:
         new[col] = new[col].astype(str)
     shown = ", ".join(f"{k} = {v}" for k, v in settings.items())
-    return [_compare_rows(rel, table, new, spec.compared_columns(), spec.key, spec.what, fix)
+    return [_compare_rows(rel, table, new, spec.compared_columns(), spec.key, spec.what, fix, spec.text_columns[0])
             or Check(rel, "same", f"{len(new)} {spec.what} re-driven" + (f" ({shown})" if shown else ""))]
 
 
@@ -297,16 +297,16 @@ def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
     return None
 
 
-def _compare_rows(rel: str, table, new, cols, key: str, what: str, fix: str) -> Check | None:
-    """A ``differs`` check naming the first row (by its scenario and ``key``) where ``table`` and the re-driven
-    ``new`` differ in ``cols``, else None."""
+def _compare_rows(rel: str, table, new, cols, key: str, what: str, fix: str, where: str = "scenario") -> Check | None:
+    """A ``differs`` check naming the first row (by its ``where`` and ``key`` columns) where ``table`` and the
+    re-driven ``new`` differ in ``cols``, else None."""
     old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
     if len(old) != len(new):
         return Check(rel, "differs", f"the table holds {len(old)} {what}, driving gives {len(new)}; {fix}")
     for i in range(len(new)):
         d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
         if d:
-            return Check(rel, "differs", f"scenario {new.iloc[i]['scenario']} {key} {new.iloc[i][key]}: {d}")
+            return Check(rel, "differs", f"{where} {new.iloc[i][where]} {key} {new.iloc[i][key]}: {d}")
     return None
 
 
