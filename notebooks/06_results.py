@@ -69,10 +69,8 @@ root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
 for extra in beside:  # every committed seed of another profile's agent (pretrained/<profile>/)
     seed_map[extra] = results.evaluated(root, extra)
     found += f"; {extra}: committed seeds {seed_map[extra]}"
-apart_seeds = {a: [s for s in seed_map.get(a, []) if s in set(v)] for a, v in apart.items()}
-for a, v in apart_seeds.items():  # a setting chosen on a seed is reported apart from the seeds that judge it
-    seed_map[a] = [s for s in seed_map[a] if s not in set(v)]
-    found += f"; {a}: seeds {v} reported apart (a setting was chosen on them)"
+seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)  # chosen on: not judged by
+found += f"; {apart_note}" if apart_note else ""
 agents = list(seed_map)
 fig_dir = figures_out(figures_dir)
 baselines_csv = baselines_table or next(p for p in (fig_dir / "03_table1_baselines_vs_paper.csv",

@@ -41,6 +41,7 @@ runs_dir = None  # where runs are (None: runs/<profile> if it holds evaluated ru
 figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
 algos = None  # None: every agent with evaluated runs
 seeds = None  # None: each agent's evaluated seeds
+apart = {}  # seeds reported apart from every table: those a setting was chosen on, e.g. {"td3_bc": [0]}
 bootstrap_reps = 2000  # resamples of the legs-finished intervals (scenarios and seeds)
 n_failure_examples = 3  # failure pictures per mode
 measure_timings = False  # True: write the planners' times of this run to figures/timings/ (measurements)
@@ -78,6 +79,8 @@ from vinepaper.sim.world import World
 world = World(map_source)
 fig_dir = figures_out(figures_dir)
 root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
+seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)  # chosen on: not judged by
+found += f"; {apart_note}" if apart_note else ""
 sources = {profile: (root, seed_map)}
 others = (["general"] if profile != "general" else []) if compare is None else list(compare)
 for other in others:
@@ -190,6 +193,22 @@ save_table(finished, "benchmark_legs_finished", fig_dir, note=note)
 save_table(per_seed, "benchmark_legs_finished_per_seed", fig_dir, note=note)
 save_table(shown, "benchmark_legs_finished_summary", fig_dir, note=note)
 display(Markdown(to_markdown(shown)))
+
+# %% [markdown]
+# Seeds a setting was chosen on (the TD3 variant's sweep seed) are in none of these tables: their legs finished are
+# here, apart.
+
+# %%
+if apart_seeds:
+    legs_apart = eb.collect(root, apart_seeds, profile=profile, map_source=map_source)
+    legs_apart = legs_apart[legs_apart["kind"].isin({s.kind for s in scenarios})]
+    shown_apart = gen.per_seed_table(legs_apart)
+    save_table(shown_apart, "benchmark_seeds_apart", fig_dir,
+               note=results.provenance(profile, apart_seeds, world.note) + "; seeds reported apart (a setting was "
+               "chosen on them)")
+    display(Markdown(to_markdown(shown_apart)))
+else:
+    print("no seeds reported apart in this profile")
 
 # %%
 fig, ax = plt.subplots(figsize=(10, 4.2))

@@ -294,3 +294,12 @@ def test_every_committed_figure_has_a_caption():
     assert figures and [f for f in figures if not caption(f)] == []
     assert caption("04_train_quick_sac_nomem_seed3.png").startswith("Learning curve of one training run")
     assert caption("no_such_figure.png") == ""
+
+
+def test_seeds_a_setting_was_chosen_on_are_set_apart_and_the_map_is_not_changed():
+    seed_map = {"td3_bc": [0, 1, 2], "sac": [0, 1]}
+    kept, apart, note = results.set_apart(seed_map, {"td3_bc": [0, 7], "ppo": [0]})
+    assert kept == {"td3_bc": [1, 2], "sac": [0, 1]} and apart == {"td3_bc": [0]}
+    assert note == "td3_bc: seeds [0] reported apart (a setting was chosen on them)"
+    assert seed_map == {"td3_bc": [0, 1, 2], "sac": [0, 1]}
+    assert results.set_apart(seed_map, None) == (seed_map, {}, "")

@@ -43,6 +43,7 @@ from vinepaper.analysis.runs import (  # noqa: F401  (and the run discovery)
     run_name,
     run_path,
     seed_sets,
+    set_apart,
     split_agent,
 )
 from vinepaper.io import atomic_write

@@ -91,6 +91,22 @@ def discover(profile: str, runs_dir=None, algos=None, seeds=None):
     return root, seed_map, note
 
 
+def set_apart(seed_map: dict, apart: dict | None) -> tuple[dict, dict, str]:
+    """Seeds a setting was chosen on (``apart``: ``{"td3_bc": [0]}``), taken out of ``seed_map``: they are reported
+    apart from the seeds that judge the setting. Returns ``(the seed map without them, {agent: the seeds set
+    apart that it had}, a note saying so)``; ``seed_map`` itself is not changed."""
+    kept = {a: list(s) for a, s in seed_map.items()}
+    out, notes = {}, []
+    for agent, seeds in (apart or {}).items():
+        these = [s for s in kept.get(agent, []) if s in set(seeds)]
+        if not these:
+            continue
+        out[agent] = these
+        kept[agent] = [s for s in kept[agent] if s not in set(these)]
+        notes.append(f"{agent}: seeds {these} reported apart (a setting was chosen on them)")
+    return kept, out, "; ".join(notes)
+
+
 def seed_sets(algos, seeds) -> dict[str, list[int]]:
     """``{algo: [seeds]}`` from one list for every agent or a dict per agent (missing agents: error)."""
     if isinstance(seeds, dict):
