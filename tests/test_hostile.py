@@ -168,6 +168,42 @@ def test_a_terminated_pipeline_leaves_no_process_behind(tmp_path, sig, sigint):
     assert not (tmp_path / "work" / ".snakemake" / "vinepaper-pipeline.pid").exists()
 
 
+_STUBBORN_PIPELINE = _FAKE_PIPELINE.replace(
+    'snake = ("import subprocess, sys, time\\n"',
+    'snake = ("import signal, subprocess, sys, time\\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\\n"'
+    '"signal.signal(signal.SIGTERM, signal.SIG_IGN)\\n"')
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_quick_succession_escalates_and_never_escapes_as_a_traceback(tmp_path):
+    """A Snakemake that takes its time to stop (it ignores SIGINT and SIGTERM here) and three Ctrl-C a few
+    milliseconds apart, the later ones landing while the first is being forwarded: SIGINT, SIGTERM, then SIGKILL,
+    rc 130, no traceback, nothing left running."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    assert _STUBBORN_PIPELINE != _FAKE_PIPELINE
+    marker = tmp_path / "alive"
+    proc = subprocess.Popen([sys.executable, "-c", _STUBBORN_PIPELINE, str(marker), str(tmp_path / "work")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 240
+    while not (marker.exists() and (tmp_path / "alive.job").exists()) and time.time() < deadline:
+        time.sleep(0.1)
+    assert marker.exists(), proc.stdout.read() if proc.poll() is not None else "the stand-in never started"
+    for _ in range(3):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.005)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in out, out
+    assert "SIGINT to Snakemake" in out and "SIGKILL to Snakemake" in out, out
+    time.sleep(0.5)
+    size = marker.stat().st_size
+    time.sleep(0.5)
+    assert marker.stat().st_size == size  # the stand-in is gone
+
+
 def test_a_broken_profiles_file_leaves_version_and_help_working(tmp_path, monkeypatch, capsys):
     from vinepaper import paths, profiles
     from vinepaper.experiments.cli import main

@@ -27,8 +27,15 @@ def test_a_figure_shows_its_numbers_under_it_and_the_statistics_are_tables_on_th
         start = page.index(f'src="figures/{name}"')
         return page[start:page.index("</figure>", start)]
 
-    iqm = block("stats_iqm.png")
-    assert "<table>" in iqm and "0.515" in iqm and "stats_iqm.md" in iqm
+    iqm = block("stats_iqm.png")  # its numbers are a section of the page: linked, not shown twice
+    assert 'href="#stats_iqm"' in iqm and "stats_iqm.md" in iqm and "0.515" not in iqm
+    assert page.count("0.515") == 1 and 'id="stats_iqm"' in page
+    (figures / "03_step_responses.png").write_bytes(PNG)  # numbers that are no section: under the figure
+    (figures / "03_step_responses.md").write_text("| t | v |\n|---|---|\n| 1 | 0.25 |\n")
+    page = build_site(notebooks, figures, tmp_path / "site", profile="smoke", map_source="synthetic", seeds={},
+                      docs_dir=tmp_path / "no-docs", log=None).read_text()
+    steps = block("03_step_responses.png")
+    assert "<table>" in steps and "0.25" in steps
     assert "<table>" not in block("fig1_map.png")  # no numbers beside it: none shown
     poi = page[page.index("Probability of improvement"):]
     assert "<table>" in poi and "0.713" in poi.split("</table>")[0]

@@ -251,8 +251,8 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     """Run :func:`snakemake_command`; returns its exit status (or the CompletedProcess when ``capture``).
 
     Snakemake runs in a session of its own: Ctrl-C here (or SIGTERM, or SIGHUP) is forwarded to it (and its jobs)
-    once, as SIGINT, and
-    this waits while it stops them and cleans up (a second Ctrl-C sends SIGTERM, a third SIGKILL). A rerun of
+    once, as SIGINT, and this waits while it stops them and cleans up (a second signal sends SIGTERM, a third
+    SIGKILL, however soon it follows the first). A rerun of
     the same command then continues: a lock whose owner is gone is removed, and steps cut short rerun
     (``--rerun-incomplete``). Returns 130 after an interruption.
     """
@@ -268,23 +268,29 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     pipe = subprocess.PIPE if capture else None
     interrupts, out, err = 0, "", ""
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+    proc = None
 
-    def _as_interrupt(signum, frame):  # SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal) stop it too
-        raise KeyboardInterrupt
+    def _on_signal(signum, frame):
+        # SIGINT (Ctrl-C), SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal): before Snakemake runs,
+        # an interruption of this process; after, counted and forwarded, never raised, so a second Ctrl-C that
+        # lands while the first is being forwarded escalates instead of escaping as a traceback
+        if proc is None:
+            raise KeyboardInterrupt
+        stop()
 
     forwarded = (signal.SIGTERM, signal.SIGHUP)
     previous = {}
+    main = threading.current_thread() is threading.main_thread()
     # a process started in the background by a shell without job control (`vinepaper results &` in a script)
     # inherits SIGINT ignored, and so would Snakemake and its jobs, deaf to the SIGINT that stops them: while
     # Snakemake starts, SIGINT is handled here (exec resets a handled signal to the default, never an ignored
     # one), then ignored again, so this process still ignores the terminal's Ctrl-C as its shell asked
-    deaf = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    deaf = main and signal.getsignal(signal.SIGINT) == signal.SIG_IGN
     # the handlers go in before Snakemake starts: a signal that arrives while it starts is forwarded too, never
     # the default that would end this process and leave Snakemake and its jobs running
-    if threading.current_thread() is threading.main_thread():
-        previous = {s: signal.signal(s, _as_interrupt) for s in forwarded}
+    if main:
+        previous = {s: signal.signal(s, _on_signal) for s in (*forwarded, *(() if deaf else (signal.SIGINT,)))}
     pidfile = cwd / ".snakemake" / PIDFILE
-    proc = None
 
     def stop():
         nonlocal interrupts
@@ -297,26 +303,21 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
             pass
 
     try:
+        if deaf:
+            signal.signal(signal.SIGINT, _on_signal)
         try:
+            proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True,
+                                    start_new_session=True)
+        finally:
             if deaf:
-                signal.signal(signal.SIGINT, _as_interrupt)
-            try:
-                proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=pipe, stderr=pipe, text=True,
-                                        start_new_session=True)
-            finally:
-                if deaf:
-                    signal.signal(signal.SIGINT, signal.SIG_IGN)
-            pidfile.parent.mkdir(parents=True, exist_ok=True)
-            pidfile.write_text(str(proc.pid))
-        except KeyboardInterrupt:
-            if proc is None:  # stopped before Snakemake started: nothing to stop
-                raise
-            stop()
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+        pidfile.parent.mkdir(parents=True, exist_ok=True)
+        pidfile.write_text(str(proc.pid))
         while True:
             try:
                 out, err = proc.communicate()
                 break
-            except KeyboardInterrupt:
+            except KeyboardInterrupt:  # not the main thread (no handlers of its own): Ctrl-C arrives as this
                 stop()
     finally:
         for s, handler in previous.items():

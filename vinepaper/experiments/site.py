@@ -206,15 +206,20 @@ SECTIONS = (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"
             ("findings_generalisation.md", "Beyond the paper's two crops, checked"))
 
 
-def figure_block(fig: Path) -> str:
+def figure_block(fig: Path, sections: frozenset = frozenset()) -> str:
     """One figure of the front page: the image with its caption and file name, and, where the pipeline wrote the
-    numbers beside it (the same name ending ``.md``), that table under the image."""
+    numbers beside it (the same name ending ``.md``), that table under the image, or a link to it where the page
+    already shows it whole as one of ``sections`` (file names)."""
     from vinepaper.analysis.captions import caption
 
     name, text = html.escape(fig.name), caption(fig.name)
     table = fig.with_suffix(".md")
-    numbers = (f'<details class="numbers"><summary>the numbers: <code>{html.escape(table.name)}</code></summary>'
-               f"{_markdown(table.read_text())}</details>") if fig.suffix != ".md" and table.is_file() else ""
+    numbers = ""
+    if fig.suffix != ".md" and table.is_file():
+        numbers = (f'<p class="numbers">the numbers: <a href="#{html.escape(table.stem)}">above</a> '
+                   f"(<code>{html.escape(table.name)}</code>)</p>" if table.name in sections else
+                   f'<details class="numbers"><summary>the numbers: <code>{html.escape(table.name)}</code></summary>'
+                   f"{_markdown(table.read_text())}</details>")
     return (f'<figure><img src="figures/{name}" alt="{html.escape(text or fig.stem)}" loading="lazy"><figcaption>'
             f"{html.escape(text)} <code>{name}</code></figcaption>{numbers}</figure>")
 
@@ -290,12 +295,13 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
             + _markdown(to_markdown(camp, floatfmt=".2f"))), encoding="utf-8")
         parts.append(f'<p><a href="notebooks/campaign.html">The training campaign</a>: every committed run of '
                      f"every profile ({len(camp)}), its budget, wall time and training-route success.</p>")
+    shown = frozenset(name for name, _ in SECTIONS if (figures_dir / name).exists())
     for name, heading in SECTIONS:
-        if (figures_dir / name).exists():
+        if name in shown:
             parts += [f'<h2 id="{name[:-3]}">{heading}</h2>', _markdown((figures_dir / name).read_text())]
     if figures:
         parts.append("<h2>Figures</h2>")
-        parts += [figure_block(f) for f in figures]
+        parts += [figure_block(f, shown) for f in figures]
     (tmp / "index.html").write_text(_page(f"vinepaper results ({profile})", stamp, "\n".join(parts)), encoding="utf-8")
     atomic_write(tmp / "site.json", lambda p: Path(p).write_text(json.dumps(
         {"profile": profile, "map": map_source, "seeds": seeds, "stamp": stamp,
