@@ -127,8 +127,7 @@ def test_memory_recurrent_solves_what_feed_forward_cannot(algo):
     Recurrent TD3 settles on some seeds into answering with one sign whatever the cue (score about 0, as without
     memory): over seeds 0-3 at 8,000 steps and three versions of the update that differ only in rounding, 6 of 11
     runs solved it, and rounding alone moved seeds from one outcome to the other. So the recurrent agent gets up
-    to three seeds to solve it once; the feed-forward one is at chance on its seed, after as many steps as the
-    recurrent one needed (it never stops early: nothing it could learn would pass)."""
+    to three seeds to solve it once; the feed-forward one is at chance on its seed after the whole budget."""
     rec_hyper, ff_hyper = MEMORY[algo]
     scores = {}
     for seed in range(3):
@@ -138,7 +137,7 @@ def test_memory_recurrent_solves_what_feed_forward_cannot(algo):
             break
     else:
         pytest.fail(f"no seed remembers the cue: (steps, score) {scores}")
-    ff = _cue_run(f"{algo}_ff", ff_hyper, 0, budget=run.steps, threshold=float("inf"))
+    ff = _cue_run(f"{algo}_ff", ff_hyper, 0, threshold=float("inf"))  # the whole budget: never stops early
     scores[f"{algo}_ff"] = ff.history
     assert abs(ff.history[-1][1]) < 0.4, scores  # chance is 0: without memory it cannot know
 

@@ -84,8 +84,8 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
     policy = _dirs(root)["runs"] / "smoke" / "ppo-seed0" / pipeline.paths.POLICY_FILE
     later = time.time() + 5
     os.utime(policy, (later, later))
-    assert _planned(root) == {"evaluate": 1, "benchmark": 1, "perturb": 1, "results": 1, "generalisation": 1,
-                              "site": 1, "all": 1}
+    assert _planned(root) == {"evaluate": 1, "benchmark": 1, "perturb": 1, "validate": 1, "fresh": 1, "results": 1,
+                              "generalisation": 1, "site": 1, "all": 1}
     nb = pipeline.paths.NOTEBOOKS / "06_results.ipynb"
     out = _dirs(root)["out"] / "notebooks" / "06_results.ipynb"
     assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
@@ -95,8 +95,9 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
     root, _ = smoke
     _run(root)  # bring the previous test's change up to date
     for module, expected in (("analysis/stats.py", {"results": 1, "site": 1, "all": 1}),
-                             ("sim/metrics.py", {"evaluate": 4, "benchmark": 4, "perturb": 4, "results": 1,
-                                                 "generalisation": 1, "site": 1, "all": 1}),
+                             ("sim/metrics.py", {"evaluate": 4, "benchmark": 4, "perturb": 4, "validate": 4,
+                                                 "fresh": 4, "results": 1, "generalisation": 1, "site": 1, "all": 1}),
+                             ("sim/validation.py", {"validate": 4, "generalisation": 1, "site": 1, "all": 1}),
                              ("experiments/perturbed.py", {"perturb": 4, "results": 1, "site": 1, "all": 1}),
                              ("experiments/site.py", {"site": 1, "all": 1})):
         # content decides, not time: a touch or a comment is no edit, a line of code is; then the file goes back

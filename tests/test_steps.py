@@ -69,7 +69,7 @@ def test_a_touch_changes_nothing_and_an_edit_names_exactly_the_file(code):
 
 def _stamped_run(tmp_path):
     """A copy of a committed run whose evaluation and leg table record the current files' hashes."""
-    run = tmp_path / "run"
+    run = tmp_path / "quick" / RUN.name  # a run directory of profile quick: its tables' settings are quick's
     shutil.copytree(RUN, run)
     ev = json.loads((run / "evaluation.json").read_text())
     ev["provenance"]["inputs"] = steps.input_hashes("evaluate", run / paths.POLICY_FILE)
@@ -77,13 +77,14 @@ def _stamped_run(tmp_path):
     legs = pd.read_csv(run / "benchmark.csv.gz", float_precision="round_trip")
     legs["inputs"] = json.dumps(steps.input_hashes("benchmark", run / paths.POLICY_FILE), sort_keys=True)
     legs.to_csv(run / "benchmark.csv.gz", index=False)
-    rolls = pd.DataFrame({"scenario": ["1"], "success": [True], "map": ["aerial"], "map_sha256": [AERIAL_MAP_SHA256],
-                          "inputs": [json.dumps(steps.input_hashes("perturb", run / paths.POLICY_FILE),
-                                                sort_keys=True)]})
-    rolls.to_csv(run / "perturbed.csv.gz", index=False)
-    for step in ("validate", "fresh"):
-        rolls.assign(inputs=json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE), sort_keys=True)).to_csv(
-            run / steps.TABLES[step], index=False)
+    stamp = {"map": "aerial", "map_sha256": AERIAL_MAP_SHA256}
+    rows = {"perturb": {"scenario": ["1"], "success": [True], "k": [32], "perturb_seed": [0]},  # quick's settings
+            "validate": {"scenario": [f"v{i}" for i in range(16)], "kind": ["synthetic"] * 16},
+            "fresh": {"segment": ["A"] * 8, "episode": list(range(8)), "max_steps": [1000] * 8}}
+    for step, cols in rows.items():
+        pd.DataFrame(cols).assign(**stamp, inputs=json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE),
+                                                             sort_keys=True)).to_csv(run / steps.TABLES[step],
+                                                                                     index=False)
     return run
 
 
@@ -124,6 +125,29 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     (run / "perturbed.csv.gz").unlink()
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=None)
     assert state["evaluate"] == "no evaluation.json" and state["perturb"] == "no perturbed.csv.gz"
+
+
+def test_a_table_driven_with_other_settings_than_its_profiles_is_out_of_date(tmp_path):
+    """A profile's settings (the perturbed rollouts per scenario, the validation vineyards, the episode limit) are
+    read back from each table: a table made with others is re-derived, and the reason names both values."""
+    run = _stamped_run(tmp_path)
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    assert state["perturb"] is None and state["validate"] is None and state["fresh"] is None
+    t = pd.read_csv(run / "perturbed.csv.gz")
+    t.assign(k=4).to_csv(run / "perturbed.csv.gz", index=False)
+    t = pd.read_csv(run / "fresh.csv.gz")
+    t.assign(max_steps=200).to_csv(run / "fresh.csv.gz", index=False)
+    t = pd.read_csv(run / "validation.csv.gz")
+    t.iloc[:2].to_csv(run / "validation.csv.gz", index=False)
+    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    assert state["perturb"] == "it was driven with k = 4 where its profile now asks for 32"
+    assert state["fresh"] == "it was driven with max_steps = 200 where its profile now asks for 1000"
+    assert state["validate"] == "it was driven with n_synthetic = 2 where its profile now asks for 16"
+    assert state["evaluate"] is None and state["benchmark"] is None
+    t = pd.read_csv(run / "fresh.csv.gz")
+    t.drop(columns="episode").to_csv(run / "fresh.csv.gz", index=False)  # stamped, but its settings are gone
+    assert "its settings cannot be read" in steps.committed_result_state(
+        run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)["fresh"]
 
 
 def test_every_committed_result_records_its_inputs():

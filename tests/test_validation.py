@@ -234,4 +234,24 @@ def test_a_fresh_table_is_driven_and_verified(tmp_path, world):
     saved.loc[1, "success"] = not saved.loc[1, "success"]
     saved.to_csv(run / ef.RESULT_FILE, index=False)
     (check,) = verify_table(run, "sac", world, "fresh")
-    assert check.status == "differs" and "episode 1: success" in check.detail, check.line()
+    assert check.status == "differs" and "route 0 direction forward episode 1: success" in check.detail, check.line()
+
+
+def test_collect_reads_another_profiles_committed_runs_for_an_agent_shown_beside(tmp_path, monkeypatch):
+    """``"ppo@paper"`` in a seed map (notebook 06's agents shown beside): that profile's committed run, its rows
+    named by the agent."""
+    from vinepaper import paths
+
+    pre = tmp_path / "pretrained"
+    (pre / "paper" / "ppo-seed3").mkdir(parents=True)
+    (tmp_path / "quick" / "ppo-seed0").mkdir(parents=True)
+    monkeypatch.setattr(paths, "PRETRAINED", pre)
+    for run, done in ((pre / "paper" / "ppo-seed3", True), (tmp_path / "quick" / "ppo-seed0", False)):
+        pd.DataFrame([{"algo": "ppo", "map": "synthetic", "success": done}]).to_csv(run / "fresh.csv.gz", index=False)
+    out = runtables.collect("fresh", tmp_path / "quick", {"ppo": [0], "ppo@paper": [3]}, profile="quick",
+                            map_source="synthetic", compute_missing=False)
+    assert out[["algo", "profile", "seed", "success"]].values.tolist() == [["ppo", "quick", 0, False],
+                                                                        ["ppo@paper", "paper", 3, True]]
+    with pytest.raises(FileNotFoundError, match="vinepaper fresh --algo ppo --seed 4 --profile paper"):
+        runtables.collect("fresh", tmp_path / "quick", {"ppo@paper": [4]}, profile="quick", map_source="synthetic",
+                          compute_missing=False)

@@ -268,40 +268,48 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
     pipe = subprocess.PIPE if capture else None
     interrupts, out, err = 0, "", ""
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
-    proc = None
-
-    def _on_signal(signum, frame):
-        # SIGINT (Ctrl-C), SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal): before Snakemake runs,
-        # an interruption of this process; after, counted and forwarded, never raised, so a second Ctrl-C that
-        # lands while the first is being forwarded escalates instead of escaping as a traceback
-        if proc is None:
-            raise KeyboardInterrupt
-        stop()
-
+    proc, early = None, []
     forwarded = (signal.SIGTERM, signal.SIGHUP)
-    previous = {}
     main = threading.current_thread() is threading.main_thread()
     # a process started in the background by a shell without job control (`vinepaper results &` in a script)
     # inherits SIGINT ignored, and so would Snakemake and its jobs, deaf to the SIGINT that stops them: while
     # Snakemake starts, SIGINT is handled here (exec resets a handled signal to the default, never an ignored
     # one), then ignored again, so this process still ignores the terminal's Ctrl-C as its shell asked
     deaf = main and signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    handled = (*forwarded, signal.SIGINT)
+
+    def stop():
+        # one signal at a time: the others wait (blocked) until this one is forwarded and said, so a second Ctrl-C
+        # that comes while the first is being forwarded escalates in order and never interrupts the message
+        nonlocal interrupts
+        if main:
+            signal.pthread_sigmask(signal.SIG_BLOCK, handled)
+        try:
+            sig = sigs[min(interrupts, len(sigs) - 1)]
+            interrupts += 1
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
+        finally:
+            if main:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, handled)
+
+    def _on_signal(signum, frame):
+        # SIGINT (Ctrl-C), SIGTERM (a scheduler, `timeout`) and SIGHUP (a closed terminal) are counted and
+        # forwarded, never raised; one that comes while Snakemake starts is kept and forwarded once it runs
+        if proc is None:
+            early.append(signum)
+        else:
+            stop()
+
+    previous = {}
     # the handlers go in before Snakemake starts: a signal that arrives while it starts is forwarded too, never
     # the default that would end this process and leave Snakemake and its jobs running
     if main:
         previous = {s: signal.signal(s, _on_signal) for s in (*forwarded, *(() if deaf else (signal.SIGINT,)))}
     pidfile = cwd / ".snakemake" / PIDFILE
-
-    def stop():
-        nonlocal interrupts
-        sig = sigs[min(interrupts, len(sigs) - 1)]
-        interrupts += 1
-        log(f"\nstopping the pipeline ({sig.name} to Snakemake and its jobs; finished steps are kept)")
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            pass
-
     try:
         if deaf:
             signal.signal(signal.SIGINT, _on_signal)
@@ -311,19 +319,17 @@ def run_pipeline(*, log=print, capture: bool = False, **kwargs):
         finally:
             if deaf:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for _ in early:
+            stop()
         pidfile.parent.mkdir(parents=True, exist_ok=True)
         pidfile.write_text(str(proc.pid))
-        while True:
-            try:
-                out, err = proc.communicate()
-                break
-            except KeyboardInterrupt:  # not the main thread (no handlers of its own): Ctrl-C arrives as this
-                stop()
+        out, err = proc.communicate()
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
     pidfile.unlink(missing_ok=True)
-    rc = 130 if interrupts else proc.returncode
+    # a signal after Snakemake had finished (before the handlers were restored) stopped nothing
+    rc = 130 if interrupts and proc.returncode != 0 else proc.returncode
     if capture:
         return subprocess.CompletedProcess(cmd, rc, out, err)
     return rc

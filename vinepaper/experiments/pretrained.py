@@ -24,7 +24,7 @@ POLICY = paths.POLICY_FILE
 KEEP = (POLICY, "eval.csv", "config.json", "versions.json", "summary.json")
 EVALUATION = ("evaluation.json", "trace-*.npz", "segment-*.npz", "benchmark.csv.gz")
 #: Published with a run too (and installed only where current: the pipeline says which)
-TABLES = runtables.published_files()  # perturbed.csv.gz, crops.csv.gz, validation.csv.gz
+TABLES = runtables.published_files()  # perturbed, crops, validation, fresh (.csv.gz)
 
 
 def pretrained_dir(profile: str, algo: str, seed: int, root: Path | None = None) -> Path:

@@ -27,7 +27,7 @@ class RunTable:
     module: str  # the module (under vinepaper.experiments) that drives it
     function: str  # and its function
     columns: tuple[str, ...] = ()  # the columns verify compares (besides algo and seed): the module's COLUMNS
-    key: str = ""  # the column that names a row beside its scenario, in verify's messages
+    key: str | tuple[str, ...] = ""  # the column(s) that name a row beside its scenario, in verify's messages
     what: str = "rows"  # the rows' plural, in verify's messages
     text_columns: tuple[str, ...] = ("scenario",)  # read as text (a scenario named "1" is not the number 1)
     #: the settings a committed table was driven with, read back from it (for verify and --update)
@@ -87,15 +87,16 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
              "Every leg of the validation scenarios (apart from the benchmark and the test crops) driven raw and by "
              "the hybrid at each k of 1-5 m, by the benchmark's leg protocol: where each agent's k is chosen; "
              "writes <run>/validation.csv.gz.",
-             "validation", "validation_run", key="leg", what="validation legs",
+             "validation", "validation_run", key=("controller", "k_m", "leg"), what="validation legs",
              settings_of=_validation_settings,
              settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards}),
     RunTable("fresh", "drive one run's published policy over fresh training-route episodes",
              "The published policy on its training routes (both directions) from 8 start headings per route drawn "
              "apart from the periodic evaluation's, which chose it: its success on episodes that played no part in "
              "the choice; writes <run>/fresh.csv.gz.",
-             "fresh", "fresh_run", key="episode", what="fresh episodes", text_columns=("segment",),
-             settings_of=_fresh_settings),
+             "fresh", "fresh_run", key=("route", "direction", "episode"), what="fresh episodes",
+             text_columns=("segment",),
+             settings_of=_fresh_settings, settings_for=lambda profile: {"max_steps": profile.max_steps}),
 )}
 
 
@@ -113,13 +114,14 @@ def published_files() -> tuple[str, ...]:
 
 def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
             log=print):
-    """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
+    """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated (an
+    agent ``"<algo>@<profile>"`` is that profile's committed runs, its rows' ``algo`` the agent's name).
 
     A run's table is used when it was driven on this map (its ``map`` column); otherwise, with
     ``compute_missing``, the run is driven now with ``profile``'s settings (as its subcommand drives it): written
     beside a run of ``runs/``, kept in memory for the committed ``pretrained/`` (a notebook never changes committed
-    files). Whether it is current with the code is
-    the pipeline's business (``vinepaper.experiments.steps``), as for every table.
+    files). Whether it is current with the code is the pipeline's business (``vinepaper.experiments.steps``), as
+    for every table.
 
     :raises FileNotFoundError: a table is missing and ``compute_missing`` is False (naming the command that drives
         it), or ``seed_map`` names no run.
@@ -129,31 +131,34 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     import pandas as pd
 
     from vinepaper import paths
+    from vinepaper.analysis.runs import run_path, split_agent
     from vinepaper.profiles import load_profile
     from vinepaper.sim.terrain import resolve_map
     from vinepaper.sim.world import World
 
     spec = get(step)
     root = Path(root)
-    committed = root.resolve() == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in root.resolve().parents
     want_map = resolve_map(map_source, log=lambda _: None)
     world, parts = None, []
-    for algo, seeds in seed_map.items():
+    for agent, seeds in seed_map.items():
+        algo, other = split_agent(agent)  # "ppo@paper": the committed runs of another profile, with its settings
         for s in seeds:
-            run = root / paths.RunId(root.name, algo, s).name
+            run = run_path(root, agent, s)
+            base = run.parent.resolve()
+            committed = base == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in base.parents
             f = run / spec.file
             t = pd.read_csv(f, dtype={c: str for c in spec.text_columns}) if f.exists() else None
             stale = t is None or "map" not in t or set(t["map"]) != {want_map}
             if stale and not compute_missing:
                 raise FileNotFoundError(f"{f} is missing or was driven on another map: run "
-                                        f"`{spec.command(algo, s, profile)}`")
+                                        f"`{spec.command(algo, s, other or profile)}`")
             if stale:
                 why = "missing" if t is None else "from another map"
                 log(f"{run.name}: {spec.file} {why}; driving it now" + (" (kept in memory)" if committed else ""))
                 world = world or World(map_source)
-                settings = spec.settings_for(load_profile(profile))
+                settings = spec.settings_for(load_profile(other or profile))
                 t = spec.drive(run, algo, world=world, write=not committed, log=log, **settings)
-            parts.append(t.assign(profile=profile, seed=int(s)))
+            parts.append(t.assign(profile=other or profile, seed=int(s), algo=agent))
     if not parts:
         raise FileNotFoundError(f"no runs to collect under {root}")
     return pd.concat(parts, ignore_index=True)

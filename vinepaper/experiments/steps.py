@@ -205,6 +205,32 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
             out[name] = out_of_date(recorded_inputs_of_legs(table),
                                     input_hashes(name, policy, code_root=code_root, data_root=data_root),
                                     map_name=map_name, map_sha256=map_sha256)
+            if out[name] is None:
+                out[name] = settings_differ(name, legs)
         else:
             out[name] = f"no {file}"
     return out
+
+
+def settings_differ(step: str, path: Path) -> str | None:
+    """Why the registered table ``step`` at ``path`` (:mod:`vinepaper.experiments.runtables`) is not what its run's
+    profile asks for now (its rollouts per scenario, its validation vineyards, its episode limit), or None: the
+    settings it records, read back from it, against the profile's."""
+    import pandas as pd
+
+    from vinepaper.experiments import runtables
+    from vinepaper.profiles import load_profile
+
+    if step not in runtables.REGISTRY:
+        return None
+    spec = runtables.get(step)
+    try:
+        want = spec.settings_for(load_profile(paths.RunId.of(path.parent).profile))
+        have = spec.settings_of(pd.read_csv(path, dtype={c: str for c in spec.text_columns}))
+    except Exception as e:  # noqa: BLE001 - an unreadable table, or a run of no known profile, is named
+        return f"its settings cannot be read ({type(e).__name__}: {e})"
+    diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
+    if not diff:
+        return None
+    return "it was driven with " + ", ".join(f"{k} = {a} where its profile now asks for {b}"
+                                             for k, (a, b) in diff.items())

@@ -297,16 +297,18 @@ def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
     return None
 
 
-def _compare_rows(rel: str, table, new, cols, key: str, what: str, fix: str, where: str = "scenario") -> Check | None:
-    """A ``differs`` check naming the first row (by its ``where`` and ``key`` columns) where ``table`` and the
-    re-driven ``new`` differ in ``cols``, else None."""
+def _compare_rows(rel: str, table, new, cols, key, what: str, fix: str, where: str = "scenario") -> Check | None:
+    """A ``differs`` check naming the first row (by its ``where`` column and the ``key`` column, or columns)
+    where ``table`` and the re-driven ``new`` differ in ``cols``, else None."""
     old, new = table[cols].reset_index(drop=True), new[cols].reset_index(drop=True)
     if len(old) != len(new):
         return Check(rel, "differs", f"the table holds {len(old)} {what}, driving gives {len(new)}; {fix}")
     for i in range(len(new)):
         d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
         if d:
-            return Check(rel, "differs", f"{where} {new.iloc[i][where]} {key} {new.iloc[i][key]}: {d}")
+            row = new.iloc[i]
+            named = " ".join(f"{k} {row[k]}" for k in ((key,) if isinstance(key, str) else key))
+            return Check(rel, "differs", f"{where} {row[where]} {named}: {d}")
     return None
 
 
