@@ -60,6 +60,44 @@ def test_training_curves_bin_by_percent_of_the_budget(tmp_path):
     assert agg["mean"].iloc[0] == pytest.approx((2.0 + 102.0) / 2) and agg["lo"].iloc[0] == pytest.approx(2.0)
 
 
+def _medians(finding) -> dict:
+    return {k: v for k, v in finding.values.items() if " CI " not in k}
+
+
+def test_median_interval_by_hand():
+    from vinepaper.analysis import stats
+
+    # three seeds 1, 2, 3: a resample's median is 1 with probability 7/27, 3 with 7/27: both ends are in the 95 %
+    assert stats.median_ci([1.0, 2.0, 3.0]) == (1.0, 3.0)
+    assert stats.median_ci([5.0, 5.0, 5.0, 5.0]) == (5.0, 5.0)
+    assert all(np.isnan(stats.median_ci([1.0, 2.0])))  # fewer than three seeds: no interval
+    assert stats.median_ci([1.0, 2.0, np.nan, 3.0]) == (1.0, 3.0)  # a run with no value is not a seed
+    assert stats.median_ci([1.0, 2.0, 3.0, 4.0, 5.0], seed=1) == stats.median_ci([1.0, 2.0, 3.0, 4.0, 5.0], seed=1)
+
+
+def test_a_median_whose_interval_straddles_the_baseline_is_not_judged():
+    rows = [{"algo": a, "seed": i, "scenario": sc, "success": True, "path_length_m": v, "avg_impassability_pct": 1.0,
+             "max_impassability_pct": 50.0, "n_steps": 300, "collision_steps": 0}
+            for a, vals in (("sac", (20.0, 22.0, 40.0, 41.0)), ("ppo", (10.0, 11.0, 12.0, 13.0)))
+            for i, v in enumerate(vals) for sc in ("1", "2")]
+    df = pd.DataFrame(rows)
+    base = {(s, "path_length_m"): {"weighted_astar": 35.0} for s in ("1", "2")}
+    t1 = results.table1(df, base, algos=("sac", "ppo"))
+    path = results.check_claims(t1, algos=("sac", "ppo"))["paths_shorter_than_wastar"]
+    # SAC's median (31 m) is below W-A*'s 35 m but its interval (about 21-40.5 m) is not: SAC is not judged; PPO's
+    # (10-13 m) is wholly below: the claim holds where it can be judged
+    assert path.values["S1 SAC"] == 31.0 and path.values["S1 SAC CI low"] < 35.0 < path.values["S1 SAC CI high"]
+    assert path.holds is True and path.status == "partial" and path.unjudged == ("S1 SAC", "S2 SAC")
+    assert "interval straddles W-A*'s or fewer than 3 seeds, not judged: S1 SAC, S2 SAC" in path.detail
+    base = {(s, "path_length_m"): {"weighted_astar": 12.5} for s in ("1", "2")}  # PPO's interval straddles it
+    path = results.check_claims(results.table1(df, base, algos=("ppo",)), algos=("ppo",))["paths_shorter_than_wastar"]
+    assert path.holds is None and path.status == "cannot judge"
+    base = {(s, "path_length_m"): {"weighted_astar": 5.0} for s in ("1", "2")}  # every interval above: does not hold
+    path = results.check_claims(results.table1(df, base, algos=("sac", "ppo")),
+                                algos=("sac", "ppo"))["paths_shorter_than_wastar"]
+    assert path.holds is False and path.status == "does not hold"
+
+
 def test_findings_read_the_table():
     df = _df()
     base = {(s, m): {"weighted_astar": w} for s in ("1", "2")
@@ -71,25 +109,30 @@ def test_findings_read_the_table():
     paths = found["paths_shorter_than_wastar"]
     # medians over seeds 0-3 (offsets 0, 1, 2, 3): SAC 26.5 / 36.5, TD3 24.5 / 34.5, PPO 25.5 / 35.5 m < 100 m
     assert paths.holds is True
-    assert paths.values == {"S1 SAC": 26.5, "S1 W-A*": 100.0, "S1 TD3": 24.5, "S1 PPO": 25.5,
-                            "S2 SAC": 36.5, "S2 W-A*": 100.0, "S2 TD3": 34.5, "S2 PPO": 35.5}
+    assert _medians(paths) == {"S1 SAC": 26.5, "S1 W-A*": 100.0, "S1 TD3": 24.5, "S1 PPO": 25.5,
+                               "S2 SAC": 36.5, "S2 W-A*": 100.0, "S2 TD3": 34.5, "S2 PPO": 35.5}
+    # every median comes with its interval, which holds it (the seeds' values 25-28 bound it)
+    assert 25.0 <= paths.values["S1 SAC CI low"] <= 26.5 <= paths.values["S1 SAC CI high"] <= 28.0
+    assert "S1 SAC 26.50 [95 % CI" in paths.detail and "4 seeds] vs 100.00 m" in paths.detail
     peaks = found["peaks_above_wastar"]
     assert peaks.holds is True and peaks.values["S1 SAC"] == 41.5 and peaks.values["S1 W-A*"] == 30.0
-    # PPO is in the middle on path length (SAC 26.5 > PPO 25.5 > TD3 24.5) but ties on impassability, where a
-    # stable sort keeps the listed order (SAC, TD3, PPO): PPO last, so 2 of 6 cells
+    # PPO is in the middle on path length (SAC 26.5 > PPO 25.5 > TD3 24.5) and ties the others on impassability:
+    # a tie is reported as one, never broken by the order of a list, so the claim holds where judged (partial)
     middle = found["ppo_in_the_middle"]
-    assert middle.holds is False and middle.detail.endswith("on 2 of 6 (scenario, metric) cells")
+    assert middle.holds is True and middle.status == "partial" and len(middle.unjudged) == 4
+    assert "PPO in the middle on 2 of 2 (scenario, metric) cells; tied with another agent on" in middle.detail
     assert middle.values["S1 path_length_m PPO"] == 25.5
     steps = found["ppo_fewest_steps"]  # every agent takes the same 315 steps (median of 300-330)
     assert steps.holds is False and steps.values == {f"S{s} {a}": 315.0 for s in "12" for a in ("PPO", "SAC", "TD3")}
-    reversal = found["safety_reversal"]  # all three have the same avg impassability: not "SAC < TD3"
-    assert reversal.holds is False and reversal.values == {f"S{s} {a}": 11.5 for s in "12" for a in ("SAC", "TD3")}
+    reversal = found["safety_reversal"]  # the same avg impassability: the intervals overlap, nothing to judge
+    assert reversal.holds is None and reversal.status == "cannot judge"
+    assert _medians(reversal) == {f"S{s} {a}": 11.5 for s in "12" for a in ("SAC", "TD3")}
     assert found["speed_follows_terrain"].holds is True and found["speed_follows_terrain"].values["positive"] == 4
     rows = results.findings(t1, results.success_table(df), speed)
     assert rows[0] == {"claim": paper.CLAIMS["paths_shorter_than_wastar"][0], "paper": "holds in both scenarios",
                        "status": "holds", "detail": paths.detail}
     assert {r["status"] for r in rows} <= set(results.STATUSES)
-    assert middle.status == "does not hold" and found["speed_follows_terrain"].status == "holds"
+    assert found["speed_follows_terrain"].status == "holds"
 
 
 def test_the_papers_claims_quote_its_numbers():
@@ -119,8 +162,8 @@ def test_table1_and_findings_count_only_finished_runs():
     found = results.check_claims(results.table1(df, base), results.success_table(df))
     path = found["paths_shorter_than_wastar"]
     assert path.holds is False  # SAC/PPO on scenario 2 (36, 35.5 m) are longer than 30 m; TD3 is not judged
-    assert path.values == {"S1 SAC": 26.0, "S1 W-A*": 30.0, "S1 PPO": 25.5, "S2 SAC": 36.0, "S2 W-A*": 30.0,
-                           "S2 PPO": 35.5}
+    assert _medians(path) == {"S1 SAC": 26.0, "S1 W-A*": 30.0, "S1 PPO": 25.5, "S2 SAC": 36.0, "S2 W-A*": 30.0,
+                              "S2 PPO": 35.5}
     assert "not judged: S1 TD3, S2 TD3" in path.detail
     assert found["safety_reversal"].holds is None and np.isnan(found["safety_reversal"].values["S1 TD3"])
     assert found["safety_reversal"].status == "cannot judge"

@@ -1,6 +1,12 @@
 """The paper's findings checked on this reproduction (notebook 06): one checker per claim of
 :data:`vinepaper.analysis.paper.CLAIMS`, each judged holds / partial / does not hold / cannot judge with the values
-it rests on, from Table 1's numbers (:func:`vinepaper.analysis.results.table1`). Pure pandas; no torch."""
+it rests on, from Table 1's numbers (:func:`vinepaper.analysis.results.table1`). Pure pandas; no torch.
+
+A comparison of medians over seeds is judged by their 95 % bootstrap intervals (Table 1's ``<algo>_ci_low`` /
+``_ci_high``), not by the point estimates alone: a part of a claim holds when the interval lies wholly on the
+claimed side, does not hold when it lies wholly on the other, and is not judged when it straddles (or fewer than
+three seeds finished, so there is no interval); every part's median, interval and seeds are in the detail. Equal
+medians in a ranking are a tie, reported as one, never broken by the order of a list."""
 
 from __future__ import annotations
 
@@ -55,10 +61,44 @@ class Finding:
 STATUSES = ("holds", "partial", "does not hold", "cannot judge")
 
 
-def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=()) -> Finding:
-    """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN."""
+def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=(), intervals: dict | None = None) -> Finding:
+    """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN; ``intervals``
+    (``{name: (low, high)}``) join the values as ``<name> CI low`` / ``CI high`` without that check (a part with
+    no interval is named in ``unjudged`` by the checker)."""
     ok = None if holds is None or any(np.isnan(v) for v in values.values()) else bool(holds)
+    values = dict(values)
+    for name, (lo, hi) in (intervals or {}).items():
+        values[f"{name} CI low"], values[f"{name} CI high"] = lo, hi
     return Finding(claim_id, ok, detail, values, tuple(unjudged))
+
+
+def _ci(t1, scenario, metric, algo) -> tuple[float, float, int]:
+    return (_cell(t1, scenario, metric, f"{algo}_ci_low"), _cell(t1, scenario, metric, f"{algo}_ci_high"),
+            int(np.nan_to_num(_cell(t1, scenario, metric, f"{algo}_n"))))
+
+
+def _against(lo: float, hi: float, b: float, better) -> str:
+    """Where the interval ``[lo, hi]`` lies against ``b``: ``"holds"`` (wholly on the claimed side), ``"does not
+    hold"`` (wholly on the other) or ``"straddles"`` (or no interval)."""
+    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(b)):
+        return "straddles"
+    if better(lo, b) and better(hi, b):
+        return "holds"
+    if not better(lo, b) and not better(hi, b):
+        return "does not hold"
+    return "straddles"
+
+
+def _verdict(parts: dict[str, str]) -> bool | None:
+    """All parts judged: any part that does not hold -> False; else any that holds -> True; else None."""
+    if any(v == "does not hold" for v in parts.values()):
+        return False
+    return True if any(v == "holds" for v in parts.values()) else None
+
+
+def _with_ci(m: float, lo: float, hi: float, n: int, fmt: str) -> str:
+    ci = f"95 % CI {lo:{fmt}}-{hi:{fmt}}" if np.isfinite(lo) else "no interval"
+    return f"{m:{fmt}} [{ci}, {n} seeds]"
 
 
 def _cell(t1, scenario, metric, column) -> float:
@@ -71,21 +111,31 @@ def _pct(v) -> str:
 
 
 def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
-    """A claim "every agent vs W-A*", judged on the agents that finished; the others are named."""
+    """A claim "every agent vs W-A*", each agent judged by its median's interval against W-A*'s value; agents with
+    no finished run, and intervals that straddle W-A*'s value, are named as not judged."""
     scen = sorted(t1["scenario"].unique())
-    vals = [(s, a, _cell(t1, s, metric, f"{a}_median"), _cell(t1, s, metric, "weighted_astar"))
+    vals = [(s, a, _cell(t1, s, metric, f"{a}_median"), *_ci(t1, s, metric, a), _cell(t1, s, metric, "weighted_astar"))
             for s in scen for a in algos]
     judged = [v for v in vals if np.isfinite(v[2])]
-    missing = sorted({f"S{s} {a.upper()}" for s, a, m, _ in vals if not np.isfinite(m)})
-    detail = "; ".join(f"S{s} {a.upper()} {m:{fmt}} vs {b:{fmt}} {unit}" for s, a, m, b in judged)
+    missing = sorted({f"S{s} {a.upper()}" for s, a, m, *_ in vals if not np.isfinite(m)})
+    parts = {f"S{s} {a.upper()}": _against(lo, hi, b, better) for s, a, m, lo, hi, n, b in judged}
+    open_ = sorted(k for k, v in parts.items() if v == "straddles")
+    detail = "; ".join(f"S{s} {a.upper()} {_with_ci(m, lo, hi, n, fmt)} vs {b:{fmt}} {unit}"
+                       for s, a, m, lo, hi, n, b in judged)
+    notes = []
+    if open_:
+        notes.append(f"interval straddles W-A*'s or fewer than 3 seeds, not judged: {', '.join(open_)}")
     if missing:
-        detail += f" (no finished run, not judged: {', '.join(missing)})"
-    values = {}
-    for s, a, m, b in judged:
+        notes.append(f"no finished run, not judged: {', '.join(missing)}")
+    if notes:
+        detail += f" ({'; '.join(notes)})"
+    values, intervals = {}, {}
+    for s, a, m, lo, hi, _n, b in judged:
         values[f"S{s} {a.upper()}"] = m
         values[f"S{s} W-A*"] = b
-    return _finding(claim_id, all(better(m, b) for *_, m, b in judged) if judged else None, detail, values,
-                    unjudged=missing)
+        intervals[f"S{s} {a.upper()}"] = (lo, hi)
+    return _finding(claim_id, _verdict(parts) if judged else None, detail, values, unjudged=[*open_, *missing],
+                    intervals=intervals)
 
 
 def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Finding:
@@ -97,31 +147,61 @@ def claim_peaks_above_wastar(t1, algos=AGENTS, **_) -> Finding:
 
 
 def claim_safety_reversal(t1, algos=AGENTS, **_) -> Finding | None:
+    """SAC below TD3 on scenario 1 and above it on scenario 2, each judged by the two medians' intervals: apart
+    in the claimed order (holds), apart in the other (does not hold), or overlapping (not judged)."""
     scen = sorted(t1["scenario"].unique())
     if not {"sac", "td3"} <= set(algos) or len(scen) < 2:
         return None
     s1, s2 = scen[0], scen[1]
-    m = {(s, a): _cell(t1, s, "avg_impassability_pct", f"{a}_median") for s in (s1, s2) for a in ("sac", "td3")}
-    return _finding("safety_reversal", m[(s1, "sac")] < m[(s1, "td3")] and m[(s2, "sac")] > m[(s2, "td3")],
-                    "; ".join(f"S{s} SAC {_pct(m[(s, 'sac')])} vs TD3 {_pct(m[(s, 'td3')])}" for s in (s1, s2)),
-                    {f"S{s} {a.upper()}": v for (s, a), v in m.items()})
+    metric = "avg_impassability_pct"
+    m = {(s, a): _cell(t1, s, metric, f"{a}_median") for s in (s1, s2) for a in ("sac", "td3")}
+    ci = {(s, a): _ci(t1, s, metric, a) for s in (s1, s2) for a in ("sac", "td3")}
+
+    def apart(s, lower, upper) -> str:  # is `lower`'s interval wholly below `upper`'s?
+        (llo, lhi, _), (ulo, uhi, _) = ci[(s, lower)], ci[(s, upper)]
+        if not all(np.isfinite(v) for v in (llo, lhi, ulo, uhi)):
+            return "straddles"
+        return "holds" if lhi < ulo else "does not hold" if llo > uhi else "straddles"
+
+    parts = {f"S{s1}": apart(s1, "sac", "td3"), f"S{s2}": apart(s2, "td3", "sac")}
+    holds = _verdict(parts) if all(np.isfinite(v) for v in m.values()) else None
+    if holds and any(v == "straddles" for v in parts.values()):
+        holds = None  # a reversal needs both halves: one of them unjudged leaves the claim unjudged
+    detail = "; ".join(f"S{s} SAC " + (_with_ci(m[(s, 'sac')], *ci[(s, 'sac')], ".1f") if np.isfinite(m[(s, 'sac')])
+                                       else "no finished run")
+                       + " vs TD3 " + (_with_ci(m[(s, 'td3')], *ci[(s, 'td3')], ".1f") if np.isfinite(m[(s, 'td3')])
+                                       else "no finished run") for s in (s1, s2))
+    return _finding("safety_reversal", holds, detail, {f"S{s} {a.upper()}": v for (s, a), v in m.items()},
+                    intervals={f"S{s} {a.upper()}": c[:2] for (s, a), c in ci.items()})
 
 
 def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Finding | None:
+    """PPO strictly between the other two on every (scenario, metric) median; a cell where PPO ties another is a
+    tie, reported and not judged (it is neither in the middle nor at an end)."""
     if len(algos) != 3 or "ppo" not in algos:
         return None
     scen = sorted(t1["scenario"].unique())
-    values, middle = {}, []
+    values, middle, ties = {}, [], []
+    others = [a for a in algos if a != "ppo"]
     for s in scen:
         for metric in stats.METRICS:
             v = {a: _cell(t1, s, metric, f"{a}_median") for a in algos}
             values.update({f"S{s} {metric} {a.upper()}": x for a, x in v.items()})
-            middle.append(sorted(algos, key=lambda a: v[a])[1] == "ppo")
+            lo, hi = sorted(v[a] for a in others)
+            if v["ppo"] in (lo, hi):
+                ties.append(f"S{s} {metric}")
+            else:
+                middle.append(lo < v["ppo"] < hi)
     lacking = sorted({a.upper() for s in scen for a in algos
                       if not np.isfinite(_cell(t1, s, "path_length_m", f"{a}_median"))})
-    detail = (f"{', '.join(lacking)} finished no run: no ranking" if lacking else
-              f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells")
-    return _finding("ppo_in_the_middle", all(middle), detail, values)
+    if lacking:
+        detail = f"{', '.join(lacking)} finished no run: no ranking"
+    else:
+        detail = f"PPO in the middle on {sum(middle)} of {len(middle)} (scenario, metric) cells"
+        if ties:
+            detail += f"; tied with another agent on {', '.join(ties)} (a tie is not judged)"
+    holds = (False if not all(middle) else True if middle else None) if not lacking else None
+    return _finding("ppo_in_the_middle", holds, detail, values, unjudged=ties)
 
 
 def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Finding | None:

@@ -110,7 +110,9 @@ def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool 
     Path length and impassability describe a route, so by default only the seeds that reached every waypoint
     count (``finished_only``): a run that stalls or spins has a short "path" that is no route at all.
 
-    Numeric columns ``<algo>_median``, ``<algo>_q25``, ``<algo>_q75``, ``<algo>_n`` (seeds counted),
+    Numeric columns ``<algo>_median``, ``<algo>_q25``, ``<algo>_q75``, ``<algo>_ci_low`` and ``<algo>_ci_high`` (a
+    95 % bootstrap interval of the median over the seeds counted, :func:`stats.median_ci`; none under three seeds),
+    ``<algo>_n`` (seeds counted),
     ``<algo>_seeds`` (seeds evaluated), ``weighted_astar``, ``straight_line``; ``paper_<method>`` (the paper's
     median); and a formatted ``<algo>`` column ``"median [q25-q75]"``, followed by ``(k/n finished)`` when some
     seeds did not finish and ``"not finished (0/n)"`` when none did.
@@ -126,14 +128,15 @@ def table1(df, baselines: dict | None = None, algos=AGENTS, finished_only: bool 
                 sub = df[(df["algo"] == algo) & (df["scenario"].astype(str) == scenario)]
                 counted = sub[sub["success"].astype(bool)] if finished_only else sub
                 med, q25, q75 = stats.median_iqr(counted[metric])
+                ci_low, ci_high = stats.median_ci(counted[metric])
                 k, n = len(counted), len(sub)
                 text = "-" if np.isnan(med) else f"{med:.2f} [{q25:.2f}-{q75:.2f}]"
                 if finished_only and k == 0 and n:
                     text = f"not finished (0/{n})"
                 elif finished_only and k < n:
                     text += f" ({k}/{n} finished)"
-                row.update({f"{algo}_median": med, f"{algo}_q25": q25, f"{algo}_q75": q75, f"{algo}_n": k,
-                            f"{algo}_seeds": n, algo: text})
+                row.update({f"{algo}_median": med, f"{algo}_q25": q25, f"{algo}_q75": q75, f"{algo}_ci_low": ci_low,
+                            f"{algo}_ci_high": ci_high, f"{algo}_n": k, f"{algo}_seeds": n, algo: text})
             for method in ("weighted_astar", "straight_line"):
                 row[method] = baselines.get((scenario, metric), {}).get(method, np.nan)
             for method in (*algos, "weighted_astar", "straight_line"):

@@ -29,6 +29,22 @@ def median_iqr(values) -> tuple[float, float, float]:
     return float(med), float(q25), float(q75)
 
 
+def median_ci(values, *, reps: int = 2000, seed: int = 0, confidence: float = 0.95,
+              min_n: int = 3) -> tuple[float, float]:
+    """A percentile-bootstrap interval of the median of ``values`` over seeds: the ``(1 - confidence) / 2`` and
+    ``(1 + confidence) / 2`` quantiles of the medians of ``reps`` resamples with replacement (seeded: the same
+    interval every time). ``(nan, nan)`` with fewer than ``min_n`` finite values, where no interval means anything.
+    With few seeds the interval is coarse: it moves between the sample's order statistics."""
+    x = np.asarray(values, dtype=np.float64).ravel()
+    x = x[np.isfinite(x)]
+    if x.size < max(1, min_n):
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    meds = np.median(x[rng.integers(0, x.size, (reps, x.size))], axis=1)
+    lo, hi = np.quantile(meds, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return float(lo), float(hi)
+
+
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """The Wilson score interval of a proportion ``k / n`` (``(nan, nan)`` when ``n`` is 0): it stays inside
     [0, 1] and is not empty at ``k = 0`` or ``k = n``, where the normal approximation fails (Wilson 1927; Brown,
