@@ -195,7 +195,14 @@ def test_ctrl_c_in_quick_succession_escalates_and_never_escapes_as_a_traceback(t
     for _ in range(3):
         proc.send_signal(signal.SIGINT)
         time.sleep(0.005)
-    out, _ = proc.communicate(timeout=60)
+    # the kernel merges a signal that comes while the same one is still pending: the three may arrive as two, so
+    # Ctrl-C goes on, as a user's would, until the runner has escalated to SIGKILL and ended
+    deadline = time.time() + 60
+    while proc.poll() is None and time.time() < deadline:
+        time.sleep(0.3)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "Traceback" not in out, out
     assert "SIGINT to Snakemake" in out and "SIGKILL to Snakemake" in out, out
     time.sleep(0.5)

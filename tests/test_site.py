@@ -19,6 +19,9 @@ def test_a_figure_shows_its_numbers_under_it_and_the_statistics_are_tables_on_th
     (figures / "stats_probability_of_improvement.md").write_text("| X | Y | P(X > Y) |\n|---|---|---|\n"
                                                                    "| recurrent SAC | PPO | 0.713 |\n")
     (figures / "fig1_map.png").write_bytes(PNG)
+    # what a job killed mid-write leaves behind (an atomic write's temporary files): never a page or a figure
+    (notebooks / ".01_robot_model.ipynb.x1y2.partial.ipynb").write_text("")
+    (figures / ".fig2.png.a1b2.partial.png").write_bytes(b"")
     index = build_site(notebooks, figures, tmp_path / "site", profile="smoke", map_source="synthetic", seeds={},
                        docs_dir=tmp_path / "no-docs", log=None)
     page = index.read_text()
@@ -27,6 +30,7 @@ def test_a_figure_shows_its_numbers_under_it_and_the_statistics_are_tables_on_th
         start = page.index(f'src="figures/{name}"')
         return page[start:page.index("</figure>", start)]
 
+    assert "partial" not in page
     iqm = block("stats_iqm.png")  # its numbers are a section of the page: linked, not shown twice
     assert 'href="#stats_iqm"' in iqm and "stats_iqm.md" in iqm and "0.515" not in iqm
     assert page.count("0.515") == 1 and 'id="stats_iqm"' in page

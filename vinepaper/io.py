@@ -41,6 +41,13 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
     return path
 
 
+def is_partial(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is one of :func:`atomic_write`'s temporary files (``.<name>.<random>.partial<suffix>``): a
+    write in progress, or one a killed process left behind; never a result to read."""
+    name = Path(path).name
+    return name.startswith(".") and PARTIAL in name
+
+
 def _umask() -> int:
     """The process's umask, read without changing it (Linux ``/proc``), else by setting and restoring it."""
     try:

@@ -25,7 +25,7 @@ import shutil
 from pathlib import Path
 
 from vinepaper import paths
-from vinepaper.io import atomic_write
+from vinepaper.io import atomic_write, is_partial
 from vinepaper.paths import RunId
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "site_template"
@@ -235,7 +235,7 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
     from tqdm.auto import tqdm
 
     notebooks_dir, figures_dir, out = Path(notebooks_dir), Path(figures_dir), Path(out)
-    notebooks = sorted(notebooks_dir.glob("*.ipynb"))
+    notebooks = sorted(p for p in notebooks_dir.glob("*.ipynb") if not is_partial(p))  # not a killed job's leftover
     if not notebooks:
         raise FileNotFoundError(f"no executed notebooks in {notebooks_dir}: run `vinepaper results --profile "
                                 f"{profile}` first (it builds the site itself)")
@@ -249,7 +249,8 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
     (tmp / "notebooks" / "site.css").write_text(css)
     for nb in tqdm(notebooks, desc="site pages", unit="page", disable=log is None):
         (tmp / "notebooks" / f"{nb.stem}.html").write_text(notebook_page(nb, stamp), encoding="utf-8")
-    figures = sorted(p for p in figures_dir.glob("*") if p.suffix in FIGURE_SUFFIXES) if figures_dir.is_dir() else []
+    figures = sorted(p for p in figures_dir.glob("*") if p.suffix in FIGURE_SUFFIXES and not is_partial(p)) \
+        if figures_dir.is_dir() else []
     for f in figures:
         shutil.copy2(f, tmp / "figures" / f.name)
 
@@ -262,7 +263,7 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
         parts.append(f'<li><a href="notebooks/{html.escape(nb.stem)}.html">{html.escape(nb.stem)}</a>'
                      f"{' — ' + html.escape(title) if title else ''}</li>")
     parts.append("</ul>")
-    docs = sorted(Path(docs_dir or paths.ROOT / "docs").glob("*.md"))
+    docs = sorted(p for p in Path(docs_dir or paths.ROOT / "docs").glob("*.md") if not is_partial(p))
     if docs:
         (tmp / "docs").mkdir()
         (tmp / "docs" / "site.css").write_text(css)
