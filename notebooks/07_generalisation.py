@@ -35,7 +35,7 @@
 
 # %% tags=["parameters"]
 profile = "smoke"  # the paper-protocol agents' profile (quick: the committed agents)
-compare = None  # other profiles shown beside it, e.g. ["general"]; None: general if it has runs and profile is not
+compare = None  # other profiles shown beside it, e.g. ["general"]; None: general where its runs' tables are on this map
 map_source = "auto"  # auto, aerial or synthetic (without the aerial map only the synthetic benchmark runs)
 runs_dir = None  # where runs are (None: runs/<profile> if it holds evaluated runs, else the committed pretrained/)
 figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
@@ -92,6 +92,14 @@ for other in others:
     o_seeds = {a: s for a, s in o_seeds.items() if s and (algos is None or a in algos)}
     if not o_seeds:
         continue
+    if compare is None:  # shown by default only where its tables were driven on this map: driving them is a choice
+        try:
+            eb.collect(o_root, o_seeds, profile=other, map_source=map_source, compute_missing=False)
+            runtables.collect("validate", o_root, o_seeds, profile=other, map_source=map_source,
+                              compute_missing=False)
+        except FileNotFoundError as exc:
+            print(f"{other}: not shown ({exc}); compare=[{other!r}] drives its runs on this map")
+            continue
     sources[other] = (o_root, o_seeds)
     found += f"\n{o_found}"
 note = results.provenance(profile, seed_map, world.note)
