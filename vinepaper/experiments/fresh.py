@@ -11,7 +11,6 @@ A run's rows go to ``fresh.csv.gz``; notebook 06 sets their success beside the s
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -65,34 +64,16 @@ def fresh_run(run, algo: str, *, map_source: str = "auto", n: int = N_HEADINGS, 
     False) and returned as a DataFrame."""
     import pandas as pd
 
-    from vinepaper import paths, provenance
-    from vinepaper.agents import load_policy
-    from vinepaper.experiments.steps import input_hashes
-    from vinepaper.io import atomic_write
+    from vinepaper import paths
+    from vinepaper.experiments.runtables import finish, run_policy
     from vinepaper.profiles import load_profile
     from vinepaper.sim.world import World
 
-    run = Path(run)
-    policy_file = run / paths.POLICY_FILE
-    if not policy_file.exists():
-        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
-    rid = paths.RunId.of(run)
-    prof = load_profile(rid.profile)
+    _, policy = run_policy(run, algo, device)
+    prof = load_profile(paths.RunId.of(run).profile)
     world = world or World(map_source)
     params = mdp.MDPParams(max_steps=max_steps if max_steps is not None else prof.max_steps)
-    policy = load_policy(algo, policy_file, device=device)
-    table = pd.DataFrame(fresh_episodes(policy, run_task(world, prof.task), params, n=n), columns=list(COLUMNS))
-    st = provenance.stamp(profile=rid.profile, map_name=world.map_name, map_sha256=world.map_sha256,
-                          policy=policy_file, inputs=input_hashes("fresh", policy_file))
-    for i, (key, value) in enumerate((("algo", algo), ("seed", rid.seed), ("profile", rid.profile),
-                                      ("map", world.map_name))):
-        table.insert(i, key, value)
-    for key, value in (("commit", st["commit"]), ("dirty", st["dirty"]), ("map_sha256", st["map_sha256"]),
-                       ("policy_sha256", st["policy_sha256"]), ("versions", json.dumps(st["versions"], sort_keys=True)),
-                       ("inputs", json.dumps(st["inputs"], sort_keys=True))):
-        table[key] = value
-    if write:
-        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                                  "mtime": 0}))
-    log(f"{run.name}: {len(table)} fresh training-route episodes; success {100 * table['success'].mean():.1f} %")
+    table = finish(pd.DataFrame(fresh_episodes(policy, run_task(world, prof.task), params, n=n), columns=list(COLUMNS)),
+                   run, algo, "fresh", world, write=write)
+    log(f"{Path(run).name}: {len(table)} fresh training-route episodes; success {100 * table['success'].mean():.1f} %")
     return table

@@ -112,6 +112,49 @@ def published_files() -> tuple[str, ...]:
     return tuple(t.file for t in REGISTRY.values())
 
 
+def run_policy(run, algo: str, device: str = "cpu"):
+    """The run's policy file and the policy loaded from it (to drive a table with).
+
+    :raises FileNotFoundError: the run has no policy file yet (naming the command that makes one)."""
+    from pathlib import Path
+
+    from vinepaper import paths
+    from vinepaper.agents import load_policy
+
+    policy_file = Path(run) / paths.POLICY_FILE
+    if not policy_file.exists():
+        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
+    return policy_file, load_policy(algo, policy_file, device=device)
+
+
+def finish(table, run, algo: str, step: str, world, *, write: bool = True):
+    """``table`` as a run table of ``step``: the run's identity first (``algo``, ``seed``, ``profile``, ``map``),
+    its provenance last (commit, map and policy sha256, versions, the step's input hashes:
+    :func:`vinepaper.provenance.stamp`), written atomically to ``<run>/<the step's file>`` unless ``write`` is
+    False. Returns the table."""
+    import json
+    from pathlib import Path
+
+    from vinepaper import paths, provenance
+    from vinepaper.io import atomic_write
+
+    run = Path(run)
+    policy_file, rid = run / paths.POLICY_FILE, paths.RunId.of(run)
+    st = provenance.stamp(profile=rid.profile, map_name=world.map_name, map_sha256=world.map_sha256,
+                          policy=policy_file, inputs=steps.input_hashes(step, policy_file))
+    for i, (key, value) in enumerate((("algo", algo), ("seed", rid.seed), ("profile", rid.profile),
+                                      ("map", world.map_name))):
+        table.insert(i, key, value)
+    for key, value in (("commit", st["commit"]), ("dirty", st["dirty"]), ("map_sha256", st["map_sha256"]),
+                       ("policy_sha256", st["policy_sha256"]), ("versions", json.dumps(st["versions"], sort_keys=True)),
+                       ("inputs", json.dumps(st["inputs"], sort_keys=True))):
+        table[key] = value
+    if write:
+        atomic_write(run / steps.TABLES[step], lambda tmp: table.to_csv(tmp, index=False, compression={
+            "method": "gzip", "mtime": 0}))
+    return table
+
+
 def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
             log=print):
     """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated (an

@@ -8,7 +8,6 @@ benchmark plays no part in choosing it.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from vinepaper.experiments import benchmark as eb
@@ -39,35 +38,16 @@ def validation_run(run, algo: str, *, map_source: str = "auto", device: str = "c
     provenance columns (unless ``write`` is False) and returned as a DataFrame."""
     import pandas as pd
 
-    from vinepaper import paths, provenance
-    from vinepaper.agents import load_policy
-    from vinepaper.experiments.steps import input_hashes
-    from vinepaper.io import atomic_write
+    from vinepaper.experiments.runtables import finish, run_policy
     from vinepaper.sim.world import World
 
-    run = Path(run)
-    policy_file = run / paths.POLICY_FILE
-    if not policy_file.exists():
-        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
+    _, policy = run_policy(run, algo, device)
     world = world or World(map_source)
     scenarios = scenarios_for(world, n_synthetic) if scenarios is None else scenarios
-    policy = load_policy(algo, policy_file, device=device)
-    table = pd.DataFrame(eb.benchmark_policy(policy, scenarios, controllers=CONTROLLERS))
-    rid = paths.RunId.of(run)
-    st = provenance.stamp(profile=rid.profile, map_name=world.map_name, map_sha256=world.map_sha256,
-                          policy=policy_file, inputs=input_hashes("validate", policy_file))
-    for i, (key, value) in enumerate((("algo", algo), ("seed", rid.seed), ("profile", rid.profile),
-                                      ("map", world.map_name))):
-        table.insert(i, key, value)
-    for key, value in (("commit", st["commit"]), ("dirty", st["dirty"]), ("map_sha256", st["map_sha256"]),
-                       ("policy_sha256", st["policy_sha256"]), ("versions", json.dumps(st["versions"], sort_keys=True)),
-                       ("inputs", json.dumps(st["inputs"], sort_keys=True))):
-        table[key] = value
-    if write:
-        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                                  "mtime": 0}))
+    table = finish(pd.DataFrame(eb.benchmark_policy(policy, scenarios, controllers=CONTROLLERS)), run, algo,
+                   "validate", world, write=write)
     done = (table.assign(k=table["k_m"].fillna(0)).groupby(["controller", "k"])["finished"].mean().mul(100)
             .round(1).to_dict())
-    log(f"{run.name}: {len(scenarios)} validation scenarios, {len(table)} legs driven; legs finished (%): "
+    log(f"{Path(run).name}: {len(scenarios)} validation scenarios, {len(table)} legs driven; legs finished (%): "
         + ", ".join(f"{c}{'' if c == 'raw' else f' k={k:g}'} {v}" for (c, k), v in done.items()))
     return table
