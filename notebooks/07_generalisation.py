@@ -325,7 +325,7 @@ display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 # ## The claims
 
 # %%
-claims = gen.findings(finished, ctrl, per_seed, chosen=chosen)
+claims = gen.findings(finished, ctrl, per_seed, chosen=chosen, legs=legs)
 text = gen.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

@@ -44,29 +44,32 @@ def test_choose_k_pools_seeds_and_breaks_ties_toward_the_larger_k():
         gen.choose_k(val[val["controller"] == "raw"])
 
 
-def _benchmark_legs():
-    """Benchmark legs where SAC's hybrid is best at k = 1 (4/4) and worse than raw at k = 3 (1/4)."""
+def _benchmark_legs(n: int = 20):
+    """Benchmark legs (one leg per scenario, one seed) where SAC's hybrid finishes every leg at k = 1, a quarter at
+    k = 3, and SAC on the raw waypoints half of them; the tracker every one."""
     rows = []
-    for controller, k, flags in (("raw", None, [1, 1, 0, 0]), ("hybrid", 1.0, [1, 1, 1, 1]),
-                                 ("hybrid", 3.0, [1, 0, 0, 0]), ("tracker", None, [1, 1, 1, 1])):
-        for i, f in enumerate(flags):
+    for controller, k, done in (("raw", None, lambda i: i % 2 == 0), ("hybrid", 1.0, lambda i: True),
+                                ("hybrid", 3.0, lambda i: i % 4 == 0), ("tracker", None, lambda i: True)):
+        for i in range(n):
             rows.append({"profile": "quick" if controller != "tracker" else "planner",
                          "algo": "sac" if controller != "tracker" else "tracker", "seed": 0,
                          "controller": controller, "k_m": np.nan if k is None else k, "kind": "aerial",
-                         "scenario": f"b{i}", "leg": 0, "finished": bool(f), "path_length_m": 5.0,
+                         "scenario": f"b{i:02d}", "leg": 0, "finished": bool(done(i)), "path_length_m": 5.0,
                          "avg_impassability_pct": 10.0, "max_impassability_pct": 20.0, "n_steps": 100,
                          "collision_steps": 0, "plan_ms": 1.0, "inference_ms": 1.0})
     return pd.DataFrame(rows)
 
 
 def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmarks_best():
-    ctrl = gen.controller_table(_benchmark_legs())
+    legs = _benchmark_legs()
+    ctrl = gen.controller_table(legs)
     chosen = pd.DataFrame([{"profile": "quick", "algo": "sac", "k_m": 3.0, "legs_finished_pct": 80.0}])
     claims = {c["claim"].split(":")[0] if ":" in c["claim"] else c["claim"]: c
-              for c in gen._hybrid_claims(ctrl, chosen)}
+              for c in gen._hybrid_claims(ctrl, chosen, legs)}
     sac = claims["SAC"]
-    assert sac["holds"] is False and sac["values"]["chosen k [m]"] == 3.0  # 25 % < raw's 50 %
+    assert sac["holds"] is False and sac["values"]["chosen k [m]"] == 3.0  # 25 % < raw's 50 %, and surely
     assert sac["values"]["hybrid k=3 m %"] == 25.0 and sac["values"]["raw %"] == 50.0
+    assert sac["values"]["difference [points]"] == -25.0
     (vs_tracker,) = [c for c in claims.values() if "tracker" in c["claim"]]
     assert vs_tracker["holds"] is False and vs_tracker["values"]["its hybrid k=3 m on the benchmark %"] == 25.0
     at = gen.at_chosen_k(ctrl, chosen)
@@ -74,9 +77,25 @@ def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmark
     assert kept == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
     # the benchmark's own best (k = 1, 100 %) would have said the opposite: the choice is what decides
     chosen_best = chosen.assign(k_m=1.0)
-    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best)} == {True}
-    # no validation table: not judged
-    assert {c["holds"] for c in gen._hybrid_claims(ctrl, None)} == {None}
+    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best, legs)} == {True}
+    # no validation table, or no leg rows to draw intervals from: not judged
+    assert {c["holds"] for c in gen._hybrid_claims(ctrl, None, legs)} == {None}
+    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best, None)} == {None}
+    # four scenarios: a difference of one scenario's leg is within the resampling's reach of 0: not judged
+    few = _benchmark_legs(4)
+    (sac4,) = [c for c in gen._hybrid_claims(gen.controller_table(few), chosen_best, few)
+               if c["claim"].startswith("SAC")]
+    assert sac4["values"]["difference [points]"] == 50.0 and sac4["holds"] is None
+
+
+def test_a_paired_difference_of_legs_finished_by_hand():
+    a = pd.DataFrame({"seed": [0, 0, 1, 1], "scenario": ["x", "y", "x", "y"], "finished": [True, True, True, False]})
+    b = a.assign(finished=[True, False, False, False])
+    d, lo, hi = gen.legs_finished_difference_ci(a, b, reps=4000)
+    assert d == 50.0 and lo <= d <= hi and hi <= 100.0
+    same = gen.legs_finished_difference_ci(a, a)
+    assert same == (0.0, 0.0, 0.0)  # paired: the same legs differ by nothing in every resample
+    assert all(np.isnan(gen.legs_finished_difference_ci(a, b.assign(seed=9))))  # no common cell
 
 
 @pytest.fixture(scope="module")

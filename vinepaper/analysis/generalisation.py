@@ -43,6 +43,25 @@ def scenario_table(legs) -> pd.DataFrame:  # noqa: F821
     return out
 
 
+def _cells(t, seeds, scen) -> tuple[np.ndarray, np.ndarray]:
+    """``(finished, legs)``, each ``(seeds, scenarios)``: the legs of ``t`` per (seed, scenario) cell."""
+    cell = t.groupby(["seed", "scenario"])["finished"].agg(["sum", "size"])
+    fin = cell["sum"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    tot = cell["size"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
+    return np.nan_to_num(fin), np.nan_to_num(tot)
+
+
+def _resamples(n_seeds: int, n_scen: int, reps: int, seed: int):
+    rng = np.random.default_rng(seed)
+    return rng.integers(n_seeds, size=(reps, n_seeds)), rng.integers(n_scen, size=(reps, n_scen))
+
+
+def _pct(fin, tot, si, ci) -> np.ndarray:
+    f = fin[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    n = tot[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
+    return 100.0 * f / np.maximum(n, 1)
+
+
 def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
     """Share of legs finished [%] with a bootstrap interval over scenarios and seeds.
 
@@ -55,20 +74,31 @@ def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0
     t = pd.DataFrame(table)
     if "seed" not in t:
         t = t.assign(seed=0)
-    cell = t.groupby(["seed", "scenario"])["finished"].agg(["sum", "size"])
-    seeds = sorted(t["seed"].unique())
-    scen = sorted(t["scenario"].unique())
-    fin = cell["sum"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
-    tot = cell["size"].unstack().reindex(index=seeds, columns=scen).to_numpy(dtype=float)
-    point = 100.0 * np.nansum(fin) / np.nansum(tot)
-    rng = np.random.default_rng(seed)
-    si = rng.integers(len(seeds), size=(reps, len(seeds)))
-    ci = rng.integers(len(scen), size=(reps, len(scen)))
-    f = np.nan_to_num(fin)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
-    n = np.nan_to_num(tot)[si[:, :, None], ci[:, None, :]].sum(axis=(1, 2))
-    boot = 100.0 * f / np.maximum(n, 1)
+    seeds, scen = sorted(t["seed"].unique()), sorted(t["scenario"].unique())
+    fin, tot = _cells(t, seeds, scen)
+    point = 100.0 * fin.sum() / tot.sum()
+    boot = _pct(fin, tot, *_resamples(len(seeds), len(scen), reps, seed))
     lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
     return float(point), float(lo), float(hi)
+
+
+def legs_finished_difference_ci(a, b, *, reps: int = 2000, seed: int = 0,
+                                level: float = 0.95) -> tuple[float, float, float]:
+    """Legs finished by ``a`` minus by ``b`` [percentage points], with a paired bootstrap interval: ``a`` and ``b``
+    are leg rows of two controllers on the same (seed, scenario) cells, and each resample draws the same
+    scenarios and seeds for both (as :func:`legs_finished_ci` draws them), so what the cells share cancels."""
+    import pandas as pd
+
+    a, b = pd.DataFrame(a), pd.DataFrame(b)
+    seeds = sorted(set(a["seed"]) & set(b["seed"]))
+    scen = sorted(set(a["scenario"]) & set(b["scenario"]))
+    if not seeds or not scen:
+        return (float("nan"),) * 3
+    (fa, ta), (fb, tb) = _cells(a, seeds, scen), _cells(b, seeds, scen)
+    si, ci = _resamples(len(seeds), len(scen), reps, seed)
+    boot = _pct(fa, ta, si, ci) - _pct(fb, tb, si, ci)
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return float(100.0 * fa.sum() / ta.sum() - 100.0 * fb.sum() / tb.sum()), float(lo), float(hi)
 
 
 def legs_finished_table(legs, *, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
@@ -192,9 +222,10 @@ def failure_counts(legs) -> pd.DataFrame:
 
 
 def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None,
-             chosen: pd.DataFrame | None = None) -> list[dict]:
+             chosen: pd.DataFrame | None = None, legs: pd.DataFrame | None = None) -> list[dict]:
     """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet); the
-    hybrid's at each agent's ``k`` chosen on validation (``chosen``, see :func:`_hybrid_claims`)."""
+    hybrid's at each agent's ``k`` chosen on validation (``chosen``), judged with intervals from the benchmark's
+    leg rows (``legs``; see :func:`_hybrid_claims`)."""
     raw = finished[finished["controller"] == "raw"]
     out = []
     seeds_q = None if per_seed is None else per_seed[per_seed["profile"] != "general"]
@@ -250,14 +281,17 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
                                "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
                                "paper-protocol test %": tq,
                                "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
-    out += _hybrid_claims(controllers, chosen)
+    out += _hybrid_claims(controllers, chosen, legs)
     return out
 
 
-def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> list[dict]:
+def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs: pd.DataFrame | None = None
+                   ) -> list[dict]:
     """The hybrid's claims, each agent's hybrid at the ``k`` chosen on the validation scenarios (``chosen``:
-    :func:`choose_k`); not judged without a choice (choosing it on the
-    benchmark would report the benchmark's best, not a setting made apart from it)."""
+    :func:`choose_k`), judged by bootstrap intervals over the benchmark's scenarios and seeds from its leg rows
+    (``legs``): a paired interval of the difference against the raw waypoints, the hybrid's own against the
+    tracker's share. Not judged without a choice (choosing it on the benchmark would report the benchmark's best,
+    not a setting made apart from it), nor without leg rows, nor where the interval straddles."""
     out = []
     pick = {} if chosen is None else {(p, a): (k, v) for p, a, k, v in zip(
         chosen["profile"], chosen["algo"], chosen["k_m"], chosen["legs_finished_pct"], strict=True)}
@@ -279,9 +313,19 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> li
             out.append({"claim": claim, "holds": None,
                         "values": {"note": f"no benchmark legs of the hybrid at the chosen k = {k:g} m"}})
             continue
-        out.append({"claim": claim, "holds": bool(h["legs_finished_pct"].iloc[0] > r["legs_finished_pct"].iloc[0]),
-                    "values": {"raw %": float(r["legs_finished_pct"].iloc[0]), "chosen k [m]": float(k),
-                               f"hybrid k={k:g} m %": float(h["legs_finished_pct"].iloc[0])}})
+        values = {"raw %": float(r["legs_finished_pct"].iloc[0]), "chosen k [m]": float(k),
+                  f"hybrid k={k:g} m %": float(h["legs_finished_pct"].iloc[0])}
+        if legs is None:
+            out.append({"claim": claim, "holds": None, "values": {**values, "note": "no leg rows: no interval"}})
+            continue
+        mine = legs[(legs["profile"] == key[0]) & (legs["algo"] == key[1]) & (legs["kind"] != "test")]
+        d, lo, hi = legs_finished_difference_ci(
+            mine[(mine["controller"] == "hybrid") & np.isclose(mine["k_m"].astype(float), k)],
+            mine[mine["controller"] == "raw"])
+        # more legs: the paired interval of the difference wholly above 0; wholly at or below 0: not more
+        out.append({"claim": claim, "holds": True if lo > 0 else False if hi <= 0 else None,
+                    "values": {**values, "difference [points]": round(d, 1),
+                               "95 % CI (paired, scenarios and seeds)": f"{lo:.1f} to {hi:.1f}"}})
     trk = controllers[controllers["controller"] == "tracker"]
     claim = ("The hybrid of the agent best on validation (at its chosen k) finishes as many benchmark legs as W-A* + "
              "the pure-pursuit tracker")
@@ -299,10 +343,18 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None) -> li
         return out
     (profile, algo), (k, val_pct) = max(have.items(), key=lambda kv: (kv[1][1], kv[1][0]))
     best = hyb[at((profile, algo), k)].iloc[0]
-    out.append({"claim": claim, "holds": bool(best["legs_finished_pct"] >= trk["legs_finished_pct"].iloc[0]),
-                "values": {"agent": best["agent"], "its validation legs finished %": float(val_pct),
-                           f"its hybrid k={k:g} m on the benchmark %": float(best["legs_finished_pct"]),
-                           "W-A* + tracker %": float(trk["legs_finished_pct"].iloc[0])}})
+    tracker = float(trk["legs_finished_pct"].iloc[0])
+    values = {"agent": best["agent"], "its validation legs finished %": float(val_pct),
+              f"its hybrid k={k:g} m on the benchmark %": float(best["legs_finished_pct"]), "W-A* + tracker %": tracker}
+    if legs is None:
+        out.append({"claim": claim, "holds": None, "values": {**values, "note": "no leg rows: no interval"}})
+        return out
+    mine = legs[(legs["profile"] == profile) & (legs["algo"] == algo) & (legs["kind"] != "test")
+                & (legs["controller"] == "hybrid") & np.isclose(legs["k_m"].astype(float), k)]
+    _, lo, hi = legs_finished_ci(mine)
+    # as many legs: the tracker's share inside or below the hybrid's interval; above it: fewer
+    out.append({"claim": claim, "holds": True if lo >= tracker else False if hi < tracker else None,
+                "values": {**values, "its 95 % CI (scenarios and seeds)": f"{lo:.1f}-{hi:.1f}"}})
     return out
 
 
