@@ -274,3 +274,13 @@ def test_collect_reads_another_profiles_committed_runs_for_an_agent_shown_beside
     with pytest.raises(FileNotFoundError, match="vinepaper fresh --algo ppo --seed 4 --profile paper"):
         runtables.collect("fresh", tmp_path / "quick", {"ppo@paper": [4]}, profile="quick", map_source="synthetic",
                           compute_missing=False)
+
+
+@pytest.mark.parametrize(("lo", "hi", "holds"), [(91.0, 95.0, True), (85.0, 97.0, None), (70.0, 88.0, False)])
+def test_a_share_of_at_least_90_percent_is_judged_by_its_interval(lo, hi, holds):
+    finished = pd.DataFrame([{"agent": "SAC", "profile": "quick", "algo": "sac", "controller": "raw", "k_m": np.nan,
+                              "kind": kind, "seeds": 3, "legs_finished_pct": 92.0 if kind == "aerial" else 80.0,
+                              "ci_low": lo if kind == "aerial" else 70.0, "ci_high": hi if kind == "aerial" else 90.0}
+                             for kind in ("aerial", "synthetic", "test")])
+    first = gen.findings(finished, gen.controller_table(_benchmark_legs()))[0]
+    assert first["holds"] is holds and first["values"]["95 % CI"] == f"{lo:.1f}-{hi:.1f}"

@@ -223,9 +223,11 @@ def failure_counts(legs) -> pd.DataFrame:
 
 def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None,
              chosen: pd.DataFrame | None = None, legs: pd.DataFrame | None = None) -> list[dict]:
-    """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet); the
-    hybrid's at each agent's ``k`` chosen on validation (``chosen``), judged with intervals from the benchmark's
-    leg rows (``legs``; see :func:`_hybrid_claims`)."""
+    """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet), each judged
+    by its 95 % bootstrap interval over scenarios and seeds (``finished``'s ``ci_low``/``ci_high``): a share
+    "at least 90 %" holds where the interval lies at or above 90 %, does not where it lies below, and is not judged
+    where it straddles. The hybrid's at each agent's ``k`` chosen on validation (``chosen``), with intervals from
+    the benchmark's leg rows (``legs``; see :func:`_hybrid_claims`)."""
     raw = finished[finished["controller"] == "raw"]
     out = []
     seeds_q = None if per_seed is None else per_seed[per_seed["profile"] != "general"]
@@ -234,6 +236,13 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         r = agent_rows[agent_rows["kind"] == kind]
         return None if r.empty else float(r["legs_finished_pct"].iloc[0])
 
+    def ci(agent_rows, kind) -> tuple[float, float]:
+        r = agent_rows[agent_rows["kind"] == kind]
+        return (np.nan, np.nan) if r.empty else (float(r["ci_low"].iloc[0]), float(r["ci_high"].iloc[0]))
+
+    def at_least(lo, hi, target=TARGET_PCT):
+        return True if lo >= target else False if hi < target else None
+
     quick = raw[raw["profile"] != "general"]
     general = raw[raw["profile"] == "general"]
     per_agent = {a: {k: pct(g, k) for k in ("aerial", "synthetic", "test")} for a, g in quick.groupby("agent")}
@@ -241,12 +250,13 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
     if have:
         best = max(have, key=lambda a: have[a]["aerial"])
         v = have[best]
+        lo, hi = ci(quick[quick["agent"] == best], "aerial")
         out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
                              f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
-                    "holds": bool(v["aerial"] >= TARGET_PCT),
+                    "holds": at_least(lo, hi),
                     "values": {"best agent": best, "its aerial legs finished %": v["aerial"],
-                               "its synthetic %": v["synthetic"], "its test %": v["test"],
-                               **_best_seed(seeds_q, "aerial")}})
+                               "95 % CI": f"{lo:.1f}-{hi:.1f}", "its synthetic %": v["synthetic"],
+                               "its test %": v["test"], **_best_seed(seeds_q, "aerial")}})
     else:
         out.append({"claim": "The paper-protocol agents generalise beyond the two test crops", "holds": None,
                     "values": {"note": "no aerial benchmark legs (the aerial map was not available)"}})
@@ -260,12 +270,16 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         full = {a: v for a, v in per.items() if v["aerial"] is not None and v["synthetic"] is not None}
         if full:
             best = max(full, key=lambda a: min(full[a]["aerial"], full[a]["synthetic"]))
-            v = full[best]
+            v, mine = full[best], general[general["agent"] == best]
+            parts = [at_least(*ci(mine, k)) for k in ("aerial", "synthetic")]
             out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
                                  "the synthetic legs",
-                        "holds": bool(v["aerial"] >= TARGET_PCT and v["synthetic"] >= TARGET_PCT),
-                        "values": {"agent": best, "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
-                                   "aerial %": v["aerial"], "synthetic %": v["synthetic"]}})
+                        "holds": False if False in parts else None if None in parts else True,
+                        "values": {"agent": best, "seeds": int(mine["seeds"].iloc[0]),
+                                   "aerial %": v["aerial"],
+                                   "aerial 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "aerial")),
+                                   "synthetic %": v["synthetic"],
+                                   "synthetic 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "synthetic"))}})
         else:
             best = next(iter(per))
             out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
@@ -274,10 +288,13 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         algo = general[general["agent"] == best]["algo"].iloc[0]
         same = quick[quick["algo"] == algo]
         tq, t = pct(same, "test"), per[best]["test"]
+        (glo, ghi), (qlo, _) = ci(general[general["agent"] == best], "test"), ci(same, "test")
+        # no worse: its interval wholly at or above the paper-protocol agent's share; worse: wholly below its interval
+        holds = None if tq is None or t is None else True if glo >= tq else False if ghi < qlo else None
         out.append({"claim": "The best general agent is no worse on the two tests than the paper-protocol agent "
                              "of its algorithm",
-                    "holds": None if tq is None or t is None else bool(t >= tq),
-                    "values": {f"{best} test %": t,
+                    "holds": holds,
+                    "values": {f"{best} test %": t, "its 95 % CI": f"{glo:.1f}-{ghi:.1f}",
                                "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
                                "paper-protocol test %": tq,
                                "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
