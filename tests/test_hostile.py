@@ -186,8 +186,11 @@ def test_ctrl_c_in_quick_succession_escalates_and_never_escapes_as_a_traceback(t
 
     assert _STUBBORN_PIPELINE != _FAKE_PIPELINE
     marker = tmp_path / "alive"
+    # started as from a terminal, SIGINT at its default (a test worker may run with it ignored, and a runner that
+    # inherits that ignores Ctrl-C as its shell asked: see the test above)
     proc = subprocess.Popen([sys.executable, "-c", _STUBBORN_PIPELINE, str(marker), str(tmp_path / "work")],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 240
     while not (marker.exists() and (tmp_path / "alive.job").exists()) and time.time() < deadline:
         time.sleep(0.1)
