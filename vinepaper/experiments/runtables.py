@@ -26,7 +26,6 @@ class RunTable:
     description: str  # and its paragraph
     module: str  # the module (under vinepaper.experiments) that drives it
     function: str  # and its function
-    columns: tuple[str, ...] = ()  # the columns verify compares (besides algo and seed): the module's COLUMNS
     key: str | tuple[str, ...] = ""  # the column(s) that name a row beside its scenario, in verify's messages
     what: str = "rows"  # the rows' plural, in verify's messages
     text_columns: tuple[str, ...] = ("scenario",)  # read as text (a scenario named "1" is not the number 1)
@@ -45,8 +44,8 @@ class RunTable:
         return fn(run, algo, world=world, map_source=map_source, write=write, log=log, **settings)
 
     def compared_columns(self) -> list[str]:
-        cols = self.columns or import_module(f"vinepaper.experiments.{self.module}").COLUMNS
-        return ["algo", "seed", *cols]
+        """The columns verify compares: ``algo``, ``seed`` and the driving module's ``COLUMNS``."""
+        return ["algo", "seed", *import_module(f"vinepaper.experiments.{self.module}").COLUMNS]
 
     def command(self, algo: str, seed: int, profile: str) -> str:
         """The command that drives this table for one run."""

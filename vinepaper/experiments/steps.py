@@ -179,6 +179,8 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
     None where its result there is current (it can be installed instead of re-derived)."""
     import pandas as pd
 
+    from vinepaper.experiments import runtables
+
     run = Path(run)
     policy = run / paths.POLICY_FILE
     out: dict[str, str | None] = {}
@@ -198,36 +200,36 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
     for name, file in TABLES.items():
         legs = run / file
         if legs.exists():
+            registered = name in runtables.REGISTRY  # its settings are checked too: read it whole, once
+            text = runtables.get(name).text_columns if registered else ()
             try:
-                table = pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
+                table = pd.read_csv(legs, dtype={c: str for c in text}) if registered else \
+                    pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
             except (OSError, ValueError):
                 table = None
             out[name] = out_of_date(recorded_inputs_of_legs(table),
                                     input_hashes(name, policy, code_root=code_root, data_root=data_root),
                                     map_name=map_name, map_sha256=map_sha256)
-            if out[name] is None:
-                out[name] = settings_differ(name, legs)
+            if out[name] is None and registered:
+                out[name] = settings_differ(name, table, paths.RunId.of(run).profile)
         else:
             out[name] = f"no {file}"
     return out
 
 
-def settings_differ(step: str, path: Path) -> str | None:
-    """Why the registered table ``step`` at ``path`` (:mod:`vinepaper.experiments.runtables`) is not what its run's
-    profile asks for now (its rollouts per scenario, its validation vineyards, its episode limit), or None: the
-    settings it records, read back from it, against the profile's."""
-    import pandas as pd
-
+def settings_differ(step: str, table, profile: str) -> str | None:
+    """Why ``table``, the registered table ``step`` of a run of ``profile``
+    (:mod:`vinepaper.experiments.runtables`), is not what that profile asks for now (its rollouts per scenario, its
+    validation vineyards, its episode limit), or None: the settings it records, read back from it, against the
+    profile's."""
     from vinepaper.experiments import runtables
     from vinepaper.profiles import load_profile
 
-    if step not in runtables.REGISTRY:
-        return None
     spec = runtables.get(step)
     try:
-        want = spec.settings_for(load_profile(paths.RunId.of(path.parent).profile))
-        have = spec.settings_of(pd.read_csv(path, dtype={c: str for c in spec.text_columns}))
-    except Exception as e:  # noqa: BLE001 - an unreadable table, or a run of no known profile, is named
+        want = spec.settings_for(load_profile(profile))
+        have = spec.settings_of(table)
+    except Exception as e:  # noqa: BLE001 - a table without its settings, or a run of no known profile, is named
         return f"its settings cannot be read ({type(e).__name__}: {e})"
     diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
     if not diff:
