@@ -387,3 +387,56 @@ def test_an_alternative_crop_is_the_box_it_was_checked_as(aerial_path):
         np.testing.assert_array_equal(c.map.grid, aerial.grid[r0:r0 + h, c0:c0 + w])
         assert held[r0:r0 + h, c0:c0 + w].all()
         assert not any(sp.overlap_cells((r0, c0, r0 + h, c0 + w), sp.paper_boxes()[k]) for k in ("A", "B"))
+
+
+def test_a_registered_controller_and_scenario_set_appear_in_the_benchmark_tables(synthetic, monkeypatch):
+    """Extension by registration: a dummy agent-free controller and a dummy scenario set, registered and nothing
+    else, are driven by the benchmark and found in its leg tables; the benchmark's id names them."""
+    from types import SimpleNamespace
+
+    from vinepaper.experiments import registers
+
+    base_id = eb.bench_id()
+    monkeypatch.setattr(registers, "SCENARIO_SETS", {})  # only the dummy set: a quick table
+    monkeypatch.setattr(registers, "CONTROLLERS", dict(registers.CONTROLLERS))
+
+    def stand_still(path_m, heading, grid, max_steps):  # never moves: no leg finished
+        return registers.Followed(np.asarray(path_m[:1], dtype=np.float64), np.array([heading]), reached=False)
+
+    registers.register_controller("stand_still", stand_still)
+    registers.register_scenario_set("tiny", lambda world: [
+        *(bm.BenchmarkScenario(s.name, s.map, s.corners, s.waypoints, s.straight_line_m, s.choice, kind="tiny")
+          for s in synthetic[:2])])
+    assert "stand_still" in eb.controllers() and eb.bench_id() != base_id
+    world = SimpleNamespace(is_aerial=False, tests=[], full_map=None)
+    assert [s.kind for s in eb.scenarios_for(world)] == ["tiny", "tiny"]
+    table = eb.tracker_table(world)
+    legs = sum(s.n_legs for s in synthetic[:2])
+    assert table.groupby("controller").size().to_dict() == {"stand_still": legs, "tracker": legs}
+    assert set(table["kind"]) == {"tiny"}
+    assert not table.loc[table["controller"] == "stand_still", "finished"].any()
+    assert table.loc[table["controller"] == "tracker", "finished"].all()
+    summary = gen.scenario_table(table.assign(algo=table["controller"], seed=0))
+    assert set(summary["kind"]) == {"tiny"} and len(summary) == 2 * 2
+    with pytest.raises(ValueError, match="identifier other than raw"):
+        registers.register_controller("raw", stand_still)
+    with pytest.raises(ValueError, match="benchmark's own"):
+        registers.unregister("tracker")
+    registers.unregister("stand_still")
+    registers.unregister("tiny")
+    assert registers.extra() == ()
+
+
+def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):
+    """The registered sets give the benchmark's scenarios in its order: aerial, synthetic, then the two tests."""
+    from types import SimpleNamespace
+
+    from vinepaper.experiments import registers
+
+    world = SimpleNamespace(is_aerial=True, full_map=aerial, tests=held_out_scenarios(aerial))
+    sc = eb.scenarios_for(world)
+    kinds = [s.kind for s in sc]
+    assert kinds == sorted(kinds, key=("aerial", "synthetic", "test").index)
+    assert [s.name for s in sc if s.kind == "test"] == ["test1", "test2"]
+    assert len(sc) == len(SPEC["aerial"]) + len(SPEC["synthetic"]) + 2
+    assert registers.extra() == () and eb.controllers() == ("raw", "hybrid", "tracker")

@@ -239,6 +239,14 @@ def test_fetch_offline_fails_fast_with_instructions(tmp_path, no_env):
         terrain.fetch_aerial_map(url=f"http://127.0.0.1:{port}/image.jpg", cache=tmp_path / "m.jpg")
     assert time.perf_counter() - t0 < 5
     assert str(tmp_path / "m.jpg") in str(err.value)
+    # one error for the user: the network stack's chain is not printed, its error is kept as .cause for debugging
+    import traceback
+
+    shown = "".join(traceback.format_exception(err.value))
+    assert "During handling" not in shown and "direct cause" not in shown and "urllib3" not in shown
+    assert shown.count("Traceback (most recent call last)") == 1
+    assert err.value.__cause__ is None and err.value.__suppress_context__
+    assert "ConnectionError" in type(err.value.cause).__name__
 
 
 def test_fetch_uses_env_var(tmp_path, monkeypatch, aerial_path):

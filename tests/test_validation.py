@@ -169,7 +169,7 @@ def test_every_registered_table_has_its_step_command_and_published_file():
         assert step in COMMANDS and spec.file in pretrained.TABLES
         assert parser.parse_args([step, "--algo", "sac", "--seed", "1"]).command == step
         assert callable(getattr(__import__(f"vinepaper.experiments.{spec.module}", fromlist=["x"]), spec.function))
-    with pytest.raises(ValueError, match="unknown run table 'nope': one of perturb, crops, validate"):
+    with pytest.raises(ValueError, match="unknown run table 'nope': one of benchmark, perturb, crops, validate"):
         runtables.get("nope")
     from vinepaper.profiles import load_profile
 

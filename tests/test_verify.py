@@ -27,6 +27,7 @@ def committed(tmp_path_factory, world):
     from vinepaper import provenance
     from vinepaper.experiments import benchmark as eb
     from vinepaper.experiments.evaluation import evaluate_run
+    from vinepaper.experiments.runtables import finish
     from vinepaper.experiments.verify import SAMPLE_CONTROLLERS, sample_scenarios
 
     root = tmp_path_factory.mktemp("pre")
@@ -47,9 +48,7 @@ def committed(tmp_path_factory, world):
             rows.append({"controller": c, "k_m": k if k is not None else float("nan"), **r})
     table = pd.DataFrame(rows)
     table["bench_id"] = eb.bench_id()
-    for key, value in eb.provenance_columns("quick", world, run / "policy.safetensors").items():
-        table[key] = value
-    table.to_csv(run / eb.RESULT_FILE, index=False)
+    finish(table, run, "ppo", "benchmark", world)
     return root
 
 

@@ -31,7 +31,7 @@ AERIAL_MAP_CACHE = DATA / "vineyard_passability.jpg"
 def aerial_map_path() -> Path | None:
     """The local aerial map named by ``$VINEPAPER_AERIAL_MAP`` or already downloaded into ``data/``, else None.
 
-    This never downloads; see :func:`vinepaper.sim.terrain.fetch_aerial_map` for that.
+    This never downloads; see :func:`vinepaper.sim.aerial.fetch_aerial_map` for that.
     """
     env = os.environ.get(AERIAL_MAP_ENV)
     if env:

@@ -7,7 +7,7 @@ crop, reaches a non-finite state, or after :data:`LEG_STEPS` control steps (the 
 Collisions and entrapment are recorded and the robot drives on. A leg is *finished* when its goal is reached; a
 scenario is a *success* when every leg is. Legs run independently, so one pinned leg does not fail the rest.
 
-**Controllers** (:data:`CONTROLLERS`):
+**Controllers** (:func:`controllers`):
 
 * ``"raw"`` — the agent drives straight at the leg's goal, as in the paper;
 * ``"hybrid"`` — weighted A* plans the leg once; its path is thinned into intermediate waypoints every ``k``
@@ -18,7 +18,8 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
   waypoints and circle back (spinning and leaving the crop rise; recurrent SAC seed 1 at k = 2 m finishes 89.9 %
   of the benchmark's legs against 97.9 % with 0.6 m);
 * ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03 (:func:`vinepaper.planners.tracking.
-  track_path`), no learning.
+  track_path`), no learning; it and any other agent-free controller are registered in
+  :mod:`vinepaper.experiments.registers`, as are the scenario sets.
 
 All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
 one batched policy call per control step. A leg drives exactly as it would alone: policies are evaluated in float64
@@ -33,21 +34,26 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from vinepaper.analysis.generalisation import LEG_COLUMNS, legs_finished_ci, scenario_table  # noqa: F401
-from vinepaper.experiments import evaluation
+from vinepaper.experiments import evaluation, registers
 from vinepaper.planners import PlanningError, weighted_astar
-from vinepaper.planners.tracking import TrackerParams, track_path
 from vinepaper.sim import mdp, metrics
 from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.terrain import MapStack
 
 LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md#episode-end)
 HEADING = evaluation.TEST_HEADING  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
-CONTROLLERS = ("raw", "hybrid", "tracker")
+AGENT_CONTROLLERS = ("raw", "hybrid")  # what drives an agent; the agent-free controllers are registered
+
+
+def controllers() -> tuple[str, ...]:
+    """Every controller :func:`run_legs` drives: ``raw``, ``hybrid`` and the registered agent-free ones
+    (:data:`vinepaper.experiments.registers.CONTROLLERS`: the pure-pursuit tracker and any other)."""
+    return (*AGENT_CONTROLLERS, *registers.CONTROLLERS)
 K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
 SWITCH_M = 0.6  # [m] the hybrid's intermediate waypoints count as reached this close: the tracker's lookahead
 
@@ -112,26 +118,26 @@ def _legs(scenarios):
 def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, max_steps: int = LEG_STEPS,
              params: mdp.MDPParams | None = None, switch_m: float | None = SWITCH_M,
              reset_state: bool = True) -> list[LegRun]:
-    """Every leg of ``scenarios`` driven by ``controller`` (:data:`CONTROLLERS`); ``policy`` is unused by
-    ``"tracker"``. A leg weighted A* cannot plan (never the case on the benchmark) is driven raw by
-    ``"hybrid"`` and not finished by ``"tracker"``."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}: use one of {', '.join(CONTROLLERS)}")
+    """Every leg of ``scenarios`` driven by ``controller`` (:func:`controllers`); ``policy`` is unused by an
+    agent-free controller (``"tracker"``). A leg weighted A* cannot plan (never the case on the benchmark) is
+    driven raw by ``"hybrid"`` and not finished by an agent-free controller."""
+    if controller not in controllers():
+        raise ValueError(f"unknown controller {controller!r}: use one of {', '.join(controllers())}")
     scenarios = list(scenarios)
     maps = MapStack([sc.map.grid for sc in scenarios])
     res = scenarios[0].map.resolution if scenarios else 0.1
     legs = list(_legs(scenarios))
     plans = [plan_leg(sc.map.grid, a, b) if controller != "raw" else (None, 0.0) for _, sc, _, a, b in legs]
-    if controller == "tracker":
+    if controller in registers.CONTROLLERS:
         out = []
-        tp = TrackerParams(max_steps=max_steps)
+        follow = registers.CONTROLLERS[controller]
         for (_si, sc, k, a, _b), (path, ms) in zip(legs, plans, strict=True):
             if path is None:
                 pts = np.asarray(a, dtype=np.float64)[None] * res
                 out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
                 continue
-            r = track_path(path, HEADING, grid=sc.map.grid, params=tp)
-            out.append(LegRun(sc.name, k, r.points, r.states[:, 2], bool(r.reached),
+            r = follow(path, HEADING, sc.map.grid, max_steps)
+            out.append(LegRun(sc.name, k, r.points, r.thetas, bool(r.reached),
                               "goal" if r.reached else "step_limit", 2, ms))
         return out
     chains = []
@@ -225,7 +231,7 @@ def benchmark_policy(policy, scenarios, *, controllers=("raw",), k_sweep=K_SWEEP
     for c in controllers:
         for k in (k_sweep if c == "hybrid" else (None,)):
             runs = run_legs(policy, scenarios, c, k_m=k or 2.0, max_steps=max_steps, params=params)
-            for row in leg_rows(runs, scenarios, ms_per_step=ms if c != "tracker" else 0.0):
+            for row in leg_rows(runs, scenarios, ms_per_step=ms if c in AGENT_CONTROLLERS else 0.0):
                 rows.append({"controller": c, "k_m": k if k is not None else float("nan"), **row})
     return rows
 
@@ -243,143 +249,66 @@ def bench_id() -> str:
 
     from vinepaper import paths
 
-    h = hashlib.sha256(PROTOCOL.encode())
+    h = hashlib.sha256((PROTOCOL + "".join(f" +{name}" for name in registers.extra())).encode())
     for f in ("benchmark.json", "scenarios.json"):
         h.update((paths.DATA / f).read_bytes())
     return h.hexdigest()[:12]
 
 
 def scenarios_for(world) -> list[Scenario]:
-    """The benchmark's scenarios for ``world`` (a :class:`vinepaper.sim.world.World`): its aerial and synthetic
-    scenarios with the aerial map, the synthetic ones without, then the world's two test scenarios (kind
-    ``"test"``) so the same table holds both."""
-    from vinepaper.sim.benchmark import load_benchmark
-
-    bench = load_benchmark(world.full_map) if world.is_aerial else load_benchmark(kinds=("synthetic",))
-    tests = [replace(t, name=f"test{t.name}") for t in world.tests]
-    return bench + [_as_test(t) for t in tests]
-
-
-def _as_test(sc: Scenario):
-    from vinepaper.sim.benchmark import BenchmarkScenario
-
-    return BenchmarkScenario(sc.name, sc.map, sc.corners, sc.waypoints, sc.straight_line_m, sc.choice, kind="test")
+    """The benchmark's scenarios for ``world`` (a :class:`vinepaper.sim.world.World`): every registered scenario
+    set's (:mod:`vinepaper.experiments.registers`): the aerial scenarios with the aerial map, the synthetic ones,
+    then the world's two test scenarios (kind ``"test"``) so the same table holds both."""
+    return registers.scenarios(world)
 
 
 def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
-                  device: str = "cpu", write: bool = True, log=print):
+                  device: str = "cpu", world=None, write: bool = True, log=print):
     """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of
-    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` (unless ``write`` is False) and returned
-    as a DataFrame."""
+    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` with provenance columns (unless ``write`` is
+    False) and returned as a DataFrame."""
     from pathlib import Path
 
     import pandas as pd
 
-    from vinepaper import paths
-    from vinepaper.agents import load_policy
-    from vinepaper.io import atomic_write
+    from vinepaper.experiments.runtables import finish, run_policy
     from vinepaper.sim.world import World
 
-    run = Path(run)
-    if not (run / paths.POLICY_FILE).exists():
-        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
-    world = World(map_source)
+    _, policy = run_policy(run, algo, device)
+    world = world or World(map_source)
     scenarios = scenarios_for(world)
-    policy = load_policy(algo, run / paths.POLICY_FILE, device=device)
     t0 = time.perf_counter()
-    rows = benchmark_policy(policy, scenarios, controllers=controllers, k_sweep=k_sweep)
-    table = pd.DataFrame(rows)
-    config = _run_config(run)
-    table.insert(0, "algo", algo)
-    table.insert(1, "seed", config.get("seed", -1))
-    table.insert(2, "profile", config.get("profile", ""))
-    table.insert(3, "map", "aerial" if world.is_aerial else "synthetic")
+    table = pd.DataFrame(benchmark_policy(policy, scenarios, controllers=controllers, k_sweep=k_sweep))
     table["bench_id"] = bench_id()
-    for key, value in provenance_columns(config.get("profile"), world, run / paths.POLICY_FILE).items():
-        table[key] = value
-    if write:
-        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                                  "mtime": 0}))
+    table = finish(table, run, algo, "benchmark", world, write=write)
     done = table[table["controller"] == "raw"].groupby("kind")["finished"].mean().mul(100).round(1).to_dict()
-    log(f"{run.name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
+    log(f"{Path(run).name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
         f"raw legs finished (%): {done}")
     return table
 
 
-#: The provenance a leg table carries in every row (:func:`vinepaper.provenance.stamp`, flattened).
-PROVENANCE_COLUMNS = ("commit", "dirty", "map_sha256", "policy_sha256", "versions", "inputs")
 #: Columns that are measurements (they cannot repeat) and that ``vinepaper verify`` does not compare.
 MEASURED_COLUMNS = ("plan_ms", "inference_ms")
 
 
-def provenance_columns(profile, world, policy_file) -> dict:
-    """:data:`PROVENANCE_COLUMNS` of a leg table driven now from ``policy_file`` on ``world``'s map."""
-    import json
-
-    from vinepaper import provenance
-    from vinepaper.experiments import steps
-
-    st = provenance.stamp(profile=profile, map_name=world.map_name, map_sha256=world.map_sha256, policy=policy_file,
-                          inputs=steps.input_hashes("benchmark", policy_file))
-    return {"commit": st["commit"], "dirty": st["dirty"], "map_sha256": st["map_sha256"],
-            "policy_sha256": st["policy_sha256"], "versions": json.dumps(st["versions"], sort_keys=True),
-            "inputs": json.dumps(st["inputs"], sort_keys=True)}
-
-
-def _run_config(run) -> dict:
-    import json
-
-    try:
-        cfg = json.loads((run / "config.json").read_text())
-    except (OSError, ValueError):
-        return {}
-    return {"seed": cfg.get("args", {}).get("seed", -1), "profile": cfg.get("profile", "")}
-
-
-def tracker_table(world) -> pd.DataFrame:  # noqa: F821
-    """Weighted A* + the pure-pursuit tracker on every leg (agent-free), with the planners' geometric rows."""
+def tracker_table(world, names=None) -> pd.DataFrame:  # noqa: F821
+    """Every leg driven by each agent-free controller of ``names`` (default: every registered one, e.g. weighted
+    A* + the pure-pursuit tracker), one row per leg tagged with its ``controller``."""
     import pandas as pd
 
     scenarios = scenarios_for(world)
-    runs = run_legs(None, scenarios, "tracker")
-    rows = [{"controller": "tracker", "k_m": float("nan"), **r} for r in leg_rows(runs, scenarios)]
+    rows = [{"controller": c, "k_m": float("nan"), **r}
+            for c in (registers.CONTROLLERS if names is None else names)
+            for r in leg_rows(run_legs(None, scenarios, c), scenarios)]
     return pd.DataFrame(rows)
 
 
 def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
             log=print) -> pd.DataFrame:  # noqa: F821
-    """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated.
+    """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated: a run's
+    ``benchmark.csv.gz`` where it was driven on this map against this benchmark and protocol (its ``map`` and
+    ``bench_id`` columns), else driven now (:func:`vinepaper.experiments.runtables.collect`, as every run table)."""
+    from vinepaper.experiments import runtables
 
-    A run's ``benchmark.csv.gz`` is used when it was driven on this map against this benchmark and protocol
-    (its ``map`` and ``bench_id`` columns); otherwise, with ``compute_missing``, the run is driven now
-    (:func:`benchmark_run`): written beside a run of ``runs/``, kept in memory for the committed ``pretrained/``
-    (a notebook never changes committed files).
-    """
-    from pathlib import Path
-
-    import pandas as pd
-
-    from vinepaper import paths
-    from vinepaper.sim.terrain import resolve_map
-
-    root = Path(root)
-    committed = root.resolve() == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in root.resolve().parents
-    want_map, want_id = resolve_map(map_source, log=lambda _: None), bench_id()
-    parts = []
-    for algo, seeds in seed_map.items():
-        for s in seeds:
-            run = root / paths.RunId(root.name, algo, s).name
-            f = run / RESULT_FILE
-            t = pd.read_csv(f) if f.exists() else None
-            stale = t is None or "bench_id" not in t or set(t["bench_id"]) != {want_id} or set(t["map"]) != {want_map}
-            if stale and not compute_missing:
-                raise FileNotFoundError(f"{f} is missing or was driven on another map or benchmark: run `vinepaper "
-                                        f"benchmark --algo {algo} --seed {s} --profile {profile}`")
-            if stale:
-                why = "missing" if t is None else "from another map, benchmark or protocol"
-                log(f"{run.name}: {RESULT_FILE} {why}; driving it now" + (" (kept in memory)" if committed else ""))
-                t = benchmark_run(run, algo, map_source=map_source, write=not committed, log=log)
-            parts.append(t.assign(profile=profile, seed=int(s)))
-    if not parts:
-        raise FileNotFoundError(f"no runs to collect under {root}")
-    return pd.concat(parts, ignore_index=True)
+    return runtables.collect("benchmark", root, seed_map, profile=profile, map_source=map_source,
+                             compute_missing=compute_missing, log=log)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from vinepaper import paths
 from vinepaper.experiments import runtables
-from vinepaper.sim.terrain import MAP_CHOICES
+from vinepaper.sim.aerial import MAP_CHOICES
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,12 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", default=None, help="default build/<profile>/site")
     st.add_argument("--runs", default=None, help="the profile's run directories, for the page of every run "
                     "(default runs/<profile>)")
-    for name, what, desc in (
-            ("benchmark", "drive one run's policy over the scenario benchmark",
-             "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid W-A* + "
-             "agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz."),
-            *((t.step, t.help, t.description) for t in runtables.REGISTRY.values())):
-        bm = sub.add_parser(name, help=what, description=desc)
+    for t in (runtables.BENCHMARK, *runtables.REGISTRY.values()):
+        bm = sub.add_parser(t.step, help=t.help, description=t.description)
         bm.add_argument("--algo", required=True)
         bm.add_argument("--seed", type=int, required=True)
         bm.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
@@ -154,7 +150,7 @@ def _train(args, extra) -> int:
         return 2
     from vinepaper.config import CheckpointError
     from vinepaper.experiments.training import TrainingInterrupted, resume_command
-    from vinepaper.sim.terrain import AerialMapUnavailable, MapError
+    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
 
     try:
         print(f"run directory: {train(targs)}")
@@ -203,10 +199,9 @@ def _site(args, extra) -> int:
 def _drive(args, extra) -> int:
     from vinepaper.agents.registry import check_algo
     from vinepaper.config import ConfigError
-    from vinepaper.experiments.benchmark import benchmark_run
     from vinepaper.experiments.steps import TABLES
     from vinepaper.profiles import load_profile
-    from vinepaper.sim.terrain import AerialMapUnavailable
+    from vinepaper.sim.aerial import AerialMapUnavailable
 
     run = paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
     try:
@@ -219,11 +214,8 @@ def _drive(args, extra) -> int:
                     f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
             raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
                                     f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
-        if args.command == "benchmark":
-            benchmark_run(run, args.algo, map_source=args.map_source)
-        else:
-            spec = runtables.get(args.command)
-            spec.drive(run, args.algo, map_source=args.map_source, **spec.settings_for(load_profile(args.profile)))
+        spec = runtables.get(args.command)
+        spec.drive(run, args.algo, map_source=args.map_source, **spec.settings_for(load_profile(args.profile)))
     except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
         print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
         return 2
@@ -246,7 +238,7 @@ def _convert_policy(args, extra) -> int:
 
 def _verify(args, extra) -> int:
     from vinepaper.experiments.verify import verify_profile
-    from vinepaper.sim.terrain import AerialMapUnavailable, MapError
+    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
 
     if args.threads is not None:
         from vinepaper.experiments.training import set_threads
@@ -318,7 +310,7 @@ def _publish(args, extra) -> int:
 
 def _results(args, extra) -> int:
     from vinepaper.experiments.pipeline import run_pipeline
-    from vinepaper.sim.terrain import resolve_map
+    from vinepaper.sim.aerial import resolve_map
 
     t0 = time.perf_counter()
     bad = [kv for kv in args.set if "=" not in kv]
@@ -366,8 +358,7 @@ def _results(args, extra) -> int:
 COMMANDS = {
     "train": _train,
     "site": _site,
-    "benchmark": _drive,
-    **{step: _drive for step in runtables.REGISTRY},
+    **{step: _drive for step in (runtables.BENCHMARK.step, *runtables.REGISTRY)},
     "convert-policy": _convert_policy,
     "verify": _verify,
     "publish": _publish,

@@ -7,7 +7,6 @@ paper's numbers.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from vinepaper.experiments import evaluation
@@ -50,34 +49,17 @@ def crops_run(run, algo: str, *, map_source: str = "auto", n: int = N_CROPS, dev
     ``<run>/crops.csv.gz`` with provenance columns (unless ``write`` is False) and returned as a DataFrame."""
     import pandas as pd
 
-    from vinepaper import paths, provenance
-    from vinepaper.agents import load_policy
-    from vinepaper.experiments.steps import input_hashes
-    from vinepaper.io import atomic_write
+    from vinepaper.experiments.runtables import finish, run_policy
     from vinepaper.sim.world import World
 
-    run = Path(run)
-    policy_file = run / paths.POLICY_FILE
-    if not policy_file.exists():
-        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
+    _, policy = run_policy(run, algo, device)
     world = world or World(map_source)
     sets = crop_sets(world, n) if sets is None else sets
     if not sets:
         raise ValueError("alternative test crops are cut from the aerial map: this world is synthetic")
-    policy = load_policy(algo, policy_file, device=device)
     table = pd.DataFrame([r for crops in sets.values() for r in crop_rollouts(policy, crops)], columns=list(COLUMNS))
-    rid = paths.RunId.of(run)
-    st = provenance.stamp(profile=rid.profile, map_name=world.map_name, map_sha256=world.map_sha256,
-                          policy=policy_file, inputs=input_hashes("crops", policy_file))
-    for key, value in (("algo", algo), ("seed", rid.seed), ("profile", rid.profile), ("map", world.map_name),
-                       ("commit", st["commit"]), ("dirty", st["dirty"]), ("map_sha256", st["map_sha256"]),
-                       ("policy_sha256", st["policy_sha256"]), ("versions", json.dumps(st["versions"], sort_keys=True)),
-                       ("inputs", json.dumps(st["inputs"], sort_keys=True))):
-        table[key] = value
-    if write:
-        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                                  "mtime": 0}))
-    log(f"{run.name}: {len(table)} alternative crops driven; finished (%): "
+    table = finish(table, run, algo, "crops", world, write=write)
+    log(f"{Path(run).name}: {len(table)} alternative crops driven; finished (%): "
         f"{table.groupby('scenario')['success'].mean().mul(100).round(1).to_dict()}")
     return table
 

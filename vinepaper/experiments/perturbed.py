@@ -71,38 +71,18 @@ def perturb_run(run, algo: str, *, map_source: str = "auto", k: int = K_DEFAULT,
     returned as a DataFrame."""
     import pandas as pd
 
-    from vinepaper import paths
-    from vinepaper.agents import load_policy
-    from vinepaper.experiments.benchmark import provenance_columns
-    from vinepaper.experiments.steps import input_hashes
-    from vinepaper.io import atomic_write
+    from vinepaper.experiments.runtables import finish, run_policy
     from vinepaper.sim.world import World
 
-    run = Path(run)
-    policy_file = run / paths.POLICY_FILE
-    if not policy_file.exists():
-        raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train ...)")
-    rid = paths.RunId.of(run)
+    _, policy = run_policy(run, algo, device)
     world = world or World(map_source)
-    policy = load_policy(algo, policy_file, device=device)
     rows = [r for i, sc in enumerate(world.tests)
             for r in perturbed_rollouts(policy, sc, k=k, seed=seed, scenario_index=i)]
     table = pd.DataFrame(rows, columns=list(COLUMNS))
-    table.insert(0, "algo", algo)
-    table.insert(1, "seed", rid.seed)
-    table.insert(2, "profile", rid.profile)
-    table.insert(3, "map", "aerial" if world.is_aerial else "synthetic")
     table["k"], table["perturb_seed"] = k, seed
-    for key, value in provenance_columns(rid.profile, world, policy_file).items():
-        table[key] = value
-    import json
-
-    table["inputs"] = json.dumps(input_hashes("perturb", policy_file), sort_keys=True)
-    if write:
-        atomic_write(run / RESULT_FILE, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip",
-                                                                                                  "mtime": 0}))
+    table = finish(table, run, algo, "perturb", world, write=write)
     rate = table.groupby("scenario")["success"].mean().mul(100).round(1).to_dict()
-    log(f"{run.name}: {len(table)} perturbed rollouts (k = {k}); finished (%): {rate}")
+    log(f"{Path(run).name}: {len(table)} perturbed rollouts (k = {k}); finished (%): {rate}")
     return table
 
 

@@ -132,7 +132,7 @@ def _check_request(profile, map_source, cores, out, figures, runs, seeds, algos,
     """Every value of a pipeline request checked before Snakemake starts: one clear ``ValueError``."""
     from vinepaper.agents.registry import check_algo
     from vinepaper.profiles import load_profile
-    from vinepaper.sim.terrain import MAP_CHOICES
+    from vinepaper.sim.aerial import MAP_CHOICES
 
     prof = load_profile(profile)
     if map_source not in MAP_CHOICES:

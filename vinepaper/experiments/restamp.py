@@ -43,7 +43,7 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         written.append(run / EVALUATION_FILE)
         log(f"{run}: {EVALUATION_FILE} and its traces written")
         if (run / eb.RESULT_FILE).exists():
-            eb.benchmark_run(run, algo, map_source=world.map_name, log=log)
+            eb.benchmark_run(run, algo, world=world, log=log)
             written.append(run / eb.RESULT_FILE)
         for spec in runtables.REGISTRY.values():  # the run's other tables, with the settings they were made with
             if (run / spec.file).exists():

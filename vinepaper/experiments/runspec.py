@@ -19,7 +19,7 @@ class TrainArgs:
     algo: str = "ppo"  # an agent of vinepaper.agents.registry.ALGOS (ppo, sac, td3: the paper's; variants, ablations)
     seed: int = 0  # fixes the whole run: networks, exploration, episode draws
     profile: str = "quick"  # a profile of data/profiles.json; notebook 04 defaults to smoke (seconds)
-    map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.terrain.MAP_CHOICES)
+    map_source: str = "auto"  # auto, aerial or synthetic (vinepaper.sim.aerial.MAP_CHOICES)
     n_envs: int | None = None  # parallel robots (None: the profile's)
     device: str = "auto"  # auto (CUDA when present), cpu or cuda
     runs_dir: str | None = None  # where run directories go (None: runs/)
@@ -34,7 +34,7 @@ class TrainArgs:
         """Every value checked before anything is written: one clear message naming the field and the fix."""
         from vinepaper.config import ConfigError, check_fields
         from vinepaper.profiles import profile_names
-        from vinepaper.sim.terrain import MAP_CHOICES
+        from vinepaper.sim.aerial import MAP_CHOICES
 
         check_fields(self)
         check_algo(self.algo)

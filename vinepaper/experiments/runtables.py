@@ -33,6 +33,9 @@ class RunTable:
     settings_of: Callable = field(default=lambda table: {})
     #: the settings the subcommand drives with, from the run's profile (a ``Profile``)
     settings_for: Callable = field(default=lambda profile: {})
+    #: why a committed ``table`` cannot be used on ``map_name`` ("" if it can): by default, driven on another map
+    stale_reason: Callable = field(default=lambda table, map_name: "" if set(table.get("map", ())) == {map_name}
+                                   else "from another map")
 
     @property
     def file(self) -> str:
@@ -99,11 +102,31 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
 )}
 
 
+def _benchmark_stale(table, map_name: str) -> str:
+    from vinepaper.experiments.benchmark import bench_id
+
+    if set(table.get("map", ())) != {map_name}:
+        return "from another map"
+    return "" if set(table.get("bench_id", ())) == {bench_id()} else "from another benchmark or protocol"
+
+
+#: The scenario benchmark's leg table: a run table too (collected the same way), though its subcommand, its
+#: verification (a sample of legs) and its place in a published run are its own.
+BENCHMARK = RunTable("benchmark", "drive one run's policy over the scenario benchmark",
+                     "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid "
+                     "W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.",
+                     "benchmark", "benchmark_run", key=("controller", "k_m", "leg"), what="legs",
+                     stale_reason=_benchmark_stale)
+
+
 def get(step: str) -> RunTable:
+    """The registered table ``step``, or the benchmark's (:data:`BENCHMARK`) for ``"benchmark"``."""
+    if step == BENCHMARK.step:
+        return BENCHMARK
     try:
         return REGISTRY[step]
     except KeyError:
-        raise ValueError(f"unknown run table {step!r}: one of {', '.join(REGISTRY)}") from None
+        raise ValueError(f"unknown run table {step!r}: one of {', '.join((BENCHMARK.step, *REGISTRY))}") from None
 
 
 def published_files() -> tuple[str, ...]:
@@ -159,7 +182,8 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated (an
     agent ``"<algo>@<profile>"`` is that profile's committed runs, its rows' ``algo`` the agent's name).
 
-    A run's table is used when it was driven on this map (its ``map`` column); otherwise, with
+    A run's table is used when it was driven on this map (its ``map`` column; the benchmark's also against this
+    benchmark and leg protocol, its ``bench_id``); otherwise, with
     ``compute_missing``, the run is driven now with ``profile``'s settings (as its subcommand drives it): written
     beside a run of ``runs/``, kept in memory for the committed ``pretrained/`` (a notebook never changes committed
     files). Whether it is current with the code is the pipeline's business (``vinepaper.experiments.steps``), as
@@ -175,7 +199,7 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     from vinepaper import paths
     from vinepaper.analysis.runs import run_path, split_agent
     from vinepaper.profiles import load_profile
-    from vinepaper.sim.terrain import resolve_map
+    from vinepaper.sim.aerial import resolve_map
     from vinepaper.sim.world import World
 
     spec = get(step)
@@ -190,12 +214,10 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
             committed = base == paths.PRETRAINED.resolve() or paths.PRETRAINED.resolve() in base.parents
             f = run / spec.file
             t = pd.read_csv(f, dtype={c: str for c in spec.text_columns}) if f.exists() else None
-            stale = t is None or "map" not in t or set(t["map"]) != {want_map}
-            if stale and not compute_missing:
-                raise FileNotFoundError(f"{f} is missing or was driven on another map: run "
-                                        f"`{spec.command(algo, s, other or profile)}`")
-            if stale:
-                why = "missing" if t is None else "from another map"
+            why = "missing" if t is None else spec.stale_reason(t, want_map)
+            if why and not compute_missing:
+                raise FileNotFoundError(f"{f} is {why}: run `{spec.command(algo, s, other or profile)}`")
+            if why:
                 log(f"{run.name}: {spec.file} {why}; driving it now" + (" (kept in memory)" if committed else ""))
                 world = world or World(map_source)
                 settings = spec.settings_for(load_profile(other or profile))

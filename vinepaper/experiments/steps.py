@@ -45,14 +45,16 @@ class Step:
 
 STEPS = {
     "evaluate": Step("evaluate", ("experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
-    "benchmark": Step("benchmark", ("experiments/benchmark.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
+    "benchmark": Step("benchmark", ("experiments/benchmark.py", "experiments/registers.py", "sim/benchmark.py",
+                                    "sim/split.py", "planners/base.py",
                                     "planners/astar.py", "planners/tracking.py", *_PROTOCOL),
                       ("benchmark.json", "scenarios.json")),
     "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
                     ("scenarios.json",)),
     "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/split.py", "experiments/evaluation.py",
                             *_PROTOCOL), ("scenarios.json",)),
-    "validate": Step("validate", ("experiments/validation.py", "experiments/benchmark.py", "sim/validation.py",
+    "validate": Step("validate", ("experiments/validation.py", "experiments/benchmark.py", "experiments/registers.py",
+                                  "sim/validation.py",
                                   "sim/tasks.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
                                   "planners/astar.py", "planners/tracking.py", *_PROTOCOL), ("scenarios.json",)),
     "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",

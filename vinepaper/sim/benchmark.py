@@ -261,7 +261,7 @@ def _check_full_map(aerial: PassabilityMap) -> None:
     if tuple(aerial.shape) != AERIAL_SHAPE or tuple(getattr(aerial, "offset", (0, 0))) != (0, 0):
         raise ScenarioError(f"the benchmark's split is defined on the whole {AERIAL_SHAPE[0]} x {AERIAL_SHAPE[1]} "
                             f"aerial map, got a {aerial.shape[0]} x {aerial.shape[1]} map at offset "
-                            f"{tuple(getattr(aerial, 'offset', (0, 0)))}: pass vinepaper.sim.terrain.load_aerial_map()")
+                            f"{tuple(getattr(aerial, 'offset', (0, 0)))}: pass vinepaper.sim.aerial.load_aerial_map()")
 
 
 def synthetic_parameters(rng: np.random.Generator) -> dict:
@@ -384,7 +384,7 @@ def main(argv=None) -> int:
     """Regenerate ``data/benchmark.json`` (needs the aerial map: ``VINEPAPER_AERIAL_MAP`` or ``data/``)."""
     import argparse
 
-    from vinepaper.sim.terrain import load_aerial_map
+    from vinepaper.sim.aerial import load_aerial_map
 
     p = argparse.ArgumentParser(prog="python -m vinepaper.sim.benchmark", description=main.__doc__)
     p.add_argument("--out", default=str(BENCHMARK_FILE))

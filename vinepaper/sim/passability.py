@@ -159,7 +159,7 @@ def load_passability(path: str | os.PathLike) -> PassabilityMap:
     if not path.exists():
         raise FileNotFoundError(
             f"passability map {str(path)!r} does not exist. For the paper's aerial map call "
-            f"vinepaper.sim.terrain.fetch_aerial_map() or set ${paths.AERIAL_MAP_ENV} to a local copy."
+            f"vinepaper.sim.aerial.fetch_aerial_map() or set ${paths.AERIAL_MAP_ENV} to a local copy."
         )
     if path.stat().st_size == 0:
         raise MapError(f"{path}: the file is empty; expected an image (PNG/JPEG) or a .npy passability grid")

@@ -170,7 +170,7 @@ def load_spec(path: str | Path = SCENARIO_FILE) -> dict:
 
 def _need_map(aerial) -> None:
     if not isinstance(aerial, PassabilityMap):
-        raise TypeError(f"expected the aerial PassabilityMap (vinepaper.sim.terrain.load_aerial_map()), got "
+        raise TypeError(f"expected the aerial PassabilityMap (vinepaper.sim.aerial.load_aerial_map()), got "
                         f"{type(aerial).__name__}")
 
 

@@ -9,11 +9,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vinepaper.sim.aerial import MAP_CHOICES, load_aerial_map, resolve_map
 from vinepaper.sim.benchmark import _check_full_map, place_waypoints, synthetic_map, synthetic_parameters
 from vinepaper.sim.layout import RESOLUTION
 from vinepaper.sim.scenarios import Segment
 from vinepaper.sim.split import DEFAULT_SPLIT, Split, box_corners, crops_within
-from vinepaper.sim.terrain import MAP_CHOICES, MapStack, PassabilityMap, load_aerial_map, resolve_map, surveyed_mask
+from vinepaper.sim.terrain import MapStack, PassabilityMap, surveyed_mask
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,21 +88,8 @@ def make_task(map_source: str | PassabilityMap | Task = "auto", *, seed: int = 0
         raise ValueError(f"unknown map {map_source!r}: use one of {', '.join(MAP_CHOICES)}, a PassabilityMap or a "
                          "Task")
     if resolve_map(map_source) == "aerial":
-        return Task("paper-training(aerial)", tuple(training_segments(_aerial_or_one_error())))
+        return Task("paper-training(aerial)", tuple(training_segments(load_aerial_map())))
     return Task(f"synthetic(seed={seed})", tuple(synthetic_segments(seed)))
-
-
-def _aerial_or_one_error():
-    """The aerial map, or one exception that says what to do: a failed download's chain of network errors (dozens
-    of lines before the useful one) is kept on the exception as ``.cause``, not printed."""
-    from vinepaper.sim.terrain import AerialMapUnavailable
-
-    try:
-        return load_aerial_map()
-    except AerialMapUnavailable as exc:
-        err = AerialMapUnavailable(str(exc))
-        err.cause = exc.__cause__ or exc
-        raise err from None
 
 
 def training_pool(aerial: PassabilityMap | None, *, seed: int = 0, n_aerial: int = 40, n_synthetic: int = 24,

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from vinepaper.sim.aerial import AERIAL_MAP_SHA256, load_aerial_map, resolve_map
 from vinepaper.sim.env import make_task
+from vinepaper.sim.passability import PassabilityMap
 from vinepaper.sim.scenarios import held_out_scenarios, synthetic_held_out_scenarios
-from vinepaper.sim.terrain import AERIAL_MAP_SHA256, PassabilityMap, load_aerial_map, resolve_map
 
 
 class World:
