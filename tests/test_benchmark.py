@@ -391,20 +391,21 @@ def test_an_alternative_crop_is_the_box_it_was_checked_as(aerial_path):
 
 def test_a_registered_controller_and_scenario_set_appear_in_the_benchmark_tables(synthetic, monkeypatch):
     """Extension by registration: a dummy agent-free controller and a dummy scenario set, registered and nothing
-    else, are driven by the benchmark and found in its leg tables; the benchmark's id names them."""
+    else, are driven by the benchmark and found in its leg tables; the benchmark's id names the set."""
     from types import SimpleNamespace
 
-    from vinepaper.experiments import registers
+    from vinepaper.experiments import controllers, scenariosets
 
     base_id = eb.bench_id()
-    monkeypatch.setattr(registers, "SCENARIO_SETS", {})  # only the dummy set: a quick table
-    monkeypatch.setattr(registers, "CONTROLLERS", dict(registers.CONTROLLERS))
+    monkeypatch.setattr(scenariosets, "SCENARIO_SETS", {})  # only the dummy set: a quick table
+    monkeypatch.setattr(controllers, "CONTROLLERS", {"tracker": controllers.CONTROLLERS["tracker"]})
 
     def stand_still(path_m, heading, grid, max_steps):  # never moves: no leg finished
-        return registers.Followed(np.asarray(path_m[:1], dtype=np.float64), np.array([heading]), reached=False)
+        return controllers.Followed(np.asarray(path_m[:1], dtype=np.float64), np.array([heading]), reached=False)
 
-    registers.register_controller("stand_still", stand_still)
-    registers.register_scenario_set("tiny", lambda world: [
+    controllers.register_controller("stand_still", stand_still)
+    assert eb.bench_id() == base_id  # an agent's legs do not depend on which controllers there are
+    scenariosets.register_scenario_set("tiny", lambda world: [
         *(bm.BenchmarkScenario(s.name, s.map, s.corners, s.waypoints, s.straight_line_m, s.choice, kind="tiny")
           for s in synthetic[:2])])
     assert "stand_still" in eb.controllers() and eb.bench_id() != base_id
@@ -418,20 +419,23 @@ def test_a_registered_controller_and_scenario_set_appear_in_the_benchmark_tables
     assert table.loc[table["controller"] == "tracker", "finished"].all()
     summary = gen.scenario_table(table.assign(algo=table["controller"], seed=0))
     assert set(summary["kind"]) == {"tiny"} and len(summary) == 2 * 2
+    assert (table.loc[table["controller"] == "tracker", "inference_ms"] > 0).all()  # its time, measured
     with pytest.raises(ValueError, match="identifier other than raw"):
-        registers.register_controller("raw", stand_still)
+        controllers.register_controller("raw", stand_still)
     with pytest.raises(ValueError, match="benchmark's own"):
-        registers.unregister("tracker")
-    registers.unregister("stand_still")
-    registers.unregister("tiny")
-    assert registers.extra() == ()
+        controllers.unregister("tracker")
+    with pytest.raises(ValueError, match="benchmark's own"):
+        scenariosets.unregister("test")
+    controllers.unregister("stand_still")
+    scenariosets.unregister("tiny")
+    assert scenariosets.extra() == () and "stand_still" not in eb.controllers()
 
 
 def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):
     """The registered sets give the benchmark's scenarios in its order: aerial, synthetic, then the two tests."""
     from types import SimpleNamespace
 
-    from vinepaper.experiments import registers
+    from vinepaper.experiments import scenariosets
 
     world = SimpleNamespace(is_aerial=True, full_map=aerial, tests=held_out_scenarios(aerial))
     sc = eb.scenarios_for(world)
@@ -439,4 +443,4 @@ def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):
     assert kinds == sorted(kinds, key=("aerial", "synthetic", "test").index)
     assert [s.name for s in sc if s.kind == "test"] == ["test1", "test2"]
     assert len(sc) == len(SPEC["aerial"]) + len(SPEC["synthetic"]) + 2
-    assert registers.extra() == () and eb.controllers() == ("raw", "hybrid", "tracker")
+    assert scenariosets.extra() == () and eb.controllers() == ("raw", "hybrid", "tracker", "mppi")

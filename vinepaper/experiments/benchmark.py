@@ -18,8 +18,8 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
   waypoints and circle back (spinning and leaving the crop rise; recurrent SAC seed 1 at k = 2 m finishes 89.9 %
   of the benchmark's legs against 97.9 % with 0.6 m);
 * ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03 (:func:`vinepaper.planners.tracking.
-  track_path`), no learning; it and any other agent-free controller are registered in
-  :mod:`vinepaper.experiments.registers`, as are the scenario sets.
+  track_path`), no learning; it, MPPI and any other agent-free controller are registered in
+  :mod:`vinepaper.experiments.controllers`, the scenario sets in :mod:`vinepaper.experiments.scenariosets`.
 
 All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
 one batched policy call per control step. A leg drives exactly as it would alone: policies are evaluated in float64
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinepaper.analysis.generalisation import LEG_COLUMNS, legs_finished_ci, scenario_table  # noqa: F401
-from vinepaper.experiments import evaluation, registers
+from vinepaper.experiments import evaluation, scenariosets
 from vinepaper.planners import PlanningError, weighted_astar
 from vinepaper.sim import mdp, metrics
 from vinepaper.sim.scenarios import Scenario
@@ -52,8 +52,10 @@ AGENT_CONTROLLERS = ("raw", "hybrid")  # what drives an agent; the agent-free co
 
 def controllers() -> tuple[str, ...]:
     """Every controller :func:`run_legs` drives: ``raw``, ``hybrid`` and the registered agent-free ones
-    (:data:`vinepaper.experiments.registers.CONTROLLERS`: the pure-pursuit tracker and any other)."""
-    return (*AGENT_CONTROLLERS, *registers.CONTROLLERS)
+    (:data:`vinepaper.experiments.controllers.CONTROLLERS`: the pure-pursuit tracker, MPPI and any other)."""
+    from vinepaper.experiments.controllers import CONTROLLERS
+
+    return (*AGENT_CONTROLLERS, *CONTROLLERS)
 K_SWEEP = (1.0, 2.0, 3.0, 4.0, 5.0)  # [m] the hybrid's waypoint spacings
 SWITCH_M = 0.6  # [m] the hybrid's intermediate waypoints count as reached this close: the tracker's lookahead
 
@@ -70,6 +72,7 @@ class LegRun:
     end_reason: str  # goal, step_limit, off_map, non_finite
     n_waypoints: int  # waypoints driven through (2 for a raw leg)
     plan_ms: float = 0.0
+    control_ms: float = 0.0  # [ms] an agent-free controller's measured time for the whole leg (0: not measured)
 
 
 def thin_path(points_m, k_m: float) -> np.ndarray:
@@ -128,17 +131,20 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
     res = scenarios[0].map.resolution if scenarios else 0.1
     legs = list(_legs(scenarios))
     plans = [plan_leg(sc.map.grid, a, b) if controller != "raw" else (None, 0.0) for _, sc, _, a, b in legs]
-    if controller in registers.CONTROLLERS:
+    if controller not in AGENT_CONTROLLERS:
+        from vinepaper.experiments.controllers import CONTROLLERS
+
         out = []
-        follow = registers.CONTROLLERS[controller]
+        follow = CONTROLLERS[controller].follow
         for (_si, sc, k, a, _b), (path, ms) in zip(legs, plans, strict=True):
             if path is None:
                 pts = np.asarray(a, dtype=np.float64)[None] * res
                 out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
                 continue
+            t0 = time.perf_counter()
             r = follow(path, HEADING, sc.map.grid, max_steps)
-            out.append(LegRun(sc.name, k, r.points, r.thetas, bool(r.reached),
-                              "goal" if r.reached else "step_limit", 2, ms))
+            out.append(LegRun(sc.name, k, r.points, r.thetas, bool(r.reached), "goal" if r.reached else "step_limit",
+                              2, ms, 1000.0 * (time.perf_counter() - t0)))
         return out
     chains = []
     for (_si, _sc, _k, a, b), (path, _) in zip(legs, plans, strict=True):
@@ -199,7 +205,8 @@ def leg_rows(runs: list[LegRun], scenarios, *, ms_per_step: float = 0.0) -> list
         rows.append({"scenario": r.scenario, "kind": getattr(sc, "kind", "paper"), "leg": r.leg,
                      "leg_kind": kinds[r.leg] if r.leg < len(kinds) else "", "finished": r.finished,
                      "end_reason": r.end_reason, "failure": failure_mode(r, sc.map.grid), **m.as_dict(),
-                     "plan_ms": r.plan_ms, "inference_ms": ms_per_step * m.n_steps, "n_waypoints": r.n_waypoints})
+                     "plan_ms": r.plan_ms, "inference_ms": r.control_ms or ms_per_step * m.n_steps,
+                     "n_waypoints": r.n_waypoints})
     return rows
 
 
@@ -249,7 +256,7 @@ def bench_id() -> str:
 
     from vinepaper import paths
 
-    h = hashlib.sha256((PROTOCOL + "".join(f" +{name}" for name in registers.extra())).encode())
+    h = hashlib.sha256((PROTOCOL + "".join(f" +{name}" for name in scenariosets.extra())).encode())
     for f in ("benchmark.json", "scenarios.json"):
         h.update((paths.DATA / f).read_bytes())
     return h.hexdigest()[:12]
@@ -257,9 +264,9 @@ def bench_id() -> str:
 
 def scenarios_for(world) -> list[Scenario]:
     """The benchmark's scenarios for ``world`` (a :class:`vinepaper.sim.world.World`): every registered scenario
-    set's (:mod:`vinepaper.experiments.registers`): the aerial scenarios with the aerial map, the synthetic ones,
+    set's (:mod:`vinepaper.experiments.scenariosets`): the aerial scenarios with the aerial map, the synthetic ones,
     then the world's two test scenarios (kind ``"test"``) so the same table holds both."""
-    return registers.scenarios(world)
+    return scenariosets.scenarios(world)
 
 
 def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
@@ -296,9 +303,11 @@ def tracker_table(world, names=None) -> pd.DataFrame:  # noqa: F821
     A* + the pure-pursuit tracker), one row per leg tagged with its ``controller``."""
     import pandas as pd
 
+    from vinepaper.experiments.controllers import CONTROLLERS
+
     scenarios = scenarios_for(world)
     rows = [{"controller": c, "k_m": float("nan"), **r}
-            for c in (registers.CONTROLLERS if names is None else names)
+            for c in (CONTROLLERS if names is None else names)
             for r in leg_rows(run_legs(None, scenarios, c), scenarios)]
     return pd.DataFrame(rows)
 

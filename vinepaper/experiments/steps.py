@@ -32,6 +32,11 @@ _PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/passability.p
              "sim/scenarios.py", "sim/world.py", "sim/metrics.py", "sim/trace.py", "agents/exact.py",
              "agents/policyfile.py")
 
+#: The benchmark's leg protocol besides it: the leg loop, the scenario sets and the benchmark's scenarios, the hybrid's
+#: weighted A* (an agent's legs; the agent-free controllers' own modules are their step's).
+_LEGS = ("experiments/benchmark.py", "experiments/scenariosets.py", "sim/benchmark.py", "sim/split.py",
+         "planners/base.py", "planners/astar.py", *_PROTOCOL)
+
 
 @dataclass(frozen=True)
 class Step:
@@ -45,18 +50,17 @@ class Step:
 
 STEPS = {
     "evaluate": Step("evaluate", ("experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
-    "benchmark": Step("benchmark", ("experiments/benchmark.py", "experiments/registers.py", "sim/benchmark.py",
-                                    "sim/split.py", "planners/base.py",
-                                    "planners/astar.py", "planners/tracking.py", *_PROTOCOL),
-                      ("benchmark.json", "scenarios.json")),
+    "benchmark": Step("benchmark", _LEGS, ("benchmark.json", "scenarios.json")),
     "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
                     ("scenarios.json",)),
     "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/split.py", "experiments/evaluation.py",
                             *_PROTOCOL), ("scenarios.json",)),
-    "validate": Step("validate", ("experiments/validation.py", "experiments/benchmark.py", "experiments/registers.py",
-                                  "sim/validation.py",
-                                  "sim/tasks.py", "sim/benchmark.py", "sim/split.py", "planners/base.py",
-                                  "planners/astar.py", "planners/tracking.py", *_PROTOCOL), ("scenarios.json",)),
+    "validate": Step("validate", ("experiments/validation.py", "sim/validation.py", "sim/tasks.py", *_LEGS),
+                     ("scenarios.json",)),
+    # the agent-free controllers' tables (MPPI's: its settings chosen on the validation legs, then the benchmark)
+    "controllers": Step("controllers", ("experiments/controllers.py", "planners/mppi.py", "planners/tracking.py",
+                                        "sim/validation.py", "sim/tasks.py", *_LEGS),
+                        ("benchmark.json", "scenarios.json")),
     "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",
                             "sim/split.py", *_PROTOCOL), ("scenarios.json",)),
 }
@@ -187,7 +191,7 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
     policy = run / paths.POLICY_FILE
     out: dict[str, str | None] = {}
     if not policy.exists():
-        return {name: "no policy" for name in STEPS}
+        return {name: "no policy" for name in ("evaluate", *TABLES)}
     ev = run / "evaluation.json"
     if ev.exists():
         try:
