@@ -30,8 +30,9 @@
 #   pi/2, greedy, 0.3 m acceptance, 1000 steps); a scenario succeeds when every leg is finished.
 #
 # Three controllers drive each leg: the agent on the raw waypoints (the paper's use), the **hybrid** (weighted A*
-# plans the leg once, its path thinned to waypoints every k metres that the agent drives between), and weighted
-# A* with the pure-pursuit tracker of notebook 03.
+# plans the leg once, its path thinned to waypoints every k metres that the agent drives between), and, with no
+# learning, weighted A* followed by the pure-pursuit tracker of notebook 03 or by **MPPI** (a sampling model-predictive
+# controller on the same robot model, its settings chosen on the validation scenarios; `vinepaper controllers`).
 
 # %% tags=["parameters"]
 profile = "smoke"  # the paper-protocol agents' profile (quick: the committed agents)
@@ -45,6 +46,7 @@ apart = {}  # seeds reported apart from every table: those a setting was chosen 
 bootstrap_reps = 2000  # resamples of the legs-finished intervals (scenarios and seeds)
 n_failure_examples = 3  # failure pictures per mode
 measure_timings = False  # True: write the planners' times of this run to figures/timings/ (measurements)
+drive_controllers = False  # True: drive MPPI now where its committed table does not apply (some 20 min on one core)
 
 # %%
 from dataclasses import replace
@@ -70,7 +72,7 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
-from vinepaper.experiments import runtables
+from vinepaper.experiments import controllers, runtables
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, figures_out
 from vinepaper.sim import benchmark as bm
@@ -186,7 +188,9 @@ per_scenario.head(8)
 legs = pd.concat([eb.collect(r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
                  ignore_index=True)
 legs = legs[legs["kind"].isin({s.kind for s in scenarios})]
-tracker = eb.tracker_table(world).assign(algo="tracker", seed=0, profile="planner")
+tracker = controllers.collect(world, skip_missing=not drive_controllers)  # agent-free: W-A* + tracker, + MPPI
+tracker = tracker[tracker["kind"].isin({s.kind for s in scenarios})].assign(algo=lambda d: d["controller"], seed=0,
+                                                                            profile="planner")
 finished = gen.legs_finished_table(legs, reps=bootstrap_reps)
 raw = finished[finished["controller"] == "raw"]
 wide = raw.pivot_table(index="agent", columns="kind", values="legs_finished_pct", sort=False)
@@ -194,8 +198,9 @@ shown = raw.assign(legs_finished=[f"{p:.1f} [{lo:.1f}-{hi:.1f}]" for p, lo, hi i
                                   zip(raw["legs_finished_pct"], raw["ci_low"], raw["ci_high"], strict=True)])
 shown = shown.pivot_table(index="agent", columns="kind", values="legs_finished", aggfunc="first", sort=False)
 shown = shown.reindex(columns=[k for k in ("aerial", "synthetic", "test") if k in shown.columns]).reset_index()
-trk = tracker.groupby("kind")["finished"].mean().mul(100).round(1)
-shown.loc[len(shown)] = ["W-A* + tracker", *[f"{trk.get(k, np.nan):.1f}" for k in shown.columns[1:]]]
+for name, g in tracker.groupby("controller", sort=False):
+    trk = g.groupby("kind")["finished"].mean().mul(100).round(1)
+    shown.loc[len(shown)] = [gen.controller_label(name), *[f"{trk.get(k, np.nan):.1f}" for k in shown.columns[1:]]]
 per_seed = gen.per_seed_table(legs)
 save_table(finished, "benchmark_legs_finished", fig_dir, note=note)
 save_table(per_seed, "benchmark_legs_finished_per_seed", fig_dir, note=note)

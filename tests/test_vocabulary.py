@@ -13,6 +13,9 @@ def test_the_vocabulary_names_every_registered_agent_and_planner_and_nothing_els
 
     assert set(vocabulary.ALGOS) == set(ALGOS)
     assert {t.name for t in vocabulary.TERMS if t.family == "planner"} == set(PLANNERS)
+    from vinepaper.experiments.controllers import CONTROLLERS
+
+    assert [t.name for t in vocabulary.TERMS if t.family == "controller"] == list(CONTROLLERS)
     for t in vocabulary.TERMS:
         if "@" in t.name:  # an agent of another profile: that profile trains it
             algo, profile = t.name.split("@")

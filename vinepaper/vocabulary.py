@@ -7,14 +7,15 @@ order of :data:`TERMS` is the order of every table and legend. Plain data, impor
 torch), so that :mod:`vinepaper.analysis`, the command line and the pipeline read it cheaply.
 
 A new agent is one :class:`Term` here and one ``AgentSpec`` in :mod:`vinepaper.agents.registry` (a test checks the
-two name the same agents); a new planner is one :class:`Term` and one entry of :mod:`vinepaper.planners`'s registry.
+two name the same agents); a new planner is one :class:`Term` and one entry of :mod:`vinepaper.planners`'s registry;
+a new agent-free controller one :class:`Term` and one registration in :mod:`vinepaper.experiments.controllers`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-FAMILIES = ("agent", "planner")
+FAMILIES = ("agent", "planner", "controller")
 
 
 @dataclass(frozen=True)
@@ -23,7 +24,8 @@ class Term:
 
     :param name: the algorithm's name (``"sac"``), ``"<algo>@<profile>"``, or the planner's name.
     :param label: its name in tables, legends and the site.
-    :param family: ``"agent"`` (learned) or ``"planner"`` (classical).
+    :param family: ``"agent"`` (learned), ``"planner"`` (classical, a path) or ``"controller"`` (classical, agent-free,
+        following weighted A*'s path on the benchmark: :mod:`vinepaper.experiments.controllers`).
     :param paper: in the paper's comparison (else beyond the paper: an ablation, a variant, an addition).
     :param colour: its matplotlib colour, or None for the default cycle.
     :param pipeline: the pipeline trains and evaluates it by default (where the profile has a budget for it).
@@ -61,6 +63,9 @@ TERMS: tuple[Term, ...] = (
     Term("chomp", "CHOMP", "planner", True),
     Term("stomp", "STOMP", "planner", True),
     Term("straight_line", "straight", "planner", True),
+    # the agent-free controllers of the benchmark (weighted A*'s path followed)
+    Term("tracker", "W-A* + tracker", "controller", False, "k"),
+    Term("mppi", "W-A* + MPPI", "controller", False, "C7"),
 )
 BY_NAME = {t.name: t for t in TERMS}
 if len(BY_NAME) != len(TERMS):  # pragma: no cover - a duplicate is a typo in the table above

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from vinepaper import vocabulary
 from vinepaper.analysis.plotting import agent_label
 
 KIND_LABELS = {"aerial": "aerial benchmark", "synthetic": "synthetic benchmark", "test": "the paper's two tests"}
@@ -148,6 +149,12 @@ def against_planner(legs, planners) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def controller_label(controller: str) -> str | None:
+    """An agent-free controller's label (``"W-A* + tracker"``, ``"W-A* + MPPI"``), None for an agent's."""
+    t = vocabulary.term(controller)
+    return t.label if t is not None and t.family == "controller" else None
+
+
 def controller_table(legs) -> pd.DataFrame:
     """The hybrid against its alternatives, per (agent, controller, k) over the benchmark's legs (not the
     tests): legs finished, medians of path length, average and peak impassability and control steps over
@@ -158,7 +165,7 @@ def controller_table(legs) -> pd.DataFrame:
     for key, g in legs.groupby(["profile", "algo", "controller", "k_m"], sort=False, dropna=False):
         profile, algo, controller, k = key
         f = g[g["finished"]]
-        rows.append({"agent": "W-A* + tracker" if controller == "tracker" else agent_name(algo, profile),
+        rows.append({"agent": controller_label(controller) or agent_name(algo, profile),
                      "profile": profile, "algo": algo, "controller": controller, "k_m": k,
                      "legs_finished_pct": round(100 * float(g["finished"].mean()), 1),
                      "path_m": round(float(f["path_length_m"].median()), 2) if len(f) else np.nan,

@@ -288,7 +288,7 @@ def plot_legs_finished(table, *, kinds=("aerial", "synthetic", "test"), labels=N
 
 def plot_k_sweep(controllers, *, ax=None):
     """Legs finished [%] against the hybrid's waypoint spacing k per agent, the same agent on the raw waypoints
-    dashed and weighted A* + the tracker as a black line (notebook 07; rows of
+    dashed and each agent-free controller (weighted A* + the tracker, black; + MPPI) as a line (notebook 07; rows of
     :func:`vinepaper.analysis.generalisation.controller_table`)."""
     ax = _ax(ax)
     hybrid = controllers[controllers["controller"] == "hybrid"]
@@ -297,9 +297,10 @@ def plot_k_sweep(controllers, *, ax=None):
         r = controllers[(controllers["agent"] == agent) & (controllers["controller"] == "raw")]
         if len(r):
             ax.axhline(r["legs_finished_pct"].iloc[0], color=f"C{j}", ls="--", lw=0.8)
-    t = controllers[controllers["controller"] == "tracker"]
-    if len(t):
-        ax.axhline(t["legs_finished_pct"].iloc[0], color="k", lw=1.5, label="W-A* + tracker")
+    for t in vocabulary.TERMS:  # the agent-free controllers: a line each
+        row = controllers[controllers["controller"] == t.name]
+        if t.family == "controller" and len(row):
+            ax.axhline(row["legs_finished_pct"].iloc[0], color=t.colour or "k", lw=1.5, label=t.label)
     ax.set_xlabel("hybrid waypoint spacing k (m)")
     _percent_axis(ax, "benchmark legs finished (%)", loc="lower left", fontsize=7)
     return ax

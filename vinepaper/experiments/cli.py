@@ -60,6 +60,15 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("--algo", required=True, help="the algorithm that wrote it (ppo, sac, td3, ...)")
     cv.add_argument("--out", default=None, help="default: policy.safetensors beside the zip")
     cv.add_argument("--trusted", action="store_true", help="say that you trust the file (required)")
+    ct = sub.add_parser("controllers", help="drive an agent-free controller (MPPI) over the validation legs and the "
+                        "benchmark; writes its committed tables",
+                        description="MPPI's candidate settings over every validation leg (where its settings are "
+                        "chosen: most legs finished, then fewest collision steps), then the chosen settings over every "
+                        "benchmark leg; writes pretrained/controllers/<name>-validation.csv.gz and "
+                        "<name>-benchmark.csv.gz. Needs the aerial map.")
+    ct.add_argument("--name", default="mppi", help="the controller (default mppi)")
+    ct.add_argument("--cores", type=int, default=1, help="candidates driven at a time (default 1)")
+    ct.add_argument("--skip-validation", action="store_true", help="keep the committed validation table")
     st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
                         "does it itself)", description="Every executed notebook as a page with its figures, "
                         "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
@@ -222,6 +231,26 @@ def _drive(args, extra) -> int:
     return 0
 
 
+def _controllers(args, extra) -> int:
+    from vinepaper.experiments import controllers
+    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
+    from vinepaper.sim.world import World
+
+    try:
+        if args.name not in controllers.CONTROLLERS or not controllers.CONTROLLERS[args.name].committed:
+            committed = [n for n, c in controllers.CONTROLLERS.items() if c.committed]
+            raise ValueError(f"unknown committed controller {args.name!r}: one of {', '.join(committed)}"
+                             " (the others are driven where they are shown)")
+        world = World("aerial")
+        if not args.skip_validation:
+            controllers.validation_table(world, args.name, cores=args.cores, write=True)
+        controllers.benchmark_table(world, args.name, write=True)
+    except (ValueError, AerialMapUnavailable, MapError) as exc:
+        print(f"vinepaper controllers: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def _convert_policy(args, extra) -> int:
     from vinepaper.agents.policyfile import import_sb3_zip
 
@@ -359,6 +388,7 @@ COMMANDS = {
     "train": _train,
     "site": _site,
     **{step: _drive for step in (runtables.BENCHMARK.step, *runtables.REGISTRY)},
+    "controllers": _controllers,
     "convert-policy": _convert_policy,
     "verify": _verify,
     "publish": _publish,

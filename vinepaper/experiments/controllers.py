@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -81,15 +82,220 @@ def _mppi(path_m, heading, grid, max_steps, params=None) -> Followed:
 
     from vinepaper.planners.mppi import MPPIParams, mppi_path
 
-    mp = replace(params or MPPIParams(**mppi_settings()), max_steps=max_steps)
+    mp = replace(params or MPPIParams(**_chosen()), max_steps=max_steps)
     r = mppi_path(path_m, heading, grid=grid, params=mp)
     return Followed(r.states[:, :2], r.states[:, 2], bool(r.reached))
 
 
-def mppi_settings() -> dict:
-    """MPPI's settings: those chosen on the validation legs where that table is committed, else the defaults."""
-    return {}
-
-
 register_controller("tracker", _tracker)
 register_controller("mppi", _mppi, committed=True)
+
+
+# ------------------------------------------------------------------ MPPI's settings, chosen on validation legs
+#: The candidates: MPPI's defaults and one change at a time of each setting the issue names (samples, horizon,
+#: temperature, noise), driven over the validation legs; the benchmark plays no part.
+MPPI_CANDIDATES = ({}, {"samples": 64}, {"samples": 256}, {"horizon": 30}, {"temperature": 3.0},
+                   {"noise_std": 2.0}, {"noise_std": 6.0})
+#: Columns a controller table holds that ``vinepaper verify`` compares (the measured times are not).
+COLUMNS = ("controller", "settings", "scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure",
+           "path_length_m", "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps")
+
+
+def table_file(name: str, what: str):
+    """Where controller ``name``'s committed table ``what`` (``"validation"`` or ``"benchmark"``) lies:
+    ``pretrained/controllers/<name>-<what>.csv.gz``."""
+    from vinepaper import paths
+
+    if what not in ("validation", "benchmark"):
+        raise ValueError(f"a controller's table is its validation or benchmark table, not {what!r}")
+    return paths.PRETRAINED / "controllers" / f"{name}-{what}.csv.gz"
+
+
+def _settings_key(settings: dict) -> str:
+    import json
+
+    return json.dumps(settings, sort_keys=True)
+
+
+def drive(name: str, scenarios, settings: dict | None = None) -> list[dict]:
+    """Every leg of ``scenarios`` driven by controller ``name`` (MPPI with ``settings`` over its defaults), one
+    row per leg (:func:`vinepaper.experiments.benchmark.leg_rows`) tagged with the controller and its settings."""
+    from vinepaper.experiments import benchmark as eb
+
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}: one of {', '.join(CONTROLLERS)}")
+    settings = dict(settings or {})
+    if settings and name != "mppi":
+        raise ValueError(f"only MPPI takes settings here, not {name!r}")
+    if name == "mppi":
+        from vinepaper.config import from_dict
+        from vinepaper.planners.mppi import MPPIParams
+
+        mp = from_dict(MPPIParams, settings, where="MPPI settings")  # an unknown key or a bad value is refused
+
+        def follow(path_m, heading, grid, max_steps):
+            return _mppi(path_m, heading, grid, max_steps, params=mp)
+
+        CONTROLLERS["_candidate"] = Controller("_candidate", follow)
+        try:
+            runs = eb.run_legs(None, scenarios, "_candidate")
+        finally:
+            CONTROLLERS.pop("_candidate", None)
+    else:
+        runs = eb.run_legs(None, scenarios, name)
+    return [{"controller": name, "k_m": float("nan"), "settings": _settings_key(settings), **r}
+            for r in eb.leg_rows(runs, scenarios)]
+
+
+def choose(table) -> dict:
+    """The candidate that finishes the most validation legs; ties go to fewer collision steps per leg, then fewer
+    steps (median of the finished legs), then the earlier candidate."""
+    import json
+
+    order = {k: i for i, k in enumerate(dict.fromkeys(table["settings"]))}
+    score = table.groupby("settings").apply(lambda g: (
+        -g["finished"].mean(), g["collision_steps"].mean(),
+        g.loc[g["finished"].astype(bool), "n_steps"].median() if g["finished"].any() else float("inf"),
+        order[g.name]), include_groups=False)
+    return json.loads(min(score.index, key=lambda k: score[k]))
+
+
+def _finish(rows, world, what: str):
+    import json
+
+    import pandas as pd
+
+    from vinepaper import provenance
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import steps
+
+    table = pd.DataFrame(rows)
+    st = provenance.stamp(profile=None, map_name=world.map_name, map_sha256=world.map_sha256,
+                          inputs=steps.input_hashes("controllers"))
+    table.insert(0, "map", world.map_name)
+    table["table"] = what
+    table["bench_id"] = eb.bench_id()
+    for key in ("commit", "dirty", "map_sha256"):
+        table[key] = st[key]
+    table["versions"] = json.dumps(st["versions"], sort_keys=True)
+    table["inputs"] = json.dumps(st["inputs"], sort_keys=True)
+    return table
+
+
+def _write(table, path) -> None:
+    from vinepaper.io import atomic_write
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip", "mtime": 0}))
+
+
+def validation_table(world, name: str = "mppi", *, candidates=MPPI_CANDIDATES, n_synthetic: int | None = None,
+                     cores: int = 1, write: bool = False, log=print):
+    """Every candidate's rows on the validation legs (:func:`vinepaper.experiments.validation.scenarios_for`),
+    ``cores`` candidates at a time; written to :func:`table_file` ``(name, "validation")`` with ``write``."""
+    from vinepaper.experiments import validation
+
+    scenarios = validation.scenarios_for(world, **({} if n_synthetic is None else {"n_synthetic": n_synthetic}))
+    rows = []
+    for cand, part in zip(candidates, _map(lambda c: drive(name, scenarios, c), candidates, cores), strict=True):
+        rows += part
+        log(f"{name} {_settings_key(cand)}: {sum(r['finished'] for r in part)} of {len(part)} validation legs "
+            f"finished, {sum(r['collision_steps'] for r in part) / max(len(part), 1):.1f} collision steps per leg")
+    table = _finish(rows, world, "validation")
+    if write:
+        _write(table, table_file(name, "validation"))
+    return table
+
+
+def benchmark_table(world, name: str = "mppi", *, settings: dict | None = None, write: bool = False, log=print):
+    """Controller ``name`` on every benchmark leg with ``settings`` (MPPI: default, those the committed validation
+    table chooses); written to :func:`table_file` ``(name, "benchmark")`` with ``write``."""
+    from vinepaper.experiments import benchmark as eb
+
+    settings = mppi_settings() if settings is None and name == "mppi" else dict(settings or {})
+    scenarios = eb.scenarios_for(world)
+    table = _finish(drive(name, scenarios, settings), world, "benchmark")
+    if write:
+        _write(table, table_file(name, "benchmark"))
+    log(f"{name} {_settings_key(settings)}: {int(table['finished'].sum())} of {len(table)} benchmark legs finished")
+    return table
+
+
+def mppi_settings() -> dict:
+    """MPPI's settings: those the committed validation table chooses (:func:`choose`), else its defaults."""
+    import pandas as pd
+
+    f = table_file("mppi", "validation")
+    return choose(pd.read_csv(f, dtype={"scenario": str})) if f.exists() else {}
+
+
+def _chosen() -> dict:
+    import os
+
+    f = table_file("mppi", "validation")
+    return dict(_chosen_cached(str(f), os.stat(f).st_mtime_ns if f.exists() else 0))
+
+
+@lru_cache(maxsize=4)
+def _chosen_cached(path: str, mtime_ns: int) -> tuple:  # the file's time only keys the cache
+    return tuple(mppi_settings().items())
+
+
+def collect(world, names=None, *, compute_missing: bool = True, skip_missing: bool = False, log=print):
+    """Every registered controller's benchmark legs (``names``: a subset), concatenated: a committed controller's
+    table where it was driven on this map, against this benchmark and with the settings it would be driven with now;
+    otherwise (and for every controller that is not committed: the tracker, in seconds) driven now, in memory, or,
+    with ``skip_missing``, left out (saying so: MPPI takes some twenty minutes on one core)."""
+    import pandas as pd
+
+    from vinepaper.experiments import benchmark as eb
+
+    parts = []
+    for name in (CONTROLLERS if names is None else names):
+        c = CONTROLLERS[name]
+        if c.committed:
+            f = table_file(name, "benchmark")
+            want = _settings_key(mppi_settings() if name == "mppi" else {})
+            t = pd.read_csv(f, dtype={"scenario": str}) if f.exists() else None
+            ok = t is not None and set(t["map"]) == {world.map_name} and set(t["bench_id"]) == {eb.bench_id()} \
+                and set(t["settings"]) == {want}
+            if not ok and not compute_missing:
+                raise FileNotFoundError(f"{f} is missing or out of date: run `vinepaper controllers --name {name}`")
+            if ok:
+                parts.append(t)
+                continue
+            if skip_missing:
+                log(f"{name}: no committed benchmark table for this map, benchmark and settings; not shown (drive it "
+                    f"with `vinepaper controllers --name {name}`)")
+                continue
+            log(f"{name}: its committed benchmark table is {'missing' if t is None else 'out of date'}; driving it now "
+                "(kept in memory)")
+            parts.append(benchmark_table(world, name, log=log))
+        else:
+            parts.append(pd.DataFrame(drive(name, eb.scenarios_for(world))).assign(map=world.map_name))
+    return pd.concat(parts, ignore_index=True)
+
+
+_WORK: tuple = ()
+
+
+def _map(fn, items, cores: int):
+    """``[fn(x) for x in items]``, ``cores`` at a time in forked processes (each inherits ``fn``; nothing is
+    pickled but the results)."""
+    global _WORK
+    items = list(items)
+    if cores <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    import multiprocessing as mp
+
+    _WORK = (fn, items)
+    try:
+        with mp.get_context("fork").Pool(min(cores, len(items))) as pool:
+            return pool.map(_one, range(len(items)))
+    finally:
+        _WORK = ()
+
+
+def _one(i: int):
+    fn, items = _WORK
+    return fn(items[i])

@@ -58,7 +58,8 @@ STEPS = {
     "validate": Step("validate", ("experiments/validation.py", "sim/validation.py", "sim/tasks.py", *_LEGS),
                      ("scenarios.json",)),
     # the agent-free controllers' tables (MPPI's: its settings chosen on the validation legs, then the benchmark)
-    "controllers": Step("controllers", ("experiments/controllers.py", "planners/mppi.py", "planners/tracking.py",
+    "controllers": Step("controllers", ("experiments/controllers.py", "experiments/validation.py", "planners/mppi.py",
+                                        "planners/tracking.py",
                                         "sim/validation.py", "sim/tasks.py", *_LEGS),
                         ("benchmark.json", "scenarios.json")),
     "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",
