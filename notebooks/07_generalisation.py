@@ -80,34 +80,10 @@ from vinepaper.sim.world import World
 
 world = World(map_source)
 fig_dir = figures_out(figures_dir)
-root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
-seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)  # chosen on: not judged by
-found += f"; {apart_note}" if apart_note else ""
-sources = {profile: (root, seed_map)}
-others = (["general"] if profile != "general" else []) if compare is None else list(compare)
-for other in others:
-    try:
-        o_root, o_seeds, o_found = results.discover(other, None, None, None)  # every agent it has
-    except FileNotFoundError as exc:
-        print(f"{other}: {exc}")
-        continue
-    o_seeds = {a: s for a, s in o_seeds.items() if s and (algos is None or a in algos)}
-    if not o_seeds:
-        continue
-    if compare is None:  # shown by default only where its tables were driven on this map: driving them is a choice
-        try:
-            eb.collect(o_root, o_seeds, profile=other, map_source=map_source, compute_missing=False)
-            runtables.collect("validate", o_root, o_seeds, profile=other, map_source=map_source,
-                              compute_missing=False)
-        except FileNotFoundError as exc:
-            print(f"{other}: not shown ({exc}); compare=[{other!r}] drives its runs on this map")
-            continue
-    sources[other] = (o_root, o_seeds)
-    found += f"\n{o_found}"
-note = results.provenance(profile, seed_map, world.note)
-for other, (_, o_seeds) in list(sources.items())[1:]:
-    note += f"; profile {other}: " + ", ".join(f"{gen.agent_name(a, other)} {s}" for a, s in o_seeds.items())
-note += "; the scenario benchmark (data/benchmark.json)"
+src = runtables.sources(profile, runs_dir, algos, seeds, apart=apart, compare=compare, map_source=map_source,
+                       world_note=world.note)
+sources, seed_map, apart_seeds, found, note = src.runs, src.seed_map, src.apart, src.found, src.note
+root = sources[profile][0]
 scenarios = eb.scenarios_for(world)
 bench = [s for s in scenarios if s.kind != "test"]
 print(found)

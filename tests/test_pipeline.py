@@ -19,7 +19,7 @@ pytestmark = pytest.mark.slow
 
 NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "04_train-td3-seed0",
              "04_train-td3_bc-seed0", "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0",
-             "05_evaluate-td3_bc-seed0", "05_evaluate-ppo-seed0", "06_results", "07_generalisation"]
+             "05_evaluate-td3_bc-seed0", "05_evaluate-ppo-seed0", "06_results", "07_generalisation", "08_beyond"]
 FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario1.png",
            "fig3_trajectories_scenario2.png", "fig4_speed_impassability.png", "fig4_lagged_correlation.png",
            "fig5_metrics_over_seeds.png",
@@ -30,7 +30,8 @@ FIGURES = ["fig1_map.png", "fig2_window_hitbox.png", "fig3_trajectories_scenario
            "03_baselines_metrics.csv",
            "torques.csv", "benchmark_legs_finished.csv", "benchmark_legs_finished_summary.md", "benchmark_hybrid.csv",
            "benchmark_metrics_vs_wastar.csv", "benchmark_gallery_synthetic.png", "benchmark_legs_finished.png",
-           "benchmark_hybrid_k_sweep.png", "benchmark_planners.csv", "findings_generalisation.md"]
+           "benchmark_hybrid_k_sweep.png", "benchmark_planners.csv", "findings_generalisation.md",
+           "beyond_summary.csv", "beyond_pareto.png", "findings_beyond.md"]
 
 
 def _dirs(root):
@@ -85,7 +86,7 @@ def test_nothing_reruns_when_nothing_changed_and_only_the_affected_steps_after_a
     later = time.time() + 5
     os.utime(policy, (later, later))
     assert _planned(root) == {"evaluate": 1, "benchmark": 1, "perturb": 1, "validate": 1, "fresh": 1, "results": 1,
-                              "generalisation": 1, "site": 1, "all": 1}
+                              "generalisation": 1, "beyond": 1, "site": 1, "all": 1}
     nb = pipeline.paths.NOTEBOOKS / "06_results.ipynb"
     out = _dirs(root)["out"] / "notebooks" / "06_results.ipynb"
     assert nb.stat().st_mtime < out.stat().st_mtime  # (an edited results notebook would rerun results only)
@@ -96,8 +97,10 @@ def test_editing_a_library_module_reruns_the_steps_that_report_its_numbers(smoke
     _run(root)  # bring the previous test's change up to date
     for module, expected in (("analysis/stats.py", {"results": 1, "site": 1, "all": 1}),
                              ("sim/metrics.py", {"evaluate": 4, "benchmark": 4, "perturb": 4, "validate": 4,
-                                                 "fresh": 4, "results": 1, "generalisation": 1, "site": 1, "all": 1}),
-                             ("sim/validation.py", {"validate": 4, "generalisation": 1, "site": 1, "all": 1}),
+                                                 "fresh": 4, "results": 1, "generalisation": 1, "beyond": 1, "site": 1,
+                                                 "all": 1}),
+                             ("sim/validation.py", {"validate": 4, "generalisation": 1, "beyond": 1, "site": 1,
+                                                    "all": 1}),
                              ("experiments/perturbed.py", {"perturb": 4, "results": 1, "site": 1, "all": 1}),
                              ("experiments/site.py", {"site": 1, "all": 1})):
         # content decides, not time: a touch or a comment is no edit, a line of code is; then the file goes back

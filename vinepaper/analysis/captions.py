@@ -45,6 +45,8 @@ CAPTIONS = {
     "benchmark_failure_cases": "How legs fail: pinned, left the crop, spinning, stalled.",
     "benchmark_hybrid_k_sweep": "The hybrid controller's legs finished against the waypoint spacing k (post hoc: "
                                 "swept on the benchmark itself).",
+    "beyond_pareto": "Every controller on the benchmark (notebook 08): control steps against average impassability, "
+                     "marker area legs finished, small markers per seed, large the median, ringed on the front.",
 }
 
 

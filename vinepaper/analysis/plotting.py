@@ -306,6 +306,28 @@ def plot_k_sweep(controllers, *, ax=None):
     return ax
 
 
+def plot_pareto(seeds, summary, kind: str, ax=None):
+    """Steps (x, median over finished legs) against average impassability (y) on scenarios of ``kind``: one small
+    marker per seed, one large per method (its median over seeds, ringed where it is on the front), marker area
+    proportional to legs finished; circles the agents raw, squares their hybrid, triangles the agent-free
+    controllers (rows of :func:`vinepaper.analysis.beyond.per_seed` and :func:`~vinepaper.analysis.beyond.summary`)."""
+    ax = _ax(ax)
+    seeds, summary = seeds[seeds["kind"] == kind], summary[summary["kind"] == kind]
+    for j, (_, row) in enumerate(summary.iterrows()):
+        c = vocabulary.colour(row["controller"]) or vocabulary.colour(row["algo"]) or f"C{j % 10}"
+        marker = {"raw": "o", "hybrid": "s"}.get(row["controller"], "^")
+        mine = seeds[seeds["method"] == row["method"]]
+        ax.scatter(mine["steps"], mine["avg_impass_pct"], s=0.4 * mine["legs_finished_pct"] + 2, color=c,
+                   marker=marker, alpha=0.35, lw=0)
+        ax.scatter([row["steps"]], [row["avg_impass_pct"]], s=2.0 * row["legs_finished_pct"] + 10, color=c,
+                   marker=marker, edgecolor="k" if row["pareto"] else "none", lw=1.2,
+                   label=f"{row['method']} ({row['legs_finished_pct']:.0f} % legs)")
+    ax.set_xlabel("control steps per finished leg (median)")
+    ax.set_ylabel("average impassability on finished legs (%, median)")
+    ax.legend(fontsize=6, loc="best")
+    return ax
+
+
 def _percent_axis(ax, ylabel: str, **legend) -> None:
     ax.set_ylabel(ylabel)
     ax.set_ylim(0, 105)

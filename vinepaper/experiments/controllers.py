@@ -3,7 +3,7 @@ leg's start, at rest, heading pi/2, with no learning, and says where it drove.
 
 Registering one is all it takes for the benchmark (:func:`vinepaper.experiments.benchmark.run_legs`,
 :func:`~vinepaper.experiments.benchmark.tracker_table`) to drive it on every leg and for its rows to appear in the
-leg tables beside the agents' (``docs/architecture.md#extending``)::
+leg tables beside the agents' (``docs/architecture.md#where-new-things-go``)::
 
     from vinepaper.experiments import controllers
 

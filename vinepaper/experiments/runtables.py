@@ -226,3 +226,58 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     if not parts:
         raise FileNotFoundError(f"no runs to collect under {root}")
     return pd.concat(parts, ignore_index=True)
+
+
+@dataclass(frozen=True)
+class Sources:
+    """The runs a benchmark notebook shows (:func:`sources`): ``runs`` ``{profile: (root, {agent: [seeds]})}`` (the
+    notebook's profile first), the seeds set apart from every table (``{agent: [seeds]}``), what was found (a
+    paragraph) and the line stamped on every figure and table."""
+
+    runs: dict
+    apart: dict
+    found: str
+    note: str
+
+    @property
+    def seed_map(self) -> dict:
+        """The notebook's own profile's ``{agent: [seeds]}``."""
+        return next(iter(self.runs.values()))[1]
+
+
+def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, compare=None, map_source="auto",
+            world_note: str = "", tables=("benchmark", "validate"), log=print) -> Sources:
+    """Notebooks 07 and 08's runs: ``profile``'s (:func:`vinepaper.analysis.runs.discover`, less the seeds set
+    ``apart``) and each profile of ``compare`` beside them (every agent it has, of ``algos``). ``compare`` None: the
+    ``general`` profile, shown only where its ``tables`` were driven on this map (driving them is a choice, made by
+    naming it)."""
+    from vinepaper.analysis import results
+    from vinepaper.analysis.generalisation import agent_name
+
+    root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
+    seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)
+    found += f"; {apart_note}" if apart_note else ""
+    runs = {profile: (root, seed_map)}
+    others = (["general"] if profile != "general" else []) if compare is None else list(compare)
+    for other in others:
+        try:
+            o_root, o_seeds, o_found = results.discover(other, None, None, None)  # every agent it has
+        except FileNotFoundError as exc:
+            log(f"{other}: {exc}")
+            continue
+        o_seeds = {a: s for a, s in o_seeds.items() if s and (algos is None or a in algos)}
+        if not o_seeds:
+            continue
+        if compare is None:
+            try:
+                for step in tables:
+                    collect(step, o_root, o_seeds, profile=other, map_source=map_source, compute_missing=False)
+            except FileNotFoundError as exc:
+                log(f"{other}: not shown ({exc}); compare=[{other!r}] drives its runs on this map")
+                continue
+        runs[other] = (o_root, o_seeds)
+        found += f"\n{o_found}"
+    note = results.provenance(profile, seed_map, world_note)
+    for other, (_, o_seeds) in list(runs.items())[1:]:
+        note += f"; profile {other}: " + ", ".join(f"{agent_name(a, other)} {s}" for a, s in o_seeds.items())
+    return Sources(runs, apart_seeds, found, note + "; the scenario benchmark (data/benchmark.json)")

@@ -3,7 +3,7 @@
 A scenario set is a function of the :class:`vinepaper.sim.world.World` returning scenarios, each of ``kind`` the
 set's name (by which the tables group it). Registering one is all it takes for the benchmark
 (:func:`vinepaper.experiments.benchmark.scenarios_for`) to drive every agent and controller over it and for its
-rows to appear in the leg tables (``docs/architecture.md#extending``)::
+rows to appear in the leg tables (``docs/architecture.md#where-new-things-go``)::
 
     from vinepaper.experiments import scenariosets
 

@@ -203,7 +203,8 @@ SECTIONS = (("table1.md", "Table 1"), ("table1_completion.md", "Routes finished"
             ("stats_iqm.md", "Interquartile means over seeds, with 95 % stratified-bootstrap intervals"),
             ("stats_probability_of_improvement.md", "Probability of improvement, with 95 % intervals"),
             ("benchmark_legs_finished_summary.md", "The scenario benchmark: legs finished"),
-            ("findings_generalisation.md", "Beyond the paper's two crops, checked"))
+            ("findings_generalisation.md", "Beyond the paper's two crops, checked"),
+            ("findings_beyond.md", "Every controller against weighted A* + the tracker"))
 
 
 def figure_block(fig: Path, sections: frozenset = frozenset()) -> str:
