@@ -9,10 +9,10 @@ from vinepaper.analysis import beyond
 
 
 def test_barn_score_by_hand():
-    # OT = 4 m / 2 m/s = 2 s; AT = 100 steps x 0.05 = 5 s -> clipped to 4 OT = 8 s: 2 / 8 = 0.25
-    # AT = 240 steps = 12 s -> 2 / 12; AT = 400 steps = 20 s -> clipped to 8 OT = 16 s: 2 / 16; unfinished: 0
-    got = beyond.barn_score([True, True, True, False, True], [100, 240, 400, 50, 10], [4.0, 4.0, 4.0, 4.0, np.nan])
-    np.testing.assert_allclose(got, [0.25, 2 / 12, 0.125, 0.0, 0.0])
+    # OT = 4 m / 2 m/s = 2 s; AT = 100 steps x 0.05 = 5 s: 2 / 5; AT = 20 steps = 1 s -> clipped to OT: 1;
+    # AT = 400 steps = 20 s -> clipped to 8 OT = 16 s: 2 / 16; unfinished: 0; no optimal length: 0
+    got = beyond.barn_score([True, True, True, False, True], [100, 20, 400, 50, 10], [4.0, 4.0, 4.0, 4.0, np.nan])
+    np.testing.assert_allclose(got, [0.4, 1.0, 0.125, 0.0, 0.0])
 
 
 def _summary(rows):
@@ -58,7 +58,7 @@ def test_per_seed_and_summary_with_intervals_and_the_dominance_verdict():
     seeds = beyond.per_seed(legs)
     assert len(seeds) == 8 and set(seeds["legs_finished_pct"]) == {100.0}
     sac0 = seeds[(seeds["method"] == "SAC") & (seeds["seed"] == 0)].iloc[0]
-    assert sac0["ms_per_step"] == pytest.approx((1.0 + 30.0) / 60) and sac0["barn_score"] == pytest.approx(0.25)
+    assert sac0["ms_per_step"] == pytest.approx((1.0 + 30.0) / 60) and sac0["barn_score"] == pytest.approx(2 / 3)
     s = beyond.summary(seeds, legs, reps=200)
     sac = s[s["method"] == "SAC"].iloc[0]
     assert sac["steps"] == 61.5 and sac["steps_ci_low"] >= 60 and sac["steps_ci_high"] <= 63

@@ -4,10 +4,12 @@ agents on the raw waypoints and as the hybrid at their validation-chosen ``k``, 
 
 Per controller and seed, on each kind of scenario (aerial, synthetic, the two tests): legs finished, the median
 control steps and the median average and peak impassability over the finished legs, collision steps per leg,
-compute per control step, and a **BARN-style score** (the BARN challenge's metric, Perille et al. 2020): per leg
-``finished x OT / clip(AT, 4 OT, 8 OT)`` with ``AT`` the leg's time (steps x 0.05 s) and ``OT`` weighted A*'s path
-length at the MDP's free-ground safe speed (2 m/s, eq. 13), averaged over legs: 0.25 for a leg finished within four
-times the optimal time, down to 0.125 at eight times, 0 unfinished. A controller is on the **Pareto front** of a
+compute per control step, and a **BARN-style score** (after the BARN challenge's metric, Perille et al. 2020): per
+leg ``finished x OT / clip(AT, OT, 8 OT)`` with ``AT`` the leg's time (steps x 0.05 s) and ``OT`` weighted A*'s path
+length at the MDP's free-ground safe speed (2 m/s, eq. 13), averaged over legs: 1 for a leg finished in the optimal
+time, 0.5 at twice it, down to 0.125 at eight times, 0 unfinished. (BARN clips from below at a multiple of OT,
+its robots being far from their optimal time; the robots here come close to theirs, and such a clip would give
+nearly every finished leg the same score.) A controller is on the **Pareto front** of a
 kind when no other has both fewer median steps and lower median average impassability (and at least as many legs
 finished).
 """
@@ -27,13 +29,13 @@ METRICS = ("legs_finished_pct", "steps", "avg_impass_pct", "max_impass_pct", "co
 
 
 def barn_score(finished, n_steps, optimal_m) -> np.ndarray:
-    """The BARN-style score of legs: ``finished x OT / clip(AT, 4 OT, 8 OT)``, ``AT = n_steps x DT``,
+    """The BARN-style score of legs: ``finished x OT / clip(AT, OT, 8 OT)``, ``AT = n_steps x DT``,
     ``OT = optimal_m / V_OPT`` (0 where the leg has no optimal length)."""
     f = np.asarray(finished, dtype=bool)
     at = np.asarray(n_steps, dtype=np.float64) * DT
     ot = np.asarray(optimal_m, dtype=np.float64) / V_OPT
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(f & (ot > 0), ot / np.clip(at, 4 * ot, 8 * ot), 0.0)
+        s = np.where(f & (ot > 0), ot / np.clip(at, ot, 8 * ot), 0.0)
     return np.nan_to_num(s)
 
 
