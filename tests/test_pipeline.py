@@ -339,6 +339,12 @@ def test_executed_notebooks_keep_their_figures_and_the_site_holds_every_page(smo
         assert not re.search(r"(?<![\w$\\])\$[^$\s<>][^$<>\n]{0,80}\$(?![\w$])", prose), page.name
 
 
+#: a page's text outside code, preformatted outputs and MathML (where TeX and paths would show to a reader)
+_PROSE_TEXT = """() => { const b = document.body.cloneNode(true);
+  b.querySelectorAll('code, pre, script, style, math, .vp-output-text').forEach(e => e.remove());
+  return b.textContent; }"""
+
+
 def test_site_renders_in_a_real_browser(smoke):
     """Headless Chromium loads the index and every notebook page from a local server: every <img> renders
     (naturalWidth > 0), and the console shows no errors (no request leaves the machine)."""
@@ -352,12 +358,17 @@ def test_site_renders_in_a_real_browser(smoke):
         links = page.eval_on_selector_all("a[href^='notebooks/']", "as => as.map(a => a.getAttribute('href'))")
         assert sorted(links) == sorted([f"notebooks/{n}.html" for n in NOTEBOOKS]
                                        + ["notebooks/runs.html", "notebooks/campaign.html"])
-        for link in links:
+        for link in ["index.html", *links]:
             page.goto(f"{base}/{link}")
             if link != "notebooks/campaign.html":  # (the campaign page is a table)
                 assert page.evaluate("document.images.length") > 0, link
             assert broken_images(page) == [], link
             assert "profile smoke" in page.inner_text(".vp-stamp"), link
+            # no absolute path of the machine that built it, no TeX left raw outside code
+            shown = page.evaluate(_PROSE_TEXT)
+            assert str(root) not in page.content() and str(pipeline.paths.ROOT) not in page.content(), link
+            assert not re.search(r"(?<![\w.:/])/(?:tmp|root|home|work)/", shown), link
+            assert not re.search(r"\$[^$\s][^$]*\$", shown), (link, re.search(r"\$[^$\s][^$]*\$", shown))
         page.goto(f"{base}/notebooks/runs.html")  # every run's page links to its executed notebooks
         for link in page.eval_on_selector_all("a[href$='.html']", "as => as.map(a => a.getAttribute('href'))"):
             assert page.goto(f"{base}/notebooks/{link}").ok, link

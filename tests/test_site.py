@@ -43,3 +43,14 @@ def test_a_figure_shows_its_numbers_under_it_and_the_statistics_are_tables_on_th
     assert "<table>" not in block("fig1_map.png")  # no numbers beside it: none shown
     poi = page[page.index("Probability of improvement"):]
     assert "<table>" in poi and "0.713" in poi.split("</table>")[0]
+
+
+def test_paths_of_the_building_machine_are_stripped_and_tex_becomes_mathml():
+    from vinepaper import paths
+    from vinepaper.experiments.site import strip_paths, tex_to_mathml
+
+    text = f"saved {paths.ROOT}/figures/x.png and /tmp/pytest-of-root/run/y.csv; see https://example.org/a/b"
+    out = strip_paths(text)
+    assert out == "saved figures/x.png and …/y.csv; see https://example.org/a/b"
+    md = tex_to_mathml("speed $v = 2 (1 - T)$ and `$not math$` and $$\\frac{a}{b}$$")
+    assert "<math" in md and "$v" not in md and "`$not math$`" in md and "$$" not in md
