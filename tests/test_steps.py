@@ -186,3 +186,30 @@ def test_the_committed_results_of_the_pipeline_profiles_are_current_with_this_co
         if why:
             stale[run.name] = why
     assert stale == {}, f"{len(stale)} committed runs of {profile} are out of date: {next(iter(stale.items()))}"
+
+
+def test_the_committed_controller_tables_are_current_with_this_code():
+    """MPPI's committed validation and benchmark tables (``vinepaper controllers``) record the inputs of the
+    controllers step as they are now, this benchmark, and the benchmark table the settings its validation table
+    chooses: otherwise notebooks 07 and 08 would show legs another MPPI drove."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import controllers
+
+    now = steps.input_hashes("controllers")
+    tables = {what: controllers.table_file("mppi", what) for what in ("validation", "benchmark")}
+    assert all(f.exists() for f in tables.values()), "drive them: vinepaper controllers --name mppi"
+    for what, f in tables.items():
+        t = pd.read_csv(f, dtype={"scenario": str})
+        recorded = json.loads(t["inputs"].iloc[0])
+        changed = sorted(k for k in set(now) | set(recorded) if now.get(k) != recorded.get(k))
+        assert changed == [], f"{f.name}: out of date with {changed}; drive it again: vinepaper controllers"
+        assert set(t["bench_id"]) == {eb.bench_id()} and set(t["map"]) == {"aerial"}, f.name
+    bench = pd.read_csv(tables["benchmark"], dtype={"scenario": str})
+    assert set(bench["settings"]) == {json.dumps(controllers.mppi_settings(), sort_keys=True)}
+    assert len(bench) == sum(sc.n_legs for sc in eb.scenarios_for(_aerial_world()))
+
+
+def _aerial_world():
+    from vinepaper.sim.world import World
+
+    return World("aerial")

@@ -97,6 +97,63 @@ def _resample(path: np.ndarray, spacing: float) -> np.ndarray:
     return np.stack([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])], axis=1)
 
 
+@dataclass(frozen=True)
+class Pursuit:
+    """One control step of the tracker (:func:`pursuit_step`): its four torques [N m], the closest-point index it
+    moved to, and what it steered by — the lookahead point [m], its bearing ``alpha`` [rad] relative to the
+    heading, the path's arc length [m] left to the end, and the reference speed [m/s] and yaw rate [rad/s]."""
+
+    torque: np.ndarray
+    idx: int
+    lookahead: tuple[float, float]
+    alpha: float
+    remaining: float
+    v_ref: float
+    w_ref: float
+
+
+def prepare_path(path_m) -> tuple[np.ndarray, np.ndarray]:
+    """``path_m`` resampled every 5 cm, as the tracker follows it, and the arc length [m] at each point."""
+    path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
+    return path, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+
+
+def pursuit_step(state, path: np.ndarray, s_along: np.ndarray, idx: int, *, grid=None,
+                 params: TrackerParams | None = None, robot_params: RobotParams | None = None) -> Pursuit:
+    """The tracker's control law for one step from ``state`` (steps 1-3 above) along ``path`` (with its arc length
+    ``s_along``: :func:`prepare_path`), its closest point searched from ``idx`` on (it never moves backwards)."""
+    tp = params or TrackerParams()
+    rp = robot_params or RobotParams()
+    win = 40  # closest-point search window (points) ahead of the last one
+    motor = rp.r_s / rp.eta_drive  # torque per newton of track force
+    x, y, th, v, w = state[0], state[1], state[2], state[3], state[4]
+    hi = min(idx + win, len(path))
+    d = np.hypot(path[idx:hi, 0] - x, path[idx:hi, 1] - y)
+    idx = idx + int(np.argmin(d))
+    target = int(np.searchsorted(s_along, s_along[idx] + tp.lookahead))
+    tx, ty = path[min(target, len(path) - 1)]
+    alpha = (math.atan2(ty - y, tx - x) - th + math.pi) % (2 * math.pi) - math.pi
+    dist = max(math.hypot(tx - x, ty - y), 1e-6)
+    kappa = 2.0 * math.sin(alpha) / dist
+    remaining = s_along[-1] - s_along[idx] + math.hypot(path[idx, 0] - x, path[idx, 1] - y)
+    if abs(alpha) > tp.turn_in_place:
+        v_ref, w_ref = 0.0, tp.k_turn * alpha
+    else:
+        v_ref = min(tp.v_cruise, math.sqrt(tp.a_lat / max(abs(kappa), 1e-9)),
+                    math.sqrt(2 * tp.a_brake * max(remaining, 0.0)) + tp.v_min)
+        if tp.use_v_safe and grid is not None:
+            v_ref = min(v_ref, 2.0 * (1.0 - float(terrain.hitbox(grid, x, y).mean())))
+        v_ref = max(v_ref, tp.v_min)
+        w_ref = v_ref * kappa
+    f_sum = rp.m * (v_ref - v) / tp.tau_v + rp.b_v * v
+    f_diff = (rp.J_z * (w_ref - w) / tp.tau_w + rp.b_omega * w) / rp.y_offset
+    left, right = 0.5 * (f_sum - f_diff), 0.5 * (f_sum + f_diff)  # per side
+    m_l = float(np.clip(0.5 * left * motor, -tp.torque_limit, tp.torque_limit))
+    m_r = float(np.clip(0.5 * right * motor, -tp.torque_limit, tp.torque_limit))
+    return Pursuit(np.array([m_l, m_r, m_l, m_r]), idx, (float(tx), float(ty)), float(alpha), float(remaining),
+                   float(v_ref), float(w_ref))
+
+
 def track_path(path_m, start_theta: float = math.pi / 2, *, grid=None, params: TrackerParams | None = None,
                robot_params: RobotParams | None = None, dt: float = robot.DT) -> TrackResult:
     """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta``.
@@ -106,44 +163,18 @@ def track_path(path_m, start_theta: float = math.pi / 2, *, grid=None, params: T
     """
     tp = params or TrackerParams()
     rp = robot_params or RobotParams()
-    path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
-    s_along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    path, s_along = prepare_path(path_m)
     end = path[-1]
     state = robot.initial_state(path[0, 0], path[0, 1], start_theta)
     states, torques = [state], []
     idx = 0
-    win = 40  # closest-point search window (points) ahead of the last one
     reached = False
-    motor = rp.r_s / rp.eta_drive  # torque per newton of track force
     for _ in range(tp.max_steps):
-        x, y, th, v, w = state[0], state[1], state[2], state[3], state[4]
-        if math.hypot(end[0] - x, end[1] - y) < tp.goal_radius:
+        if math.hypot(end[0] - state[0], end[1] - state[1]) < tp.goal_radius:
             reached = True
             break
-        hi = min(idx + win, len(path))
-        d = np.hypot(path[idx:hi, 0] - x, path[idx:hi, 1] - y)
-        idx = idx + int(np.argmin(d))
-        target = int(np.searchsorted(s_along, s_along[idx] + tp.lookahead))
-        tx, ty = path[min(target, len(path) - 1)]
-        alpha = (math.atan2(ty - y, tx - x) - th + math.pi) % (2 * math.pi) - math.pi
-        dist = max(math.hypot(tx - x, ty - y), 1e-6)
-        kappa = 2.0 * math.sin(alpha) / dist
-        remaining = s_along[-1] - s_along[idx] + math.hypot(path[idx, 0] - x, path[idx, 1] - y)
-        if abs(alpha) > tp.turn_in_place:
-            v_ref, w_ref = 0.0, tp.k_turn * alpha
-        else:
-            v_ref = min(tp.v_cruise, math.sqrt(tp.a_lat / max(abs(kappa), 1e-9)),
-                        math.sqrt(2 * tp.a_brake * max(remaining, 0.0)) + tp.v_min)
-            if tp.use_v_safe and grid is not None:
-                v_ref = min(v_ref, 2.0 * (1.0 - float(terrain.hitbox(grid, x, y).mean())))
-            v_ref = max(v_ref, tp.v_min)
-            w_ref = v_ref * kappa
-        f_sum = rp.m * (v_ref - v) / tp.tau_v + rp.b_v * v
-        f_diff = (rp.J_z * (w_ref - w) / tp.tau_w + rp.b_omega * w) / rp.y_offset
-        left, right = 0.5 * (f_sum - f_diff), 0.5 * (f_sum + f_diff)  # per side
-        m_l = float(np.clip(0.5 * left * motor, -tp.torque_limit, tp.torque_limit))
-        m_r = float(np.clip(0.5 * right * motor, -tp.torque_limit, tp.torque_limit))
-        tq = np.array([m_l, m_r, m_l, m_r])
+        p = pursuit_step(state, path, s_along, idx, grid=grid, params=tp, robot_params=rp)
+        idx, tq = p.idx, p.torque
         state = robot.step(state, tq, rp, dt)
         states.append(state)
         torques.append(tq)
