@@ -198,7 +198,7 @@ def test_the_committed_controller_tables_are_current_with_this_code():
     now = steps.input_hashes("controllers")
     tables = {what: controllers.table_file("mppi", what) for what in ("validation", "benchmark")}
     assert all(f.exists() for f in tables.values()), "drive them: vinepaper controllers --name mppi"
-    for what, f in tables.items():
+    for f in tables.values():
         t = pd.read_csv(f, dtype={"scenario": str})
         recorded = json.loads(t["inputs"].iloc[0])
         changed = sorted(k for k in set(now) | set(recorded) if now.get(k) != recorded.get(k))
