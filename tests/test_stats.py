@@ -163,3 +163,21 @@ def test_the_crop_statistics_by_hand():
     s = crops.summary(per, chosen, paper).set_index(["algo", "metric"]).loc[("sac", "avg_impassability_pct")]
     assert s["median"] == 27.5 and s["chosen_percentile"] == 50.0 and s["paper_percentile"] == 0.0
     assert crops.percentile_of([1, 2, 3, 4], 2) == 37.5 and np.isnan(crops.percentile_of([], 1))
+
+
+def test_one_rule_judges_every_claim_by_its_interval():
+    import numpy as np
+
+    from vinepaper.analysis import verdicts
+
+    assert verdicts.judge(91.0, 99.0, 90.0, ">=") is True  # wholly at or above
+    assert verdicts.judge(80.0, 89.9, 90.0, ">=") is False  # wholly below
+    assert verdicts.judge(85.0, 95.0, 90.0, ">=") is None  # straddles
+    assert verdicts.judge(90.0, 95.0, 90.0, ">") is None and verdicts.judge(90.0, 95.0, 90.0, ">=") is True
+    assert verdicts.judge(np.int64(3), np.float64(4), 5, "<") is True  # numpy numbers are numbers
+    assert verdicts.judge(float("nan"), 4.0, 5.0, "<") is None and verdicts.judge(None, 4.0, 5.0, "<") is None
+    assert verdicts.judge(1.0, 2.0, 2.0, lambda x, r: x < r) is None  # a callable, the paper findings' form
+    assert verdicts.all_of([True, True]) is True and verdicts.all_of([True, None]) is None
+    assert verdicts.all_of([None, False]) is False and verdicts.all_of([]) is None
+    assert verdicts.any_of([True, None]) is True and verdicts.any_of([None, None]) is None
+    assert verdicts.any_of([True, False]) is False

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from vinepaper.analysis import verdicts
 from vinepaper.analysis.generalisation import agent_name, controller_label
 from vinepaper.sim.mdp import RewardParams
 from vinepaper.sim.robot import DT  # [s] the control step
@@ -197,21 +198,9 @@ def dominates(summary_table: pd.DataFrame, a: str, b: str, kind: str) -> bool | 
     if (a, kind) not in t.index or (b, kind) not in t.index:
         return None
     ra, rb = t.loc[(a, kind)], t.loc[(b, kind)]
-    verdicts = []
-    for m, better in (("legs_finished_pct", "higher"), ("avg_impass_pct", "lower"), ("max_impass_pct", "lower"),
-                      ("collision_steps_per_leg", "lower"), ("steps", "lower")):
-        lo, hi, ref = ra[f"{m}_ci_low"], ra[f"{m}_ci_high"], rb[m]
-        if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(ref)):
-            verdicts.append(None)
-        elif better == "higher":
-            verdicts.append(True if lo >= ref else False if hi < ref else None)
-        elif m == "steps":
-            verdicts.append(True if hi < ref else False if lo >= ref else None)
-        else:
-            verdicts.append(True if hi <= ref else False if lo > ref else None)
-    if any(v is False for v in verdicts):
-        return False
-    return True if all(v is True for v in verdicts) else None
+    return verdicts.all_of(verdicts.judge(ra[f"{m}_ci_low"], ra[f"{m}_ci_high"], rb[m], op) for m, op in (
+        ("legs_finished_pct", ">="), ("avg_impass_pct", "<="), ("max_impass_pct", "<="),
+        ("collision_steps_per_leg", "<="), ("steps", "<")))
 
 
 def display_table(summary_table: pd.DataFrame) -> pd.DataFrame:

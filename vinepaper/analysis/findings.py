@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vinepaper.analysis import stats
+from vinepaper.analysis import stats, verdicts
 from vinepaper.analysis.paper import CLAIMS
 
 AGENTS = ("sac", "td3", "ppo")  # the paper's order
@@ -78,22 +78,14 @@ def _ci(t1, scenario, metric, algo) -> tuple[float, float, int]:
 
 
 def _against(lo: float, hi: float, b: float, better) -> str:
-    """Where the interval ``[lo, hi]`` lies against ``b``: ``"holds"`` (wholly on the claimed side), ``"does not
-    hold"`` (wholly on the other) or ``"straddles"`` (or no interval)."""
-    if not (np.isfinite(lo) and np.isfinite(hi) and np.isfinite(b)):
-        return "straddles"
-    if better(lo, b) and better(hi, b):
-        return "holds"
-    if not better(lo, b) and not better(hi, b):
-        return "does not hold"
-    return "straddles"
+    """Where the interval ``[lo, hi]`` lies against ``b`` (:func:`vinepaper.analysis.verdicts.judge`): ``"holds"``
+    (wholly on the claimed side), ``"does not hold"`` (wholly on the other) or ``"straddles"`` (or no interval)."""
+    return {True: "holds", False: "does not hold", None: "straddles"}[verdicts.judge(lo, hi, b, better)]
 
 
 def _verdict(parts: dict[str, str]) -> bool | None:
     """All parts judged: any part that does not hold -> False; else any that holds -> True; else None."""
-    if any(v == "does not hold" for v in parts.values()):
-        return False
-    return True if any(v == "holds" for v in parts.values()) else None
+    return verdicts.any_of({"holds": True, "does not hold": False}.get(v) for v in parts.values())
 
 
 def _with_ci(m: float, lo: float, hi: float, n: int, fmt: str) -> str:

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from vinepaper import vocabulary
+from vinepaper.analysis import verdicts
 from vinepaper.analysis.plotting import agent_label
 
 KIND_LABELS = {"aerial": "aerial benchmark", "synthetic": "synthetic benchmark", "test": "the paper's two tests"}
@@ -248,7 +249,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         return (np.nan, np.nan) if r.empty else (float(r["ci_low"].iloc[0]), float(r["ci_high"].iloc[0]))
 
     def at_least(lo, hi, target=TARGET_PCT):
-        return True if lo >= target else False if hi < target else None
+        return verdicts.judge(lo, hi, target, ">=")
 
     quick = raw[raw["profile"] != "general"]
     general = raw[raw["profile"] == "general"]
@@ -281,7 +282,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
             parts = [at_least(*ci(mine, k)) for k in ("aerial", "synthetic")]
             out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
                                  "the synthetic legs",
-                        "holds": False if False in parts else None if None in parts else True,
+                        "holds": verdicts.all_of(parts),
                         "values": {"agent": best, "seeds": int(mine["seeds"].iloc[0]),
                                    "aerial %": v["aerial"],
                                    "aerial 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "aerial")),
@@ -297,7 +298,8 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         tq, t = pct(same, "test"), per[best]["test"]
         (glo, ghi), (qlo, _) = ci(general[general["agent"] == best], "test"), ci(same, "test")
         # no worse: its interval wholly at or above the paper-protocol agent's share; worse: wholly below its interval
-        holds = None if tq is None or t is None else True if glo >= tq else False if ghi < qlo else None
+        holds = None if tq is None or t is None else True if verdicts.judge(glo, ghi, tq, ">=") else \
+            False if verdicts.judge(glo, ghi, qlo, ">=") is False else None
         out.append({"claim": "The best general agent is no worse on the two tests than the paper-protocol agent "
                              "of its algorithm",
                     "holds": holds,
@@ -347,7 +349,7 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs:
             mine[(mine["controller"] == "hybrid") & np.isclose(mine["k_m"].astype(float), k)],
             mine[mine["controller"] == "raw"])
         # more legs: the paired interval of the difference wholly above 0; wholly at or below 0: not more
-        out.append({"claim": claim, "holds": True if lo > 0 else False if hi <= 0 else None,
+        out.append({"claim": claim, "holds": verdicts.judge(lo, hi, 0.0, ">"),
                     "values": {**values, "difference [points]": round(d, 1),
                                "95 % CI (paired, scenarios and seeds)": f"{lo:.1f} to {hi:.1f}"}})
     trk = controllers[controllers["controller"] == "tracker"]
@@ -377,7 +379,7 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs:
                 & (legs["controller"] == "hybrid") & np.isclose(legs["k_m"].astype(float), k)]
     _, lo, hi = legs_finished_ci(mine)
     # as many legs: the tracker's share inside or below the hybrid's interval; above it: fewer
-    out.append({"claim": claim, "holds": True if lo >= tracker else False if hi < tracker else None,
+    out.append({"claim": claim, "holds": verdicts.judge(lo, hi, tracker, ">="),
                 "values": {**values, "its 95 % CI (scenarios and seeds)": f"{lo:.1f}-{hi:.1f}"}})
     return out
 
