@@ -57,8 +57,8 @@ import pandas as pd
 from IPython.display import Markdown, display
 
 from vinepaper.agents import load_policy
+from vinepaper.analysis import ablations, results
 from vinepaper.analysis import generalisation as gen
-from vinepaper.analysis import results
 from vinepaper.analysis.plotting import (
     mark_segments,
     plot_k_sweep,
@@ -304,9 +304,15 @@ display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 
 # %% [markdown]
 # ## The claims
+#
+# The benchmark's own claims, then the paper's open questions where their agents have been trained: does the LSTM
+# memory help (recurrent SAC against the same agent with its memory removed; PPO with an LSTM against PPO), and does
+# the look-ahead safe-speed reward lower the impassability driven through at no cost in legs
+# (`analysis.ablations`: the difference's bootstrap interval over scenarios and each agent's seeds, against 0).
 
 # %%
 claims = gen.findings(finished, ctrl, per_seed, chosen=chosen, legs=legs)
+claims += ablations.answers(legs, reps=bootstrap_reps)  # does memory help; the look-ahead safe-speed reward
 text = gen.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

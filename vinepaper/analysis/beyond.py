@@ -153,7 +153,7 @@ def _bootstrap(legs: pd.DataFrame, *, reps: int, seed: int) -> dict[str, np.ndar
             for m, c in _MEANS.items():
                 per[m][:, j] = (w @ cols[c]) / total
         for m, c in _MEDIANS.items():
-            per[m][:, j] = _weighted_median(g[c].to_numpy(dtype=np.float64)[fin], w[:, fin])
+            per[m][:, j] = weighted_median(g[c].to_numpy(dtype=np.float64)[fin], w[:, fin])
     pick = np.arange(reps)[:, None]
     with np.errstate(all="ignore"):
         import warnings
@@ -163,7 +163,7 @@ def _bootstrap(legs: pd.DataFrame, *, reps: int, seed: int) -> dict[str, np.ndar
             return {m: np.nanmedian(v[pick, si], axis=1) for m, v in per.items()}
 
 
-def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Per row of ``weights`` ``(reps, n)``: the weighted median of ``values`` ``(n,)`` (the lower one; nan where the
     weights are all zero)."""
     if values.size == 0:

@@ -1,0 +1,109 @@
+"""The paper's open questions answered on the scenario benchmark (notebook 07, ``docs/results.md#ablations``): does
+the LSTM memory help (recurrent SAC against the same agent with its memory removed; PPO with an LSTM against
+PPO), and does the look-ahead safe-speed reward lower the impassability driven through (SAC trained with it
+against SAC)?
+
+Each compares two agents' legs on the benchmark's aerial and synthetic scenarios (raw waypoints) by the
+difference of a share or a median, with a bootstrap interval that resamples the scenarios (the same for both
+agents) and each agent's seeds independently (they are different runs); judged by :mod:`.verdicts`: it holds on a
+kind when the interval lies wholly on the claimed side of 0, and a question holds when it holds on both kinds. An
+agent with fewer than three seeds is not judged (an interval over two runs means little).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from vinepaper.analysis import verdicts
+from vinepaper.analysis.beyond import weighted_median
+from vinepaper.analysis.generalisation import agent_name
+
+MIN_SEEDS = 3
+KINDS = ("aerial", "synthetic")
+#: (question, agent a, agent b, metric, the claim about a - b): agents as (profile, algo); metric "finished" is the
+#: share of legs finished [percentage points], another a median over finished legs
+QUESTIONS = (
+    ("The LSTM memory helps SAC: recurrent SAC finishes more benchmark legs than the same agent with its memory "
+     "removed", ("quick", "sac"), ("quick", "sac_nomem"), "finished", ">"),
+    ("An LSTM helps PPO: PPO with an LSTM finishes more benchmark legs than PPO", ("quick", "recurrent_ppo"),
+     ("quick", "ppo"), "finished", ">"),
+    ("The look-ahead safe-speed reward lowers the impassability SAC drives through (median average impassability "
+     "over finished legs)", ("quick-safespeed", "sac"), ("quick", "sac"), "avg_impassability_pct", "<"),
+    ("The look-ahead safe-speed reward costs no legs: SAC trained with it finishes as many benchmark legs as SAC",
+     ("quick-safespeed", "sac"), ("quick", "sac"), "finished", ">="),
+)
+
+
+def _value(legs: pd.DataFrame, metric: str) -> float:
+    if metric == "finished":
+        return 100.0 * float(legs["finished"].mean()) if len(legs) else np.nan
+    f = legs[legs["finished"].astype(bool)]
+    return float(f[metric].median()) if len(f) else np.nan
+
+
+def _weights(t: pd.DataFrame, scen: list, rng, reps: int, cs: np.ndarray) -> tuple[np.ndarray, pd.DataFrame]:
+    """``(reps, legs)`` bootstrap weights of ``t``'s legs: its seeds drawn with replacement, the scenarios' draws
+    ``cs`` shared; a leg's weight is its seed's count times its scenario's."""
+    seeds = sorted(t["seed"].unique())
+    si = rng.integers(len(seeds), size=(reps, len(seeds)))
+    ws, wc = np.zeros((reps, len(seeds))), np.zeros((reps, len(scen)))
+    np.add.at(ws, (np.repeat(np.arange(reps), len(seeds)), si.ravel()), 1.0)
+    np.add.at(wc, (np.repeat(np.arange(reps), len(scen)), cs.ravel()), 1.0)
+    s_idx = t["seed"].map({s: i for i, s in enumerate(seeds)}).to_numpy()
+    c_idx = t["scenario"].map({c: i for i, c in enumerate(scen)}).to_numpy()
+    return ws[:, s_idx] * wc[:, c_idx], t
+
+
+def _boot_value(w: np.ndarray, t: pd.DataFrame, metric: str) -> np.ndarray:
+    fin = t["finished"].to_numpy(dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if metric == "finished":
+            return 100.0 * (w @ fin) / w.sum(axis=1)
+    return weighted_median(t[metric].to_numpy(dtype=np.float64)[fin], w[:, fin])
+
+
+def difference_ci(a: pd.DataFrame, b: pd.DataFrame, metric: str = "finished", *, reps: int = 2000, seed: int = 0,
+                  level: float = 0.95) -> tuple[float, float, float]:
+    """``a``'s value less ``b``'s (legs finished [%] for ``"finished"``, else the median of ``metric`` over finished
+    legs, legs pooled over seeds), with a bootstrap interval: the scenarios both drove drawn once per resample for
+    both, each agent's seeds drawn independently (seeded: the same interval every time)."""
+    scen = sorted(set(a["scenario"]) & set(b["scenario"]))
+    if not scen:
+        return (np.nan,) * 3
+    a, b = a[a["scenario"].isin(scen)], b[b["scenario"].isin(scen)]
+    point = _value(a, metric) - _value(b, metric)
+    rng = np.random.default_rng(seed)
+    cs = rng.integers(len(scen), size=(reps, len(scen)))
+    boot = _boot_value(*_weights(a, scen, rng, reps, cs), metric) - _boot_value(*_weights(b, scen, rng, reps, cs),
+                                                                               metric)
+    if not np.isfinite(boot).any():
+        return float(point), np.nan, np.nan
+    lo, hi = np.nanquantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return float(point), float(lo), float(hi)
+
+
+def answers(legs: pd.DataFrame, *, reps: int = 2000) -> list[dict]:
+    """Every question of :data:`QUESTIONS` whose two agents are in ``legs`` (the benchmark's leg rows of every
+    profile, with ``profile``, ``algo``, ``seed``, ``controller``), as the benchmark's claims are written
+    (``claim``, ``holds``, ``values``)."""
+    raw = legs[(legs["controller"] == "raw") & legs["kind"].isin(KINDS)]
+    out = []
+    for question, (pa, aa), (pb, ab), metric, op in QUESTIONS:
+        a = raw[(raw["profile"] == pa) & (raw["algo"] == aa)]
+        b = raw[(raw["profile"] == pb) & (raw["algo"] == ab)]
+        if a.empty or b.empty:
+            continue
+        na, nb = a["seed"].nunique(), b["seed"].nunique()
+        values = {"a": agent_name(aa, pa), "a seeds": int(na), "b": agent_name(ab, pb), "b seeds": int(nb)}
+        parts = []
+        for kind in KINDS:
+            d, lo, hi = difference_ci(a[a["kind"] == kind], b[b["kind"] == kind], metric, reps=reps)
+            values[f"{kind}: a - b"] = d
+            values[f"{kind} 95 % CI"] = f"{lo:.1f}-{hi:.1f}"
+            parts.append(verdicts.judge(lo, hi, 0.0, op))
+        enough = min(na, nb) >= MIN_SEEDS
+        if not enough:
+            values["note"] = f"fewer than {MIN_SEEDS} seeds of one agent: not judged"
+        out.append({"claim": question, "holds": verdicts.all_of(parts) if enough else None, "values": values})
+    return out
