@@ -104,3 +104,13 @@ def test_unknown_controllers_and_tables_are_refused(one_scenario):
         ct.drive("mpc", one_scenario)
     with pytest.raises(ValueError, match="validation or benchmark"):
         ct.table_file("mppi", "test")
+
+
+def test_the_benchmark_table_is_the_same_driven_in_parts(monkeypatch, one_scenario):
+    sc = bm.load_benchmark(kinds=("synthetic",))[:3]
+    monkeypatch.setattr(eb, "scenarios_for", lambda world: sc)
+    one = ct.benchmark_table(SYNTHETIC_WORLD, "tracker", cores=1, log=lambda *_: None)
+    two = ct.benchmark_table(SYNTHETIC_WORLD, "tracker", cores=2, log=lambda *_: None)
+    cols = list(ct.COLUMNS)
+    pd.testing.assert_frame_equal(one[cols], two[cols])
+    assert list(one["scenario"].unique()) == [s.name for s in sc]

@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "benchmark leg; writes pretrained/controllers/<name>-validation.csv.gz and "
                         "<name>-benchmark.csv.gz. Needs the aerial map.")
     ct.add_argument("--name", default="mppi", help="the controller (default mppi)")
-    ct.add_argument("--cores", type=int, default=1, help="candidates driven at a time (default 1)")
+    ct.add_argument("--cores", type=int, default=1, help="processes driving at a time (default 1)")
     ct.add_argument("--skip-validation", action="store_true", help="keep the committed validation table")
     st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
                         "does it itself)", description="Every executed notebook as a page with its figures, "
@@ -244,7 +244,7 @@ def _controllers(args, extra) -> int:
         world = World("aerial")
         if not args.skip_validation:
             controllers.validation_table(world, args.name, cores=args.cores, write=True)
-        controllers.benchmark_table(world, args.name, write=True)
+        controllers.benchmark_table(world, args.name, cores=args.cores, write=True)
     except (ValueError, AerialMapUnavailable, MapError) as exc:
         print(f"vinepaper controllers: {exc}", file=sys.stderr)
         return 2

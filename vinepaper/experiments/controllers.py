@@ -117,9 +117,12 @@ def _settings_key(settings: dict) -> str:
     return json.dumps(settings, sort_keys=True)
 
 
-def drive(name: str, scenarios, settings: dict | None = None) -> list[dict]:
+def drive(name: str, scenarios, settings: dict | None = None, *, progress: str | None = None) -> list[dict]:
     """Every leg of ``scenarios`` driven by controller ``name`` (MPPI with ``settings`` over its defaults), one
-    row per leg (:func:`vinepaper.experiments.benchmark.leg_rows`) tagged with the controller and its settings."""
+    row per leg (:func:`vinepaper.experiments.benchmark.leg_rows`) tagged with the controller and its settings;
+    ``progress``: a bar with this title, scenario by scenario (with rate and ETA)."""
+    from tqdm.auto import tqdm
+
     from vinepaper.experiments import benchmark as eb
 
     if name not in CONTROLLERS:
@@ -137,12 +140,15 @@ def drive(name: str, scenarios, settings: dict | None = None) -> list[dict]:
             return _mppi(path_m, heading, grid, max_steps, params=mp)
 
         CONTROLLERS["_candidate"] = Controller("_candidate", follow)
-        try:
-            runs = eb.run_legs(None, scenarios, "_candidate")
-        finally:
-            CONTROLLERS.pop("_candidate", None)
+        driving = "_candidate"
     else:
-        runs = eb.run_legs(None, scenarios, name)
+        driving = name
+    runs = []
+    try:
+        for sc in tqdm(scenarios, desc=progress, unit="scenario", disable=progress is None):  # legs are independent
+            runs += eb.run_legs(None, [sc], driving)
+    finally:
+        CONTROLLERS.pop("_candidate", None)
     return [{"controller": name, "k_m": float("nan"), "settings": _settings_key(settings), **r}
             for r in eb.leg_rows(runs, scenarios)]
 
@@ -197,7 +203,9 @@ def validation_table(world, name: str = "mppi", *, candidates=MPPI_CANDIDATES, n
 
     scenarios = validation.scenarios_for(world, **({} if n_synthetic is None else {"n_synthetic": n_synthetic}))
     rows = []
-    for cand, part in zip(candidates, _map(lambda c: drive(name, scenarios, c), candidates, cores), strict=True):
+    bar = None if cores > 1 else "validation legs"  # one bar where one process drives
+    for cand, part in zip(candidates, _map(lambda c: drive(name, scenarios, c, progress=bar), candidates, cores),
+                          strict=True):
         rows += part
         log(f"{name} {_settings_key(cand)}: {sum(r['finished'] for r in part)} of {len(part)} validation legs "
             f"finished, {sum(r['collision_steps'] for r in part) / max(len(part), 1):.1f} collision steps per leg")
@@ -207,14 +215,20 @@ def validation_table(world, name: str = "mppi", *, candidates=MPPI_CANDIDATES, n
     return table
 
 
-def benchmark_table(world, name: str = "mppi", *, settings: dict | None = None, write: bool = False, log=print):
+def benchmark_table(world, name: str = "mppi", *, settings: dict | None = None, cores: int = 1, write: bool = False,
+                    log=print):
     """Controller ``name`` on every benchmark leg with ``settings`` (MPPI: default, those the committed validation
-    table chooses); written to :func:`table_file` ``(name, "benchmark")`` with ``write``."""
+    table chooses), ``cores`` parts of the scenarios at a time (the legs are independent: the same table);
+    written to :func:`table_file` ``(name, "benchmark")`` with ``write``."""
     from vinepaper.experiments import benchmark as eb
 
     settings = mppi_settings() if settings is None and name == "mppi" else dict(settings or {})
     scenarios = eb.scenarios_for(world)
-    table = _finish(drive(name, scenarios, settings), world, "benchmark")
+    cores = max(1, min(int(cores), len(scenarios)))
+    parts = [scenarios[i * len(scenarios) // cores:(i + 1) * len(scenarios) // cores] for i in range(cores)]
+    bar = None if cores > 1 else "benchmark legs"
+    rows = [r for part in _map(lambda p: drive(name, p, settings, progress=bar), parts, cores) for r in part]
+    table = _finish(rows, world, "benchmark")
     if write:
         _write(table, table_file(name, "benchmark"))
     log(f"{name} {_settings_key(settings)}: {int(table['finished'].sum())} of {len(table)} benchmark legs finished")
