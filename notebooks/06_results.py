@@ -355,14 +355,7 @@ display(Markdown(to_markdown(fresh_summary)))
 
 # %%
 results.save_scores(Path(fig_dir) / "scores.csv", df)
-iqm_rows, poi_rows = [], []
-for metric in stats.METRICS:
-    scores = results.score_matrix(df, metric, agents)
-    for algo, (p, lo, hi) in stats.iqm_with_ci(scores, reps=bootstrap_reps).items():
-        iqm_rows.append({"metric": metric, "algo": algo, "iqm": p, "ci_lo": lo, "ci_hi": hi})
-    for r in stats.improvement_matrix(scores, reps=bootstrap_reps):
-        poi_rows.append({"metric": metric, **r})
-iqm_table, poi_table = pd.DataFrame(iqm_rows), pd.DataFrame(poi_rows)
+iqm_table, poi_table = results.statistics_tables(df, agents, reps=bootstrap_reps)
 save_table(iqm_table, "stats_iqm", fig_dir, note=note)
 save_table(poi_table, "stats_probability_of_improvement", fig_dir, note=note)
 

@@ -35,6 +35,17 @@ def test_table1_medians_and_quartiles_by_hand():
     assert scores["td3"].shape == (4, 2) and scores["td3"][0].tolist() == [23.0, 33.0]
 
 
+def test_the_statistics_tables_hold_every_metric_agent_and_pair():
+    from vinepaper.analysis import stats
+
+    iqm, poi = results.statistics_tables(_df(), ["sac", "td3"], reps=200)
+    assert len(iqm) == 3 * 2 and set(iqm["metric"]) == set(stats.METRICS)
+    row = iqm[(iqm["metric"] == "path_length_m") & (iqm["algo"] == "sac")].iloc[0]
+    scores = results.score_matrix(_df(), "path_length_m", ["sac", "td3"])
+    assert (row["iqm"], row["ci_lo"], row["ci_hi"]) == stats.iqm_with_ci(scores, reps=200)["sac"]
+    assert len(poi) == 3 * len(stats.improvement_matrix(scores, reps=200)) and {"x", "y", "p"} <= set(poi)
+
+
 def test_lagged_correlation_finds_the_lag():
     rng = np.random.default_rng(0)
     y = rng.normal(size=400)

@@ -92,6 +92,22 @@ def score_matrix(df, metric: str, algos=None) -> dict[str, np.ndarray]:
     return out
 
 
+def statistics_tables(df, algos, *, reps: int = 2000):
+    """rliable's statistics of every metric (notebook 06): ``(iqm, improvement)``, one row per (metric, agent) with
+    the interquartile mean over the ``(seeds, scenarios)`` score matrix and its 95 % stratified bootstrap interval
+    (``iqm``, ``ci_lo``, ``ci_hi``), and one per (metric, agent pair) with the probability of improvement."""
+    import pandas as pd
+
+    iqm_rows, poi_rows = [], []
+    for metric in stats.METRICS:
+        scores = score_matrix(df, metric, algos)
+        for algo, (p, lo, hi) in stats.iqm_with_ci(scores, reps=reps).items():
+            iqm_rows.append({"metric": metric, "algo": algo, "iqm": p, "ci_lo": lo, "ci_hi": hi})
+        for r in stats.improvement_matrix(scores, reps=reps):
+            poi_rows.append({"metric": metric, **r})
+    return pd.DataFrame(iqm_rows), pd.DataFrame(poi_rows)
+
+
 def baseline_values(baselines_csv) -> dict:
     """``{(scenario, metric): {"weighted_astar": x, "straight_line": y}}`` from notebook 03's Table 1 file."""
     import pandas as pd
