@@ -190,7 +190,7 @@ def pareto_front(table: pd.DataFrame) -> np.ndarray:
 
 
 def dominates(summary_table: pd.DataFrame, a: str, b: str, kind: str) -> bool | None:
-    """Whether method ``a`` Pareto-dominates ``b`` on ``kind`` by the issue's target, judged on intervals: ``a``'s
+    """Whether method ``a`` Pareto-dominates ``b`` on ``kind`` (notebook 08's target), judged on intervals: ``a``'s
     legs finished at least ``b``'s, its average and peak impassability and collision steps per leg at most
     ``b``'s and its median steps below — True where every interval of ``a`` lies on the claimed side of ``b``'s
     median, False where one lies wholly on the other side, None (cannot judge) otherwise or without intervals."""

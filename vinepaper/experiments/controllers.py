@@ -92,7 +92,7 @@ register_controller("mppi", _mppi, committed=True)
 
 
 # ------------------------------------------------------------------ MPPI's settings, chosen on validation legs
-#: The candidates: MPPI's defaults and one change at a time of each setting the issue names (samples, horizon,
+#: The candidates: MPPI's defaults and one change at a time of each of its main settings (samples, horizon,
 #: temperature, noise), driven over the validation legs; the benchmark plays no part.
 MPPI_CANDIDATES = ({}, {"samples": 64}, {"samples": 256}, {"horizon": 30}, {"temperature": 3.0},
                    {"noise_std": 2.0}, {"noise_std": 6.0})
