@@ -305,9 +305,10 @@ display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 # %% [markdown]
 # ## The claims
 #
-# The benchmark's own claims, then the paper's open questions where their agents have been trained: does the LSTM
-# memory help (recurrent SAC against the same agent with its memory removed; PPO with an LSTM against PPO), and does
-# the look-ahead safe-speed reward lower the impassability driven through at no cost in legs
+# The benchmark's own claims, then the paper's open questions where both of their agents are shown here (the
+# safe-speed runs are a profile of their own: `compare=["quick-safespeed"]`): does the LSTM memory help (recurrent
+# SAC against the same agent with its memory removed; PPO with an LSTM against PPO), and does the look-ahead
+# safe-speed reward lower the impassability driven through at no cost in legs
 # (`analysis.ablations`: the difference's bootstrap interval over scenarios and each agent's seeds, against 0).
 
 # %%

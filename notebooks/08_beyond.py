@@ -30,7 +30,7 @@
 # synthetic scenarios and on the two tests: at least as many legs finished, no more average or peak impassability
 # and collision steps, and fewer steps, each judged by a 95 % bootstrap interval over seeds and scenarios
 # (`analysis.beyond`; a controller with one run gets its interval over scenarios).
-# The extra column is a **BARN-style score** (success x optimal time / actual time clipped to 4–8 optimal times).
+# The extra column is a **BARN-style score** (success x optimal time / actual time clipped to 1–8 optimal times).
 
 # %% tags=["parameters"]
 profile = "smoke"  # the agents' profile (quick: the committed agents)
@@ -50,7 +50,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import Markdown, display
 
-from vinepaper.analysis import beyond
+from vinepaper.analysis import beyond, verdicts
 from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis.plotting import plot_pareto, save_figure
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
@@ -129,15 +129,12 @@ display(summary[["method", "kind", "ms_per_step"]].pivot_table(index="method", c
 
 # %%
 ref = gen.controller_label("tracker")
-learned = [m for m in summary["method"].unique() if gen.controller_label(m) is None and m not in
-           {gen.controller_label(c) for c in controllers.CONTROLLERS}]
-verdict = {True: "holds", False: "does not hold", None: "cannot judge"}
-target = pd.DataFrame([{"method": m, **{k: verdict[beyond.dominates(summary, m, ref, k)] for k in kinds}}
-                       for m in learned])
-others = [gen.controller_label(c) for c in controllers.CONTROLLERS if c != "tracker"]
-for m in others:
-    if m in set(summary["method"]):
-        target.loc[len(target)] = [m, *[verdict[beyond.dominates(summary, m, ref, k)] for k in kinds]]
+free_labels = {gen.controller_label(c) for c in controllers.CONTROLLERS}
+learned = [m for m in summary["method"].unique() if m not in free_labels]
+others = [m for m in (gen.controller_label(c) for c in controllers.CONTROLLERS if c != "tracker")
+          if m in set(summary["method"])]
+target = pd.DataFrame([{"method": m, **{k: verdicts.WORDS[beyond.dominates(summary, m, ref, k)] for k in kinds}}
+                       for m in [*learned, *others]], columns=["method", *kinds])
 save_table(target, "beyond_target", fig_dir, note=note + f"; Pareto dominance over {ref}, judged by intervals")
 display(Markdown(to_markdown(target)))
 write_text(fig_dir / "findings_beyond.md", f"# Beyond the paper: dominance over {ref}\n\n*{note}*\n\n"

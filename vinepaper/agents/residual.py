@@ -29,6 +29,8 @@ class ResidualSAC(SAC):
     def __init__(self, policy, env, *, critic_warmup: int = 1000, init_log_std: float = -1.0, **kwargs):
         if critic_warmup < 0:
             raise ValueError(f"critic_warmup must be >= 0 gradient steps, got {critic_warmup!r}")
+        if kwargs.get("use_sde"):
+            raise ValueError("ResidualSAC explores with its Gaussian residual; use_sde is not supported")
         self.critic_warmup = int(critic_warmup)
         self.init_log_std = float(init_log_std)
         super().__init__(policy, env, **kwargs)

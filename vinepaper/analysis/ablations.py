@@ -7,7 +7,9 @@ Each compares two agents' legs on the benchmark's aerial and synthetic scenarios
 difference of a share or a median, with a bootstrap interval that resamples the scenarios (the same for both
 agents) and each agent's seeds independently (they are different runs); judged by :mod:`.verdicts`: it holds on a
 kind when the interval lies wholly on the claimed side of 0, and a question holds when it holds on both kinds. An
-agent with fewer than three seeds is not judged (an interval over two runs means little).
+agent with fewer than three seeds is not judged (an interval over two runs means little). "No cost in legs" is
+judged with no margin: it holds only where the whole interval of the difference is at or above 0, so two agents
+that finish alike read "cannot judge" unless their legs agree in every resample.
 """
 
 from __future__ import annotations
@@ -100,7 +102,7 @@ def answers(legs: pd.DataFrame, *, reps: int = 2000) -> list[dict]:
         for kind in KINDS:
             d, lo, hi = difference_ci(a[a["kind"] == kind], b[b["kind"] == kind], metric, reps=reps)
             values[f"{kind}: a - b"] = d
-            values[f"{kind} 95 % CI"] = f"{lo:.1f}-{hi:.1f}"
+            values[f"{kind} 95 % CI"] = f"{lo:.1f} to {hi:.1f}"
             parts.append(verdicts.judge(lo, hi, 0.0, op))
         enough = min(na, nb) >= MIN_SEEDS
         if not enough:

@@ -10,8 +10,8 @@ length at the MDP's free-ground safe speed (2 m/s, eq. 13), averaged over legs: 
 time, 0.5 at twice it, down to 0.125 at eight times, 0 unfinished. (BARN clips from below at a multiple of OT,
 its robots being far from their optimal time; the robots here come close to theirs, and such a clip would give
 nearly every finished leg the same score.) A controller is on the **Pareto front** of a
-kind when no other has both fewer median steps and lower median average impassability (and at least as many legs
-finished).
+kind when no other is at least as good on all three of median steps, median average impassability and legs
+finished and better on one.
 """
 
 from __future__ import annotations

@@ -96,7 +96,7 @@ register_controller("mppi", _mppi, committed=True)
 #: temperature, noise), driven over the validation legs; the benchmark plays no part.
 MPPI_CANDIDATES = ({}, {"samples": 64}, {"samples": 256}, {"horizon": 30}, {"temperature": 3.0},
                    {"noise_std": 2.0}, {"noise_std": 6.0})
-#: Columns a controller table holds that ``vinepaper verify`` compares (the measured times are not).
+#: The columns of a controller table that re-derive exactly (the measured times do not).
 COLUMNS = ("controller", "settings", "scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure",
            "path_length_m", "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps")
 

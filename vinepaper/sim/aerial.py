@@ -23,7 +23,10 @@ AERIAL_MAP_SHAPE = (882, 1600)
 
 
 class AerialMapUnavailable(RuntimeError):
-    """The aerial map is neither available locally nor downloadable."""
+    """The aerial map is neither available locally nor downloadable; ``cause``: the download's own error, if one
+    was tried."""
+
+    cause: BaseException | None = None
 
 
 def sha256_of(path: str | os.PathLike) -> str:
