@@ -46,7 +46,7 @@ apart = {}  # seeds reported apart from every table: those a setting was chosen 
 bootstrap_reps = 2000  # resamples of the legs-finished intervals (scenarios and seeds)
 n_failure_examples = 3  # failure pictures per mode
 measure_timings = False  # True: write the planners' times of this run to figures/timings/ (measurements)
-drive_controllers = False  # True: drive MPPI now where its committed table does not apply (some 20 min on one core)
+drive_controllers = False  # True: drive MPPI now where its committed table does not apply (minutes, not seconds)
 
 # %%
 from dataclasses import replace

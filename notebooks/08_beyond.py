@@ -42,7 +42,7 @@ algos = None  # None: every agent with evaluated runs
 seeds = None  # None: each agent's evaluated seeds
 apart = {}  # seeds reported apart from every table: those a setting was chosen on, e.g. {"td3_bc": [0]}
 bootstrap_reps = 2000  # resamples of the intervals over seeds
-drive_controllers = False  # True: drive MPPI now where its committed table does not apply (some 20 min on one core)
+drive_controllers = False  # True: drive MPPI now where its committed table does not apply (minutes, not seconds)
 measure_timings = False  # True: write each controller's compute per control step to figures/timings/ (measurements)
 
 # %%

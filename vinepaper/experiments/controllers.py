@@ -259,7 +259,7 @@ def collect(world, names=None, *, compute_missing: bool = True, skip_missing: bo
     """Every registered controller's benchmark legs (``names``: a subset), concatenated: a committed controller's
     table where it was driven on this map, against this benchmark and with the settings it would be driven with now;
     otherwise (and for every controller that is not committed: the tracker, in seconds) driven now, in memory, or,
-    with ``skip_missing``, left out (saying so: MPPI takes some twenty minutes on one core)."""
+    with ``skip_missing``, left out (saying so: MPPI takes minutes over the benchmark)."""
     import pandas as pd
 
     from vinepaper.experiments import benchmark as eb
