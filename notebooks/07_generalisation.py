@@ -305,15 +305,16 @@ display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 # %% [markdown]
 # ## The claims
 #
-# The benchmark's own claims, then the paper's open questions where both of their agents are shown here (the
-# safe-speed runs are a profile of their own: `compare=["quick-safespeed"]`): does the LSTM memory help (recurrent
-# SAC against the same agent with its memory removed; PPO with an LSTM against PPO), and does the look-ahead
-# safe-speed reward lower the impassability driven through at no cost in legs
+# The benchmark's own claims, then the paper's open questions where both of their agents have evaluated runs (here
+# or committed, whatever this notebook shows): does the LSTM memory help (recurrent SAC against the same agent with
+# its memory removed; PPO with an LSTM against PPO), and does the look-ahead safe-speed reward lower the
+# impassability driven through at no cost in legs
 # (`analysis.ablations`: the difference's bootstrap interval over scenarios and each agent's seeds, against 0).
 
 # %%
 claims = gen.findings(finished, ctrl, per_seed, chosen=chosen, legs=legs)
-claims += ablations.answers(legs, reps=bootstrap_reps)  # does memory help; the look-ahead safe-speed reward
+open_questions = runtables.agents_legs(ablations.agents(), runs_dir=runs_dir, map_source=map_source)
+claims += ablations.answers(open_questions, reps=bootstrap_reps)  # does memory help; the safe-speed reward
 text = gen.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

@@ -37,6 +37,11 @@ QUESTIONS = (
 )
 
 
+def agents() -> list[tuple[str, str]]:
+    """Every ``(profile, algo)`` the questions compare, each once."""
+    return list(dict.fromkeys(x for _q, a, b, _m, _op in QUESTIONS for x in (a, b)))
+
+
 def _value(legs: pd.DataFrame, metric: str) -> float:
     if metric == "finished":
         return 100.0 * float(legs["finished"].mean()) if len(legs) else np.nan

@@ -281,3 +281,32 @@ def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, 
     for other, (_, o_seeds) in list(runs.items())[1:]:
         note += f"; profile {other}: " + ", ".join(f"{agent_name(a, other)} {s}" for a, s in o_seeds.items())
     return Sources(runs, apart_seeds, found, note + "; the scenario benchmark (data/benchmark.json)")
+
+
+def agents_legs(agents, *, runs_dir=None, map_source: str = "auto", log=print):
+    """The benchmark legs of each ``(profile, algo)`` of ``agents`` (the ablation questions' agents,
+    :func:`vinepaper.analysis.ablations.agents`): every evaluated seed in ``runs_dir`` (or ``runs/``), else the
+    committed ``pretrained/<profile>/`` — where their leg tables were driven on this map, never driving them (an
+    agent without them is left out, saying so). Rows carry ``profile`` and ``algo``."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from vinepaper import paths
+    from vinepaper.analysis.runs import evaluated
+
+    parts = []
+    for profile, algo in agents:
+        bases = [paths.RUNS if runs_dir is None else Path(runs_dir), paths.PRETRAINED]
+        root = next((b / profile for b in bases if evaluated(b / profile, algo)), None)
+        if root is None:
+            continue
+        try:
+            t = collect("benchmark", root, {algo: evaluated(root, algo)}, profile=profile, map_source=map_source,
+                        compute_missing=False)
+        except FileNotFoundError as exc:
+            log(f"{algo} of {profile}: left out of the open questions ({exc})")
+            continue
+        parts.append(t.assign(profile=profile, algo=algo))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+        columns=["profile", "algo", "seed", "controller", "kind", "scenario", "finished"])
