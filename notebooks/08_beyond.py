@@ -100,10 +100,11 @@ if measure_timings:
 # ## The Pareto view
 
 # %%
-fig, axes = plt.subplots(1, len(kinds), figsize=(6.2 * len(kinds), 5.2), squeeze=False)
+fig, axes = plt.subplots(1, len(kinds), figsize=(5.6 * len(kinds) + 3.2, 5.2), squeeze=False)
 for ax, kind in zip(axes[0], kinds, strict=True):
-    plot_pareto(seeds_table, summary, kind, ax=ax)
+    plot_pareto(seeds_table, summary, kind, ax=ax, legend=ax is axes[0, -1])
     ax.set_title(gen.KIND_LABELS.get(kind, kind))
+fig.tight_layout()
 fig.suptitle("Every controller: steps against average impassability (area: legs finished; ringed: on the front)")
 save_figure(fig, "beyond_pareto", fig_dir, note=note)
 plt.show()

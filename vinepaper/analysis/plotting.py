@@ -306,7 +306,7 @@ def plot_k_sweep(controllers, *, ax=None):
     return ax
 
 
-def plot_pareto(seeds, summary, kind: str, ax=None):
+def plot_pareto(seeds, summary, kind: str, ax=None, *, legend: bool = True):
     """Steps (x, median over finished legs) against average impassability (y) on scenarios of ``kind``: one small
     marker per seed, one large per method (its median over seeds, ringed where it is on the front), marker area
     proportional to legs finished; circles the agents raw, squares their hybrid, triangles the agent-free
@@ -324,7 +324,8 @@ def plot_pareto(seeds, summary, kind: str, ax=None):
                    label=f"{row['method']} ({row['legs_finished_pct']:.0f} % legs)")
     ax.set_xlabel("control steps per finished leg (median)")
     ax.set_ylabel("average impassability on finished legs (%, median)")
-    ax.legend(fontsize=6, loc="best")
+    if legend:  # beside the axes: the points are what the reader looks at
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     return ax
 
 
