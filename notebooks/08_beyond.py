@@ -104,8 +104,8 @@ fig, axes = plt.subplots(1, len(kinds), figsize=(5.6 * len(kinds) + 3.2, 5.2), s
 for ax, kind in zip(axes[0], kinds, strict=True):
     plot_pareto(seeds_table, summary, kind, ax=ax, legend=ax is axes[0, -1])
     ax.set_title(gen.KIND_LABELS.get(kind, kind))
-fig.tight_layout()
 fig.suptitle("Every controller: steps against average impassability (area: legs finished; ringed: on the front)")
+fig.tight_layout(rect=(0, 0, 1, 0.95))
 save_figure(fig, "beyond_pareto", fig_dir, note=note)
 plt.show()
 

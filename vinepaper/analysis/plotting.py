@@ -320,8 +320,7 @@ def plot_pareto(seeds, summary, kind: str, ax=None, *, legend: bool = True):
         ax.scatter(mine["steps"], mine["avg_impass_pct"], s=0.4 * mine["legs_finished_pct"] + 2, color=c,
                    marker=marker, alpha=0.35, lw=0)
         ax.scatter([row["steps"]], [row["avg_impass_pct"]], s=2.0 * row["legs_finished_pct"] + 10, color=c,
-                   marker=marker, edgecolor="k" if row["pareto"] else "none", lw=1.2,
-                   label=f"{row['method']} ({row['legs_finished_pct']:.0f} % legs)")
+                   marker=marker, edgecolor="k" if row["pareto"] else "none", lw=1.2, label=row["method"])
     ax.set_xlabel("control steps per finished leg (median)")
     ax.set_ylabel("average impassability on finished legs (%, median)")
     if legend:  # beside the axes: the points are what the reader looks at
