@@ -234,3 +234,24 @@ def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp
     table.to_csv(run / RESULT_FILE, index=False)
     rc, out = _verify(root, capsys)
     assert rc == 1 and f"rollout 1: n_steps: committed {real + 7}, now {real}" in out.out, out.out
+
+
+def test_mppis_committed_benchmark_legs_re_derive(aerial_path):
+    """A sample of MPPI's committed benchmark legs (one scenario of each kind, its quickest finished one) driven
+    again with the committed settings: every compared column the same (MPPI is seeded per leg)."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import controllers as ct
+    from vinepaper.sim.world import World
+
+    committed = pd.read_csv(ct.table_file("mppi", "benchmark"), dtype={"scenario": str})
+    settings = json.loads(committed["settings"].iloc[0])
+    per = committed.groupby(["kind", "scenario"]).agg(done=("finished", "all"), steps=("n_steps", "sum"))
+    chosen = per[per["done"]].sort_values("steps").groupby(level="kind").head(1).index.get_level_values("scenario")
+    assert len(chosen) == 3  # aerial, synthetic, test
+    scenarios = [s for s in eb.scenarios_for(World("aerial")) if s.name in set(chosen)]
+    again = pd.DataFrame(ct.drive("mppi", scenarios, settings))
+    cols = [c for c in ct.COLUMNS if c != "settings"]
+    old = committed[committed["scenario"].isin(set(chosen))].reset_index(drop=True)
+    from vinepaper.experiments.verify import _csv_roundtrip
+
+    pd.testing.assert_frame_equal(_csv_roundtrip(again)[cols], old[cols], check_dtype=False)
