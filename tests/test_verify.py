@@ -236,22 +236,24 @@ def test_perturbed_rollouts_re_derive_and_a_tampered_one_is_named(committed, tmp
     assert rc == 1 and f"rollout 1: n_steps: committed {real + 7}, now {real}" in out.out, out.out
 
 
-def test_mppis_committed_benchmark_legs_re_derive(aerial_path):
-    """A sample of MPPI's committed benchmark legs (one scenario of each kind, its quickest finished one) driven
-    again with the committed settings: every compared column the same (MPPI is seeded per leg)."""
-    from vinepaper.experiments import benchmark as eb
+def test_mppis_committed_benchmark_legs_re_derive_and_a_tampered_leg_is_named(aerial_path, tmp_path, monkeypatch):
+    """`vinepaper verify --profile quick` drives a sample of MPPI's committed benchmark legs again (one scenario of
+    each kind) with the settings the table records: the same rows; a tampered leg is named."""
     from vinepaper.experiments import controllers as ct
+    from vinepaper.experiments.controllercheck import verify_controllers
     from vinepaper.sim.world import World
 
+    world = World("aerial")
+    (check,) = verify_controllers(world)
+    assert check.status == "same" and "legs re-driven" in check.detail, check.line()
     committed = pd.read_csv(ct.table_file("mppi", "benchmark"), dtype={"scenario": str})
-    settings = json.loads(committed["settings"].iloc[0])
-    per = committed.groupby(["kind", "scenario"]).agg(done=("finished", "all"), steps=("n_steps", "sum"))
-    chosen = per[per["done"]].sort_values("steps").groupby(level="kind").head(1).index.get_level_values("scenario")
-    assert len(chosen) == 3  # aerial, synthetic, test
-    scenarios = [s for s in eb.scenarios_for(World("aerial")) if s.name in set(chosen)]
-    again = pd.DataFrame(ct.drive("mppi", scenarios, settings))
-    cols = [c for c in ct.COLUMNS if c != "settings"]
-    old = committed[committed["scenario"].isin(set(chosen))].reset_index(drop=True)
-    from vinepaper.experiments.verify import _csv_roundtrip
-
-    pd.testing.assert_frame_equal(_csv_roundtrip(again)[cols], old[cols], check_dtype=False)
+    sampled = check.detail.split("(")[1].rstrip(")").split(", ")
+    bad = committed.copy()
+    first = bad.index[bad["scenario"] == sampled[0]][0]
+    bad.loc[first, "n_steps"] += 1
+    bad.to_csv(tmp_path / "mppi-benchmark.csv.gz", index=False)
+    monkeypatch.setattr(ct, "table_file", lambda name, what: tmp_path / f"{name}-{what}.csv.gz")
+    (check,) = verify_controllers(world)
+    assert check.status == "differs" and "n_steps" in check.detail and "vinepaper controllers" in check.detail
+    (tmp_path / "mppi-benchmark.csv.gz").unlink()
+    assert verify_controllers(world)[0].status == "missing"

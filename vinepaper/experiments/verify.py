@@ -368,4 +368,10 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
                      if benchmark else [])):
             log(c.line())
             checks.append(c)
+    from vinepaper.experiments.controllercheck import CONTROLLERS_WITH, verify_controllers
+
+    if profile == CONTROLLERS_WITH and root is None and only is None and benchmark and world.is_aerial:
+        for c in verify_controllers(world, all_legs=all_legs):
+            log(c.line())
+            checks.append(c)
     return checks
