@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 
 from vinepaper.analysis import verdicts
-from vinepaper.analysis.beyond import weighted_median
 from vinepaper.analysis.generalisation import agent_name
+from vinepaper.analysis.stats import draw_counts, weighted_median
 
 MIN_SEEDS = 3
 KINDS = ("aerial", "synthetic")
@@ -49,17 +49,15 @@ def _value(legs: pd.DataFrame, metric: str) -> float:
     return float(f[metric].median()) if len(f) else np.nan
 
 
-def _weights(t: pd.DataFrame, scen: list, rng, reps: int, cs: np.ndarray) -> tuple[np.ndarray, pd.DataFrame]:
+def _weights(t: pd.DataFrame, scen: list, rng, reps: int, cs: np.ndarray) -> np.ndarray:
     """``(reps, legs)`` bootstrap weights of ``t``'s legs: its seeds drawn with replacement, the scenarios' draws
     ``cs`` shared; a leg's weight is its seed's count times its scenario's."""
     seeds = sorted(t["seed"].unique())
-    si = rng.integers(len(seeds), size=(reps, len(seeds)))
-    ws, wc = np.zeros((reps, len(seeds))), np.zeros((reps, len(scen)))
-    np.add.at(ws, (np.repeat(np.arange(reps), len(seeds)), si.ravel()), 1.0)
-    np.add.at(wc, (np.repeat(np.arange(reps), len(scen)), cs.ravel()), 1.0)
+    ws = draw_counts(rng.integers(len(seeds), size=(reps, len(seeds))), len(seeds))
+    wc = draw_counts(cs, len(scen))
     s_idx = t["seed"].map({s: i for i, s in enumerate(seeds)}).to_numpy()
     c_idx = t["scenario"].map({c: i for i, c in enumerate(scen)}).to_numpy()
-    return ws[:, s_idx] * wc[:, c_idx], t
+    return ws[:, s_idx] * wc[:, c_idx]
 
 
 def _boot_value(w: np.ndarray, t: pd.DataFrame, metric: str) -> np.ndarray:
@@ -82,8 +80,8 @@ def difference_ci(a: pd.DataFrame, b: pd.DataFrame, metric: str = "finished", *,
     point = _value(a, metric) - _value(b, metric)
     rng = np.random.default_rng(seed)
     cs = rng.integers(len(scen), size=(reps, len(scen)))
-    boot = _boot_value(*_weights(a, scen, rng, reps, cs), metric) - _boot_value(*_weights(b, scen, rng, reps, cs),
-                                                                               metric)
+    boot = _boot_value(_weights(a, scen, rng, reps, cs), a, metric) - _boot_value(_weights(b, scen, rng, reps, cs), b,
+                                                                                 metric)
     if not np.isfinite(boot).any():
         return float(point), np.nan, np.nan
     lo, hi = np.nanquantile(boot, [(1 - level) / 2, (1 + level) / 2])

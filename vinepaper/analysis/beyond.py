@@ -21,6 +21,7 @@ import pandas as pd
 
 from vinepaper.analysis import verdicts
 from vinepaper.analysis.generalisation import agent_name, controller_label
+from vinepaper.analysis.stats import draw_counts, weighted_median
 from vinepaper.sim.mdp import RewardParams
 from vinepaper.sim.robot import DT  # [s] the control step
 
@@ -137,8 +138,7 @@ def _bootstrap(legs: pd.DataFrame, *, reps: int, seed: int) -> dict[str, np.ndar
     rng = np.random.default_rng(seed)
     si = rng.integers(len(seeds), size=(reps, len(seeds)))
     ci = rng.integers(len(scen), size=(reps, len(scen)))
-    counts = np.zeros((reps, len(scen)))
-    np.add.at(counts, (np.repeat(np.arange(reps), len(scen)), ci.ravel()), 1.0)
+    counts = draw_counts(ci, len(scen))
     where = {s: i for i, s in enumerate(scen)}
     per = {m: np.full((reps, len(seeds)), np.nan) for m in (*_MEANS, *_MEDIANS)}
     for j, s in enumerate(seeds):
@@ -161,19 +161,6 @@ def _bootstrap(legs: pd.DataFrame, *, reps: int, seed: int) -> dict[str, np.ndar
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a resample where no seed finished a leg: nan
             return {m: np.nanmedian(v[pick, si], axis=1) for m, v in per.items()}
-
-
-def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Per row of ``weights`` ``(reps, n)``: the weighted median of ``values`` ``(n,)`` (the lower one; nan where the
-    weights are all zero)."""
-    if values.size == 0:
-        return np.full(weights.shape[0], np.nan)
-    order = np.argsort(values, kind="stable")
-    cw = np.cumsum(weights[:, order], axis=1)
-    half = cw[:, -1:] / 2.0
-    at = np.argmax(cw >= half, axis=1)
-    out = values[order][at]
-    return np.where(cw[:, -1] > 0, out, np.nan)
 
 
 def pareto_front(table: pd.DataFrame) -> np.ndarray:

@@ -45,6 +45,28 @@ def median_ci(values, *, reps: int = 2000, seed: int = 0, confidence: float = 0.
     return float(lo), float(hi)
 
 
+def draw_counts(draws: np.ndarray, n: int) -> np.ndarray:
+    """``(reps, n)``: how many times each of ``n`` items is drawn in each resample, from ``draws`` ``(reps, k)``
+    of indices (a bootstrap with replacement as weights)."""
+    draws = np.asarray(draws)
+    out = np.zeros((draws.shape[0], n))
+    np.add.at(out, (np.repeat(np.arange(draws.shape[0]), draws.shape[1]), draws.ravel()), 1.0)
+    return out
+
+
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per row of ``weights`` ``(reps, n)``: the weighted median of ``values`` ``(n,)`` (the lower one; nan where the
+    weights are all zero)."""
+    if values.size == 0:
+        return np.full(weights.shape[0], np.nan)
+    order = np.argsort(values, kind="stable")
+    cw = np.cumsum(weights[:, order], axis=1)
+    half = cw[:, -1:] / 2.0
+    at = np.argmax(cw >= half, axis=1)
+    out = values[order][at]
+    return np.where(cw[:, -1] > 0, out, np.nan)
+
+
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """The Wilson score interval of a proportion ``k / n`` (``(nan, nan)`` when ``n`` is 0): it stays inside
     [0, 1] and is not empty at ``k = 0`` or ``k = n``, where the normal approximation fails (Wilson 1927; Brown,
