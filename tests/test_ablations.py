@@ -37,12 +37,12 @@ def test_answers_hold_where_the_interval_is_wholly_on_the_claimed_side_and_need_
     sac = _legs("quick", "sac", [0, 1, 2], lambda s, c, leg: True)
     nomem = _legs("quick", "sac_nomem", [0, 1, 2], lambda s, c, leg: leg == 0)
     (memory,) = ablations.answers(pd.concat([sac, nomem]), reps=300)
-    assert memory["holds"] is True and memory["values"]["a"] == "SAC" and memory["values"]["b seeds"] == 3
+    assert memory.holds is True and memory.values["a"] == "SAC" and memory.values["b seeds"] == 3
     (reverse,) = ablations.answers(pd.concat([sac.assign(algo="sac_nomem"), nomem.assign(algo="sac")]), reps=300)
-    assert reverse["holds"] is False
+    assert reverse.holds is False
     (two,) = ablations.answers(pd.concat([sac, nomem[nomem["seed"] < 2]]), reps=300)
-    assert two["holds"] is None and "fewer than 3 seeds" in two["values"]["note"]
+    assert two.holds is None and "fewer than 3 seeds" in two.values["note"]
     assert ablations.answers(sac, reps=50) == []  # a question without both agents is not asked
     safe = _legs("quick-safespeed", "sac", [0, 1, 2], lambda s, c, leg: True, impass=4.0)
-    both = {q["claim"][:40]: q["holds"] for q in ablations.answers(pd.concat([sac, safe]), reps=300)}
+    both = {q.claim[:40]: q.holds for q in ablations.answers(pd.concat([sac, safe]), reps=300)}
     assert list(both.values()) == [True, True]  # lower impassability; and as many legs in every resample

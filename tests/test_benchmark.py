@@ -310,8 +310,8 @@ def test_findings_without_the_aerial_benchmark_are_not_judged():
     legs = pd.DataFrame(rows)
     finished = gen.legs_finished_table(legs, reps=50)
     claims = gen.findings(finished, gen.controller_table(legs), gen.per_seed_table(legs))
-    assert [c["holds"] for c in claims[:2]] == [None, None]
-    assert claims[2]["holds"] is True  # the tests are there: judged
+    assert [c.holds for c in claims[:2]] == [None, None]
+    assert claims[2].holds is True  # the tests are there: judged
 
 
 def test_the_split_refuses_another_map():

@@ -89,3 +89,83 @@ def test_residual_sac_starts_as_the_tracker_and_warms_its_critic_up_first():
     assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))  # learning
     with pytest.raises(ValueError, match="critic_warmup"):
         ResidualSAC("MlpPolicy", env, critic_warmup=-1)
+
+
+def test_the_batched_env_is_the_single_env_robot_for_robot():
+    """PathVecEnv's robot i is PathFollowEnv reset with seed + i (the same MDP shell underneath): the same
+    observations, torques and episode end, step for step, for any actions."""
+    from vinepaper.agents.pathfollow import PathVecEnv
+    from vinepaper.agents.vecenv import VineyardVecEnv
+
+    vec = PathVecEnv(VineyardVecEnv(2, "synthetic", seed=5), "residual", bound=2.0)
+    one = PathFollowEnv(VineyardNavEnv("synthetic"), "residual", bound=2.0)
+    obs_v = vec.reset()
+    obs_1, _ = one.reset(seed=6)  # robot 1
+    assert obs_v.shape == (2, 407 + PATH_DIM) and vec.observation_space.shape == (407 + PATH_DIM,)
+    np.testing.assert_array_equal(obs_v[1], obs_1)
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        a = rng.uniform(-1, 1, (2, 4)).astype(np.float32)
+        obs_v, r_v, done, infos = vec.step(a)
+        obs_1, r_1, term, trunc, _ = one.step(a[1])
+        if done[1]:
+            assert term or trunc
+            np.testing.assert_array_equal(infos[1]["terminal_observation"], obs_1)
+            break
+        np.testing.assert_array_equal(obs_v[1], obs_1)
+        assert r_v[1] == np.float32(r_1)
+    with pytest.raises(ValueError, match="finite"):
+        vec.step(np.full((2, 4), np.nan))
+
+
+def test_a_path_policy_drives_through_the_one_episode_loop_and_a_zero_residual_follows_the_tracker():
+    from vinepaper.agents.pathfollow import PathPolicy
+    from vinepaper.experiments import evaluation
+    from vinepaper.sim.passability import MapStack
+
+    class Zero:  # a residual policy that always answers 0: the tracker itself
+        def predict(self, obs, state=None, episode_start=None, deterministic=False):
+            assert obs.shape[1] == 407 + PATH_DIM
+            return np.zeros((len(obs), 4), np.float32), state
+
+    env = PathFollowEnv(VineyardNavEnv("synthetic"), "residual")
+    _, info = env.reset(seed=3)
+    grid, path = env.grid, info["path"]
+    start, goal, theta = path[0], path[-1], float(env.env.state.robot[0, 2])
+    (d,) = evaluation.drive(PathPolicy(Zero(), "residual"), MapStack([grid]), [0], [np.stack([start, goal])],
+                            theta0=theta, until="episode")
+    ref = track_path(path, theta, grid=grid)
+    assert d.finished and ref.reached
+    assert abs(len(d.states) - len(ref.states)) <= 2  # the protocol rounds torques to 2^-20 N m: the same drive
+    np.testing.assert_allclose(d.states[:40, :2], ref.states[:40, :2], atol=1e-6)
+    with pytest.raises(RuntimeError, match="observe_state"):
+        PathPolicy(Zero(), "residual").predict(np.zeros((1, 407), np.float32))
+
+
+def test_path_agents_are_registered_built_on_their_env_and_their_policy_file_says_how_they_act(tmp_path):
+    from vinepaper.agents import load_policy, make_agent, save_policy
+    from vinepaper.agents.pathfollow import PathPolicy, PathVecEnv
+    from vinepaper.agents.registry import agent_spec, check_hyper, path_settings
+    from vinepaper.agents.savefile import SaveFileError
+    from vinepaper.agents.vecenv import VineyardVecEnv
+    from vinepaper.config import ConfigError
+
+    assert agent_spec("sac_residual").path == "residual" and agent_spec("sac_path").path == "path"
+    assert path_settings("sac_residual", {"bound": 2.5}) == ("residual", 2.5) and path_settings("sac") is None
+    check_hyper("sac_residual", {"bound": 2.5, "critic_warmup": 0, "batch_size": 64})
+    with pytest.raises(ConfigError, match="bound must be in"):
+        check_hyper("sac_residual", {"bound": 11.0})
+    with pytest.raises(ConfigError, match="no hyperparameter 'bound'"):
+        check_hyper("sac_path", {"bound": 2.0})  # the path agent has no residual
+    with pytest.raises(TypeError, match="PathVecEnv"):
+        make_agent("sac_residual", VineyardVecEnv(2, "synthetic", seed=0))
+    env = PathVecEnv(VineyardVecEnv(2, "synthetic", seed=0), "residual", bound=2.5)
+    model = make_agent("sac_residual", env, {"bound": 2.5, "buffer_size": 100}, seed=0, device="cpu")
+    assert type(model).__name__ == "ResidualSAC" and model.path_settings == ("residual", 2.5)
+    f = save_policy(model, tmp_path / "policy.safetensors")
+    pol = load_policy("sac_residual", f)
+    assert isinstance(pol, PathPolicy) and (pol.mode, pol.bound) == ("residual", 2.5)
+    obs = env.reset()
+    np.testing.assert_allclose(pol.policy.predict(obs, deterministic=True)[0], 0.0)  # step 0 is the tracker
+    with pytest.raises(SaveFileError, match="'sac_residual' policy, not 'sac_path'"):
+        load_policy("sac_path", f)

@@ -181,3 +181,33 @@ def test_one_rule_judges_every_claim_by_its_interval():
     assert verdicts.all_of([None, False]) is False and verdicts.all_of([]) is None
     assert verdicts.any_of([True, None]) is True and verdicts.any_of([None, None]) is None
     assert verdicts.any_of([True, False]) is False
+
+
+def test_every_claim_is_one_type_with_one_status_rule():
+    """The paper's findings, the benchmark's claims and the open questions are all verdicts.Claim: one status
+    rule (holds / partial / does not hold / cannot judge) and one row for every table."""
+    import pandas as pd
+
+    from vinepaper.analysis import ablations, findings, generalisation, verdicts
+
+    c = verdicts.Claim("x > 0", True, {"x": 1.0})
+    assert (c.status, verdicts.Claim("x", True, unjudged=("S2",)).status) == ("holds", "partial")
+    assert (verdicts.Claim("x", False).status, verdicts.Claim("x", None).status) == ("does not hold", "cannot judge")
+    assert set(verdicts.STATUSES) == {"holds", "partial", "does not hold", "cannot judge"}
+    t1 = pd.DataFrame({"scenario": ["1", "1"], "metric": ["path_length_m", "max_impassability_pct"],
+                       "sac_median": [5.0, 40.0], "sac_ci_low": [4.0, 35.0], "sac_ci_high": [6.0, 45.0],
+                       "sac_n": [3, 3], "weighted_astar": [7.0, 30.0]})
+    paper = findings.check_claims(t1, algos=("sac",))
+    assert paper["paths_shorter_than_wastar"].holds is True and paper["peaks_above_wastar"].holds is True
+    assert all(type(f) is verdicts.Claim and f.id == k and f.paper for k, f in paper.items())
+    empty = pd.DataFrame(columns=["controller", "profile", "agent", "algo", "kind", "legs_finished_pct", "ci_low",
+                                  "ci_high", "seeds", "k_m"])
+    bench = generalisation.findings(empty, empty)
+    assert bench and all(type(b) is verdicts.Claim and b.holds is None for b in bench)
+    text = generalisation.findings_markdown([c, *bench[:1]], "note")
+    assert "- **holds** — x > 0 (x: 1.0)" in text and "- **not judged** — " in text
+    legs = pd.DataFrame({"profile": ["quick"] * 4, "algo": ["sac", "sac", "sac_nomem", "sac_nomem"], "seed": [0] * 4,
+                         "controller": ["raw"] * 4, "kind": ["aerial", "synthetic"] * 2, "scenario": ["a", "b"] * 2,
+                         "leg": [0] * 4, "finished": [True, True, False, False]})
+    answers = ablations.answers(legs, reps=50)
+    assert answers and all(type(q) is verdicts.Claim and q.holds is None for q in answers)  # one seed each

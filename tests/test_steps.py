@@ -79,7 +79,8 @@ def _stamped_run(tmp_path):
     legs.to_csv(run / "benchmark.csv.gz", index=False)
     stamp = {"map": "aerial", "map_sha256": AERIAL_MAP_SHA256}
     rows = {"perturb": {"scenario": ["1"], "success": [True], "k": [32], "perturb_seed": [0]},  # quick's settings
-            "validate": {"scenario": [f"v{i}" for i in range(16)], "kind": ["synthetic"] * 16},
+            "validate": {"scenario": [f"v{i}" for i in range(16)] + ["v0"] * 5, "kind": ["synthetic"] * 21,
+                         "controller": ["raw"] * 16 + ["hybrid"] * 5, "k_m": [float("nan")] * 16 + [1, 2, 3, 4, 5]},
             "fresh": {"segment": ["A"] * 8, "episode": list(range(8)), "max_steps": [1000] * 8}}
     for step, cols in rows.items():
         pd.DataFrame(cols).assign(**stamp, inputs=json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE),
@@ -125,6 +126,36 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     (run / "perturbed.csv.gz").unlink()
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=None)
     assert state["evaluate"] == "no evaluation.json" and state["perturb"] == "no perturbed.csv.gz"
+
+
+def test_the_hybrids_spacings_are_a_profiles_setting_read_back_from_each_leg_table():
+    """The hybrid's waypoint spacings (the benchmark's and the validation legs' k sweep) are a profile's setting
+    (smoke: one spacing, for speed): read back from a table's hybrid rows, part of its benchmark id, and a table
+    driven with others than its profile's is out of date, the reason naming both."""
+    import dataclasses
+
+    import numpy as np
+
+    from vinepaper.config import ConfigError
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import runtables
+    from vinepaper.profiles import load_profile
+
+    t = pd.DataFrame({"controller": ["raw", "hybrid", "hybrid"], "k_m": [np.nan, 4.0, 2.0], "map": ["synthetic"] * 3})
+    spec = runtables.get("benchmark")
+    assert spec.settings_of(t) == {"k_sweep": (2.0, 4.0)}
+    assert runtables.get("validate").settings_of(t.assign(kind="aerial", scenario="a")) == {"n_synthetic": 0,
+                                                                                           "k_sweep": (2.0, 4.0)}
+    assert spec.settings_for(load_profile("smoke")) == {"k_sweep": (2.0,)}
+    assert spec.settings_for(load_profile("quick")) == {"k_sweep": eb.K_SWEEP}
+    assert eb.bench_id((2.0, 4.0)) != eb.bench_id() == eb.bench_id(eb.K_SWEEP)
+    assert spec.stale_reason(t.assign(bench_id=eb.bench_id((2.0, 4.0))), "synthetic") == ""
+    assert spec.stale_reason(t.assign(bench_id=eb.bench_id()), "synthetic") == "from another benchmark or protocol"
+    assert steps.settings_differ("benchmark", t, "quick") == ("it was driven with k_sweep = (2.0, 4.0) where its "
+                                                              "profile now asks for (1.0, 2.0, 3.0, 4.0, 5.0)")
+    assert steps.settings_differ("benchmark", t.assign(k_m=[np.nan, 2.0, 2.0]), "smoke") is None
+    with pytest.raises(ConfigError, match="k_sweep must be a list of waypoint spacings"):
+        dataclasses.replace(load_profile("smoke"), k_sweep=[0.0])
 
 
 def test_a_table_driven_with_other_settings_than_its_profiles_is_out_of_date(tmp_path):
@@ -213,3 +244,16 @@ def _aerial_world():
     from vinepaper.sim.world import World
 
     return World("aerial")
+
+
+def test_a_path_conditioned_agents_results_read_its_paths_modules_and_no_other_agents_do(tmp_path):
+    """A path-conditioned agent's policy plans weighted A*'s path and takes the tracker's step
+    (agents.pathfollow.PathPolicy): those modules are inputs of its results, and of no other agent's."""
+    for algo, extra in (("sac_residual", True), ("sac", False)):
+        run = tmp_path / "quick" / f"{algo}-seed0"
+        run.mkdir(parents=True)
+        (run / paths.POLICY_FILE).write_bytes(b"weights")
+        for name in ("evaluate", "benchmark", "validate"):
+            got = set(steps.input_hashes(name, run / paths.POLICY_FILE))
+            assert ({"vinepaper/agents/pathfollow.py", "vinepaper/planners/tracking.py"} <= got) is extra, (algo, name)
+            assert got - {"policy"} >= set(steps.input_files(name))

@@ -3,6 +3,8 @@
 import csv
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -205,6 +207,21 @@ def test_threads_are_set_for_the_run(monkeypatch):
         torch.set_num_threads(before)
 
 
+def test_setting_threads_leaves_numba_able_to_compile(tmp_path):
+    """numba sizes its pool from $NUMBA_NUM_THREADS once and re-reads it at every compilation: a run that sets
+    fewer threads than the pool has must still compile a kernel it has not cached (a fresh clone's first run)."""
+    code = ("import numba\n"
+            "from vinepaper.experiments.training import set_threads\n"
+            "numba.njit(lambda x: x + 1)(1)\n"  # the pool is launched
+            "assert set_threads(1) == 1 and numba.get_num_threads() == 1\n"
+            "assert numba.njit(lambda x: x + 2)(1) == 3\n"  # a compilation after the change
+            "print('compiled')\n")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2", "NUMBA_CACHE_DIR": str(tmp_path)}
+    env.pop("OMP_NUM_THREADS", None)
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "compiled" in done.stdout, done.stderr[-2000:]
+
+
 @pytest.mark.parametrize("flags, message", [
     (["--total-timesteps", "0"], "total_timesteps: must be >= 1"),
     (["--n-envs", "0"], "n_envs: must be >= 1"),
@@ -266,7 +283,7 @@ def _weights(path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo, steps", [("ppo", 3072), ("sac", 1800)])
+@pytest.mark.parametrize("algo, steps", [("ppo", 3072), ("sac", 1800), ("sac_residual", 1800)])
 def test_killed_and_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, monkeypatch, algo, steps):
     import torch
 

@@ -64,28 +64,28 @@ def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmark
     legs = _benchmark_legs()
     ctrl = gen.controller_table(legs)
     chosen = pd.DataFrame([{"profile": "quick", "algo": "sac", "k_m": 3.0, "legs_finished_pct": 80.0}])
-    claims = {c["claim"].split(":")[0] if ":" in c["claim"] else c["claim"]: c
+    claims = {c.claim.split(":")[0] if ":" in c.claim else c.claim: c
               for c in gen._hybrid_claims(ctrl, chosen, legs)}
     sac = claims["SAC"]
-    assert sac["holds"] is False and sac["values"]["chosen k [m]"] == 3.0  # 25 % < raw's 50 %, and surely
-    assert sac["values"]["hybrid k=3 m %"] == 25.0 and sac["values"]["raw %"] == 50.0
-    assert sac["values"]["difference [points]"] == -25.0
-    (vs_tracker,) = [c for c in claims.values() if "tracker" in c["claim"]]
-    assert vs_tracker["holds"] is False and vs_tracker["values"]["its hybrid k=3 m on the benchmark %"] == 25.0
+    assert sac.holds is False and sac.values["chosen k [m]"] == 3.0  # 25 % < raw's 50 %, and surely
+    assert sac.values["hybrid k=3 m %"] == 25.0 and sac.values["raw %"] == 50.0
+    assert sac.values["difference [points]"] == -25.0
+    (vs_tracker,) = [c for c in claims.values() if "tracker" in c.claim]
+    assert vs_tracker.holds is False and vs_tracker.values["its hybrid k=3 m on the benchmark %"] == 25.0
     at = gen.at_chosen_k(ctrl, chosen)
     kept = sorted(zip(at["controller"], at["k_m"].fillna(0), strict=True))
     assert kept == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
     # the benchmark's own best (k = 1, 100 %) would have said the opposite: the choice is what decides
     chosen_best = chosen.assign(k_m=1.0)
-    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best, legs)} == {True}
+    assert {c.holds for c in gen._hybrid_claims(ctrl, chosen_best, legs)} == {True}
     # no validation table, or no leg rows to draw intervals from: not judged
-    assert {c["holds"] for c in gen._hybrid_claims(ctrl, None, legs)} == {None}
-    assert {c["holds"] for c in gen._hybrid_claims(ctrl, chosen_best, None)} == {None}
+    assert {c.holds for c in gen._hybrid_claims(ctrl, None, legs)} == {None}
+    assert {c.holds for c in gen._hybrid_claims(ctrl, chosen_best, None)} == {None}
     # four scenarios: a difference of one scenario's leg is within the resampling's reach of 0: not judged
     few = _benchmark_legs(4)
     (sac4,) = [c for c in gen._hybrid_claims(gen.controller_table(few), chosen_best, few)
-               if c["claim"].startswith("SAC")]
-    assert sac4["values"]["difference [points]"] == 50.0 and sac4["holds"] is None
+               if c.claim.startswith("SAC")]
+    assert sac4.values["difference [points]"] == 50.0 and sac4.holds is None
 
 
 def test_a_paired_difference_of_legs_finished_by_hand():
@@ -173,8 +173,9 @@ def test_every_registered_table_has_its_step_command_and_published_file():
         runtables.get("nope")
     from vinepaper.profiles import load_profile
 
-    assert runtables.get("validate").settings_for(load_profile("smoke")) == {"n_synthetic": 2}
-    assert runtables.get("validate").settings_for(load_profile("quick")) == {"n_synthetic": ev.N_SYNTHETIC}
+    assert runtables.get("validate").settings_for(load_profile("smoke")) == {"n_synthetic": 2, "k_sweep": (2.0,)}
+    assert runtables.get("validate").settings_for(load_profile("quick")) == {"n_synthetic": ev.N_SYNTHETIC,
+                                                                           "k_sweep": ev.eb.K_SWEEP}
 
 
 def test_the_synthetic_validation_vineyards_are_the_same_with_and_without_the_aerial_map(aerial_path):
@@ -283,4 +284,4 @@ def test_a_share_of_at_least_90_percent_is_judged_by_its_interval(lo, hi, holds)
                               "ci_low": lo if kind == "aerial" else 70.0, "ci_high": hi if kind == "aerial" else 90.0}
                              for kind in ("aerial", "synthetic", "test")])
     first = gen.findings(finished, gen.controller_table(_benchmark_legs()))[0]
-    assert first["holds"] is holds and first["values"]["95 % CI"] == f"{lo:.1f}-{hi:.1f}"
+    assert first.holds is holds and first.values["95 % CI"] == f"{lo:.1f}-{hi:.1f}"

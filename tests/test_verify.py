@@ -27,7 +27,7 @@ def committed(tmp_path_factory, world):
     from vinepaper import provenance
     from vinepaper.experiments import benchmark as eb
     from vinepaper.experiments.evaluation import evaluate_run
-    from vinepaper.experiments.runtables import finish
+    from vinepaper.experiments.runtables import _k_sweep, finish
     from vinepaper.experiments.verify import SAMPLE_CONTROLLERS, sample_scenarios
 
     root = tmp_path_factory.mktemp("pre")
@@ -47,7 +47,7 @@ def committed(tmp_path_factory, world):
         for r in eb.leg_rows(eb.run_legs(pol, scen, c, k_m=k or 2.0), scen, ms_per_step=0.5):
             rows.append({"controller": c, "k_m": k if k is not None else float("nan"), **r})
     table = pd.DataFrame(rows)
-    table["bench_id"] = eb.bench_id()
+    table["bench_id"] = eb.bench_id(**_k_sweep(table))  # the id of the protocol with the spacings it was driven at
     finish(table, run, "ppo", "benchmark", world)
     return root
 

@@ -66,6 +66,8 @@ class Profile:
     reward: dict = field(default_factory=dict)  # RewardParams overrides in training (e.g. the look-ahead term)
     perturbed_rollouts: int = 32  # K of the perturbed-rollout protocol per seed and scenario (smoke: a few)
     validation_vineyards: int = 16  # synthetic vineyards among the validation scenarios (smoke: a few)
+    k_sweep: tuple[float, ...] | None = None  # [m] the hybrid's waypoint spacings on the benchmark and validation
+    # legs (None: the protocol's, vinepaper.experiments.benchmark.K_SWEEP; smoke: one, for speed)
     comment: str = ""
 
     def __post_init__(self) -> None:
@@ -83,6 +85,13 @@ class Profile:
         if not isinstance(self.reward, dict):  # its settings are checked by reward_params (importing the MDP costs
             # seconds, and the pipeline reads profiles often): training asks for them before it starts
             raise ConfigError(f"profile {self.name!r}: reward must map RewardParams fields to values")
+        if self.k_sweep is not None:
+            ks = self.k_sweep
+            if not (isinstance(ks, list | tuple) and ks and all(isinstance(k, int | float) and not isinstance(k, bool)
+                                                               and 0 < k <= 50 for k in ks)):
+                raise ConfigError(f"profile {self.name!r}: k_sweep must be a list of waypoint spacings in m "
+                                  f"(0 < k <= 50), got {ks!r}")
+            object.__setattr__(self, "k_sweep", tuple(float(k) for k in sorted(set(ks))))
         for algo in self.algos:
             if algo not in ALGOS:
                 raise ConfigError(f"profile {self.name!r}: unknown algorithm {algo!r}; use one of {', '.join(ALGOS)}")

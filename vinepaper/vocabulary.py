@@ -54,6 +54,9 @@ TERMS: tuple[Term, ...] = (
     Term("sac_ff", "SAC (feed-forward)", "agent", False),
     Term("td3_ff", "TD3 (feed-forward)", "agent", False),
     Term("recurrent_ppo", "PPO (LSTM)", "agent", False, "C6"),
+    # path-conditioned agents on weighted A*'s path (beyond the paper)
+    Term("sac_residual", "W-A* + tracker + SAC residual", "agent", False, "C3"),
+    Term("sac_path", "W-A* + SAC on the path", "agent", False, "navy"),
     # agents of another profile shown beside a profile's own
     Term("ppo@paper", "PPO (paper protocol)", "agent", True, "C8"),
     Term("sac@quick-safespeed", "SAC (look-ahead safe speed)", "agent", False, "C5"),

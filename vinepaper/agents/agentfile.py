@@ -31,9 +31,9 @@ def save_agent(model, path, hyper: dict[str, Any]) -> Path:
     _, var_names = model._get_torch_save_params()
 
     tree = {"params": model.get_parameters(), "vars": {n: recursive_getattr(model, n) for n in var_names}}
-    meta = {"kind": "agent", "algo": _sb3_algo(model), "hyper": dict(hyper), "seed": model.seed,
-            "n_envs": int(model.n_envs), "num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates),
-            "episode_num": int(model._episode_num)}
+    meta = {"kind": "agent", "algo": getattr(model, "algo", None) or _sb3_algo(model), "hyper": dict(hyper),
+            "seed": model.seed, "n_envs": int(model.n_envs), "num_timesteps": int(model.num_timesteps),
+            "n_updates": int(model._n_updates), "episode_num": int(model._episode_num)}
     return savefile.save(path, tree, meta)
 
 
@@ -57,7 +57,13 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
         from vinepaper.agents.vecenv import VineyardVecEnv
 
         env = VineyardVecEnv(int(meta["n_envs"]), "synthetic", seed=0)
-        if "buffer_size" in hyper or spec.name in ("sac_ff", "td3_ff"):
+        if spec.path is not None:
+            from vinepaper.agents.pathfollow import PathVecEnv
+            from vinepaper.agents.registry import path_settings
+
+            mode, bound = path_settings(algo, hyper)
+            env = PathVecEnv(env, mode, bound=bound)
+        if "buffer_size" in hyper or "buffer_size" in spec.defaults:
             hyper["buffer_size"] = 1
     tree, meta = savefile.load(path)
     model = make_agent(spec.name, env, hyper, seed=meta["seed"], device=device)

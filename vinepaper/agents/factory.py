@@ -6,7 +6,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from vinepaper.agents.registry import OffPolicyConfig, _activation, _check_sb3_hyper, _plain, agent_spec
+from vinepaper.agents.registry import (
+    ENV_HYPER,
+    OffPolicyConfig,
+    _activation,
+    _check_sb3_hyper,
+    _plain,
+    agent_spec,
+    path_settings,
+)
 
 
 def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int = 0, device: str = "auto",
@@ -36,11 +44,22 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     act = _activation(hyper.pop("activation", "relu"))
     _check_sb3_hyper(algo, hyper)
     kw = {**spec.defaults, **hyper}
+    if spec.path is not None:  # its environment's settings are not its learner's
+        from vinepaper.agents.pathfollow import PATH_DIM
+
+        for key in ENV_HYPER:
+            kw.pop(key, None)
+        if env.observation_space.shape[-1] != 407 + PATH_DIM:
+            raise TypeError(f"{algo} is path-conditioned: give it a vinepaper.agents.pathfollow.PathVecEnv (the MDP's "
+                            f"observation and {PATH_DIM} path features), not an env of {env.observation_space.shape}")
     if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
         kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
     policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
-    return cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
-               tensorboard_log=tensorboard_log, verbose=0, **kw)
+    model = cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
+                tensorboard_log=tensorboard_log, verbose=0, **kw)
+    if spec.path is not None:  # how its actions become torques: what its policy file records
+        model.path_settings = path_settings(algo, hyper)
+    return model
 
 
 def parameter_count(algo: str) -> int:
@@ -58,7 +77,12 @@ def parameter_count(algo: str) -> int:
     from vinepaper.sim.mdp import MDPParams
 
     cls = spec.load_class()
-    policy = cls.policy_aliases[spec.policy](observation_space(), action_space(MDPParams()), lambda _: 3e-4,
+    spaces = (observation_space(), action_space(MDPParams()))
+    if spec.path is not None:
+        from vinepaper.agents import pathfollow
+
+        spaces = (pathfollow.observation_space(), pathfollow.action_space())
+    policy = cls.policy_aliases[spec.policy](*spaces, lambda _: 3e-4,
                                              **{**_plain(spec.policy_kwargs), "activation_fn": torch.nn.ReLU})
     if hasattr(policy, "actor") and hasattr(policy, "critic"):  # SB3's SAC and TD3 keep target copies too
         return networks.count(policy.actor) + networks.count(policy.critic)

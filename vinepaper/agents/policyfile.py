@@ -36,11 +36,20 @@ def _version() -> str:
         return "unknown"
 
 
-def _spaces_meta() -> dict[str, Any]:
+def _spaces(spec):
+    """The observation and action spaces of ``spec``'s policy: the MDP's, or a path-conditioned agent's."""
+    if spec.path is not None:
+        from vinepaper.agents import pathfollow
+
+        return pathfollow.observation_space(), pathfollow.action_space()
     from vinepaper.sim.env import action_space, observation_space
     from vinepaper.sim.mdp import MDPParams
 
-    o, a = observation_space(), action_space(MDPParams())
+    return observation_space(), action_space(MDPParams())
+
+
+def _spaces_meta(spec) -> dict[str, Any]:
+    o, a = _spaces(spec)
     return {"observation_space": {"shape": list(o.shape), "dtype": str(o.dtype)},
             "action_space": {"shape": list(a.shape), "dtype": str(a.dtype)}}
 
@@ -61,7 +70,7 @@ def _sb3_policy_kwargs(policy) -> dict[str, Any]:
 
 
 def _write(path, algo: str, tree: dict, settings: dict, seed, num_timesteps) -> Path:
-    meta = {"kind": "policy", "algo": algo, "vinepaper_version": _version(), **_spaces_meta(),
+    meta = {"kind": "policy", "algo": algo, "vinepaper_version": _version(), **_spaces_meta(agent_spec(algo)),
             "seed": seed, "num_timesteps": int(num_timesteps), **settings}
     return savefile.save(path, tree, meta)
 
@@ -73,8 +82,11 @@ def write_policy(model, path) -> Path:
     if agent_spec(algo).networks is not None:
         return _write(path, algo, {"actor": model.actor.state_dict()}, {"config": dict(model.config.__dict__)},
                       seed, steps)
-    return _write(path, algo, {"policy": model.policy.state_dict()},
-                  {"policy_kwargs": _sb3_policy_kwargs(model.policy)}, seed, steps)
+    settings = {"policy_kwargs": _sb3_policy_kwargs(model.policy)}
+    if agent_spec(algo).path is not None:  # how its actions become torques
+        mode, bound = model.path_settings
+        settings["path"] = {"mode": mode, "bound": float(bound)}
+    return _write(path, algo, {"policy": model.policy.state_dict()}, settings, seed, steps)
 
 
 def _sb3_algo(model) -> str:
@@ -87,8 +99,8 @@ def _sb3_algo(model) -> str:
     return hits[0]
 
 
-def _check_spaces(meta: dict, path) -> None:
-    want = _spaces_meta()
+def _check_spaces(spec, meta: dict, path) -> None:
+    want = _spaces_meta(spec)
     for key in ("observation_space", "action_space"):
         if meta.get(key) != want[key]:
             raise savefile.SaveFileError(f"{path}: its {key} {meta.get(key)!r} is not this vinepaper's {want[key]!r}"
@@ -173,7 +185,7 @@ def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
     if meta.get("algo") != spec.name:
         raise savefile.SaveFileError(f"{path} holds a {meta.get('algo')!r} policy, not {spec.name!r}: "
                                      f"load it with algo={meta.get('algo')!r}")
-    _check_spaces(meta, path)
+    _check_spaces(spec, meta, path)
     for key in ("seed", "num_timesteps"):
         v = meta.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
@@ -202,16 +214,12 @@ def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
             model.actor.to(tdtype)  # predict() follows the actor's dtype
             model.num_timesteps = int(meta.get("num_timesteps") or 0)
             return model
-        from vinepaper.sim.env import action_space, observation_space
-        from vinepaper.sim.mdp import MDPParams
-
         kw = dict(meta.get("policy_kwargs") or {})
         act = kw.pop("activation", "relu")
         if act not in _ACTIVATIONS:
             raise savefile.SaveFileError(f"{path}: unknown activation {act!r} (one of {_ACTIVATIONS})")
         act_fn = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[act]
-        policy = cls.policy_aliases[spec.policy](observation_space(), action_space(MDPParams()), lambda _: 0.0,
-                                                 activation_fn=act_fn, **kw)
+        policy = cls.policy_aliases[spec.policy](*_spaces(spec), lambda _: 0.0, activation_fn=act_fn, **kw)
         policy.load_state_dict(tree["policy"])
     except (RuntimeError, KeyError, TypeError) as exc:
         raise savefile.SaveFileError(f"{path} does not hold a {algo} policy of vinepaper's shape: "
@@ -221,7 +229,18 @@ def read_policy(algo: str, path, device: str = "auto", dtype: str = "float64"):
     if dtype == "float64":
         from vinepaper.agents.exact import Float64Policy
 
-        return Float64Policy(policy)
+        policy = Float64Policy(policy)
+    if spec.path is not None:  # it acts on weighted A*'s path: the episode loop drives it through PathPolicy
+        from vinepaper.agents.pathfollow import PathPolicy
+
+        how = meta.get("path")
+        if not isinstance(how, dict) or how.get("mode") != spec.path:
+            raise savefile.SaveFileError(f"{path}: a {algo} policy file must say how its actions become torques "
+                                         f"(a 'path' entry with mode {spec.path!r}); rewrite it with save_policy")
+        try:
+            return PathPolicy(policy, how["mode"], how.get("bound", 3.0))
+        except ValueError as exc:
+            raise savefile.SaveFileError(f"{path}: {exc}") from None
     return policy
 
 
@@ -237,6 +256,9 @@ def import_sb3_zip(algo: str, src, dst=None, *, trusted: bool = False) -> Path:
     import numpy as np
     import torch
 
+    if agent_spec(algo).path is not None:
+        raise ValueError(f"{algo} is path-conditioned: its policy file also says how its actions become torques, which "
+                         "an SB3 zip does not; export it from its run (vinepaper.experiments.rundir.export_policy)")
     src = Path(src)
     dst = Path(dst) if dst is not None else src.with_name(POLICY_FILE)
     old = _load_zip(algo, src)
@@ -247,7 +269,7 @@ def import_sb3_zip(algo: str, src, dst=None, *, trusted: bool = False) -> Path:
                None, 0)
     new = read_policy(algo, dst, device="cpu", dtype="float32")
     rng = np.random.default_rng(0)
-    obs = rng.uniform(0, 1, (8, *_spaces_meta()["observation_space"]["shape"])).astype(np.float32)
+    obs = rng.uniform(0, 1, (8, *_spaces_meta(agent_spec(algo))["observation_space"]["shape"])).astype(np.float32)
     starts = np.ones(8, bool)
     with torch.no_grad():
         a_old, _ = old.predict(obs, None, starts, deterministic=True)

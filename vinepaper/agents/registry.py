@@ -11,6 +11,12 @@ stored by :mod:`.agentfile` (whole agents) and :mod:`.policyfile` (policies).
 | ``sac_ff`` | Stable-Baselines3 SAC, 256-256 MLPs (ablation) | none |
 | ``td3_ff`` | Stable-Baselines3 TD3, 256-256 MLPs (ablation) | none |
 | ``recurrent_ppo`` | sb3-contrib RecurrentPPO, LSTM 128 (ablation) | LSTM |
+| ``sac_residual`` | :class:`~vinepaper.agents.residual.ResidualSAC` on weighted A*'s path: tracker + residual | none |
+| ``sac_path`` | :class:`~vinepaper.agents.residual.PathSAC` on weighted A*'s path: the torques alone | none |
+
+The last two are path-conditioned (``AgentSpec.path``; beyond the paper, ``docs/model.md#path-conditioned``): they
+see the MDP's observation and weighted A*'s path of their leg, and train in a
+:class:`~vinepaper.agents.pathfollow.PathVecEnv`.
 
 Every agent has ``learn(total_timesteps, callback=..., progress_bar=...)``,
 ``predict(obs, state=None, episode_start=None, deterministic=False) -> (action, state)``, ``save(path)`` and
@@ -120,6 +126,11 @@ _TD3_BC = {"warmup": "tracker", "learning_starts": 100_000, "bc_weight": 2.5, "b
 #: SB3's feed-forward SAC and TD3 (ablations) with the paper's shared settings.
 _OFF = {"learning_rate": 3e-4, "gamma": 0.99, "tau": 0.005, "batch_size": 256, "buffer_size": 1_000_000,
         "learning_starts": 5000}
+#: The residual agent's own settings: the residual's bound per motor [N m] (of the +-10 N m the motors have) and the
+#: gradient steps its critics learn the tracker's value before its actor moves (vinepaper.agents.residual).
+_RESIDUAL = {"bound": 3.0, "critic_warmup": 1000}
+#: hyperparameters a path-conditioned agent's environment takes, not its learner
+ENV_HYPER = ("bound",)
 
 
 @dataclass(frozen=True)
@@ -133,6 +144,8 @@ class AgentSpec:
     :param policy_kwargs: the SB3 policy's network shapes (SB3 agents only).
     :param networks: ``(actor, critic)`` classes of :mod:`vinepaper.agents.networks` (recurrent SAC/TD3 only):
         the agent has one actor and two critics.
+    :param path: ``"residual"`` or ``"path"`` for a path-conditioned agent (:mod:`vinepaper.agents.pathfollow`'s
+        modes), else None; a residual agent's ``bound`` [N m] is one of its hyperparameters.
     """
 
     name: str
@@ -143,6 +156,7 @@ class AgentSpec:
     policy: str | None = None
     policy_kwargs: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     networks: tuple[str, str] | None = None
+    path: str | None = None
 
     def load_class(self):
         module, name = self.cls.split(":")
@@ -179,6 +193,12 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           policy_kwargs={"net_arch": [256, 256]}),
     _spec("recurrent_ppo", "PPO with an LSTM (ablation)", "sb3_contrib:RecurrentPPO", True, _PPO,
           policy="MlpLstmPolicy", policy_kwargs={"net_arch": {"pi": [256], "vf": [256]}, "lstm_hidden_size": 128}),
+    _spec("sac_residual", "SAC on weighted A*'s path, the tracker's torque plus a learned residual (beyond the paper)",
+          "vinepaper.agents.residual:ResidualSAC", False, {**_OFF, **_RESIDUAL}, policy="MlpPolicy",
+          policy_kwargs={"net_arch": [256, 256]}, path="residual"),
+    _spec("sac_path", "SAC on weighted A*'s path, the torques alone (beyond the paper)",
+          "vinepaper.agents.residual:PathSAC", False, _OFF, policy="MlpPolicy",
+          policy_kwargs={"net_arch": [256, 256]}, path="path"),
 )}
 ALGOS = tuple(AGENTS)
 RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
@@ -193,6 +213,15 @@ def agent_spec(algo: str) -> AgentSpec:
 
         raise ValueError(f"unknown algorithm {algo!r}.{did_you_mean(algo, ALGOS)} Use one of {', '.join(ALGOS)}") \
             from None
+
+
+def path_settings(algo: str, hyper: dict[str, Any] | None = None) -> tuple[str, float] | None:
+    """``(mode, bound [N m])`` of a path-conditioned agent (its :class:`~vinepaper.agents.pathfollow.PathVecEnv`'s
+    settings) with ``hyper`` over its defaults; None for the paper's kind of agent."""
+    spec = agent_spec(algo)
+    if spec.path is None:
+        return None
+    return spec.path, float({**spec.defaults, **(hyper or {})}.get("bound", 3.0))
 
 
 def check_algo(algo: str) -> str:
@@ -233,8 +262,10 @@ def check_hyper(algo: str, hyper: dict[str, Any]) -> None:
     hyper = dict(hyper)
     if "activation" in hyper:
         _activation(hyper.pop("activation"))
-    known = set(inspect.signature(spec.load_class().__init__).parameters) - {"self", "policy", "env"}
-    known |= {"horizon"}
+    known = {name for klass in spec.load_class().__mro__ if "__init__" in vars(klass)
+             for name, p in inspect.signature(klass.__init__).parameters.items()
+             if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)} - {"self", "policy", "env"}
+    known |= {"horizon"} | ({"bound"} if spec.path == "residual" else set())
     for key in hyper:
         if key not in known:
             raise ConfigError(f"{algo} has no hyperparameter {key!r}.{did_you_mean(key, sorted(known))}")
@@ -264,6 +295,7 @@ _SB3_CHECKS = {
     "gradient_steps": (int, 1, None), "gamma": (float, 0.0, 1.0), "gae_lambda": (float, 0.0, 1.0),
     "tau": (float, 0.0, 1.0), "learning_rate": (float, 0.0, None), "clip_range": (float, 0.0, None),
     "ent_coef": (float, 0.0, None), "vf_coef": (float, 0.0, None), "max_grad_norm": (float, 0.0, None),
+    "bound": (float, 0.0, ACTION_LIMIT), "critic_warmup": (int, 0, None),
 }
 
 
@@ -275,7 +307,8 @@ def _check_sb3_hyper(algo: str, hyper: dict) -> None:
         if key not in _SB3_CHECKS:
             continue
         kind, lo, hi = _SB3_CHECKS[key]
-        if key == "ent_coef" and algo == "sac_ff" and isinstance(value, str) and value.startswith("auto"):
+        if key == "ent_coef" and algo in ("sac_ff", "sac_residual", "sac_path") and isinstance(value, str) \
+                and value.startswith("auto"):
             continue  # SAC's learned entropy coefficient
         if isinstance(value, bool) or not isinstance(value, numbers.Integral if kind is int else numbers.Real):
             raise ValueError(f"{algo} hyperparameter {key} must be {'a whole number' if kind is int else 'a number'}"

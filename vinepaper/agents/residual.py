@@ -21,10 +21,19 @@ import numpy as np
 from stable_baselines3 import SAC
 
 
+class PathSAC(SAC):
+    """SB3's SAC as the path-conditioned agent without the residual (``sac_path``: the torques from the
+    observation alone); its own class so that its files name it."""
+
+    algo = "sac_path"
+
+
 class ResidualSAC(SAC):
     """SAC with a zero-initialised residual, tracker warm-up transitions and a critic-first warm-up (module
     docstring). Every SB3 SAC keyword is accepted; ``critic_warmup`` [gradient steps] and ``init_log_std`` are its
     own."""
+
+    algo = "sac_residual"
 
     def __init__(self, policy, env, *, critic_warmup: int = 1000, init_log_std: float = -1.0, **kwargs):
         if critic_warmup < 0:

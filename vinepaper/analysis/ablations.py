@@ -88,10 +88,10 @@ def difference_ci(a: pd.DataFrame, b: pd.DataFrame, metric: str = "finished", *,
     return float(point), float(lo), float(hi)
 
 
-def answers(legs: pd.DataFrame, *, reps: int = 2000) -> list[dict]:
+def answers(legs: pd.DataFrame, *, reps: int = 2000) -> list[verdicts.Claim]:
     """Every question of :data:`QUESTIONS` whose two agents are in ``legs`` (the benchmark's leg rows of every
-    profile, with ``profile``, ``algo``, ``seed``, ``controller``), as the benchmark's claims are written
-    (``claim``, ``holds``, ``values``)."""
+    profile, with ``profile``, ``algo``, ``seed``, ``controller``), as a
+    :class:`~vinepaper.analysis.verdicts.Claim` like the benchmark's claims."""
     raw = legs[(legs["controller"] == "raw") & legs["kind"].isin(KINDS)]
     out = []
     for question, (pa, aa), (pb, ab), metric, op in QUESTIONS:
@@ -110,5 +110,5 @@ def answers(legs: pd.DataFrame, *, reps: int = 2000) -> list[dict]:
         enough = min(na, nb) >= MIN_SEEDS
         if not enough:
             values["note"] = f"fewer than {MIN_SEEDS} seeds of one agent: not judged"
-        out.append({"claim": question, "holds": verdicts.all_of(parts) if enough else None, "values": values})
+        out.append(verdicts.Claim(question, verdicts.all_of(parts) if enough else None, values))
     return out

@@ -10,58 +10,16 @@ medians in a ranking are a tie, reported as one, never broken by the order of a 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from vinepaper.analysis import stats, verdicts
 from vinepaper.analysis.paper import CLAIMS
+from vinepaper.analysis.verdicts import Claim
 
 AGENTS = ("sac", "td3", "ppo")  # the paper's order
 
 
-@dataclass(frozen=True)
-class Finding:
-    """One of the paper's claims (:data:`vinepaper.analysis.paper.CLAIMS`) checked on this reproduction.
-
-    :param holds: True or False, or None where it cannot be judged (a value it rests on is missing).
-    :param values: the numbers it was judged on, by name (e.g. ``{"S1 SAC": 23.7, "S1 W-A*": 28.2}``).
-    """
-
-    id: str
-    holds: bool | None
-    detail: str
-    values: dict = field(default_factory=dict)
-    #: parts of the claim that could not be judged (an agent with no finished run, say)
-    unjudged: tuple = ()
-
-    @property
-    def claim(self) -> str:
-        return CLAIMS[self.id][0]
-
-    @property
-    def paper(self) -> str:
-        return CLAIMS[self.id][1]
-
-    @property
-    def status(self) -> str:
-        """One of :data:`STATUSES`: ``holds``; ``partial`` (holds where it can be judged, some part cannot be);
-        ``does not hold``; ``cannot judge``."""
-        if self.holds is None:
-            return "cannot judge"
-        if not self.holds:
-            return "does not hold"
-        return "partial" if self.unjudged else "holds"
-
-    def row(self) -> dict:
-        return {"claim": self.claim, "paper": self.paper, "status": self.status, "detail": self.detail}
-
-
-#: The four verdicts a finding can have.
-STATUSES = ("holds", "partial", "does not hold", "cannot judge")
-
-
-def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=(), intervals: dict | None = None) -> Finding:
+def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=(), intervals: dict | None = None) -> Claim:
     """``holds`` becomes None (cannot be checked) when it is None or any value it rests on is NaN; ``intervals``
     (``{name: (low, high)}``) join the values as ``<name> CI low`` / ``CI high`` without that check (a part with
     no interval is named in ``unjudged`` by the checker)."""
@@ -69,7 +27,8 @@ def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=(), inter
     values = dict(values)
     for name, (lo, hi) in (intervals or {}).items():
         values[f"{name} CI low"], values[f"{name} CI high"] = lo, hi
-    return Finding(claim_id, ok, detail, values, tuple(unjudged))
+    text, section = CLAIMS[claim_id]
+    return Claim(text, ok, values, detail, tuple(unjudged), id=claim_id, paper=section)
 
 
 def _ci(t1, scenario, metric, algo) -> tuple[float, float, int]:
@@ -102,7 +61,7 @@ def _pct(v) -> str:
     return f"{v:.1f} %" if np.isfinite(v) else "no finished run"
 
 
-def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
+def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Claim:
     """A claim "every agent vs W-A*", each agent judged by its median's interval against W-A*'s value; agents with
     no finished run, and intervals that straddle W-A*'s value, are named as not judged."""
     scen = sorted(t1["scenario"].unique())
@@ -130,15 +89,15 @@ def _versus_wastar(claim_id, t1, algos, metric, better, unit, fmt) -> Finding:
                     intervals=intervals)
 
 
-def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Finding:
+def claim_paths_shorter_than_wastar(t1, algos=AGENTS, **_) -> Claim:
     return _versus_wastar("paths_shorter_than_wastar", t1, algos, "path_length_m", lambda m, b: m < b, "m", ".2f")
 
 
-def claim_peaks_above_wastar(t1, algos=AGENTS, **_) -> Finding:
+def claim_peaks_above_wastar(t1, algos=AGENTS, **_) -> Claim:
     return _versus_wastar("peaks_above_wastar", t1, algos, "max_impassability_pct", lambda m, b: m > b, "%", ".1f")
 
 
-def claim_safety_reversal(t1, algos=AGENTS, **_) -> Finding | None:
+def claim_safety_reversal(t1, algos=AGENTS, **_) -> Claim | None:
     """SAC below TD3 on scenario 1 and above it on scenario 2, each judged by the two medians' intervals: apart
     in the claimed order (holds), apart in the other (does not hold), or overlapping (not judged)."""
     scen = sorted(t1["scenario"].unique())
@@ -167,7 +126,7 @@ def claim_safety_reversal(t1, algos=AGENTS, **_) -> Finding | None:
                     intervals={f"S{s} {a.upper()}": c[:2] for (s, a), c in ci.items()})
 
 
-def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Finding | None:
+def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Claim | None:
     """PPO strictly between the other two on every (scenario, metric) median; a cell where PPO ties another is a
     tie, reported and not judged (it is neither in the middle nor at an end)."""
     if len(algos) != 3 or "ppo" not in algos:
@@ -196,7 +155,7 @@ def claim_ppo_in_the_middle(t1, algos=AGENTS, **_) -> Finding | None:
     return _finding("ppo_in_the_middle", holds, detail, values, unjudged=ties)
 
 
-def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Finding | None:
+def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Claim | None:
     if steps is None or not {"ppo", "sac", "td3"} <= set(algos):
         return None
     scen = sorted(t1["scenario"].unique())
@@ -214,7 +173,7 @@ def claim_ppo_fewest_steps(t1, algos=AGENTS, steps=None, **_) -> Finding | None:
                     {f"S{s} {a.upper()}": v for s, d in judged for a, v in d.items()})
 
 
-def claim_speed_follows_terrain(t1, algos=AGENTS, speed=None, **_) -> Finding | None:
+def claim_speed_follows_terrain(t1, algos=AGENTS, speed=None, **_) -> Claim | None:
     if speed is None or not len(speed):
         return None
     pos = int((speed["r_zero_lag"] > 0).sum())
@@ -233,7 +192,7 @@ CHECKS = {
 }
 
 
-def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Finding]:
+def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Claim]:
     """The paper's claims (Sec. 5) checked on this reproduction's Table 1, by claim id; a claim that needs an
     input not given (the step counts, the speed summary, SAC and TD3 both) is left out.
 

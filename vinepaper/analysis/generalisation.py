@@ -13,6 +13,7 @@ import pandas as pd
 from vinepaper import vocabulary
 from vinepaper.analysis import verdicts
 from vinepaper.analysis.plotting import agent_label
+from vinepaper.analysis.verdicts import Claim
 
 KIND_LABELS = {"aerial": "aerial benchmark", "synthetic": "synthetic benchmark", "test": "the paper's two tests"}
 LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure", "path_length_m",
@@ -230,7 +231,7 @@ def failure_counts(legs) -> pd.DataFrame:
 
 
 def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.DataFrame | None = None,
-             chosen: pd.DataFrame | None = None, legs: pd.DataFrame | None = None) -> list[dict]:
+             chosen: pd.DataFrame | None = None, legs: pd.DataFrame | None = None) -> list[Claim]:
     """The benchmark's claims, each marked held or not (None: not judged, e.g. no general agents yet), each judged
     by its 95 % bootstrap interval over scenarios and seeds (``finished``'s ``ci_low``/``ci_high``): a share
     "at least 90 %" holds where the interval lies at or above 90 %, does not where it lies below, and is not judged
@@ -259,20 +260,20 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         best = max(have, key=lambda a: have[a]["aerial"])
         v = have[best]
         lo, hi = ci(quick[quick["agent"] == best], "aerial")
-        out.append({"claim": "The paper-protocol agents generalise beyond the two test crops: the best finishes at "
-                             f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
-                    "holds": at_least(lo, hi),
-                    "values": {"best agent": best, "its aerial legs finished %": v["aerial"],
-                               "95 % CI": f"{lo:.1f}-{hi:.1f}", "its synthetic %": v["synthetic"],
-                               "its test %": v["test"], **_best_seed(seeds_q, "aerial")}})
+        out.append(Claim("The paper-protocol agents generalise beyond the two test crops: the best finishes at "
+                         f"least {TARGET_PCT:.0f} % of the aerial benchmark's legs",
+                         at_least(lo, hi),
+                         {"best agent": best, "its aerial legs finished %": v["aerial"],
+                          "95 % CI": f"{lo:.1f}-{hi:.1f}", "its synthetic %": v["synthetic"],
+                          "its test %": v["test"], **_best_seed(seeds_q, "aerial")}))
     else:
-        out.append({"claim": "The paper-protocol agents generalise beyond the two test crops", "holds": None,
-                    "values": {"note": "no aerial benchmark legs (the aerial map was not available)"}})
+        out.append(Claim("The paper-protocol agents generalise beyond the two test crops", None,
+                         {"note": "no aerial benchmark legs (the aerial map was not available)"}))
     if general.empty:
-        out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
-                             "the synthetic legs", "holds": None, "values": {"note": "no general agents evaluated"}})
-        out.append({"claim": "The general agents are no worse than the paper-protocol agents on the two tests",
-                    "holds": None, "values": {"note": "no general agents evaluated"}})
+        out.append(Claim(f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                         "the synthetic legs", None, {"note": "no general agents evaluated"}))
+        out.append(Claim("The general agents are no worse than the paper-protocol agents on the two tests",
+                         None, {"note": "no general agents evaluated"}))
     else:
         per = {a: {k: pct(g, k) for k in ("aerial", "synthetic", "test")} for a, g in general.groupby("agent")}
         full = {a: v for a, v in per.items() if v["aerial"] is not None and v["synthetic"] is not None}
@@ -280,19 +281,19 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
             best = max(full, key=lambda a: min(full[a]["aerial"], full[a]["synthetic"]))
             v, mine = full[best], general[general["agent"] == best]
             parts = [at_least(*ci(mine, k)) for k in ("aerial", "synthetic")]
-            out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
-                                 "the synthetic legs",
-                        "holds": verdicts.all_of(parts),
-                        "values": {"agent": best, "seeds": int(mine["seeds"].iloc[0]),
-                                   "aerial %": v["aerial"],
-                                   "aerial 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "aerial")),
-                                   "synthetic %": v["synthetic"],
-                                   "synthetic 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "synthetic"))}})
+            out.append(Claim(f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                             "the synthetic legs",
+                             verdicts.all_of(parts),
+                             {"agent": best, "seeds": int(mine["seeds"].iloc[0]),
+                              "aerial %": v["aerial"],
+                              "aerial 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "aerial")),
+                              "synthetic %": v["synthetic"],
+                              "synthetic 95 % CI": "{:.1f}-{:.1f}".format(*ci(mine, "synthetic"))}))
         else:
             best = next(iter(per))
-            out.append({"claim": f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
-                                 "the synthetic legs", "holds": None,
-                        "values": {"note": "no aerial benchmark legs (the aerial map was not available)"}})
+            out.append(Claim(f"The best general agent finishes at least {TARGET_PCT:.0f} % of the aerial and of "
+                             "the synthetic legs", None,
+                             {"note": "no aerial benchmark legs (the aerial map was not available)"}))
         algo = general[general["agent"] == best]["algo"].iloc[0]
         same = quick[quick["algo"] == algo]
         tq, t = pct(same, "test"), per[best]["test"]
@@ -300,19 +301,19 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
         # no worse: its interval wholly at or above the paper-protocol agent's share; worse: wholly below its interval
         holds = None if tq is None or t is None else True if verdicts.judge(glo, ghi, tq, ">=") else \
             False if verdicts.judge(glo, ghi, qlo, ">=") is False else None
-        out.append({"claim": "The best general agent is no worse on the two tests than the paper-protocol agent "
-                             "of its algorithm",
-                    "holds": holds,
-                    "values": {f"{best} test %": t, "its 95 % CI": f"{glo:.1f}-{ghi:.1f}",
-                               "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
-                               "paper-protocol test %": tq,
-                               "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}})
+        out.append(Claim("The best general agent is no worse on the two tests than the paper-protocol agent "
+                         "of its algorithm",
+                         holds,
+                         {f"{best} test %": t, "its 95 % CI": f"{glo:.1f}-{ghi:.1f}",
+                          "seeds": int(general[general["agent"] == best]["seeds"].iloc[0]),
+                          "paper-protocol test %": tq,
+                          "paper-protocol seeds": int(same["seeds"].iloc[0]) if len(same) else 0}))
     out += _hybrid_claims(controllers, chosen, legs)
     return out
 
 
 def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs: pd.DataFrame | None = None
-                   ) -> list[dict]:
+                   ) -> list[Claim]:
     """The hybrid's claims, each agent's hybrid at the ``k`` chosen on the validation scenarios (``chosen``:
     :func:`choose_k`), judged by bootstrap intervals over the benchmark's scenarios and seeds from its leg rows
     (``legs``): a paired interval of the difference against the raw waypoints, the hybrid's own against the
@@ -330,28 +331,28 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs:
                  "more benchmark legs than the agent on the raw waypoints")
         key = (g["profile"].iloc[0], g["algo"].iloc[0])
         if key not in pick:
-            out.append({"claim": claim, "holds": None,
-                        "values": {"note": "no validation legs: k cannot be chosen apart from the benchmark"}})
+            out.append(Claim(claim, None,
+                             {"note": "no validation legs: k cannot be chosen apart from the benchmark"}))
             continue
         k = pick[key][0]
         h = g[(g["controller"] == "hybrid") & np.isclose(g["k_m"].astype(float), k)]
         if h.empty:
-            out.append({"claim": claim, "holds": None,
-                        "values": {"note": f"no benchmark legs of the hybrid at the chosen k = {k:g} m"}})
+            out.append(Claim(claim, None,
+                             {"note": f"no benchmark legs of the hybrid at the chosen k = {k:g} m"}))
             continue
         values = {"raw %": float(r["legs_finished_pct"].iloc[0]), "chosen k [m]": float(k),
                   f"hybrid k={k:g} m %": float(h["legs_finished_pct"].iloc[0])}
         if legs is None:
-            out.append({"claim": claim, "holds": None, "values": {**values, "note": "no leg rows: no interval"}})
+            out.append(Claim(claim, None, {**values, "note": "no leg rows: no interval"}))
             continue
         mine = legs[(legs["profile"] == key[0]) & (legs["algo"] == key[1]) & (legs["kind"] != "test")]
         d, lo, hi = legs_finished_difference_ci(
             mine[(mine["controller"] == "hybrid") & np.isclose(mine["k_m"].astype(float), k)],
             mine[mine["controller"] == "raw"])
         # more legs: the paired interval of the difference wholly above 0; wholly at or below 0: not more
-        out.append({"claim": claim, "holds": verdicts.judge(lo, hi, 0.0, ">"),
-                    "values": {**values, "difference [points]": round(d, 1),
-                               "95 % CI (paired, scenarios and seeds)": f"{lo:.1f} to {hi:.1f}"}})
+        out.append(Claim(claim, verdicts.judge(lo, hi, 0.0, ">"),
+                         {**values, "difference [points]": round(d, 1),
+                          "95 % CI (paired, scenarios and seeds)": f"{lo:.1f} to {hi:.1f}"}))
     trk = controllers[controllers["controller"] == "tracker"]
     claim = ("The hybrid of the agent best on validation (at its chosen k) finishes as many benchmark legs as W-A* + "
              "the pure-pursuit tracker")
@@ -363,9 +364,9 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs:
 
     have = {key: kv for key, kv in pick.items() if at(key, kv[0]).any()}
     if not have:
-        out.append({"claim": claim, "holds": None,
-                    "values": {"note": "no validation legs: neither the agent nor its k can be chosen apart from "
-                                       "the benchmark"}})
+        out.append(Claim(claim, None,
+                         {"note": "no validation legs: neither the agent nor its k can be chosen apart from "
+                          "the benchmark"}))
         return out
     (profile, algo), (k, val_pct) = max(have.items(), key=lambda kv: (kv[1][1], kv[1][0]))
     best = hyb[at((profile, algo), k)].iloc[0]
@@ -373,14 +374,14 @@ def _hybrid_claims(controllers: pd.DataFrame, chosen: pd.DataFrame | None, legs:
     values = {"agent": best["agent"], "its validation legs finished %": float(val_pct),
               f"its hybrid k={k:g} m on the benchmark %": float(best["legs_finished_pct"]), "W-A* + tracker %": tracker}
     if legs is None:
-        out.append({"claim": claim, "holds": None, "values": {**values, "note": "no leg rows: no interval"}})
+        out.append(Claim(claim, None, {**values, "note": "no leg rows: no interval"}))
         return out
     mine = legs[(legs["profile"] == profile) & (legs["algo"] == algo) & (legs["kind"] != "test")
                 & (legs["controller"] == "hybrid") & np.isclose(legs["k_m"].astype(float), k)]
     _, lo, hi = legs_finished_ci(mine)
     # as many legs: the tracker's share inside or below the hybrid's interval; above it: fewer
-    out.append({"claim": claim, "holds": verdicts.judge(lo, hi, tracker, ">="),
-                "values": {**values, "its 95 % CI (scenarios and seeds)": f"{lo:.1f}-{hi:.1f}"}})
+    out.append(Claim(claim, verdicts.judge(lo, hi, tracker, ">="),
+                     {**values, "its 95 % CI (scenarios and seeds)": f"{lo:.1f}-{hi:.1f}"}))
     return out
 
 
@@ -391,10 +392,12 @@ def _best_seed(per_seed, kind) -> dict:
     return {f"best single seed ({r['agent']} seed {int(r['seed'])}), {kind} %": float(r["legs_finished_pct"])}
 
 
-def findings_markdown(items: list[dict], note: str) -> str:
+def findings_markdown(items: list[Claim], note: str) -> str:
+    """The benchmark's claims and the open questions (:class:`~vinepaper.analysis.verdicts.Claim`) as
+    ``figures/findings_generalisation.md``: one line each, its verdict, its text and the values it rests on."""
     lines = [note, "", "# Beyond the paper's two crops: the scenario benchmark's claims", ""]
     for it in items:
-        mark = {True: "holds", False: "does not hold", None: "not judged"}[it["holds"]]
-        vals = "; ".join(f"{k}: {v:.1f}" if isinstance(v, float) else f"{k}: {v}" for k, v in it["values"].items())
-        lines.append(f"- **{mark}** — {it['claim']} ({vals})")
+        mark = {True: "holds", False: "does not hold", None: "not judged"}[it.holds]
+        vals = "; ".join(f"{k}: {v:.1f}" if isinstance(v, float) else f"{k}: {v}" for k, v in it.values.items())
+        lines.append(f"- **{mark}** — {it.claim} ({vals})")
     return "\n".join(lines) + "\n"

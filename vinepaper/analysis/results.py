@@ -16,8 +16,6 @@ from vinepaper import vocabulary
 from vinepaper.analysis import stats
 from vinepaper.analysis.findings import (  # noqa: F401  (the findings have a module of their own; reachable here)
     CHECKS,
-    STATUSES,
-    Finding,
     check_claims,
     findings,
     stand_in,
@@ -46,6 +44,7 @@ from vinepaper.analysis.runs import (  # noqa: F401  (and the run discovery)
     set_apart,
     split_agent,
 )
+from vinepaper.analysis.verdicts import STATUSES  # noqa: F401  (the four statuses of a claim)
 from vinepaper.io import atomic_write
 from vinepaper.sim.robot import TORQUE_FIELDS
 from vinepaper.sim.trace import load_results

@@ -6,6 +6,9 @@ the whole interval ``[low, high]`` of x satisfies it, **does not hold** when non
 judged** otherwise (it straddles, or a value is missing). A claim of several parts holds when all hold
 (:func:`all_of`) or, for the paper's findings, where any part can be judged (:func:`any_of`, the rest reported as
 unjudged: "partial").
+
+Every claim, whichever question it answers, is one :class:`Claim`: its text, the verdict, the values it was judged
+on and the parts that could not be judged.
 """
 
 from __future__ import annotations
@@ -13,10 +16,51 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 OPS = {">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}
 #: the words for a verdict
 WORDS = {True: "holds", False: "does not hold", None: "cannot judge"}
+#: The four statuses a claim can have (:attr:`Claim.status`).
+STATUSES = ("holds", "partial", "does not hold", "cannot judge")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim checked on vinepaper's results: the paper's findings (:mod:`.findings`), the benchmark's claims
+    (:mod:`.generalisation`) and the open questions (:mod:`.ablations`) are all of this type.
+
+    :param claim: what is claimed, in words.
+    :param holds: True or False, or None where it cannot be judged (an interval straddles, a value is missing).
+    :param values: the numbers (and names) it was judged on, by name.
+    :param detail: the judgement in words, where the claim's table shows one.
+    :param unjudged: the parts of a claim of several parts that could not be judged (``holds`` is then about the
+        others: :attr:`status` "partial").
+    :param id: a key for the claim where it has one (the paper's claims: :data:`vinepaper.analysis.paper.CLAIMS`).
+    :param paper: where the paper makes it (its section), for the paper's claims.
+    """
+
+    claim: str
+    holds: bool | None
+    values: dict = field(default_factory=dict)
+    detail: str = ""
+    unjudged: tuple = ()
+    id: str = ""
+    paper: str = ""
+
+    @property
+    def status(self) -> str:
+        """One of :data:`STATUSES`: ``holds``; ``partial`` (holds where it can be judged, some part cannot be);
+        ``does not hold``; ``cannot judge``."""
+        if self.holds is None:
+            return "cannot judge"
+        if not self.holds:
+            return "does not hold"
+        return "partial" if self.unjudged else "holds"
+
+    def row(self) -> dict:
+        """The claim as a row of the paper's findings table (``figures/findings.md``)."""
+        return {"claim": self.claim, "paper": self.paper, "status": self.status, "detail": self.detail}
 
 
 def judge(low: float, high: float, ref: float, op) -> bool | None:

@@ -245,18 +245,23 @@ def benchmark_policy(policy, scenarios, *, controllers=("raw",), k_sweep=K_SWEEP
 
 # -------------------------------------------------------------------------------------------- one run
 RESULT_FILE = "benchmark.csv.gz"  # beside a run's evaluation.json; published with it
-PROTOCOL = f"legs-v1 steps={LEG_STEPS} heading=pi/2 switch={SWITCH_M} k={'/'.join(f'{k:g}' for k in K_SWEEP)}"
+def protocol(k_sweep=K_SWEEP) -> str:
+    """The leg protocol's settings in words, the hybrid's spacings ``k_sweep`` [m] among them."""
+    return f"legs-v1 steps={LEG_STEPS} heading=pi/2 switch={SWITCH_M} k={'/'.join(f'{k:g}' for k in k_sweep)}"
 
 
-def bench_id() -> str:
-    """What a leg table was driven against: the leg protocol's settings and a hash of ``data/benchmark.json``
-    and ``data/scenarios.json``. Stored in every row (``bench_id``); :func:`collect` re-drives a table whose id
-    differs."""
+PROTOCOL = protocol()
+
+
+def bench_id(k_sweep=K_SWEEP) -> str:
+    """What a leg table was driven against: the leg protocol's settings (the hybrid's ``k_sweep`` among them) and a
+    hash of ``data/benchmark.json`` and ``data/scenarios.json``. Stored in every row (``bench_id``);
+    :func:`collect` re-drives a table whose id differs."""
     import hashlib
 
     from vinepaper import paths
 
-    h = hashlib.sha256((PROTOCOL + "".join(f" +{name}" for name in scenariosets.extra())).encode())
+    h = hashlib.sha256((protocol(k_sweep) + "".join(f" +{name}" for name in scenariosets.extra())).encode())
     for f in ("benchmark.json", "scenarios.json"):
         h.update((paths.DATA / f).read_bytes())
     return h.hexdigest()[:12]
@@ -271,9 +276,9 @@ def scenarios_for(world) -> list[Scenario]:
 
 def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
                   device: str = "cpu", world=None, write: bool = True, log=print):
-    """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of
-    ``controllers``; written atomically to ``<run>/benchmark.csv.gz`` with provenance columns (unless ``write`` is
-    False) and returned as a DataFrame."""
+    """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of ``controllers``
+    (the hybrid once per k of ``k_sweep``); written atomically to ``<run>/benchmark.csv.gz`` with provenance columns
+    (unless ``write`` is False) and returned as a DataFrame."""
     from pathlib import Path
 
     import pandas as pd
@@ -286,7 +291,7 @@ def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw
     scenarios = scenarios_for(world)
     t0 = time.perf_counter()
     table = pd.DataFrame(benchmark_policy(policy, scenarios, controllers=controllers, k_sweep=k_sweep))
-    table["bench_id"] = bench_id()
+    table["bench_id"] = bench_id(k_sweep)
     table = finish(table, run, algo, "benchmark", world, write=write)
     done = table[table["controller"] == "raw"].groupby("kind")["finished"].mean().mul(100).round(1).to_dict()
     log(f"{Path(run).name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "

@@ -60,9 +60,11 @@ def callbacks():
     class Periodic(BaseCallback):
         """Every ``every`` timesteps: evaluate (keep the best model) and checkpoint (with the episode count).
 
-        An on-policy agent (PPO) checkpoints at the start of its next rollout, where nothing of a half-collected
-        rollout is lost; the others at once. After a first Ctrl-C (:attr:`interrupted`) the run checkpoints at the
-        next such point and stops.
+        An agent of SB3's loop (PPO; SB3's SAC and TD3, the path-conditioned agents among them) checkpoints at the
+        start of its next rollout, where nothing of a half-collected rollout is lost and an off-policy agent has
+        made the updates of the last one (a resume starts a rollout); vinepaper's recurrent agents, whose loop
+        keeps its place, at once. After a first Ctrl-C (:attr:`interrupted`) the run checkpoints at the next such
+        point and stops.
         """
 
         def __init__(self, every_eval, every_ckpt, run: Path, evaluate, episodes: EpisodeLog, state: dict,
@@ -73,12 +75,12 @@ def callbacks():
             self.episodes, self.state, self.env, self.hyper = episodes, state, env, hyper
             self.next_eval = state.get("next_eval", every_eval)
             self.next_ckpt = state.get("next_ckpt", every_ckpt)
-            self.pending = False  # an on-policy checkpoint waits for the next rollout's start
+            self.pending = False  # a checkpoint of SB3's loop waits for the next rollout's start
             self.interrupted = False
             self.stop = False
 
-        def _on_policy(self) -> bool:
-            return hasattr(self.model, "rollout_buffer")
+        def _at_rollout_start(self) -> bool:
+            return not hasattr(self.model, "get_runtime")  # SB3's loop (vinepaper's recurrent agents have their own)
 
         def _on_rollout_start(self) -> None:
             if self.pending:
@@ -95,7 +97,7 @@ def callbacks():
             if self.num_timesteps >= self.next_ckpt or self.interrupted:
                 if self.num_timesteps >= self.next_ckpt:
                     self.next_ckpt += self.every_ckpt
-                if self._on_policy():
+                if self._at_rollout_start():
                     self.pending = True
                 else:
                     self.checkpoint()

@@ -55,9 +55,10 @@ def _set_global_rngs(data: dict) -> None:
 
 
 def _monitor(env):
-    """``(the VecMonitor or None, the VineyardVecEnv inside)``."""
+    """``(the VecMonitor or None, the env inside whose runtime a checkpoint keeps)``: the ``VineyardVecEnv``, or
+    the ``PathVecEnv`` around it (which keeps its own and the MDP's)."""
     mon, inner = None, env
-    while hasattr(inner, "venv"):
+    while hasattr(inner, "venv") and not hasattr(type(inner), "get_runtime"):
         if hasattr(inner, "episode_returns"):
             mon = inner
         inner = inner.venv

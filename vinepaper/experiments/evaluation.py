@@ -101,7 +101,8 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     robot), the periodic evaluation on the training routes, Fig. 3's rollouts and the benchmark's legs and
     controllers (:mod:`vinepaper.experiments.benchmark`, all legs at once).
 
-    Each control step is one batched policy call, the torques made the protocol's
+    Each control step is one batched policy call (a policy with ``observe_state(state, maps, params)``, a
+    path-conditioned one, is shown the robots' states first), the torques made the protocol's
     (:func:`vinepaper.sim.mdp.protocol_action`), and one :func:`vinepaper.sim.mdp.transition`. On reaching the
     active waypoint the next one becomes active (``d0`` restarts from the current position) and, with
     ``reset_state``, the policy's recurrent state of that robot is reset. A robot that has ended is parked at its
@@ -156,7 +157,10 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     terms: dict[str, np.ndarray] = {}
     rstate, start = None, np.ones(n, dtype=bool)
     goal_code, ends_route = mdp.GOAL, (mdp.OFF_MAP, mdp.NON_FINITE)
+    sees = getattr(policy, "observe_state", None)  # a path-conditioned policy (agents.pathfollow.PathPolicy)
     for t in range(max_steps):
+        if sees is not None:
+            sees(state, maps, params)
         action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
         action = mdp.protocol_action(action, n, params)
         action[done] = 0.0

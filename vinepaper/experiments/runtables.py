@@ -70,8 +70,22 @@ def _fresh_settings(table) -> dict:
     return {"n": int(table["episode"].max()) + 1, "max_steps": int(table["max_steps"].iloc[0])}
 
 
+def _k_sweep(table) -> dict:
+    """The hybrid's spacings a leg table was driven with (its rows' ``k_m``)."""
+    if "controller" not in table or "k_m" not in table:
+        return {}
+    ks = table.loc[table["controller"] == "hybrid", "k_m"]
+    return {"k_sweep": tuple(sorted(float(k) for k in set(ks)))} if len(ks) else {}
+
+
+def _k_sweep_for(profile) -> dict:
+    from vinepaper.experiments.benchmark import K_SWEEP
+
+    return {"k_sweep": profile.k_sweep or K_SWEEP}
+
+
 def _validation_settings(table) -> dict:
-    return {"n_synthetic": int(table.loc[table["kind"] == "synthetic", "scenario"].nunique())}
+    return {"n_synthetic": int(table.loc[table["kind"] == "synthetic", "scenario"].nunique()), **_k_sweep(table)}
 
 
 REGISTRY: dict[str, RunTable] = {t.step: t for t in (
@@ -91,7 +105,7 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
              "writes <run>/validation.csv.gz.",
              "validation", "validation_run", key=("controller", "k_m", "leg"), what="validation legs",
              settings_of=_validation_settings,
-             settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards}),
+             settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards, **_k_sweep_for(profile)}),
     RunTable("fresh", "drive one run's published policy over fresh training-route episodes",
              "The published policy on its training routes (both directions) from 8 start headings per route drawn "
              "apart from the periodic evaluation's, which chose it: its success on episodes that played no part in "
@@ -107,7 +121,8 @@ def _benchmark_stale(table, map_name: str) -> str:
 
     if set(table.get("map", ())) != {map_name}:
         return "from another map"
-    return "" if set(table.get("bench_id", ())) == {bench_id()} else "from another benchmark or protocol"
+    ids = {bench_id(**_k_sweep(table))} if "controller" in table else {bench_id()}
+    return "" if set(table.get("bench_id", ())) == ids else "from another benchmark or protocol"
 
 
 #: The scenario benchmark's leg table: a run table too (collected the same way), though its subcommand, its
@@ -116,7 +131,7 @@ BENCHMARK = RunTable("benchmark", "drive one run's policy over the scenario benc
                      "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid "
                      "W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.",
                      "benchmark", "benchmark_run", key=("controller", "k_m", "leg"), what="legs",
-                     stale_reason=_benchmark_stale)
+                     settings_of=_k_sweep, settings_for=_k_sweep_for, stale_reason=_benchmark_stale)
 
 
 def get(step: str) -> RunTable:

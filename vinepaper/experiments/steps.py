@@ -38,6 +38,11 @@ _LEGS = ("experiments/benchmark.py", "experiments/scenariosets.py", "sim/benchma
          "planners/base.py", "planners/astar.py", *_PROTOCOL)
 
 
+#: What a path-conditioned agent's policy reads besides (``agents.registry.AgentSpec.path``): its path and the
+#: tracker's step (:class:`vinepaper.agents.pathfollow.PathPolicy`), weighted A*. Inputs of its results only.
+_PATH_AGENT = ("agents/pathfollow.py", "planners/tracking.py", "planners/astar.py", "planners/base.py")
+
+
 @dataclass(frozen=True)
 class Step:
     """One result-producing step: the package modules (``code``, relative to ``vinepaper/``) and the data files
@@ -115,22 +120,37 @@ def step(name: str) -> Step:
         raise ValueError(f"unknown pipeline step {name!r}: one of {', '.join(STEPS)}") from None
 
 
-def input_files(name: str, *, code_root=None, data_root=None) -> dict[str, Path]:
+def input_files(name: str, *, code_root=None, data_root=None, path_agent: bool = False) -> dict[str, Path]:
     """``{recorded name: path}`` of the files step ``name`` reads besides the policy: ``vinepaper/<module>`` under
-    ``code_root`` (default: the installed package; the pipeline's tests point it at a copy) and ``data/<file>``."""
+    ``code_root`` (default: the installed package; the pipeline's tests point it at a copy) and ``data/<file>``;
+    with ``path_agent``, what a path-conditioned agent's policy reads too."""
     s = step(name)
     code_root, data_root = Path(code_root or paths.PACKAGE), Path(data_root or paths.DATA)
-    return {**{f"vinepaper/{m}": code_root / m for m in s.code}, **{f"data/{d}": data_root / d for d in s.data}}
+    code = (*s.code, *(m for m in _PATH_AGENT if m not in s.code)) if path_agent and name != "controllers" else s.code
+    return {**{f"vinepaper/{m}": code_root / m for m in code}, **{f"data/{d}": data_root / d for d in s.data}}
+
+
+def _path_agent(policy) -> bool:
+    """Whether ``policy`` (``<profile>/<algo>-seed<N>/policy.safetensors``) is a path-conditioned agent's."""
+    from vinepaper.agents.registry import AGENTS
+
+    try:
+        algo = paths.RunId.of(Path(policy).parent).algo
+    except ValueError:
+        return False
+    return algo in AGENTS and AGENTS[algo].path is not None
 
 
 def input_hashes(name: str, policy=None, *, code_root=None, data_root=None) -> dict[str, str]:
     """What a result of step ``name`` records: ``{recorded name: sha256}`` of each file it reads, with the
-    ``policy`` file's as ``"policy"``.
+    ``policy`` file's as ``"policy"`` (a path-conditioned agent's results read its path's modules too).
 
     :raises FileNotFoundError: a listed file is missing (naming it).
     """
     out = {}
-    for key, path in input_files(name, code_root=code_root, data_root=data_root).items():
+    files = input_files(name, code_root=code_root, data_root=data_root,
+                        path_agent=policy is not None and _path_agent(policy))
+    for key, path in files.items():
         if not path.is_file():
             raise FileNotFoundError(f"step {name!r} reads {key}, which is missing at {path}")
         out[key] = file_digest(path)
@@ -207,7 +227,8 @@ def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, 
     for name, file in TABLES.items():
         legs = run / file
         if legs.exists():
-            registered = name in runtables.REGISTRY  # its settings are checked too: read it whole, once
+            registered = name in runtables.REGISTRY or name == runtables.BENCHMARK.step  # its settings are checked
+            # too: read it whole, once
             text = runtables.get(name).text_columns if registered else ()
             try:
                 table = pd.read_csv(legs, dtype={c: str for c in text}) if registered else \
@@ -238,7 +259,8 @@ def settings_differ(step: str, table, profile: str) -> str | None:
         have = spec.settings_of(table)
     except Exception as e:  # noqa: BLE001 - a table without its settings, or a run of no known profile, is named
         return f"its settings cannot be read ({type(e).__name__}: {e})"
-    diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
+    # a setting the table cannot tell is not compared (a table of raw legs says nothing of the hybrid's spacings)
+    diff = {k: (have[k], v) for k, v in want.items() if k in have and have[k] != v}
     if not diff:
         return None
     return "it was driven with " + ", ".join(f"{k} = {a} where its profile now asks for {b}"

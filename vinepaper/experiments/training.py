@@ -43,7 +43,13 @@ def available_cores() -> int:
 def set_threads(n: int | None) -> int:
     """Use ``n`` CPU threads in this process: torch's intra-op pool and numba's (the BLAS and OpenMP pools of child
     processes follow ``OMP_NUM_THREADS``/``MKL_NUM_THREADS``, set here too). Default: ``$OMP_NUM_THREADS`` when
-    set, else :func:`available_cores`. Returns the number used."""
+    set, else :func:`available_cores`. Returns the number used.
+
+    ``$NUMBA_NUM_THREADS`` is set only while numba is not yet imported: numba sizes its pool from it once, and
+    re-reads it at every compilation, refusing a value that differs from the pool it launched; numba's threads of
+    this process are set by ``numba.set_num_threads`` instead."""
+    import sys
+
     import torch
 
     from vinepaper import limits
@@ -55,6 +61,9 @@ def set_threads(n: int | None) -> int:
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")
     limits.check_at_most("threads", n, limits.max_threads(), "the cores this process may use")
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS") if "numba" in sys.modules else \
+            ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[var] = str(n)
     try:  # numba first: starting its threading layer may reset the OpenMP pool torch uses
         import numba
 
@@ -62,8 +71,6 @@ def set_threads(n: int | None) -> int:
     except (ImportError, ValueError):
         pass
     torch.set_num_threads(n)
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ[var] = str(n)
     return n
 
 
@@ -79,7 +86,7 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     from stable_baselines3.common.utils import set_random_seed
 
     from vinepaper.agents import savefile
-    from vinepaper.agents.registry import agent_spec
+    from vinepaper.agents.registry import agent_spec, path_settings
     from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.experiments import checkpoint as ckpt
     from vinepaper.experiments.evaluation import evaluate_on_routes
@@ -137,7 +144,13 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     set_random_seed(args.seed)
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env = VecMonitor(VineyardVecEnv(n_envs, task, params=params, seed=args.seed))
+    env = VineyardVecEnv(n_envs, task, params=params, seed=args.seed)
+    how = path_settings(args.algo, hyper)  # a path-conditioned agent: weighted A*'s path in its observation
+    if how is not None:
+        from vinepaper.agents.pathfollow import PathVecEnv
+
+        env = PathVecEnv(env, how[0], bound=how[1])
+    env = VecMonitor(env)
     if state:  # everything a resume needs is read and checked in memory first: a refused resume writes nothing
         try:
             model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
@@ -164,6 +177,10 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     episodes = EpisodeLog(run / "episodes.csv", state.get("episodes", 0), max_episodes)
 
     def evaluate(m):
+        if how is not None:
+            from vinepaper.agents.pathfollow import PathPolicy
+
+            m = PathPolicy(m, how[0], how[1])
         return evaluate_on_routes(m, eval_task, params, episodes_per_route=rs.profile.eval_episodes_per_route)
 
     periodic = Periodic(rs.eval_every, rs.profile.checkpoint_every, run, evaluate, episodes, state, env, hyper,

@@ -32,10 +32,10 @@ def scenarios_for(world, n_synthetic: int = N_SYNTHETIC) -> list:
 
 
 def validation_run(run, algo: str, *, map_source: str = "auto", device: str = "cpu", world=None, scenarios=None,
-                   n_synthetic: int = N_SYNTHETIC, write: bool = True, log=print):
-    """Every validation leg driven by the run's policy under :data:`CONTROLLERS` (``scenarios``, default
-    :func:`scenarios_for` with ``n_synthetic`` vineyards); written atomically to ``<run>/validation.csv.gz`` with
-    provenance columns (unless ``write`` is False) and returned as a DataFrame."""
+                   n_synthetic: int = N_SYNTHETIC, k_sweep=eb.K_SWEEP, write: bool = True, log=print):
+    """Every validation leg driven by the run's policy under :data:`CONTROLLERS` (the hybrid once per k of ``k_sweep``;
+    ``scenarios``, default :func:`scenarios_for` with ``n_synthetic`` vineyards); written atomically to
+    ``<run>/validation.csv.gz`` with provenance columns (unless ``write`` is False) and returned as a DataFrame."""
     import pandas as pd
 
     from vinepaper.experiments.runtables import finish, run_policy
@@ -44,8 +44,8 @@ def validation_run(run, algo: str, *, map_source: str = "auto", device: str = "c
     _, policy = run_policy(run, algo, device)
     world = world or World(map_source)
     scenarios = scenarios_for(world, n_synthetic) if scenarios is None else scenarios
-    table = finish(pd.DataFrame(eb.benchmark_policy(policy, scenarios, controllers=CONTROLLERS)), run, algo,
-                   "validate", world, write=write)
+    table = finish(pd.DataFrame(eb.benchmark_policy(policy, scenarios, controllers=CONTROLLERS, k_sweep=k_sweep)),
+                   run, algo, "validate", world, write=write)
     done = (table.assign(k=table["k_m"].fillna(0)).groupby(["controller", "k"])["finished"].mean().mul(100)
             .round(1).to_dict())
     log(f"{Path(run).name}: {len(scenarios)} validation scenarios, {len(table)} legs driven; legs finished (%): "

@@ -210,9 +210,12 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
         table["controller"], table["k_m"], table["scenario"], table["leg"]  # noqa: B018 - the columns must exist
     except Exception as e:  # noqa: BLE001 - an unreadable table is named, not raised
         return [Check(rel, "refused", f"not a leg table ({type(e).__name__}: {e}); {fix}")]
-    if "bench_id" in table and set(table["bench_id"]) != {eb.bench_id()}:
+    from vinepaper.experiments.runtables import _k_sweep
+
+    now = eb.bench_id(**_k_sweep(table))
+    if "bench_id" in table and set(table["bench_id"]) != {now}:
         return [Check(rel, "differs", f"driven against another benchmark or protocol (bench_id "
-                      f"{sorted(set(table['bench_id']))} , now {eb.bench_id()}); {fix}")]
+                      f"{sorted(set(table['bench_id']))} , now {now}); {fix}")]
     policy_file = run / paths.POLICY_FILE
     if "policy_sha256" in table:
         want = provenance.sha256_file(policy_file)
