@@ -167,5 +167,8 @@ def test_path_agents_are_registered_built_on_their_env_and_their_policy_file_say
     assert isinstance(pol, PathPolicy) and (pol.mode, pol.bound) == ("residual", 2.5)
     obs = env.reset()
     np.testing.assert_allclose(pol.policy.predict(obs, deterministic=True)[0], 0.0)  # step 0 is the tracker
+    from vinepaper.experiments.benchmark import step_time_ms
+
+    assert step_time_ms(pol, n=5) > 0  # timed on a robot it is shown (the tracker's step and features included)
     with pytest.raises(SaveFileError, match="'sac_residual' policy, not 'sac_path'"):
         load_policy("sac_path", f)

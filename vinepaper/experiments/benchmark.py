@@ -182,9 +182,15 @@ def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
 
 def step_time_ms(policy, *, n: int = 200, seed: int = 0) -> float:
     """The policy's single-robot inference time per control step [ms] (median of ``n`` timed calls on random
-    observations, the recurrent state carried)."""
+    observations, the recurrent state carried). A path-conditioned policy (one with ``observe_state``) is shown a
+    robot at rest on an open field 8 m from its goal: its time includes the tracker's step and the path features."""
     rng = np.random.default_rng(seed)
     obs = rng.random((n, mdp.OBS_DIM)).astype(np.float32)
+    if hasattr(policy, "observe_state"):
+        params = mdp.MDPParams()
+        policy.observe_state(mdp.reset_state(np.zeros(1, dtype=np.int64), np.array([[2.0, 6.0]]),
+                                             np.array([[10.0, 6.0]]), 0.0, params),
+                             MapStack([np.zeros((121, 121), dtype=np.float32)]), params)
     rstate, times = None, []
     for i in range(n):
         t0 = time.perf_counter()
