@@ -34,7 +34,7 @@
 
 # %% tags=["parameters"]
 profile = "smoke"  # the agents' profile (quick: the committed agents)
-compare = None  # other profiles shown beside it, e.g. ["general"]; None: general where its runs' tables are on this map
+compare = None  # other profiles shown beside it, e.g. ["general"]; None: general and beyond where their tables are on this map
 map_source = "auto"  # auto, aerial or synthetic
 runs_dir = None  # where runs are (None: runs/<profile> if it holds evaluated runs, else the committed pretrained/)
 figures_dir = None  # where figures and tables go (None: build/interactive/figures/, scratch; the pipeline: figures/)
