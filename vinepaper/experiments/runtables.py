@@ -267,10 +267,10 @@ SHOWN_BESIDE = ("general", "beyond")
 
 def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, compare=None, map_source="auto",
             world_note: str = "", tables=("benchmark", "validate"), log=print) -> Sources:
-    """Notebooks 07 and 08's runs: ``profile``'s (:func:`vinepaper.analysis.runs.discover`, less the seeds set
-    ``apart``) and each profile of ``compare`` beside them (every agent it has, of ``algos``). ``compare`` None: the
-    profiles of :data:`SHOWN_BESIDE`, each shown only where its ``tables`` were driven on this map (driving them is
-    a choice, made by naming it)."""
+    """Notebooks 07 and 08's runs: ``profile``'s (:func:`vinepaper.analysis.runs.discover`, its agents of
+    ``algos``, less the seeds set ``apart``) and each profile of ``compare`` beside them (every agent it has).
+    ``compare`` None: the profiles of :data:`SHOWN_BESIDE`, each shown only where its ``tables`` were driven on this
+    map (driving them is a choice, made by naming it)."""
     from vinepaper.analysis import results
     from vinepaper.analysis.generalisation import agent_name
 
@@ -285,7 +285,7 @@ def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, 
         except FileNotFoundError as exc:
             log(f"{other}: {exc}")
             continue
-        o_seeds = {a: s for a, s in o_seeds.items() if s and (algos is None or a in algos)}
+        o_seeds = {a: s for a, s in o_seeds.items() if s}
         if not o_seeds:
             continue
         if compare is None:
