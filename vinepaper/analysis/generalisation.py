@@ -22,6 +22,11 @@ LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", 
 TARGET_PCT = 90.0  # [%] the target for the best general agent, aerial and synthetic legs
 
 
+#: The profiles whose agents train on the ``general`` pool of routes (not the paper's protocol): the general agents
+#: and the path-conditioned ones beyond the paper.
+POOL_PROFILES = ("general", "beyond")
+
+
 def agent_name(algo: str, profile: str) -> str:
     """``"PPO"`` for the committed paper-protocol (quick) agents, ``"PPO [general]"`` for the general profile's
     (and ``"PPO [smoke]"`` etc. for any other profile, so two profiles never share a label)."""
@@ -239,7 +244,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
     the benchmark's leg rows (``legs``; see :func:`_hybrid_claims`)."""
     raw = finished[finished["controller"] == "raw"]
     out = []
-    seeds_q = None if per_seed is None else per_seed[per_seed["profile"] != "general"]
+    seeds_q = None if per_seed is None else per_seed[~per_seed["profile"].isin(POOL_PROFILES)]
 
     def pct(agent_rows, kind):
         r = agent_rows[agent_rows["kind"] == kind]
@@ -252,7 +257,7 @@ def findings(finished: pd.DataFrame, controllers: pd.DataFrame, per_seed: pd.Dat
     def at_least(lo, hi, target=TARGET_PCT):
         return verdicts.judge(lo, hi, target, ">=")
 
-    quick = raw[raw["profile"] != "general"]
+    quick = raw[~raw["profile"].isin(POOL_PROFILES)]  # the paper's protocol: trained on its five routes
     general = raw[raw["profile"] == "general"]
     per_agent = {a: {k: pct(g, k) for k in ("aerial", "synthetic", "test")} for a, g in quick.groupby("agent")}
     have = {a: v for a, v in per_agent.items() if v["aerial"] is not None}

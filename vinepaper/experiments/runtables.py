@@ -260,17 +260,13 @@ class Sources:
         return next(iter(self.runs.values()))[1]
 
 
-#: The profiles of agents trained to generalise (on the ``general`` pool) that notebooks 07 and 08 show beside a
-#: profile's own by default, where their tables were driven on the notebook's map.
-SHOWN_BESIDE = ("general", "beyond")
-
-
 def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, compare=None, map_source="auto",
             world_note: str = "", tables=("benchmark", "validate"), log=print) -> Sources:
     """Notebooks 07 and 08's runs: ``profile``'s (:func:`vinepaper.analysis.runs.discover`, its agents of
     ``algos``, less the seeds set ``apart``) and each profile of ``compare`` beside them (every agent it has).
-    ``compare`` None: the profiles of :data:`SHOWN_BESIDE`, each shown only where its ``tables`` were driven on this
-    map (driving them is a choice, made by naming it)."""
+    ``compare`` None: the profiles trained on the general pool
+    (:data:`vinepaper.analysis.generalisation.POOL_PROFILES`), each shown only where its ``tables`` were driven on
+    this map (driving them is a choice, made by naming it)."""
     from vinepaper.analysis import results
     from vinepaper.analysis.generalisation import agent_name
 
@@ -278,7 +274,9 @@ def sources(profile: str, runs_dir=None, algos=None, seeds=None, *, apart=None, 
     seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)
     found += f"; {apart_note}" if apart_note else ""
     runs = {profile: (root, seed_map)}
-    others = [p for p in SHOWN_BESIDE if p != profile] if compare is None else list(compare)
+    from vinepaper.analysis.generalisation import POOL_PROFILES
+
+    others = [p for p in POOL_PROFILES if p != profile] if compare is None else list(compare)
     for other in others:
         try:
             o_root, o_seeds, o_found = results.discover(other, None, None, None)  # every agent it has
