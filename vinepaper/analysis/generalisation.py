@@ -1,8 +1,7 @@
-"""Tables and claims of the scenario benchmark (notebook 07): legs finished with bootstrap intervals
-over scenarios and seeds, metrics against weighted A*, the hybrid's k sweep, and the findings.
-
-Inputs are leg tables: one row per driven leg (:data:`LEG_COLUMNS`) with the
-grouping columns ``algo``, ``seed``, ``profile``, ``controller`` and ``k_m``. Pure pandas/numpy; no torch.
+"""Tables and claims of the scenario benchmark (notebook 07): legs finished with bootstrap intervals over scenarios
+and seeds, metrics against weighted A*, the hybrid's k sweep, and the findings. Inputs are leg tables: one row per
+driven leg (:data:`LEG_COLUMNS`) with the grouping columns ``algo``, ``seed``, ``profile``, ``controller`` and
+``k_m``. Pure pandas/numpy; no torch.
 """
 
 from __future__ import annotations
@@ -22,9 +21,7 @@ LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", 
 TARGET_PCT = 90.0  # [%] the target for the best general agent, aerial and synthetic legs
 
 
-#: The profiles whose agents train on the ``general`` pool of routes (not the paper's protocol): the general agents
-#: and the path-conditioned ones beyond the paper.
-POOL_PROFILES = ("general", "beyond")
+POOL_PROFILES = ("general", "beyond")  #: whose agents train on the general pool (not the paper's protocol)
 
 
 def agent_name(algo: str, profile: str) -> str:
@@ -37,8 +34,6 @@ def agent_name(algo: str, profile: str) -> str:
 def scenario_table(legs) -> pd.DataFrame:  # noqa: F821
     """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
     leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""
-    import pandas as pd
-
     legs = pd.DataFrame(legs)
     keys = [c for c in legs.columns if c not in LEG_COLUMNS or c in ("scenario", "kind")]
     g = legs.groupby(keys, sort=False, dropna=False)
@@ -77,8 +72,6 @@ def legs_finished_ci(table, *, reps: int = 2000, seed: int = 0, level: float = 0
     draws scenarios with replacement and, independently, seeds with replacement, and pools the chosen
     (seed, scenario) cells' legs; the interval is the resamples' central ``level`` share.
     """
-    import pandas as pd
-
     t = pd.DataFrame(table)
     if "seed" not in t:
         t = t.assign(seed=0)
@@ -95,8 +88,6 @@ def legs_finished_difference_ci(a, b, *, reps: int = 2000, seed: int = 0,
     """Legs finished by ``a`` minus by ``b`` [percentage points], with a paired bootstrap interval: ``a`` and ``b``
     are leg rows of two controllers on the same (seed, scenario) cells, and each resample draws the same
     scenarios and seeds for both (as :func:`legs_finished_ci` draws them), so what the cells share cancels."""
-    import pandas as pd
-
     a, b = pd.DataFrame(a), pd.DataFrame(b)
     seeds = sorted(set(a["seed"]) & set(b["seed"]))
     scen = sorted(set(a["scenario"]) & set(b["scenario"]))

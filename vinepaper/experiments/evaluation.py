@@ -10,16 +10,12 @@ The protocol, from the authors' code:
   active, ``d0`` restarts from the current position, and the policy's recurrent state is reset;
 * stop at the last waypoint or after 2000 steps.
 
-Collisions and entrapment do not stop the run (they are recorded: the metrics count the collision steps and
-the trace keeps the step of the first one); the run stops early only where it cannot go on: off the map or a
-non-finite state. Metrics are those the planners get (:func:`vinepaper.sim.metrics.route_metrics`), on the
-executed positions, one per control step.
-
-Fig. 3's rollouts are different: one leg at a time, from a random heading (:func:`segment_rollouts`).
-
-The periodic evaluation during training (:func:`evaluate_on_routes`) uses the same loop, stopping where the MDP
-ends an episode (``until="episode"``). Everything is a thin loop over :func:`vinepaper.sim.mdp.transition`, so
-the dynamics, observation and reward are the ones the agents were trained on.
+Collisions and entrapment do not stop the run (recorded: the metrics count the collision steps, the trace keeps
+the first one's step); it stops early only off the map or at a non-finite state. Metrics are the planners'
+(:func:`vinepaper.sim.metrics.route_metrics`) on the executed positions. Fig. 3's rollouts drive one leg at a
+time from a random heading (:func:`segment_rollouts`); training's periodic evaluation (:func:`evaluate_on_routes`)
+stops where the MDP ends an episode (``until="episode"``). All are one loop over
+:func:`vinepaper.sim.mdp.transition`: the dynamics, observation and reward the agents were trained on.
 """
 
 from __future__ import annotations
