@@ -172,3 +172,9 @@ def test_path_agents_are_registered_built_on_their_env_and_their_policy_file_say
     assert step_time_ms(pol, n=5) > 0  # timed on a robot it is shown (the tracker's step and features included)
     with pytest.raises(SaveFileError, match="'sac_residual' policy, not 'sac_path'"):
         load_policy("sac_path", f)
+    from vinepaper.agents import policyfile
+
+    bare = policyfile._write(tmp_path / "bare.safetensors", "sac_residual", {"policy": model.policy.state_dict()},
+                             {"policy_kwargs": policyfile._sb3_policy_kwargs(model.policy)}, 0, 0)
+    with pytest.raises(SaveFileError, match="must say how its actions become torques"):
+        load_policy("sac_residual", bare)  # a path agent's file without its mode and bound
