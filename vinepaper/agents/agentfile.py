@@ -50,19 +50,13 @@ def load_agent(algo: str, path, env=None, device: str = "auto"):
         raise savefile.SaveFileError(f"{path} holds a {meta.get('algo')!r} {meta.get('kind')!r}, not a {algo} agent")
     from stable_baselines3.common.save_util import recursive_getattr
 
-    from vinepaper.agents.factory import make_agent
+    from vinepaper.agents.factory import agent_env, make_agent
 
     hyper = dict(meta["hyper"])
     if env is None:  # to act: any env of the right spaces; no replay memory
         from vinepaper.agents.vecenv import VineyardVecEnv
 
-        env = VineyardVecEnv(int(meta["n_envs"]), "synthetic", seed=0)
-        if spec.path is not None:
-            from vinepaper.agents.pathfollow import PathVecEnv
-            from vinepaper.agents.registry import path_settings
-
-            mode, bound = path_settings(algo, hyper)
-            env = PathVecEnv(env, mode, bound=bound)
+        env = agent_env(spec.name, VineyardVecEnv(int(meta["n_envs"]), "synthetic", seed=0), hyper)
         if "buffer_size" in hyper or "buffer_size" in spec.defaults:
             hyper["buffer_size"] = 1
     tree, meta = savefile.load(path)

@@ -45,13 +45,14 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     _check_sb3_hyper(algo, hyper)
     kw = {**spec.defaults, **hyper}
     if spec.path is not None:  # its environment's settings are not its learner's
-        from vinepaper.agents.pathfollow import PATH_DIM
+        from vinepaper.agents.pathfollow import PATH_DIM, observation_space
 
         for key in ENV_HYPER:
             kw.pop(key, None)
-        if env.observation_space.shape[-1] != 407 + PATH_DIM:
+        if env.observation_space.shape != observation_space().shape:
             raise TypeError(f"{algo} is path-conditioned: give it a vinepaper.agents.pathfollow.PathVecEnv (the MDP's "
-                            f"observation and {PATH_DIM} path features), not an env of {env.observation_space.shape}")
+                            f"observation and {PATH_DIM} path features; factory.agent_env makes one), not an env of "
+                            f"{env.observation_space.shape}")
     if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
         kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
     policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
@@ -60,6 +61,18 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     if spec.path is not None:  # how its actions become torques: what its policy file records
         model.path_settings = path_settings(algo, hyper)
     return model
+
+
+def agent_env(algo: str, venv, hyper: dict[str, Any] | None = None):
+    """The env ``algo`` trains and acts in over the batched MDP ``venv`` (a ``VineyardVecEnv``): ``venv`` itself, or
+    for a path-conditioned agent the :class:`~vinepaper.agents.pathfollow.PathVecEnv` around it with the agent's
+    mode and bound (``hyper`` over its defaults)."""
+    how = path_settings(algo, hyper)
+    if how is None:
+        return venv
+    from vinepaper.agents.pathfollow import PathVecEnv
+
+    return PathVecEnv(venv, how[0], bound=how[1])
 
 
 def parameter_count(algo: str) -> int:

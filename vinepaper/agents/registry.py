@@ -307,7 +307,7 @@ def _check_sb3_hyper(algo: str, hyper: dict) -> None:
         if key not in _SB3_CHECKS:
             continue
         kind, lo, hi = _SB3_CHECKS[key]
-        if key == "ent_coef" and algo in ("sac_ff", "sac_residual", "sac_path") and isinstance(value, str) \
+        if key == "ent_coef" and AGENTS[algo].cls.endswith("SAC") and isinstance(value, str) \
                 and value.startswith("auto"):
             continue  # SAC's learned entropy coefficient
         if isinstance(value, bool) or not isinstance(value, numbers.Integral if kind is int else numbers.Real):

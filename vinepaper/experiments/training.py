@@ -15,7 +15,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from vinepaper.agents.factory import make_agent
+from vinepaper.agents.factory import agent_env, make_agent
 from vinepaper.config import CheckpointError
 from vinepaper.experiments import rundir
 from vinepaper.experiments.callbacks import TrainingInterrupted, callbacks, first_ctrl_c
@@ -144,13 +144,8 @@ def train(args: TrainArgs | None = None, **overrides) -> Path:
     set_random_seed(args.seed)
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env = VineyardVecEnv(n_envs, task, params=params, seed=args.seed)
+    env = VecMonitor(agent_env(args.algo, VineyardVecEnv(n_envs, task, params=params, seed=args.seed), hyper))
     how = path_settings(args.algo, hyper)  # a path-conditioned agent: weighted A*'s path in its observation
-    if how is not None:
-        from vinepaper.agents.pathfollow import PathVecEnv
-
-        env = PathVecEnv(env, how[0], bound=how[1])
-    env = VecMonitor(env)
     if state:  # everything a resume needs is read and checked in memory first: a refused resume writes nothing
         try:
             model = ckpt.load_agent(args.algo, ck_dir / ckpt.MODEL, env=env, device=args.device)
