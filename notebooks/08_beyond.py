@@ -55,7 +55,7 @@ from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis.plotting import plot_pareto, save_figure
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
-from vinepaper.experiments import controllers, runtables
+from vinepaper.experiments import controllers, fallback, runtables
 from vinepaper.io import write_text
 from vinepaper.paths import figures_out
 from vinepaper.sim.world import World
@@ -71,8 +71,10 @@ print(src.found)
 # ## The legs
 #
 # Every run's benchmark legs (`<run>/benchmark.csv.gz`) and validation legs (`<run>/validation.csv.gz`, where each
-# agent's look-ahead k is chosen), and the agent-free controllers' legs (the tracker driven now; MPPI from its
-# committed table, `pretrained/controllers/mppi-benchmark.csv.gz`, where it applies to this map and benchmark).
+# agent's look-ahead k is chosen), a path agent's legs with its fallback switch (`<run>/fallback.csv.gz`: the tracker
+# takes over where the ground ahead is rough, at the threshold its validation legs chose), and the agent-free
+# controllers' legs (the tracker driven now; MPPI from its committed table,
+# `pretrained/controllers/mppi-benchmark.csv.gz`, where it applies to this map and benchmark).
 
 # %%
 scenarios = eb.scenarios_for(world)
@@ -82,9 +84,10 @@ legs = pd.concat([runtables.collect("benchmark", r, m, profile=p, map_source=map
 val = pd.concat([runtables.collect("validate", r, m, profile=p, map_source=map_source)
                  for p, (r, m) in src.runs.items()], ignore_index=True)
 chosen = gen.choose_k(val)
+switched = fallback.collect(src.runs, map_source=map_source)
 free = controllers.collect(world, skip_missing=not drive_controllers)
 free = free.assign(algo=free["controller"], seed=0, profile="planner")
-shown = beyond.select(pd.concat([legs, free], ignore_index=True), chosen)
+shown = beyond.select(pd.concat([legs, switched, free], ignore_index=True), chosen)
 shown = beyond.with_optimal(shown[shown["kind"].isin(kinds)], pd.DataFrame(eb.planner_rows(scenarios)))
 seeds_table = beyond.per_seed(shown)
 summary = beyond.summary(seeds_table, shown, reps=bootstrap_reps)

@@ -186,11 +186,13 @@ def test_bench_stats_runs_tiny(capsys):
 
 def test_bench_controllers_runs_tiny(capsys):
     rows = _load("bench_controllers").main(["--tiny", "--map", "synthetic"])
-    assert [r["controller"] for r in rows] == ["tracker", "MPPI"]
+    names = [r["controller"] for r in rows]
+    assert names[:3] == ["tracker", "MPPI", "residual"]  # the committed residual agent, and its fallback switch
+    assert len(names) == 3 or names[3].startswith("res.+fallback")
     assert all(r["ms_per_step"] > 0 and r["steps"] > 0 for r in rows)
     out = capsys.readouterr().out
     (ref,) = _rows(out, "MPPI rollouts one sample at a time (reference):")
-    assert ref[0] > 0 and ref[-1] == pytest.approx(ref[0] / rows[-1]["ms_per_step"], rel=0.1, abs=1)
+    assert ref[0] > 0 and ref[-1] == pytest.approx(ref[0] / rows[1]["ms_per_step"], rel=0.1, abs=1)
 
 
 def test_bench_pipeline_records_one_row_per_profile_and_map(tmp_path):

@@ -83,14 +83,25 @@ def test_the_committed_table_is_used_only_where_it_is_current(monkeypatch, tmp_p
     with pytest.raises(FileNotFoundError, match="vinepaper controllers --name mppi"):
         ct.collect(SYNTHETIC_WORLD, ["mppi"], compute_missing=False)
     assert ct.mppi_settings() == {}  # no validation table: the defaults
-    pd.DataFrame(_legs({}, [1], [3], [10]) + _legs(TINY, [1], [0], [10])).assign(scenario="v").to_csv(
-        tmp_path / "mppi-validation.csv.gz", index=False)
+    from vinepaper.experiments import steps
+
+    now = json.dumps(steps.input_hashes("controllers"), sort_keys=True)
+    older = json.dumps({**steps.input_hashes("controllers"), "vinepaper/planners/mppi.py": "0" * 64})
+    val = pd.DataFrame(_legs({}, [1], [3], [10]) + _legs(TINY, [1], [0], [10])).assign(scenario="v")
+    val.assign(inputs=now).to_csv(tmp_path / "mppi-validation.csv.gz", index=False)
     assert ct.mppi_settings() == TINY  # chosen on the validation table
+    val.assign(inputs=older).to_csv(tmp_path / "mppi-validation.csv.gz", index=False)
+    assert ct.mppi_settings() == {}  # driven by other code (older defaults, say): not a choice made now
+    val.assign(inputs=now).to_csv(tmp_path / "mppi-validation.csv.gz", index=False)
     committed = pd.DataFrame([{"map": "synthetic", "controller": "mppi", "settings": json.dumps(TINY, sort_keys=True),
-                               "scenario": "s", "finished": False, "bench_id": eb.bench_id()}])
+                               "scenario": "s", "finished": False, "bench_id": eb.bench_id(), "inputs": now}])
     committed.to_csv(tmp_path / "mppi-benchmark.csv.gz", index=False)
     out = ct.collect(SYNTHETIC_WORLD, ["mppi"])
     assert calls == [] and not out["finished"].iloc[0]  # current: read as it is
+    committed.assign(inputs=older).to_csv(tmp_path / "mppi-benchmark.csv.gz", index=False)
+    ct.collect(SYNTHETIC_WORLD, ["mppi"], log=lambda *_: None)
+    assert calls == ["mppi"]  # driven by other code: driven again
+    calls.clear()
     committed.assign(settings="{}").to_csv(tmp_path / "mppi-benchmark.csv.gz", index=False)
     out = ct.collect(SYNTHETIC_WORLD, ["mppi"], log=lambda *_: None)
     assert calls == ["mppi"] and out["finished"].iloc[0]  # driven with other settings: driven again

@@ -261,3 +261,25 @@ def test_ground_maps_by_hand():
     assert m.t_diff[9, 9] == pytest.approx(16 / 25) and not m.collision[5, 5]
     assert m.arc[0, 5] == 0.0 and m.arc[9, 5] == pytest.approx(0.9) and m.deviation[9, 5] == pytest.approx(0.0)
     assert m.deviation[5, 0] == pytest.approx(0.5)
+
+
+def test_mppi_heading_term_points_along_the_path_ahead_by_hand():
+    import math
+
+    from vinepaper.planners.mppi import MPPIParams, ground_maps, rollout_cost
+    from vinepaper.planners.tracking import _resample
+    from vinepaper.sim.robot import RobotParams
+
+    grid = np.zeros((40, 40))
+    path = _resample(np.array([[0.5, 1.0], [3.5, 1.0]]), 0.05)  # along +x (rows), at y = 1 m
+    maps = ground_maps(grid, path, lookahead=1.0)
+    r, c, _ = maps.cells(np.array([0.5, 2.0]))  # 1 m beside the path's start: the point 1 m along it is at (1.5, 1)
+    assert maps.ahead[r, c] == pytest.approx(math.atan2(1.0 - 2.0, 1.5 - 0.5))  # -45 degrees
+    r, c, _ = maps.cells(np.array([3.4, 1.0]))  # near the end: the end itself, straight ahead
+    assert maps.ahead[r, c] == pytest.approx(0.0, abs=1e-9)
+    # standing still, heading along the path costs nothing for the heading; heading against it 2 w_heading per step
+    mp = MPPIParams(horizon=4, **{k: 0.0 for k in ("w_progress", "w_deviation", "w_impassability", "w_collision",
+                                                  "w_speed", "w_effort", "w_goal")}, w_heading=3.0)
+    states = np.array([[1.0, 1.0, 0.0, 0, 0, 0, 0], [1.0, 1.0, math.pi, 0, 0, 0, 0]])
+    cost = rollout_cost(states, np.zeros((2, 4, 4)), maps, mp, RobotParams())
+    np.testing.assert_allclose(cost, [0.0, 4 * 2 * 3.0], atol=1e-9)

@@ -94,7 +94,7 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     run = _stamped_run(tmp_path)
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert state == {"evaluate": None, "benchmark": None, "perturb": None, "validate": None, "fresh": None,
-                     "crops": state["crops"]}
+                     "crops": state["crops"], "fallback": "no fallback.csv.gz"}  # a path agent's table alone
     assert state["crops"] in (None, "no crops.csv.gz")
     edited = code / "vinepaper" / "sim" / "validation.py"  # the validation scenarios: that table alone
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
@@ -117,7 +117,7 @@ def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_pat
     policy = run / paths.POLICY_FILE
     policy.write_bytes(policy.read_bytes() + b"\0")
     state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
-    assert {k: v for k, v in state.items() if k != "crops"} == {
+    assert {k: v for k, v in state.items() if k not in ("crops", "fallback")} == {
         name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb", "validate",
                                                                   "fresh")}
     assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(

@@ -100,3 +100,8 @@ def colour(name: str) -> str | None:
 def colours() -> dict[str, str]:
     """Every name with a fixed colour -> its colour."""
     return {t.name: t.colour for t in TERMS if t.colour is not None}
+
+
+#: The profiles whose agents train on the general pool (not the paper's protocol): notebooks 07 and 08 show them
+#: beside the notebook's own, and the paper-protocol claims leave them out.
+POOL_PROFILES = ("general", "beyond")

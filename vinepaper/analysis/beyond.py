@@ -43,8 +43,9 @@ def barn_score(finished, n_steps, optimal_m) -> np.ndarray:
 
 def select(legs: pd.DataFrame, chosen: pd.DataFrame | None) -> pd.DataFrame:
     """The rows shown: each agent raw and as the hybrid at its chosen ``k`` (:func:`vinepaper.analysis.
-    generalisation.choose_k`; none without a choice), and every agent-free controller; a ``method`` column names
-    each (``"SAC"``, ``"SAC + W-A* (k = 1 m)"``, ``"W-A* + MPPI"``)."""
+    generalisation.choose_k`; none without a choice), a path agent with its fallback switch
+    (:mod:`vinepaper.experiments.fallback`) and every agent-free controller; a ``method`` column names each
+    (``"SAC"``, ``"SAC + W-A* (k = 1 m)"``, ``"... + fallback"``, ``"W-A* + MPPI"``)."""
     legs = pd.DataFrame(legs)
     pick = {} if chosen is None else {(p, a): k for p, a, k in zip(chosen["profile"], chosen["algo"], chosen["k_m"],
                                                                     strict=True)}
@@ -57,6 +58,9 @@ def select(legs: pd.DataFrame, chosen: pd.DataFrame | None) -> pd.DataFrame:
         elif c == "raw":
             keep.append(True)
             names.append(agent_name(a, p))
+        elif c == "fallback":  # the agent with the tracker taking over near rough ground (its chosen threshold)
+            keep.append(True)
+            names.append(f"{agent_name(a, p)} + fallback")
         else:
             ok = c == "hybrid" and np.isclose(pick.get((p, a), np.nan), k)
             keep.append(bool(ok))

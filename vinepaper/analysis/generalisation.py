@@ -21,7 +21,7 @@ LEG_COLUMNS = ("scenario", "kind", "leg", "leg_kind", "finished", "end_reason", 
 TARGET_PCT = 90.0  # [%] the target for the best general agent, aerial and synthetic legs
 
 
-POOL_PROFILES = ("general", "beyond")  #: whose agents train on the general pool (not the paper's protocol)
+POOL_PROFILES = vocabulary.POOL_PROFILES  #: whose agents train on the general pool (not the paper's protocol)
 
 
 def agent_name(algo: str, profile: str) -> str:

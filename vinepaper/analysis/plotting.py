@@ -309,13 +309,14 @@ def plot_k_sweep(controllers, *, ax=None):
 def plot_pareto(seeds, summary, kind: str, ax=None, *, legend: bool = True):
     """Steps (x, median over finished legs) against average impassability (y) on scenarios of ``kind``: one small
     marker per seed, one large per method (its median over seeds, ringed where it is on the front), marker area
-    proportional to legs finished; circles the agents raw, squares their hybrid, triangles the agent-free
-    controllers (rows of :func:`vinepaper.analysis.beyond.per_seed` and :func:`~vinepaper.analysis.beyond.summary`)."""
+    proportional to legs finished; circles the agents raw, squares their hybrid, diamonds a path agent with its
+    fallback switch, triangles the agent-free controllers (rows of :func:`vinepaper.analysis.beyond.per_seed` and
+    :func:`~vinepaper.analysis.beyond.summary`)."""
     ax = _ax(ax)
     seeds, summary = seeds[seeds["kind"] == kind], summary[summary["kind"] == kind]
     for j, (_, row) in enumerate(summary.iterrows()):
         c = vocabulary.colour(row["controller"]) or vocabulary.colour(row["algo"]) or f"C{j % 10}"
-        marker = {"raw": "o", "hybrid": "s"}.get(row["controller"], "^")
+        marker = {"raw": "o", "hybrid": "s", "fallback": "D"}.get(row["controller"], "^")
         mine = seeds[seeds["method"] == row["method"]]
         ax.scatter(mine["steps"], mine["avg_impass_pct"], s=0.4 * mine["legs_finished_pct"] + 2, color=c,
                    marker=marker, alpha=0.35, lw=0)

@@ -93,9 +93,10 @@ register_controller("mppi", _mppi, committed=True)
 
 # ------------------------------------------------------------------ MPPI's settings, chosen on validation legs
 #: The candidates: MPPI's defaults and one change at a time of each of its main settings (samples, horizon,
-#: temperature, noise), driven over the validation legs; the benchmark plays no part.
-MPPI_CANDIDATES = ({}, {"samples": 64}, {"samples": 256}, {"horizon": 30}, {"temperature": 3.0},
-                   {"noise_std": 2.0}, {"noise_std": 6.0})
+#: temperature, noise, and the weights of collision and progress), driven over the validation legs; the benchmark
+#: plays no part.
+MPPI_CANDIDATES = ({}, {"samples": 64}, {"horizon": 20}, {"horizon": 60}, {"temperature": 10.0},
+                   {"noise_std": 2.0}, {"noise_std": 6.0}, {"w_collision": 20.0}, {"w_progress": 150.0})
 #: The columns of a controller table that re-derive exactly (the measured times do not).
 COLUMNS = ("controller", "settings", "scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure",
            "path_length_m", "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps")
@@ -235,12 +236,34 @@ def benchmark_table(world, name: str = "mppi", *, settings: dict | None = None, 
     return table
 
 
+def current(table) -> bool:
+    """Whether a committed controller table was driven by the code there is now: the inputs it records (the
+    controllers step's, :func:`vinepaper.experiments.steps.input_hashes`) are those files' digests now. A table
+    records its settings as changes to the defaults, so one driven before the defaults or the cost changed is
+    not current."""
+    import json
+
+    from vinepaper.experiments import steps
+
+    if "inputs" not in table or table.empty:
+        return False
+    want = steps.input_hashes("controllers")
+    try:
+        return all(json.loads(v) == want for v in set(table["inputs"]))
+    except (TypeError, ValueError):
+        return False
+
+
 def mppi_settings() -> dict:
-    """MPPI's settings: those the committed validation table chooses (:func:`choose`), else its defaults."""
+    """MPPI's settings: those the committed validation table chooses (:func:`choose`) where it is
+    :func:`current`, else its defaults."""
     import pandas as pd
 
     f = table_file("mppi", "validation")
-    return choose(pd.read_csv(f, dtype={"scenario": str})) if f.exists() else {}
+    if not f.exists():
+        return {}
+    table = pd.read_csv(f, dtype={"scenario": str})
+    return choose(table) if current(table) else {}
 
 
 def _chosen() -> dict:
@@ -257,7 +280,8 @@ def _chosen_cached(path: str, mtime_ns: int) -> tuple:  # the file's time only k
 
 def collect(world, names=None, *, compute_missing: bool = True, skip_missing: bool = False, log=print):
     """Every registered controller's benchmark legs (``names``: a subset), concatenated: a committed controller's
-    table where it was driven on this map, against this benchmark and with the settings it would be driven with now;
+    table where it was driven on this map, against this benchmark, with the settings it would be driven with now
+    and by the code there is now (:func:`current`);
     otherwise (and for every controller that is not committed: the tracker, in seconds) driven now, in memory, or,
     with ``skip_missing``, left out (saying so: MPPI takes minutes over the benchmark)."""
     import pandas as pd
@@ -272,7 +296,7 @@ def collect(world, names=None, *, compute_missing: bool = True, skip_missing: bo
             want = _settings_key(mppi_settings() if name == "mppi" else {})
             t = pd.read_csv(f, dtype={"scenario": str}) if f.exists() else None
             ok = t is not None and set(t["map"]) == {world.map_name} and set(t["bench_id"]) == {eb.bench_id()} \
-                and set(t["settings"]) == {want}
+                and set(t["settings"]) == {want} and current(t)
             if not ok and not compute_missing:
                 raise FileNotFoundError(f"{f} is missing or out of date: run `vinepaper controllers --name {name}`")
             if ok:

@@ -88,6 +88,12 @@ def _validation_settings(table) -> dict:
     return {"n_synthetic": int(table.loc[table["kind"] == "synthetic", "scenario"].nunique()), **_k_sweep(table)}
 
 
+def _fallback_settings(table) -> dict:
+    val = table[table["table"] == "validation"]
+    return {"n_synthetic": int(val.loc[val["kind"] == "synthetic", "scenario"].nunique()),
+            "thresholds": tuple(sorted(float(t) for t in set(val["threshold"])))}
+
+
 REGISTRY: dict[str, RunTable] = {t.step: t for t in (
     RunTable("perturb", "drive one run's policy over the test scenarios from perturbed starts",
              "The perturbed-rollout protocol: each test scenario driven 32 times by the test protocol from the nominal "
@@ -113,6 +119,13 @@ REGISTRY: dict[str, RunTable] = {t.step: t for t in (
              "fresh", "fresh_run", key=("route", "direction", "episode"), what="fresh episodes",
              text_columns=("segment",),
              settings_of=_fresh_settings, settings_for=lambda profile: {"max_steps": profile.max_steps}),
+    RunTable("fallback", "drive a path agent with the tracker taking over near rough ground",
+             "The fallback switch (a path-conditioned agent whose robot the pure-pursuit tracker drives wherever the "
+             "look-ahead impassability reaches a threshold): each candidate threshold over the validation legs, the "
+             "one that finishes the most over the benchmark; writes <run>/fallback.csv.gz.",
+             "fallback", "fallback_run", key=("table", "threshold", "leg"), what="fallback legs",
+             settings_of=_fallback_settings, settings_for=lambda profile: {"n_synthetic": profile.validation_vineyards},
+             stale_reason=lambda table, map_name: _benchmark_stale(table, map_name)),
 )}
 
 

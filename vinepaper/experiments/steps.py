@@ -67,12 +67,15 @@ STEPS = {
                                         "planners/tracking.py",
                                         "sim/validation.py", "sim/tasks.py", *_LEGS),
                         ("benchmark.json", "scenarios.json")),
+    # a path agent's fallback switch: its threshold chosen on the validation legs, then the benchmark
+    "fallback": Step("fallback", ("experiments/fallback.py", "agents/fallback.py", "experiments/validation.py",
+                                  "sim/validation.py", "sim/tasks.py", *_LEGS), ("benchmark.json", "scenarios.json")),
     "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",
                             "sim/split.py", *_PROTOCOL), ("scenarios.json",)),
 }
 #: The table each step writes beside a run whose rows record its inputs (the evaluation records them in its JSON).
 TABLES = {"benchmark": "benchmark.csv.gz", "perturb": "perturbed.csv.gz", "crops": "crops.csv.gz",
-          "validate": "validation.csv.gz", "fresh": "fresh.csv.gz"}
+          "validate": "validation.csv.gz", "fresh": "fresh.csv.gz", "fallback": "fallback.csv.gz"}
 
 
 def code_digest(source: str) -> str:

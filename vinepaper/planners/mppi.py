@@ -9,13 +9,14 @@ Per control step (dt = 0.05 s), from the robot's state:
 2. **Roll out** all ``K`` at once with :func:`vinepaper.sim.robot.step` (the dynamics the agents learn from).
 3. **Cost** of each rollout, summed over the horizon: the MDP's own terms where they apply — impassability under
    the robot (the hitbox mean, eq. 13), a collision (at least 5 hitbox cells at 1.0), speed above ``v_safe``
-   (eq. 12) — plus the squared distance to the path and the effort, minus the arc length gained along the path.
+   (eq. 12) — plus the squared distance to the path, the heading's misalignment with the path ahead and the effort,
+   minus the arc length gained along the path.
 4. **Update.** The nominal sequence moves to the exponentially weighted mean of the samples
    (``w ∝ exp(-(c - min c) / temperature)``); its first torque is applied, and the rest warm-starts the next step.
 
 The ground terms are read from maps computed once per path (the hitbox mean and the collision flag of every
-cell, the arc length and distance to the path of every cell), so a rollout step is a few array lookups. The
-interface is the tracker's (:func:`vinepaper.planners.tracking.track_path`): a path in, a
+cell, the arc length of, distance to and direction along the path of every cell), so a rollout step is a few
+array lookups. The interface is the tracker's (:func:`vinepaper.planners.tracking.track_path`): a path in, a
 :class:`~vinepaper.planners.tracking.TrackResult` out.
 """
 
@@ -37,16 +38,19 @@ class MPPIParams:
     """Settings of :func:`mppi_path` (vinepaper's; to be chosen on validation scenarios, never on the benchmark)."""
 
     samples: int = 128  # K torque sequences per control step
-    horizon: int = 20  # [steps] H: 1 s ahead
-    temperature: float = 10.0  # lambda of the weights exp(-(c - min c) / lambda), in cost units
+    horizon: int = 40  # [steps] H: 2 s ahead
+    temperature: float = 3.0  # lambda of the weights exp(-(c - min c) / lambda), in cost units
     noise_std: float = 4.0  # [N m] per motor and step
     smoothing: float = 0.7  # a of the noise's smoothing along the horizon (0: white)
-    w_progress: float = 40.0  # per m of arc length gained along the path over the horizon
+    w_progress: float = 80.0  # per m of arc length gained along the path over the horizon
     w_deviation: float = 10.0  # per m^2 of distance to the path, per step
     w_impassability: float = 10.0  # per step, times the hitbox mean T_diff in [0, 1]
-    w_collision: float = 100.0  # per step in collision (or off the map)
+    w_collision: float = 5.0  # per step in collision (or off the map)
     w_speed: float = 5.0  # per (m/s)^2 above v_safe = 2 (1 - T_diff) per step: the MDP's eq. 12
     w_effort: float = 0.001  # per (N m)^2 per motor and step
+    w_heading: float = 5.0  # per step, times 1 - cos of the heading's angle to the point ``heading_lookahead``
+    # further along the path (0: off): a robot that must turn in place before it can gain arc length sees which way
+    heading_lookahead: float = 1.0  # [m] along the path, from the nearest path point
     w_goal: float = 500.0  # once, for a rollout that reaches the path's end (then it costs nothing more): the MDP's
     # goal reward, so a short leg into rough ground is finished rather than avoided
     torque_limit: float = 10.0  # [N m] motor limit (eq. 7)
@@ -63,17 +67,22 @@ class MPPIParams:
                 raise ValueError(f"MPPIParams.{name} must be >= 1, got {getattr(self, name)!r}")
         if not self.temperature > 0 or not self.noise_std >= 0 or not 0 <= self.smoothing < 1:
             raise ValueError("MPPIParams: temperature must be > 0, noise_std >= 0 and smoothing in [0, 1)")
+        if not self.heading_lookahead > 0 or not self.w_heading >= 0:
+            raise ValueError(f"MPPIParams: heading_lookahead is a distance ahead along the path (> 0 m) and w_heading "
+                             f"a weight (>= 0), got {self.heading_lookahead!r} and {self.w_heading!r}")
 
 
 @dataclass(frozen=True)
 class GroundMaps:
     """Per-cell lookups for the cost, computed once per path: the hitbox mean, the collision flag, and the arc
-    length [m] of the nearest path point and the distance [m] to the path."""
+    length [m] of the nearest path point, the distance [m] to the path, and the direction [rad] to the path point
+    ``lookahead`` further along it (the path's end where less is left)."""
 
     t_diff: np.ndarray
     collision: np.ndarray
     arc: np.ndarray
     deviation: np.ndarray
+    ahead: np.ndarray
     resolution: float = RESOLUTION
 
     def cells(self, xy: np.ndarray):
@@ -85,8 +94,9 @@ class GroundMaps:
         return np.clip(r, 0, h - 1), np.clip(c, 0, w - 1), inside
 
 
-def ground_maps(grid, path: np.ndarray, resolution: float = RESOLUTION) -> GroundMaps:
-    """:class:`GroundMaps` of ``grid`` (passability in [0, 1], outside the grid impassable) and ``path`` ``(k, 2)``."""
+def ground_maps(grid, path: np.ndarray, resolution: float = RESOLUTION, lookahead: float = 1.0) -> GroundMaps:
+    """:class:`GroundMaps` of ``grid`` (passability in [0, 1], outside the grid impassable) and ``path`` ``(k, 2)``;
+    ``lookahead`` [m]: how far along the path the direction map looks."""
     g = np.asarray(grid, dtype=np.float64)
     h, w = g.shape
     p = HITBOX // 2
@@ -100,11 +110,14 @@ def ground_maps(grid, path: np.ndarray, resolution: float = RESOLUTION) -> Groun
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
     arc = np.empty(len(xy))
     dev = np.empty(len(xy))
+    near = np.empty(len(xy), dtype=np.int64)
     for lo in range(0, len(xy), 4096):  # nearest path point per cell, in chunks
         d = np.hypot(xy[lo:lo + 4096, None, 0] - path[None, :, 0], xy[lo:lo + 4096, None, 1] - path[None, :, 1])
         k = d.argmin(axis=1)
-        arc[lo:lo + 4096], dev[lo:lo + 4096] = s[k], d[np.arange(len(k)), k]
-    return GroundMaps(t_diff, collision, arc.reshape(h, w), dev.reshape(h, w), resolution)
+        arc[lo:lo + 4096], dev[lo:lo + 4096], near[lo:lo + 4096] = s[k], d[np.arange(len(k)), k], k
+    target = path[np.minimum(np.searchsorted(s, s[near] + lookahead), len(path) - 1)]
+    ahead = np.arctan2(target[:, 1] - xy[:, 1], target[:, 0] - xy[:, 0])
+    return GroundMaps(t_diff, collision, arc.reshape(h, w), dev.reshape(h, w), ahead.reshape(h, w), resolution)
 
 
 def rollout_cost(states0: np.ndarray, torques: np.ndarray, maps: GroundMaps, mp: MPPIParams, rp: RobotParams,
@@ -125,6 +138,8 @@ def rollout_cost(states0: np.ndarray, torques: np.ndarray, maps: GroundMaps, mp:
         excess = np.maximum(np.abs(s[:, 3]) - 2.0 * (1.0 - td), 0.0)
         step_cost = (mp.w_impassability * td + mp.w_collision * hit + mp.w_speed * excess**2
                      + mp.w_deviation * np.where(inside, maps.deviation[r, c], 10.0) ** 2)
+        if mp.w_heading:
+            step_cost = step_cost + mp.w_heading * (1.0 - np.cos(s[:, 2] - maps.ahead[r, c]))
         cost += np.where(done, 0.0, step_cost)
         final_arc = np.where(done, final_arc, maps.arc[r, c])
         if end is not None:
@@ -163,7 +178,7 @@ def mppi_path(path_m, start_theta: float = math.pi / 2, *, grid, params: MPPIPar
     mp = params or MPPIParams()
     rp = robot_params or RobotParams()
     path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
-    maps = ground_maps(grid, path)
+    maps = ground_maps(grid, path, lookahead=mp.heading_lookahead)
     rng = np.random.default_rng(mp.seed)
     state = robot.initial_state(path[0, 0], path[0, 1], start_theta)
     nominal = np.zeros((mp.horizon, 4))
