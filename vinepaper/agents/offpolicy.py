@@ -28,7 +28,15 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.utils import get_device, set_random_seed
 
 from vinepaper.agents.buffers import SequenceReplayBuffer
-from vinepaper.agents.common import RecurrentState, _layers, _warn_if_bf16_emulated, _wrap_env, _zero_where, own_name
+from vinepaper.agents.common import (
+    RecurrentState,
+    _layers,
+    _warn_if_bf16_emulated,
+    _windows,
+    _wrap_env,
+    _zero_where,
+    own_name,
+)
 from vinepaper.agents.registry import OffPolicyConfig
 from vinepaper.sim.layout import ACTION_DIM as ACT_DIM
 
@@ -335,3 +343,20 @@ class RecurrentOffPolicy:
     # --------------------------------------------------------------------------------------------- helpers
     def _masked_mean(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return (x * mask).sum() / mask.sum().clamp(min=1.0)
+
+    def _sequences(self, b):
+        """A sampled batch's observations, its actions clipped and scaled to [-1, 1], its length L and the two
+        windows over the observations (o_0 .. o_{L-1} and o_1 .. o_L) that the critics read."""
+        s = self.config.action_scale
+        obs, act = b.observations, b.actions.clamp(-s, s) / s
+        L = act.shape[1]
+        return obs, act, L, *_windows(obs, L)
+
+    def _critic_step(self, obs_now, act, target, mask) -> torch.Tensor:
+        """One step of the twin critics toward ``target`` (the masked squared error, gradients clipped)."""
+        qs = [q(obs_now, act)[0] for q in self.critics]
+        critic_loss = sum(self._masked_mean((q - target) ** 2, mask) for q in qs)
+        self.critic_opt.zero_grad()
+        critic_loss.backward()
+        self._clip_grad_step(self.critic_opt, self.critics.parameters(), self.config.max_grad_norm)
+        return critic_loss

@@ -66,9 +66,7 @@ class RecurrentSAC(RecurrentOffPolicy):
     def _update(self, b) -> dict[str, float]:
         cfg = self.config
         s = cfg.action_scale
-        obs, act = b.observations, b.actions.clamp(-s, s) / s
-        L = act.shape[1]
-        obs_now, obs_next = _windows(obs, L)
+        obs, act, L, obs_now, obs_next = self._sequences(b)
         alpha = self.log_alpha.exp().detach()
         # one pass of the actor over o_0 .. o_L serves both terms: its outputs at 1..L drive the target, those at
         # 0..L-1 the policy loss (the LSTM is causal and starts at zero, so they equal a pass over o_0 .. o_{L-1});
@@ -80,11 +78,7 @@ class RecurrentSAC(RecurrentOffPolicy):
             a_next, logp_next = self._squash(mean[:, 1:].detach(), std[:, 1:].detach(), eps=eps)
             q_next = torch.min(*(qt(obs_next, a_next / s)[0] for qt in self.critics_target))
             target = b.rewards + cfg.gamma * (1 - b.terminated) * (q_next - alpha * logp_next)
-        qs = [q(obs_now, act)[0] for q in self.critics]
-        critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
-        self.critic_opt.zero_grad()
-        critic_loss.backward()
-        self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
+        critic_loss = self._critic_step(obs_now, act, target, b.mask)
 
         a_pi, logp = self._squash(mean[:, :L], std[:, :L])
         self.critics.requires_grad_(False)
@@ -170,20 +164,14 @@ class RecurrentTD3(RecurrentOffPolicy):
     def _update(self, b) -> dict[str, float]:
         cfg = self.config
         s = cfg.action_scale
-        obs, act = b.observations, b.actions.clamp(-s, s) / s
-        L = act.shape[1]
-        obs_now, obs_next = _windows(obs, L)
+        obs, act, L, obs_now, obs_next = self._sequences(b)
         with torch.no_grad():
             a_next, _ = self.actor_target(obs)
             noise = (torch.randn_like(a_next) * cfg.target_noise).clamp(-cfg.target_noise_clip, cfg.target_noise_clip)
             a_next = ((a_next[:, 1:] + noise[:, 1:]).clamp(-s, s) / s).contiguous()
             q_next = torch.min(*(qt(obs_next, a_next)[0] for qt in self.critics_target))
             target = b.rewards + cfg.gamma * (1 - b.terminated) * q_next
-        qs = [q(obs_now, act)[0] for q in self.critics]
-        critic_loss = sum(self._masked_mean((q - target) ** 2, b.mask) for q in qs)
-        self.critic_opt.zero_grad()
-        critic_loss.backward()
-        self._clip_grad_step(self.critic_opt, self.critics.parameters(), cfg.max_grad_norm)
+        critic_loss = self._critic_step(obs_now, act, target, b.mask)
         stats = {"critic_loss": critic_loss.item()}
         if self._n_updates % cfg.policy_delay == 0:
             a_pi, _ = self.actor(obs_now)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -25,6 +26,12 @@ def build_parser() -> argparse.ArgumentParser:
         profiles = f"one of {', '.join(profile_names())} (data/profiles.json)"
     except ConfigError as exc:
         profiles = f"a profile of data/profiles.json ({exc})"
+
+    def common(p, runs_dir=False):  # the arguments several subcommands share, said once
+        p.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+        if runs_dir:
+            p.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+
     parser = argparse.ArgumentParser(prog="vinepaper", description=__doc__)
     parser.add_argument("--version", action="version", version=f"vinepaper {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -33,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "committed pretrained policies), evaluate[algo, seed], results. Only missing or "
                          "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
                          "slurm, -- --dry-run).")
-    res.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+    common(res)
     res.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto",
                      help="auto: the aerial map if it is available or can be downloaded, else synthetic")
     res.add_argument("--no-download", action="store_true", help="never try to download the aerial map")
@@ -50,8 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     res.add_argument("--build-dir", default=None, help="executed notebooks (default build/<profile>)")
     res.add_argument("--runs-dir", default=None, help="run directories go under <runs-dir>/<profile>/ (default runs/)")
     pub = sub.add_parser("publish", help="copy finished runs' weights, logs and evaluations into pretrained/")
-    pub.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
-    pub.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+    common(pub, runs_dir=True)
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
     cv = sub.add_parser("convert-policy", help="convert a trusted SB3-style policy zip into a policy.safetensors",
                         description="Reading a zip unpickles what it holds, which can run code: convert only zips "
@@ -72,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
                         "does it itself)", description="Every executed notebook as a page with its figures, "
                         "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
-    st.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+    common(st)
     st.add_argument("--map", dest="map_source", default="aerial", help="the map the results used (for the stamp)")
     st.add_argument("--seeds", default=None, help='JSON {"algo": [seeds]} for the stamp (default: the executed '
                     "training notebooks' agents and seeds)")
@@ -85,15 +91,14 @@ def build_parser() -> argparse.ArgumentParser:
         bm = sub.add_parser(t.step, help=t.help, description=t.description)
         bm.add_argument("--algo", required=True)
         bm.add_argument("--seed", type=int, required=True)
-        bm.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+        common(bm, runs_dir=True)
         bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
-        bm.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
     vf = sub.add_parser("verify", help="re-derive committed results from committed weights and report differences",
                         description="Evaluate every committed run of a profile again (the test evaluation, bit for "
                         "bit, and a sample of its benchmark legs; every leg with --all) and report per file: same, "
                         "or the first differing field with both values. rc 0: no difference; 1: differences; "
                         "2: missing or refused files.")
-    vf.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
+    common(vf)
     vf.add_argument("--all", dest="all_legs", action="store_true", help="drive every benchmark leg, not a sample")
     vf.add_argument("--runs", default=None, help="comma-separated run names (e.g. sac-seed0,ppo-seed3); default all")
     vf.add_argument("--no-benchmark", action="store_true", help="check the test evaluations only")
@@ -101,10 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     vf.add_argument("--root", default=None, help="where the committed runs are (default pretrained/)")
     vf.add_argument("--update", action="store_true", help="write the runs' evaluations and leg tables again with "
                     "this code (after an intended change of the evaluation), then verify them")
-    vf.add_argument("--restamp", action="store_true", help="where every check is the same, record this commit and "
-                    "the files' hashes as what re-derives the result (after a change that moves no number; the "
-                    "pipeline then installs the committed results instead of computing them again); leg tables "
-                    "only with --all")
+    vf.add_argument("--restamp", action="store_true", help="where every check is the same, record this commit and the "
+                    "files' hashes as what re-derives the result (after a change that moves no number; the pipeline "
+                    "then installs the committed results instead of computing them again); leg tables only with --all")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -114,8 +118,6 @@ def build_parser() -> argparse.ArgumentParser:
     helps = field_help(TrainArgs)  # the choices are named, not enforced here: TrainArgs' messages suggest the fix
     helps["algo"] = f"one of {', '.join(ALGOS)}"
     helps["profile"] = profiles
-    import dataclasses
-
     # the defaults as declared (building TrainArgs() would read data/profiles.json, which may be broken)
     for name, default in ((f.name, f.default) for f in dataclasses.fields(TrainArgs)):
         flag = "--" + name.replace("_", "-")
@@ -145,8 +147,6 @@ def main(argv=None) -> int:
 
 
 def _train(args, extra) -> int:
-    import dataclasses
-
     from vinepaper.config import ConfigError, key_values
     from vinepaper.experiments.training import TrainArgs, train
 
