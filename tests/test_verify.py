@@ -257,3 +257,47 @@ def test_mppis_committed_benchmark_legs_re_derive_and_a_tampered_leg_is_named(ae
     assert check.status == "differs" and "n_steps" in check.detail and "vinepaper controllers" in check.detail
     (tmp_path / "mppi-benchmark.csv.gz").unlink()
     assert verify_controllers(world)[0].status == "missing"
+
+
+@pytest.mark.slow
+def test_a_sampled_leg_that_differs_only_in_the_samples_batch_is_judged_in_the_tables_batch(world, tmp_path,
+                                                                                          monkeypatch):
+    """A recurrent policy's unrounded state can carry a smaller batch's last-bit difference until a torque rounds
+    the other way; the table was driven as one batch of all its legs, so verify judges a sampled leg that differs
+    there: the same when only the sample's batch differs, a difference when the table's batch differs too."""
+    from vinepaper.agents import load_policy
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import verify
+    from vinepaper.experiments.runtables import _k_sweep, finish
+
+    run = tmp_path / "quick" / "ppo-seed0"
+    run.mkdir(parents=True)
+    shutil.copy(ROOT / "pretrained" / "quick" / "ppo-seed0" / "policy.safetensors", run)
+    scenarios = eb.scenarios_for(world)
+    sample = verify.sample_scenarios(scenarios)
+    batch = [sc for sc in scenarios if sc in sample or sc is scenarios[1]]
+    assert len(batch) == len(sample) + 1
+    rows = [{"controller": "raw", "k_m": float("nan"), **r}
+            for r in eb.leg_rows(eb.run_legs(load_policy("ppo", run / "policy.safetensors"), batch, "raw"), batch)]
+    table = pd.DataFrame(rows)
+    table["bench_id"] = eb.bench_id(**_k_sweep(table))
+    finish(table, run, "ppo", "benchmark", world)
+    real = eb.run_legs
+    calls = []
+
+    def batch_dependent(policy, scs, *a, **kw):  # the first leg ends 1 mm further in a batch smaller than the table's
+        calls.append(len(scs))
+        out = real(policy, scs, *a, **kw)
+        if len(scs) < len(batch):
+            out[0].points[-1, 0] += 1e-3
+        return out
+
+    monkeypatch.setattr(eb, "run_legs", batch_dependent)
+    (check,) = verify.verify_benchmark(run, "ppo", world)
+    assert check.status == "same" and "differed when driven in the sample's batch" in check.detail, check.line()
+    assert calls == [len(sample), len(batch)]
+    t = pd.read_csv(run / "benchmark.csv.gz")
+    t.loc[0, "collision_steps"] += 1  # the first sampled leg, now wrong in every batch
+    t.to_csv(run / "benchmark.csv.gz", index=False)
+    (check,) = verify.verify_benchmark(run, "ppo", world)
+    assert check.status == "differs" and "collision_steps: committed" in check.detail, check.line()

@@ -6,13 +6,16 @@ For each committed run ``pretrained/<profile>/<algo>-seed<N>/``:
   protocol (:func:`vinepaper.experiments.evaluation.evaluate_run`, nothing written) and every row, every field and
   every trace array is compared **bit for bit**;
 * **the scenario benchmark's legs** (``benchmark.csv.gz``): a sample of legs (every leg with ``all_legs``) is
-  driven again (:func:`vinepaper.experiments.benchmark.run_legs`; legs are independent, so a sample drives exactly
-  as inside the whole batch) and every column is compared bit for bit except the measured times
-  (:data:`vinepaper.experiments.benchmark.MEASURED_COLUMNS`, milliseconds that no two runs repeat);
+  driven again (:func:`vinepaper.experiments.benchmark.run_legs`) and every column is compared bit for bit except
+  the measured times (:data:`vinepaper.experiments.benchmark.MEASURED_COLUMNS`, milliseconds that no two runs
+  repeat). A sampled leg that differs is judged in the batch the table was driven in, every leg of its controller
+  (a recurrent policy's unrounded state can carry a smaller batch's last-bit difference until a torque rounds the
+  other way);
 * **the provenance**: the policy file's sha256 must be the one the evaluation and the leg table recorded.
 
 Bit for bit holds because evaluation is exact by construction (float64 inference, torques rounded to
-:data:`vinepaper.sim.mdp.TORQUE_QUANTUM`; :mod:`vinepaper.agents.exact`), whatever the CPU, threads or batch.
+:data:`vinepaper.sim.mdp.TORQUE_QUANTUM`; :mod:`vinepaper.agents.exact`), whatever the CPU or threads, for the
+batch a result was driven in.
 
 Each file gets one :class:`Check`: ``same``, ``differs`` (with the first differing field and both values),
 ``missing`` or ``refused`` (unreadable, or the policy is not the one evaluated), each with the fix.
@@ -235,26 +238,43 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
                   if ((table["controller"] == ck[0]) & (table["k_m"].isna() if ck[1] is None
                                                         else table["k_m"] == ck[1])).any()]
     compare = [c for c in LEG_COLUMNS if c not in eb.MEASURED_COLUMNS]
-    n_legs = 0
-    for controller, k in combos:
-        runs = eb.run_legs(policy, chosen, controller, k_m=k or 2.0)
-        new = _csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, chosen)))[compare]
+
+    def difference(controller, k, scs) -> tuple[int, str | None]:  # (legs driven, the first difference or None)
+        runs = eb.run_legs(policy, scs, controller, k_m=k or 2.0)
+        new = _csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, scs)))[compare]
         sel = table["controller"] == controller
         sel &= table["k_m"].isna() if k is None else table["k_m"] == k
-        old = table[sel & table["scenario"].isin(names)][compare].reset_index(drop=True)
-        n_legs += len(new)
+        old = table[sel & table["scenario"].isin({sc.name for sc in scs})][compare].reset_index(drop=True)
         label = controller + (f" k={k:g}" if k is not None else "")
         if len(old) != len(new):
-            return [Check(rel, "differs", f"{label}: the table holds {len(old)} legs of the sampled scenarios, "
-                          f"driving gives {len(new)}; {fix}")]
+            return len(new), f"{label}: the table holds {len(old)} legs of these scenarios, driving gives {len(new)}"
         for i in range(len(new)):
             d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
             if d:
-                return [Check(rel, "differs", f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}: {d}")]
+                return len(new), f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}: {d}"
+        return len(new), None
+
+    n_legs, notes = 0, []
+    for controller, k in combos:
+        n, d = difference(controller, k, chosen)
+        n_legs += n
+        if d and not all_legs:
+            # a recurrent state is not rounded: a smaller batch's last-bit difference can grow until a torque rounds
+            # the other way (docs/model.md#exact-evaluation); the table's batch of all its legs judges the sample
+            batch = [sc for sc in scenarios if sc.name in set(table["scenario"])]
+            if len(batch) > len(chosen):
+                n, d_all = difference(controller, k, batch)
+                n_legs += n
+                if d_all is None:
+                    notes.append(f"the sample's {d.split(':', 1)[0]} differed when driven in the sample's batch and "
+                                 f"is the same in the table's batch of every leg ({n} legs)")
+                d = d_all
+        if d:
+            return [Check(rel, "differs", f"{d}; {fix}")]
     missing_prov = "" if "commit" in table else "; no provenance recorded (drive it again to stamp it)"
     scope = "every leg" if all_legs else f"{len(chosen)} scenarios ({', '.join(sorted(names))})"
-    return [Check(rel, "same", f"{n_legs} legs re-driven, {scope}; times (plan_ms, inference_ms) are "
-                  f"measurements, not compared{missing_prov}")]
+    return [Check(rel, "same", f"{n_legs} legs re-driven, {scope}" + "".join(f"; {m}" for m in notes)
+                  + f"; times (plan_ms, inference_ms) are measurements, not compared{missing_prov}")]
 
 
 def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
