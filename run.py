@@ -58,7 +58,9 @@ def main(argv: list[str]) -> int:
         # were measured 9x slower each than with one; the suite's training tests behave the same)
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env.setdefault(var, "1")
-        args = [str(PY), "-m", "pytest", "-n", "2", *rest]
+        # a module whose tests share an expensive fixture (the smoke pipeline) is one xdist_group: one worker runs
+        # the fixture once, the other takes the rest
+        args = [str(PY), "-m", "pytest", "-n", "2", "--dist", "loadgroup", *rest]
     else:
         args = [str(PY), "-m", "vinepaper.experiments.cli", "results", *rest]
     return subprocess.run(args, cwd=ROOT, env=env).returncode

@@ -15,7 +15,7 @@ import pytest
 from vinepaper.analysis import stats
 from vinepaper.experiments import pipeline
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("pipeline")]  # one worker builds the smoke fixture
 
 NOTEBOOKS = ["01_robot_model", "02_mdp", "03_baselines", "04_train-sac-seed0", "04_train-td3-seed0",
              "04_train-td3_bc-seed0", "04_train-ppo-seed0", "05_evaluate-sac-seed0", "05_evaluate-td3-seed0",

@@ -12,6 +12,8 @@ import pytest
 
 from tests.conftest import ROOT
 
+pytestmark = pytest.mark.xdist_group("verify")  # one worker builds the committed-run fixture
+
 
 @pytest.fixture(scope="module")
 def world():
