@@ -52,7 +52,7 @@ from IPython.display import Markdown, display
 
 from vinepaper.analysis import beyond, verdicts
 from vinepaper.analysis import generalisation as gen
-from vinepaper.analysis.plotting import plot_pareto, save_figure
+from vinepaper.analysis.plotting import plot_fallback_sweep, plot_pareto, save_figure
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments import controllers, fallback, runtables
@@ -143,3 +143,24 @@ save_table(target, "beyond_target", fig_dir, note=note + f"; Pareto dominance ov
 display(Markdown(to_markdown(target)))
 write_text(fig_dir / "findings_beyond.md", f"# Beyond the paper: dominance over {ref}\n\n*{note}*\n\n"
            + to_markdown(target) + "\n")
+
+# %% [markdown]
+# ## The fallback switch: what its threshold trades
+#
+# A path agent with its fallback switch hands the robot to the tracker wherever the mean impassability over the
+# 1 m ahead reaches the threshold. Over each run's validation legs, per candidate threshold: the legs finished, the
+# collision steps per leg and the share of the steps the tracker drove; a star marks the threshold the validation
+# legs chose, the one its benchmark legs above were driven at. The curves show what letting the agent drive more (a
+# higher threshold) costs in legs and collisions, and how much of the driving is the tracker's at the chosen one.
+
+# %%
+sweep = beyond.fallback_sweep(fallback.collect(src.runs, map_source=map_source, log=lambda *_: None,
+                                               tables=("validation", "benchmark")))
+if sweep.empty:
+    print("no fallback tables of path agents on this map")
+else:
+    save_table(sweep, "beyond_fallback_sweep", fig_dir, note=note + "; over each run's validation legs")
+    fig = plot_fallback_sweep(sweep)
+    save_figure(fig, "beyond_fallback_sweep", fig_dir, note=note)
+    plt.show()
+    display(sweep.round(2))

@@ -86,3 +86,54 @@ def test_a_controller_with_one_run_gets_an_interval_over_scenarios():
     assert 100.0 <= s["steps_ci_low"] <= 120.0 <= s["steps_ci_high"] <= 140.0  # medians of finished legs only
     again = beyond.summary(beyond.per_seed(legs), legs, reps=500).iloc[0]
     assert again["steps_ci_low"] == s["steps_ci_low"]  # seeded
+
+
+def test_fallback_sweep_by_hand():
+    """Per run and threshold over its validation legs: legs finished, collision steps and the tracker's share; the
+    threshold its benchmark legs were driven at is the chosen one; benchmark legs never enter the sweep."""
+    def row(table, seed, th, finished, collisions, tracker):
+        return {"profile": "beyond", "algo": "sac_residual", "seed": seed, "table": table, "threshold": th,
+                "finished": finished, "collision_steps": collisions, "tracker_pct": tracker}
+
+    rows = pd.DataFrame([row("validation", 0, 0.1, True, 0, 60.0), row("validation", 0, 0.1, True, 10, 40.0),
+                         row("validation", 0, 0.5, True, 30, 20.0), row("validation", 0, 0.5, False, 50, 10.0),
+                         row("benchmark", 0, 0.1, False, 999, 0.0),
+                         row("validation", 1, 0.1, False, 4, 70.0), row("validation", 1, 0.5, True, 2, 30.0),
+                         row("benchmark", 1, 0.5, True, 1, 30.0)])
+    got = beyond.fallback_sweep(rows)
+    assert got[["seed", "threshold"]].values.tolist() == [[0, 0.1], [0, 0.5], [1, 0.1], [1, 0.5]]
+    assert got["legs_finished_pct"].tolist() == [100.0, 50.0, 0.0, 100.0]
+    assert got["collision_steps_per_leg"].tolist() == [5.0, 40.0, 4.0, 2.0]
+    assert got["tracker_pct"].tolist() == [50.0, 15.0, 70.0, 30.0]
+    assert got["chosen"].tolist() == [True, False, False, True]
+    assert set(got["method"]) == {"W-A* + tracker + SAC residual [beyond] + fallback"}
+    assert beyond.fallback_sweep(rows[rows["table"] == "benchmark"]).empty
+
+
+@pytest.mark.slow
+def test_the_committed_fallback_tables_give_a_sweep_and_its_figure(aerial_path):
+    """The committed path agents' fallback tables, collected with their validation rows, give one sweep row per run and
+    candidate threshold, each run's chosen threshold the one its benchmark legs record, and the figure draws."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from tests.conftest import ROOT
+    from vinepaper.analysis.plotting import plot_fallback_sweep
+    from vinepaper.experiments import fallback
+
+    root = ROOT / "pretrained" / "beyond"
+    seed_map = {}
+    for r in sorted(root.glob("*-seed*")):
+        if (r / "fallback.csv.gz").exists():
+            algo, seed = r.name.rsplit("-seed", 1)
+            seed_map.setdefault(algo, []).append(int(seed))
+    assert seed_map, "the beyond profile's committed path agents have fallback tables"
+    rows = fallback.collect({"beyond": (root, seed_map)}, map_source="aerial", log=lambda *_: None,
+                            tables=("validation", "benchmark"))
+    assert set(rows["table"]) == {"validation", "benchmark"}
+    sweep = beyond.fallback_sweep(rows)
+    assert len(sweep) == sum(len(s) for s in seed_map.values()) * len(fallback.THRESHOLDS)
+    assert (sweep.groupby(["algo", "seed"])["chosen"].sum() == 1).all()
+    assert sweep["tracker_pct"].between(0, 100).all() and sweep["legs_finished_pct"].between(0, 100).all()
+    fig = plot_fallback_sweep(sweep)
+    assert len(fig.axes) == 3

@@ -41,6 +41,11 @@ def barn_score(finished, n_steps, optimal_m) -> np.ndarray:
     return np.nan_to_num(s)
 
 
+def fallback_name(algo: str, profile: str) -> str:
+    """The name tables give a path agent with its fallback switch (``"W-A* + SAC on the path [beyond] + fallback"``)."""
+    return f"{agent_name(algo, profile)} + fallback"
+
+
 def select(legs: pd.DataFrame, chosen: pd.DataFrame | None) -> pd.DataFrame:
     """The rows shown: each agent raw and as the hybrid at its chosen ``k`` (:func:`vinepaper.analysis.
     generalisation.choose_k`; none without a choice), a path agent with its fallback switch
@@ -60,7 +65,7 @@ def select(legs: pd.DataFrame, chosen: pd.DataFrame | None) -> pd.DataFrame:
             names.append(agent_name(a, p))
         elif c == "fallback":  # the agent with the tracker taking over near rough ground (its chosen threshold)
             keep.append(True)
-            names.append(f"{agent_name(a, p)} + fallback")
+            names.append(fallback_name(a, p))
         else:
             ok = c == "hybrid" and np.isclose(pick.get((p, a), np.nan), k)
             keep.append(bool(ok))
@@ -206,3 +211,24 @@ def display_table(summary_table: pd.DataFrame) -> pd.DataFrame:
                                        strict=True)]
     out["pareto"] = np.where(summary_table["pareto"], "yes", "")
     return out
+
+
+def fallback_sweep(rows: pd.DataFrame) -> pd.DataFrame:
+    """What the fallback switch's threshold trades, per path agent, seed and candidate threshold over the validation
+    legs of its fallback table (rows of :func:`vinepaper.experiments.fallback.collect` with both tables): legs
+    finished (%), collision steps per leg and the share of a leg's steps the tracker drove (%, mean over legs), named
+    as the benchmark's tables name the controller (``method``); ``chosen`` marks the threshold its benchmark rows
+    were driven at (the one the validation legs chose)."""
+    keys = ["profile", "algo", "seed"]
+    cols = ["method", *keys, "threshold", "legs_finished_pct", "collision_steps_per_leg", "tracker_pct", "chosen"]
+    val = rows[rows["table"] == "validation"] if len(rows) else rows
+    if val.empty:
+        return pd.DataFrame(columns=cols)
+    out = val.groupby([*keys, "threshold"], sort=True).agg(
+        legs_finished_pct=("finished", lambda f: 100.0 * f.astype(bool).mean()),
+        collision_steps_per_leg=("collision_steps", "mean"), tracker_pct=("tracker_pct", "mean")).reset_index()
+    driven = rows[rows["table"] == "benchmark"].groupby(keys)["threshold"].first().to_dict()
+    out["chosen"] = [driven.get(tuple(k)) == th for k, th in zip(out[keys].itertuples(index=False, name=None),
+                                                                  out["threshold"], strict=True)]
+    out["method"] = [fallback_name(a, p) for a, p in zip(out["algo"], out["profile"], strict=True)]
+    return out[cols]

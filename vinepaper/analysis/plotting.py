@@ -329,6 +329,30 @@ def plot_pareto(seeds, summary, kind: str, ax=None, *, legend: bool = True):
     return ax
 
 
+def plot_fallback_sweep(sweep):
+    """Legs finished, collision steps per leg and the tracker's share of the steps against the fallback threshold
+    (rows of :func:`vinepaper.analysis.beyond.fallback_sweep`): one line per path agent and seed, a star at the
+    threshold the validation legs chose."""
+    import matplotlib.pyplot as plt
+
+    panels = (("legs_finished_pct", "validation legs finished (%)"),
+              ("collision_steps_per_leg", "collision steps per leg"), ("tracker_pct", "steps the tracker drove (%)"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8))
+    for (method, algo, seed), g in sweep.groupby(["method", "algo", "seed"], sort=True):
+        c = vocabulary.colour(algo)
+        for ax, (col, _) in zip(axes, panels, strict=True):
+            ax.plot(g["threshold"], g[col], "-o", ms=3, color=c, alpha=0.8,
+                    label=f"{method}, seed {seed}" if ax is axes[0] else None)
+            pick = g[g["chosen"].astype(bool)]
+            ax.plot(pick["threshold"], pick[col], "*", ms=12, color=c, mec="k", mew=0.6)
+    for ax, (_, ylabel) in zip(axes, panels, strict=True):
+        ax.set_xlabel("threshold on the look-ahead impassability")
+        ax.set_ylabel(ylabel)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def _percent_axis(ax, ylabel: str, **legend) -> None:
     ax.set_ylabel(ylabel)
     ax.set_ylim(0, 105)
