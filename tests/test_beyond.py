@@ -91,11 +91,12 @@ def test_a_controller_with_one_run_gets_an_interval_over_scenarios():
 def test_fallback_sweep_by_hand():
     """Per run and threshold over its validation legs: legs finished, collision steps and the tracker's share; the
     threshold its benchmark legs were driven at is the chosen one; benchmark legs never enter the sweep."""
-    def row(table, seed, th, finished, collisions, tracker):
+    def row(table, seed, th, finished, collisions, tracker, n_steps=100):
         return {"profile": "beyond", "algo": "sac_residual", "seed": seed, "table": table, "threshold": th,
-                "finished": finished, "collision_steps": collisions, "tracker_pct": tracker}
+                "finished": finished, "collision_steps": collisions, "tracker_pct": tracker, "n_steps": n_steps}
 
-    rows = pd.DataFrame([row("validation", 0, 0.1, True, 0, 60.0), row("validation", 0, 0.1, True, 10, 40.0),
+    # the tracker's share is of all the legs' steps: (60 % of 100 + 40 % of 300) / 400 = 45 %
+    rows = pd.DataFrame([row("validation", 0, 0.1, True, 0, 60.0), row("validation", 0, 0.1, True, 10, 40.0, 300),
                          row("validation", 0, 0.5, True, 30, 20.0), row("validation", 0, 0.5, False, 50, 10.0),
                          row("benchmark", 0, 0.1, False, 999, 0.0),
                          row("validation", 1, 0.1, False, 4, 70.0), row("validation", 1, 0.5, True, 2, 30.0),
@@ -104,7 +105,7 @@ def test_fallback_sweep_by_hand():
     assert got[["seed", "threshold"]].values.tolist() == [[0, 0.1], [0, 0.5], [1, 0.1], [1, 0.5]]
     assert got["legs_finished_pct"].tolist() == [100.0, 50.0, 0.0, 100.0]
     assert got["collision_steps_per_leg"].tolist() == [5.0, 40.0, 4.0, 2.0]
-    assert got["tracker_pct"].tolist() == [50.0, 15.0, 70.0, 30.0]
+    assert got["tracker_pct"].tolist() == [45.0, 15.0, 70.0, 30.0]
     assert got["chosen"].tolist() == [True, False, False, True]
     assert set(got["method"]) == {"W-A* + tracker + SAC residual [beyond] + fallback"}
     assert beyond.fallback_sweep(rows[rows["table"] == "benchmark"]).empty
@@ -132,8 +133,12 @@ def test_the_committed_fallback_tables_give_a_sweep_and_its_figure(aerial_path):
                             tables=("validation", "benchmark"))
     assert set(rows["table"]) == {"validation", "benchmark"}
     sweep = beyond.fallback_sweep(rows)
-    assert len(sweep) == sum(len(s) for s in seed_map.values()) * len(fallback.THRESHOLDS)
+    runs = sweep[["algo", "seed"]].drop_duplicates()
+    assert len(runs) == sum(len(s) for s in seed_map.values())
+    assert len(sweep) == len(runs) * len(fallback.THRESHOLDS)
     assert (sweep.groupby(["algo", "seed"])["chosen"].sum() == 1).all()
     assert sweep["tracker_pct"].between(0, 100).all() and sweep["legs_finished_pct"].between(0, 100).all()
     fig = plot_fallback_sweep(sweep)
-    assert len(fig.axes) == 3
+    for ax in fig.axes:  # per run a line over every threshold and a star at the chosen one
+        sizes = sorted(len(line.get_xdata()) for line in ax.get_lines())
+        assert sizes == [1] * len(runs) + [len(fallback.THRESHOLDS)] * len(runs)

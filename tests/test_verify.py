@@ -303,3 +303,7 @@ def test_a_sampled_leg_that_differs_only_in_the_samples_batch_is_judged_in_the_t
     t.to_csv(run / "benchmark.csv.gz", index=False)
     (check,) = verify.verify_benchmark(run, "ppo", world)
     assert check.status == "differs" and "collision_steps: committed" in check.detail, check.line()
+    t = t[t["scenario"] != sample[0].name]  # a sampled scenario's legs gone from the table: never judged the same
+    t.to_csv(run / "benchmark.csv.gz", index=False)
+    (check,) = verify.verify_benchmark(run, "ppo", world)
+    assert check.status == "differs" and "the table holds" in check.detail, check.line()

@@ -216,7 +216,7 @@ def display_table(summary_table: pd.DataFrame) -> pd.DataFrame:
 def fallback_sweep(rows: pd.DataFrame) -> pd.DataFrame:
     """What the fallback switch's threshold trades, per path agent, seed and candidate threshold over the validation
     legs of its fallback table (rows of :func:`vinepaper.experiments.fallback.collect` with both tables): legs
-    finished (%), collision steps per leg and the share of a leg's steps the tracker drove (%, mean over legs), named
+    finished (%), collision steps per leg and the share of all their steps the tracker drove (%), named
     as the benchmark's tables name the controller (``method``); ``chosen`` marks the threshold its benchmark rows
     were driven at (the one the validation legs chose)."""
     keys = ["profile", "algo", "seed"]
@@ -224,9 +224,12 @@ def fallback_sweep(rows: pd.DataFrame) -> pd.DataFrame:
     val = rows[rows["table"] == "validation"] if len(rows) else rows
     if val.empty:
         return pd.DataFrame(columns=cols)
+    val = val.assign(finished=val["finished"].fillna(False).astype(bool),
+                     tracker_steps=val["tracker_pct"] * val["n_steps"] / 100.0)  # a leg's steps the tracker drove
     out = val.groupby([*keys, "threshold"], sort=True).agg(
-        legs_finished_pct=("finished", lambda f: 100.0 * f.astype(bool).mean()),
-        collision_steps_per_leg=("collision_steps", "mean"), tracker_pct=("tracker_pct", "mean")).reset_index()
+        legs_finished_pct=("finished", lambda f: 100.0 * f.mean()), collision_steps_per_leg=("collision_steps", "mean"),
+        tracker_steps=("tracker_steps", "sum"), n_steps=("n_steps", "sum")).reset_index()
+    out["tracker_pct"] = 100.0 * out["tracker_steps"] / out["n_steps"].clip(lower=1)
     driven = rows[rows["table"] == "benchmark"].groupby(keys)["threshold"].first().to_dict()
     out["chosen"] = [driven.get(tuple(k)) == th for k, th in zip(out[keys].itertuples(index=False, name=None),
                                                                   out["threshold"], strict=True)]

@@ -47,6 +47,9 @@ CAPTIONS = {
                                 "swept on the benchmark itself).",
     "beyond_pareto": "Every controller on the benchmark (notebook 08): control steps against average impassability, "
                      "marker area legs finished, small markers per seed, large the median, ringed on the front.",
+    "beyond_fallback_sweep": "What the fallback switch's threshold trades over each path agent's validation legs: "
+                             "legs finished, collision steps per leg and the tracker's share of the steps; starred "
+                             "the chosen threshold.",
 }
 
 

@@ -339,9 +339,9 @@ def plot_fallback_sweep(sweep):
               ("collision_steps_per_leg", "collision steps per leg"), ("tracker_pct", "steps the tracker drove (%)"))
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8))
     for (method, algo, seed), g in sweep.groupby(["method", "algo", "seed"], sort=True):
-        c = vocabulary.colour(algo)
+        c, m = vocabulary.colour(algo), "os^vPXd"[int(seed) % 7]  # an agent's colour, a seed's marker
         for ax, (col, _) in zip(axes, panels, strict=True):
-            ax.plot(g["threshold"], g[col], "-o", ms=3, color=c, alpha=0.8,
+            ax.plot(g["threshold"], g[col], "-", marker=m, ms=4, color=c, alpha=0.8,
                     label=f"{method}, seed {seed}" if ax is axes[0] else None)
             pick = g[g["chosen"].astype(bool)]
             ax.plot(pick["threshold"], pick[col], "*", ms=12, color=c, mec="k", mew=0.6)

@@ -22,9 +22,9 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
   :mod:`vinepaper.experiments.controllers`, the scenario sets in :mod:`vinepaper.experiments.scenariosets`.
 
 All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
-one batched policy call per control step. A leg drives exactly as it would alone: policies are evaluated in float64
-and their torques rounded to :data:`vinepaper.sim.mdp.TORQUE_QUANTUM` (``docs/model.md#exact-evaluation``), so
-neither the batch nor the CPU changes a rollout.
+one batched policy call per control step. Policies are evaluated in float64 and their torques rounded to
+:data:`vinepaper.sim.mdp.TORQUE_QUANTUM` (``docs/model.md#exact-evaluation``), so the CPU and thread count do not
+change a rollout; a recurrent policy's state is not rounded, so a table is exact for its own batch (every leg).
 
 **Compute per query** follows notebook 03's cost-per-query terms: planning time (weighted A*'s measured
 runtime) plus inference time (control steps x the policy's measured single-robot time per step).

@@ -102,8 +102,8 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     (:func:`vinepaper.sim.mdp.protocol_action`), and one :func:`vinepaper.sim.mdp.transition`. On reaching the
     active waypoint the next one becomes active (``d0`` restarts from the current position) and, with
     ``reset_state``, the policy's recurrent state of that robot is reset. A robot that has ended is parked at its
-    start with zero torque (its rows are ignored), so it never disturbs the others: a robot drives exactly as it
-    would alone (float64 policies, rounded torques: ``docs/model.md#exact-evaluation``).
+    start with zero torque (its rows are ignored), so it never disturbs the others (float64 policies, rounded
+    torques: ``docs/model.md#exact-evaluation``, exact for the batch a rollout is driven in).
 
     :param theta0: [rad] the initial heading, one for all or one per robot.
     :param until: ``"route"`` (the test protocol, ``docs/model.md#test-protocol``): collisions and entrapment are

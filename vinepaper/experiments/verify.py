@@ -239,7 +239,8 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
                                                         else table["k_m"] == ck[1])).any()]
     compare = [c for c in LEG_COLUMNS if c not in eb.MEASURED_COLUMNS]
 
-    def difference(controller, k, scs) -> tuple[int, str | None]:  # (legs driven, the first difference or None)
+    def difference(controller, k, scs) -> tuple[int, str | None, str | None]:
+        """(legs driven, the first difference or None, the differing leg where a field differs)"""
         runs = eb.run_legs(policy, scs, controller, k_m=k or 2.0)
         new = _csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, scs)))[compare]
         sel = table["controller"] == controller
@@ -247,28 +248,25 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
         old = table[sel & table["scenario"].isin({sc.name for sc in scs})][compare].reset_index(drop=True)
         label = controller + (f" k={k:g}" if k is not None else "")
         if len(old) != len(new):
-            return len(new), f"{label}: the table holds {len(old)} legs of these scenarios, driving gives {len(new)}"
+            return len(new), f"{label}: the table holds {len(old)} legs of them, driving gives {len(new)}", None
         for i in range(len(new)):
-            d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
-            if d:
-                return len(new), f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}: {d}"
-        return len(new), None
+            if d := first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), ""):
+                leg = f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}"
+                return len(new), f"{leg}: {d}", leg
+        return len(new), None, None
 
     n_legs, notes = 0, []
     for controller, k in combos:
-        n, d = difference(controller, k, chosen)
-        n_legs += n
-        if d and not all_legs:
+        n, d, leg = difference(controller, k, chosen)
+        batch = [sc for sc in scenarios if sc.name in set(table["scenario"])]
+        if leg and not all_legs and len(batch) > len(chosen):
             # a recurrent state is not rounded: a smaller batch's last-bit difference can grow until a torque rounds
             # the other way (docs/model.md#exact-evaluation); the table's batch of all its legs judges the sample
-            batch = [sc for sc in scenarios if sc.name in set(table["scenario"])]
-            if len(batch) > len(chosen):
-                n, d_all = difference(controller, k, batch)
-                n_legs += n
-                if d_all is None:
-                    notes.append(f"the sample's {d.split(':', 1)[0]} differed when driven in the sample's batch and "
-                                 f"is the same in the table's batch of every leg ({n} legs)")
-                d = d_all
+            n, d, _ = difference(controller, k, batch)
+            if d is None:
+                notes.append(f"the sample's {leg} differed when driven in the sample's batch and is the same in the "
+                             f"table's batch of every leg ({n} legs)")
+        n_legs += n
         if d:
             return [Check(rel, "differs", f"{d}; {fix}")]
     missing_prov = "" if "commit" in table else "; no provenance recorded (drive it again to stamp it)"
