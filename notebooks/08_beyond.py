@@ -154,8 +154,9 @@ write_text(fig_dir / "findings_beyond.md", f"# Beyond the paper: dominance over 
 # higher threshold) costs in legs and collisions, and how much of the driving is the tracker's at the chosen one.
 
 # %%
-sweep = beyond.fallback_sweep(fallback.collect(src.runs, map_source=map_source, log=lambda *_: None,
-                                               tables=("validation", "benchmark")))
+sweep = beyond.fallback_sweep(pd.concat(
+    [runtables.collect("fallback", r, m, profile=p, map_source=map_source, compute_missing=False, skip_missing=True,
+                       log=lambda *_: None) for p, (r, m) in src.runs.items()], ignore_index=True))
 if sweep.empty:
     print("no fallback tables of path agents on this map")
 else:

@@ -120,7 +120,7 @@ def test_the_committed_fallback_tables_give_a_sweep_and_its_figure(aerial_path):
     matplotlib.use("Agg")
     from tests.conftest import ROOT
     from vinepaper.analysis.plotting import plot_fallback_sweep
-    from vinepaper.experiments import fallback
+    from vinepaper.experiments import fallback, runtables
 
     root = ROOT / "pretrained" / "beyond"
     seed_map = {}
@@ -129,8 +129,11 @@ def test_the_committed_fallback_tables_give_a_sweep_and_its_figure(aerial_path):
             algo, seed = r.name.rsplit("-seed", 1)
             seed_map.setdefault(algo, []).append(int(seed))
     assert seed_map, "the beyond profile's committed path agents have fallback tables"
-    rows = fallback.collect({"beyond": (root, seed_map)}, map_source="aerial", log=lambda *_: None,
-                            tables=("validation", "benchmark"))
+    said = []
+    rows = runtables.collect("fallback", root, {**seed_map, "sac_path": [*seed_map.get("sac_path", []), 99]},
+                             profile="beyond", map_source="aerial", compute_missing=False, skip_missing=True,
+                             log=said.append)
+    assert said == ["sac_path seed 99 of beyond: no fallback.csv.gz (missing), left out"]
     assert set(rows["table"]) == {"validation", "benchmark"}
     sweep = beyond.fallback_sweep(rows)
     runs = sweep[["algo", "seed"]].drop_duplicates()

@@ -215,7 +215,7 @@ def display_table(summary_table: pd.DataFrame) -> pd.DataFrame:
 
 def fallback_sweep(rows: pd.DataFrame) -> pd.DataFrame:
     """What the fallback switch's threshold trades, per path agent, seed and candidate threshold over the validation
-    legs of its fallback table (rows of :func:`vinepaper.experiments.fallback.collect` with both tables): legs
+    legs of its fallback table (its rows, :func:`vinepaper.experiments.runtables.collect` of ``"fallback"``): legs
     finished (%), collision steps per leg and the share of all their steps the tracker drove (%), named
     as the benchmark's tables name the controller (``method``); ``chosen`` marks the threshold its benchmark rows
     were driven at (the one the validation legs chose)."""

@@ -103,11 +103,10 @@ def fallback_run(run, algo: str, *, map_source: str = "auto", device: str = "cpu
     return table
 
 
-def collect(runs: dict, *, map_source: str = "auto", log=print, tables=("benchmark",)):
-    """The rows of ``tables`` (``"benchmark"``, ``"validation"``) of every committed fallback table of the path agents
-    in ``runs`` (``{profile: (root, {agent: [seeds]})}``, :attr:`vinepaper.experiments.runtables.Sources.runs`) driven
-    on this map against this benchmark, never driving one (a seed without one is left out, saying so); ``controller``
-    ``"fallback"``."""
+def collect(runs: dict, *, map_source: str = "auto", log=print):
+    """The benchmark rows of every committed fallback table of the path agents in ``runs`` (``{profile: (root,
+    {agent: [seeds]})}``, :attr:`vinepaper.experiments.runtables.Sources.runs`) driven on this map against this
+    benchmark, never driving one (a seed without one is left out, saying so); ``controller`` ``"fallback"``."""
     import pandas as pd
 
     from vinepaper.agents.registry import AGENTS
@@ -127,5 +126,5 @@ def collect(runs: dict, *, map_source: str = "auto", log=print, tables=("benchma
                 except FileNotFoundError as exc:
                     log(f"{agent} seed {s} of {profile}: no fallback row ({exc})")
                     continue
-                parts.append(t[t["table"].isin(tables)])
+                parts.append(t[t["table"] == "benchmark"])
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()

@@ -206,7 +206,7 @@ def finish(table, run, algo: str, step: str, world, *, write: bool = True):
 
 
 def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
-            log=print):
+            skip_missing: bool = False, log=print):
     """The registered table ``step`` of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated (an
     agent ``"<algo>@<profile>"`` is that profile's committed runs, its rows' ``algo`` the agent's name).
 
@@ -217,8 +217,10 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
     files). Whether it is current with the code is the pipeline's business (``vinepaper.experiments.steps``), as
     for every table.
 
-    :raises FileNotFoundError: a table is missing and ``compute_missing`` is False (naming the command that drives
-        it), or ``seed_map`` names no run.
+    :param skip_missing: with ``compute_missing`` False, leave out a run without a table (saying so; none at all
+        gives an empty table) instead of raising.
+    :raises FileNotFoundError: a table is missing and neither ``compute_missing`` nor ``skip_missing`` is set (naming
+        the command that drives it), or ``seed_map`` names no run.
     """
     from pathlib import Path
 
@@ -244,6 +246,9 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
             t = pd.read_csv(f, dtype={c: str for c in spec.text_columns}) if f.exists() else None
             why = "missing" if t is None else spec.stale_reason(t, want_map)
             if why and not compute_missing:
+                if skip_missing:
+                    log(f"{agent} seed {s} of {other or profile}: no {spec.file} ({why}), left out")
+                    continue
                 raise FileNotFoundError(f"{f} is {why}: run `{spec.command(algo, s, other or profile)}`")
             if why:
                 log(f"{run.name}: {spec.file} {why}; driving it now" + (" (kept in memory)" if committed else ""))
@@ -251,9 +256,9 @@ def collect(step: str, root, seed_map: dict, *, profile: str, map_source: str = 
                 settings = spec.settings_for(load_profile(other or profile))
                 t = spec.drive(run, algo, world=world, write=not committed, log=log, **settings)
             parts.append(t.assign(profile=other or profile, seed=int(s), algo=agent))
-    if not parts:
+    if not parts and not skip_missing:
         raise FileNotFoundError(f"no runs to collect under {root}")
-    return pd.concat(parts, ignore_index=True)
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
 @dataclass(frozen=True)
