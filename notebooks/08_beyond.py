@@ -148,10 +148,11 @@ write_text(fig_dir / "findings_beyond.md", f"# Beyond the paper: dominance over 
 # ## The fallback switch: what its threshold trades
 #
 # A path agent with its fallback switch hands the robot to the tracker wherever the mean impassability over the
-# look-ahead (`agents.fallback.DISTANCE` ahead of the robot) reaches the threshold. Over each run's validation legs, per candidate threshold: the legs finished, the
-# collision steps per leg and the share of the steps the tracker drove; a star marks the threshold the validation
-# legs chose, the one its benchmark legs above were driven at. The curves show what letting the agent drive more (a
-# higher threshold) costs in legs and collisions, and how much of the driving is the tracker's at the chosen one.
+# look-ahead (`agents.fallback.DISTANCE` ahead of the robot) reaches the threshold. Over each run's validation legs,
+# per candidate threshold: the legs finished, the collision steps per leg and the share of the steps the tracker
+# drove; a star marks the threshold the validation legs chose, the one its benchmark legs above were driven at. The
+# curves show what letting the agent drive more (a higher threshold) costs in legs and collisions, and how much of
+# the driving is the tracker's at the chosen one.
 
 # %%
 sweep = beyond.fallback_sweep(pd.concat(

@@ -256,9 +256,9 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
         return len(new), None, None
 
     n_legs, notes = 0, []
+    batch = [sc for sc in scenarios if sc.name in set(table["scenario"])]  # the scenarios the table was driven with
     for controller, k in combos:
         n, d, leg = difference(controller, k, chosen)
-        batch = [sc for sc in scenarios if sc.name in set(table["scenario"])]
         if leg and not all_legs and len(batch) > len(chosen):
             # a recurrent state is not rounded: a smaller batch's last-bit difference can grow until a torque rounds
             # the other way (docs/model.md#exact-evaluation); the table's batch of all its legs judges the sample
