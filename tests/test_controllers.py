@@ -58,13 +58,38 @@ def test_the_choice_takes_legs_finished_then_collisions_then_steps():
     assert ct.choose(t) == b  # then the earlier candidate
 
 
+def test_round_two_changes_round_ones_choice_one_setting_at_a_time():
+    a, b = {}, {"horizon": 60}
+    t = pd.DataFrame(_legs(a, [1, 0], [0, 0], [100, 1]) + _legs(b, [1, 1], [3, 3], [90, 90]))
+    assert ct.round_two(t, ({"w_progress": 300.0}, {"horizon": 80}, {"horizon": 60}, {"w_progress": 300.0})) == \
+        [{"horizon": 60, "w_progress": 300.0}, {"horizon": 80}]  # b is chosen; b itself and repeats are not driven
+    t = pd.DataFrame(_legs(a, [1, 1], [0, 0], [100, 100]) + _legs(b, [1, 0], [3, 3], [90, 90]))
+    assert ct.round_two(t, ({"horizon": 80}, {"samples": 64})) == [{"horizon": 80}, {"samples": 64}]
+
+
+def test_the_validation_table_drives_round_two_from_round_ones_choice(monkeypatch, one_scenario):
+    from vinepaper.experiments import validation
+
+    monkeypatch.setattr(validation, "scenarios_for", lambda world, **kw: one_scenario)
+    driven = []
+    real = ct.drive
+    monkeypatch.setattr(ct, "drive", lambda name, scs, c, **kw: driven.append(c) or real(name, scs, c, **kw))
+    cands = (TINY, {**TINY, "horizon": 5})
+    table = ct.validation_table(SYNTHETIC_WORLD, candidates=cands, second=({"samples": 8}, {"horizon": 5}),
+                                log=lambda *_: None)
+    first = ct.choose(table[table["settings"].isin([json.dumps(c, sort_keys=True) for c in cands])])
+    assert driven[:2] == list(cands) and driven[2:] == [c for c in ({**first, "samples": 8}, {**first, "horizon": 5})
+                                                        if c not in cands]
+    assert list(table["settings"].unique()) == [json.dumps(c, sort_keys=True) for c in driven]
+
+
 def test_the_validation_table_is_the_same_on_one_core_and_two(monkeypatch, one_scenario):
     from vinepaper.experiments import validation
 
     monkeypatch.setattr(validation, "scenarios_for", lambda world, **kw: one_scenario)
     cands = (TINY, {**TINY, "horizon": 5})
-    one = ct.validation_table(SYNTHETIC_WORLD, candidates=cands, cores=1, log=lambda *_: None)
-    two = ct.validation_table(SYNTHETIC_WORLD, candidates=cands, cores=2, log=lambda *_: None)
+    one = ct.validation_table(SYNTHETIC_WORLD, candidates=cands, second=(), cores=1, log=lambda *_: None)
+    two = ct.validation_table(SYNTHETIC_WORLD, candidates=cands, second=(), cores=2, log=lambda *_: None)
     cols = list(ct.COLUMNS)
     pd.testing.assert_frame_equal(one[cols], two[cols])
     assert list(one["settings"].unique()) == [json.dumps(c, sort_keys=True) for c in cands]

@@ -92,11 +92,14 @@ register_controller("mppi", _mppi, committed=True)
 
 
 # ------------------------------------------------------------------ MPPI's settings, chosen on validation legs
-#: The candidates: MPPI's defaults and one change at a time of each of its main settings (samples, horizon,
-#: temperature, noise, and the weights of collision and progress), driven over the validation legs; the benchmark
-#: plays no part.
+#: Round one of the candidates: MPPI's defaults and one change at a time of each of its main settings (samples,
+#: horizon, temperature, noise, and the weights of collision and progress), driven over the validation legs; the
+#: benchmark plays no part.
 MPPI_CANDIDATES = ({}, {"samples": 64}, {"horizon": 20}, {"horizon": 60}, {"temperature": 10.0},
                    {"noise_std": 2.0}, {"noise_std": 6.0}, {"w_collision": 20.0}, {"w_progress": 150.0})
+#: Round two: round one's choice with one more change at a time (a coordinate search: the progress weight against
+#: the ground and collision terms that stall a short horizon, and a longer horizon still).
+MPPI_ROUND_TWO = ({"w_progress": 150.0}, {"w_progress": 300.0}, {"w_collision": 1.0}, {"horizon": 80})
 #: The columns of a controller table that re-derive exactly (the measured times do not).
 COLUMNS = ("controller", "settings", "scenario", "kind", "leg", "leg_kind", "finished", "end_reason", "failure",
            "path_length_m", "avg_impassability_pct", "max_impassability_pct", "n_steps", "collision_steps")
@@ -196,20 +199,34 @@ def _write(table, path) -> None:
     atomic_write(path, lambda tmp: table.to_csv(tmp, index=False, compression={"method": "gzip", "mtime": 0}))
 
 
-def validation_table(world, name: str = "mppi", *, candidates=MPPI_CANDIDATES, n_synthetic: int | None = None,
-                     cores: int = 1, write: bool = False, log=print):
+def round_two(table, changes=MPPI_ROUND_TWO) -> list[dict]:
+    """The second round's candidates: the choice of ``table`` (round one's rows, :func:`choose`) with each of
+    ``changes`` over it, those already driven left out."""
+    best, seen = choose(table), set(table["settings"])
+    out = [{**best, **c} for c in changes]
+    return [c for i, c in enumerate(out) if _settings_key(c) not in seen and c not in out[:i]]
+
+
+def validation_table(world, name: str = "mppi", *, candidates=MPPI_CANDIDATES, second=MPPI_ROUND_TWO,
+                     n_synthetic: int | None = None, cores: int = 1, write: bool = False, log=print):
     """Every candidate's rows on the validation legs (:func:`vinepaper.experiments.validation.scenarios_for`),
-    ``cores`` candidates at a time; written to :func:`table_file` ``(name, "validation")`` with ``write``."""
+    ``cores`` candidates at a time: round one (``candidates``), then round one's choice with each of ``second`` over
+    it (:func:`round_two`; none: ``()``); written to :func:`table_file` ``(name, "validation")`` with ``write``."""
+    import pandas as pd
+
     from vinepaper.experiments import validation
 
     scenarios = validation.scenarios_for(world, **({} if n_synthetic is None else {"n_synthetic": n_synthetic}))
     rows = []
     bar = None if cores > 1 else "validation legs"  # one bar where one process drives
-    for cand, part in zip(candidates, _map(lambda c: drive(name, scenarios, c, progress=bar), candidates, cores),
-                          strict=True):
-        rows += part
-        log(f"{name} {_settings_key(cand)}: {sum(r['finished'] for r in part)} of {len(part)} validation legs "
-            f"finished, {sum(r['collision_steps'] for r in part) / max(len(part), 1):.1f} collision steps per leg")
+    for rnd in (1, 2):
+        cands = list(candidates) if rnd == 1 else round_two(pd.DataFrame(rows), second) if second else []
+        for cand, part in zip(cands, _map(lambda c: drive(name, scenarios, c, progress=bar), cands, cores),
+                              strict=True):
+            rows += part
+            log(f"{name} {_settings_key(cand)}: {sum(r['finished'] for r in part)} of {len(part)} validation legs "
+                f"finished, {sum(r['collision_steps'] for r in part) / max(len(part), 1):.1f} collision steps per "
+                f"leg (round {rnd})")
     table = _finish(rows, world, "validation")
     if write:
         _write(table, table_file(name, "validation"))
