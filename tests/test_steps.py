@@ -49,9 +49,9 @@ def test_a_touch_changes_nothing_and_an_edit_names_exactly_the_file(code):
     target.write_text(target.read_text() + "_AN_EDIT = 1\n")
     reason = steps.out_of_date(recorded, steps.input_hashes("benchmark", **kw))
     assert reason == "vinepaper/planners/astar.py changed since it was computed"
-    # evaluate reads evaluation.py, which the benchmark's record does not hold: out of date, so named
-    assert steps.out_of_date(recorded, steps.input_hashes("evaluate", **kw)) == \
-        "vinepaper/experiments/evaluation.py changed since it was computed"
+    # perturb reads perturbed.py, which the benchmark's record does not hold: out of date, so named
+    assert steps.out_of_date(recorded, steps.input_hashes("perturb", **kw)) == \
+        "vinepaper/experiments/perturbed.py changed since it was computed"
     # a file the record holds that the step no longer reads does not matter
     assert steps.out_of_date({**recorded, "inputs": {**before, "vinepaper/old.py": "0" * 64}},
                              steps.input_hashes("benchmark", code_root=code / "vinepaper", data_root=code / "data")
@@ -179,6 +179,20 @@ def test_a_table_driven_with_other_settings_than_its_profiles_is_out_of_date(tmp
     t.drop(columns="episode").to_csv(run / "fresh.csv.gz", index=False)  # stamped, but its settings are gone
     assert "its settings cannot be read" in steps.committed_result_state(
         run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)["fresh"]
+
+
+def test_every_step_that_drives_legs_reads_the_episode_loop_it_drives_them_with():
+    """The benchmark's leg loop is the evaluation's episode loop (``experiments.benchmark.drive`` calls
+    ``experiments.evaluation.drive``): an edit to it makes every leg table out of date, not only the evaluations."""
+    import ast
+
+    src = (paths.PACKAGE / "experiments" / "benchmark.py").read_text()
+    imported = {f"experiments/{a.name}.py" for node in ast.parse(src).body  # the module's own imports
+                if isinstance(node, ast.ImportFrom) and node.module == "vinepaper.experiments" for a in node.names}
+    assert "experiments/evaluation.py" in imported
+    for name, st in steps.STEPS.items():
+        if "experiments/benchmark.py" in st.code:
+            assert imported <= set(st.code), (name, imported - set(st.code))
 
 
 def test_every_committed_result_records_its_inputs():

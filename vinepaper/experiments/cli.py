@@ -109,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     vf.add_argument("--restamp", action="store_true", help="where every check is the same, record this commit and the "
                     "files' hashes as what re-derives the result (after a change that moves no number; the pipeline "
                     "then installs the committed results instead of computing them again); leg tables only with --all")
+    vf.add_argument("--from-history", action="store_true", help="with --restamp: drive nothing; where a step now reads "
+                    "a file a result did not record, record it if git shows it the same at the result's commit")
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -266,7 +268,7 @@ def _convert_policy(args, extra) -> int:
 
 
 def _verify(args, extra) -> int:
-    from vinepaper.experiments.verify import verify_profile
+    from vinepaper.experiments import restamp
     from vinepaper.sim.aerial import AerialMapUnavailable, MapError
 
     if args.threads is not None:
@@ -277,37 +279,14 @@ def _verify(args, extra) -> int:
         except ValueError as e:
             print(f"vinepaper verify: {e}", file=sys.stderr)
             return 2
-    t0 = time.perf_counter()
     try:
-        if args.update:
-            from vinepaper.experiments.restamp import rederive_profile
-
-            rederive_profile(args.profile, root=Path(args.root) if args.root else None,
-                             only=[r for r in (args.runs or "").split(",") if r] or None)
-        only = [r for r in (args.runs or "").split(",") if r] or None
-        if args.restamp:
-            from vinepaper import provenance
-
-            if provenance.git_state()[1]:
-                print("vinepaper verify --restamp: the checkout differs from its commit; commit first (a stamp "
-                      "names the commit that re-derived the result)", file=sys.stderr)
-                return 2
-        checks = verify_profile(args.profile, root=Path(args.root) if args.root else None, only=only,
-                                all_legs=args.all_legs, benchmark=not args.no_benchmark)
-        if args.restamp:
-            from vinepaper.experiments.restamp import restamp_profile
-            from vinepaper.experiments.verify import committed_runs
-
-            restamp_profile(checks, committed_runs(args.profile, Path(args.root) if args.root else None, only),
-                            all_legs=args.all_legs)
-    except (FileNotFoundError, MapError, AerialMapUnavailable) as e:
+        return restamp.verify_command(args.profile, root=Path(args.root) if args.root else None,
+                                      only=[r for r in (args.runs or "").split(",") if r] or None,
+                                      all_legs=args.all_legs, benchmark=not args.no_benchmark, update=args.update,
+                                      restamp=args.restamp, from_history=args.from_history)
+    except (FileNotFoundError, MapError, AerialMapUnavailable, restamp.RestampRefused) as e:
         print(f"vinepaper verify: {e}", file=sys.stderr)
         return 2
-    counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
-    print(f"vinepaper verify --profile {args.profile}: {counts['differs']} differences, "
-          f"{counts['missing']} missing, {counts['refused']} refused, {counts['same']} same "
-          f"({time.perf_counter() - t0:.0f} s)")
-    return 2 if counts["missing"] or counts["refused"] else (1 if counts["differs"] else 0)
 
 
 def _publish(args, extra) -> int:

@@ -1,7 +1,9 @@
 """Writing committed results again, or recording that they re-derived: :func:`rederive_profile` rewrites every
 committed run's tables with the code in front of you (for an intended change of the evaluation code), and
 :func:`restamp_profile` records, after ``vinepaper verify`` found every file the same, the commit and input hashes
-that re-derived them; no number changes."""
+that re-derived them; no number changes. :func:`restamp_from_history` records, without driving anything, a file a
+step now reads that its results did not record, where git proves the file was the same when they were computed
+(``vinepaper verify --restamp --from-history``)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,45 @@ from pathlib import Path
 from vinepaper import paths
 from vinepaper.experiments.verify import Check, committed_runs, needs_aerial
 from vinepaper.io import jsonable
+
+
+class RestampRefused(RuntimeError):
+    """A stamp that cannot be made as asked (a checkout that differs from its commit, --from-history alone)."""
+
+
+def verify_command(profile: str, *, root: Path | None = None, only: list[str] | None = None, all_legs: bool = False,
+                   benchmark: bool = True, update: bool = False, restamp: bool = False, from_history: bool = False,
+                   log=print) -> int:
+    """``vinepaper verify``: re-derive (``update``: write first), verify, and with ``restamp`` stamp what re-derived;
+    with ``from_history`` too, stamp from git history instead, driving nothing (:func:`restamp_from_history`; the
+    agent-free controllers' tables with the profile :data:`~vinepaper.experiments.controllercheck.CONTROLLERS_WITH`).
+    Prints the summary line; returns the exit status (0 no difference, 1 differences, 2 missing or refused)."""
+    import time
+
+    from vinepaper import provenance
+    from vinepaper.experiments.verify import verify_profile
+
+    if from_history and not restamp:
+        raise RestampRefused("--from-history is a way to --restamp: give both")
+    if restamp and provenance.git_state()[1]:
+        raise RestampRefused("--restamp: the checkout differs from its commit; commit first (a stamp names the commit "
+                            "that re-derived the result)")
+    t0 = time.perf_counter()
+    if from_history:
+        from vinepaper.experiments.controllercheck import CONTROLLERS_WITH
+
+        counts = restamp_from_history(committed_runs(profile, root, only), controllers=profile == CONTROLLERS_WITH,
+                                      log=log)
+        return 2 if counts["refused"] else 0
+    if update:
+        rederive_profile(profile, root=root, only=only, log=log)
+    checks = verify_profile(profile, root=root, only=only, all_legs=all_legs, benchmark=benchmark)
+    if restamp:
+        restamp_profile(checks, committed_runs(profile, root, only), all_legs=all_legs, log=log)
+    counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}
+    log(f"vinepaper verify --profile {profile}: {counts['differs']} differences, {counts['missing']} missing, "
+        f"{counts['refused']} refused, {counts['same']} same ({time.perf_counter() - t0:.0f} s)")
+    return 2 if counts["missing"] or counts["refused"] else (1 if counts["differs"] else 0)
 
 
 def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None, log=print) -> list[Path]:
@@ -77,19 +118,25 @@ def restamp_legs(run: Path, step: str = "benchmark") -> Path:
     a registered table's ``step``, e.g. ``"perturb"`` for ``run/perturbed.csv.gz``, after :func:`verify_table`):
     its ``commit``, ``dirty`` and
     ``inputs`` columns rewritten, every other cell kept as the text it was (the measured times included)."""
+    from vinepaper import provenance
+    from vinepaper.experiments import steps
+
+    path = run / steps.TABLES[step]
+    commit, dirty = provenance.git_state()
+    return _rewrite_columns(path, {"commit": commit, "dirty": str(bool(dirty)), "inputs": json.dumps(
+        steps.input_hashes(step, run / paths.POLICY_FILE), sort_keys=True)})
+
+
+def _rewrite_columns(path: Path, new: dict[str, str]) -> Path:
+    """``path`` (a gzipped table) with the columns of ``new`` set to its values in every row (``inputs`` added where
+    it lacks one), every other cell kept as the text it was."""
     import csv
     import gzip
 
-    from vinepaper import provenance
-    from vinepaper.experiments import steps
     from vinepaper.io import atomic_write
 
-    path = run / steps.TABLES[step]
     rows = list(csv.reader(io.StringIO(gzip.decompress(path.read_bytes()).decode())))
     header = rows[0]
-    commit, dirty = provenance.git_state()
-    new = {"commit": commit, "dirty": str(bool(dirty)),
-           "inputs": json.dumps(steps.input_hashes(step, run / paths.POLICY_FILE), sort_keys=True)}
     if "inputs" not in header:
         header.insert(header.index("versions") + 1 if "versions" in header else len(header), "inputs")
         for r in rows[1:]:
@@ -117,7 +164,7 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
 
     commit, dirty = provenance.git_state()
     if dirty:
-        raise RuntimeError("vinepaper verify --restamp records the commit that re-derived the results: commit your "
+        raise RestampRefused("vinepaper verify --restamp records the commit that re-derived the results: commit your "
                            "change first (the checkout differs from its commit)")
     written = []
     for run in runs:
@@ -138,3 +185,101 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
             log(f"{rel}/benchmark.csv.gz: not restamped (a sample of legs proves nothing about the rest: use --all)")
     log(f"restamped {len(written)} file(s) at commit {commit[:7]}")
     return written
+
+
+def file_at(commit: str, name: str) -> bytes | None:
+    """The bytes of the repository file ``name`` at ``commit`` (None where git has no such commit or file)."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "show", f"{commit}:{name}"], cwd=paths.ROOT, capture_output=True, check=True,
+                              timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def inputs_from_history(recorded: dict, current: dict[str, str], commit: str, dirty, *, read=file_at):
+    """``recorded`` (a result's ``inputs``, computed at ``commit``) completed with the files of ``current`` (what its
+    step reads now) it does not hold, where each such file at ``commit`` has the digest it has now: ``(inputs, "")``;
+    or ``(None, why)`` where that cannot be shown: the result was computed in a checkout that differed from its commit,
+    a file it recorded has changed since (re-derive it), or a file it lacks differed then or is not in the commit.
+    ``(recorded, "")`` unchanged where nothing is missing."""
+    from vinepaper.experiments import steps
+
+    changed = sorted(k for k in current if k in recorded and recorded[k] != current[k])
+    if changed:
+        return None, f"{', '.join(changed)} changed since it was computed: re-derive it (vinepaper verify --restamp)"
+    missing = sorted(k for k in current if k not in recorded)
+    if not missing:
+        return recorded, ""
+    if str(dirty) not in ("False", "0") or not commit or commit == "unknown":
+        return None, "it was computed in a checkout that differed from its commit, so git cannot say what it read"
+    for name in missing:
+        data = read(commit, name)
+        if data is None:
+            return None, f"{name} is not in its commit {commit[:7]}"
+        if steps.content_digest(data, name) != current[name]:
+            return None, f"{name} at its commit {commit[:7]} differs from now: re-derive it (verify --restamp)"
+    return {**recorded, **{k: current[k] for k in missing}}, ""
+
+
+def _from_history_one(path: Path, step: str, policy: Path | None, *, read=file_at) -> tuple[str, str]:
+    """``(status, detail)`` of one committed result: ``"current"``, ``"restamped"`` (its record completed; its commit
+    kept: it names the code that computed the numbers) or ``"refused"``."""
+    import pandas as pd
+
+    from vinepaper.experiments import steps
+    from vinepaper.io import write_text
+
+    current = steps.input_hashes(step, policy)
+    if path.name == "evaluation.json":
+        data = json.loads(path.read_text())
+        prov = data.get("provenance") or {}
+        rec, commit, dirty = prov.get("inputs"), prov.get("commit", ""), prov.get("dirty", True)
+    else:
+        t = pd.read_csv(path, usecols=lambda c: c in ("inputs", "commit", "dirty"), dtype=str)
+        if any(c not in t or t[c].nunique() != 1 for c in ("inputs", "commit", "dirty")):
+            return "refused", "its rows record no single commit and input set"
+        rec, commit, dirty = json.loads(t["inputs"].iloc[0]), t["commit"].iloc[0], t["dirty"].iloc[0]
+    if not isinstance(rec, dict):
+        return "refused", "it records no input hashes"
+    new, why = inputs_from_history(rec, current, commit, dirty, read=read)
+    if new is None:
+        return "refused", why
+    if new == rec:
+        return "current", ""
+    added = ", ".join(sorted(set(new) - set(rec)))
+    if path.name == "evaluation.json":
+        prov["inputs"] = dict(sorted(new.items()))
+        write_text(path, json.dumps(data, indent=1, default=jsonable))
+    else:
+        _rewrite_columns(path, {"inputs": json.dumps(new, sort_keys=True)})
+    return "restamped", f"{added} recorded as at {commit[:7]}"
+
+
+def restamp_from_history(runs: list[Path], *, controllers: bool = False, log=print, read=file_at) -> dict[str, int]:
+    """Every committed result of ``runs`` (and, with ``controllers``, the agent-free controllers' committed tables)
+    whose step now reads a file it did not record: recorded, without driving anything, where git shows the file was
+    the same at the commit that computed it (:func:`inputs_from_history`). Each result is logged as current,
+    restamped or refused (with why and the fix); returns the counts."""
+    from vinepaper import provenance
+    from vinepaper.experiments import steps
+
+    todo = []
+    for run in runs:
+        if (run / "evaluation.json").exists():
+            todo.append((run / "evaluation.json", "evaluate", run / paths.POLICY_FILE))
+        todo += [(run / f, s, run / paths.POLICY_FILE) for s, f in steps.TABLES.items() if (run / f).exists()]
+    if controllers:
+        from vinepaper.experiments import controllers as ct
+
+        todo += [(f, "controllers", None) for name, c in ct.CONTROLLERS.items() if c.committed
+                 for f in (ct.table_file(name, "validation"), ct.table_file(name, "benchmark")) if f.exists()]
+    counts = {"current": 0, "restamped": 0, "refused": 0}
+    for path, step, policy in todo:
+        status, detail = _from_history_one(path, step, policy, read=read)
+        counts[status] += 1
+        if status != "current":
+            log(f"{provenance.repo_path(path)}: {status}{': ' + detail if detail else ''}")
+    log(f"from history: {counts['restamped']} restamped, {counts['refused']} refused, {counts['current']} current")
+    return counts

@@ -34,8 +34,8 @@ _PROTOCOL = ("sim/robot.py", "sim/mdp.py", "sim/_kernels.py", "sim/passability.p
 
 #: The benchmark's leg protocol besides it: the leg loop, the scenario sets and the benchmark's scenarios, the hybrid's
 #: weighted A* (an agent's legs; the agent-free controllers' own modules are their step's).
-_LEGS = ("experiments/benchmark.py", "experiments/scenariosets.py", "sim/benchmark.py", "sim/split.py",
-         "planners/base.py", "planners/astar.py", *_PROTOCOL)
+_LEGS = ("experiments/benchmark.py", "experiments/evaluation.py", "experiments/scenariosets.py", "sim/benchmark.py",
+         "sim/split.py", "planners/base.py", "planners/astar.py", *_PROTOCOL)
 
 
 #: What a path-conditioned agent's policy reads besides (``agents.registry.AgentSpec.path``): its path and the
