@@ -72,7 +72,7 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
-from vinepaper.experiments import controllers, runtables
+from vinepaper.experiments import controllertables, runtables
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, figures_out
 from vinepaper.sim import benchmark as bm
@@ -164,7 +164,7 @@ per_scenario.head(8)
 legs = pd.concat([eb.collect(r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
                  ignore_index=True)
 legs = legs[legs["kind"].isin({s.kind for s in scenarios})]
-tracker = controllers.collect(world, skip_missing=not drive_controllers)  # agent-free: W-A* + tracker, + MPPI
+tracker = controllertables.collect(world, skip_missing=not drive_controllers)  # agent-free: W-A* + tracker, + MPPI
 tracker = tracker[tracker["kind"].isin({s.kind for s in scenarios})].assign(algo=lambda d: d["controller"], seed=0,
                                                                             profile="planner")
 finished = gen.legs_finished_table(legs, reps=bootstrap_reps)

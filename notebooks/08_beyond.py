@@ -55,7 +55,7 @@ from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis.plotting import plot_fallback_sweep, plot_pareto, save_figure
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
-from vinepaper.experiments import controllers, fallback, runtables
+from vinepaper.experiments import controllers, controllertables, fallback, runtables
 from vinepaper.io import write_text
 from vinepaper.paths import figures_out
 from vinepaper.sim.world import World
@@ -85,7 +85,7 @@ val = pd.concat([runtables.collect("validate", r, m, profile=p, map_source=map_s
                  for p, (r, m) in src.runs.items()], ignore_index=True)
 chosen = gen.choose_k(val)
 switched = fallback.collect(src.runs, map_source=map_source)
-free = controllers.collect(world, skip_missing=not drive_controllers)
+free = controllertables.collect(world, skip_missing=not drive_controllers)
 free = free.assign(algo=free["controller"], seed=0, profile="planner")
 shown = beyond.select(pd.concat([legs, switched, free], ignore_index=True), chosen)
 shown = beyond.with_optimal(shown[shown["kind"].isin(kinds)], pd.DataFrame(eb.planner_rows(scenarios)))

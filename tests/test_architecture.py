@@ -143,3 +143,73 @@ def test_the_facade_is_lazy():
             "or m in ('torch', 'stable_baselines3')]; print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+#: Module cycles still in the graph, each with why it stays for now (the list can only shrink: a cycle not listed
+#: fails, and so does a listed one that is gone). ``benchmark.benchmark_run`` (the shell that loads a run's policy
+#: and writes its leg table through ``runtables``) lives in ``experiments/benchmark.py``, a module every leg table
+#: records among its inputs: moving it out makes every committed leg table out of date, so it moves with the next
+#: full re-derivation (``vinepaper verify --all --restamp``).
+PENDING_CYCLES = {frozenset({"vinepaper.experiments.benchmark", "vinepaper.experiments.runtables"})}
+
+
+def _cycles(sources: dict[str, Path]) -> set[frozenset]:
+    """The strongly connected components of more than one module in the import graph of ``sources`` (module name ->
+    file), every import counted, also those inside functions."""
+    graph = {}
+    for mod, path in sources.items():
+        deps = set()
+        for imp, _ in _imports(path, mod):
+            parts = imp.split(".")
+            for k in range(len(parts), 1, -1):  # the longest prefix that is one of the modules
+                if ".".join(parts[:k]) in sources:
+                    deps.add(".".join(parts[:k]))
+                    break
+        graph[mod] = deps - {mod}
+    index, low, stack, on, out = {}, {}, [], set(), set()
+
+    def visit(v):  # Tarjan's algorithm
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.add(frozenset(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles_between_modules():
+    """No module imports, directly or through others, a module that imports it back (the rooms' rule above keeps
+    rooms apart; this keeps the modules of one room in an order too)."""
+    sources = {m: p for p in SOURCES if (m := _module(p)) != "vinepaper"}
+    found = _cycles(sources)
+    assert found - PENDING_CYCLES == set(), f"import cycles: {[sorted(c) for c in found - PENDING_CYCLES]}"
+    assert PENDING_CYCLES - found == set(), f"gone, take them off PENDING_CYCLES: {PENDING_CYCLES - found}"
+
+
+def test_the_cycle_checker_finds_a_cycle_through_a_function_import(tmp_path):
+    a, b, c = tmp_path / "a.py", tmp_path / "b.py", tmp_path / "c.py"
+    a.write_text("from vinepaper.x import b\n")
+    b.write_text("def f():\n    from vinepaper.x.c import g\n")
+    c.write_text("import vinepaper.x.a\n")
+    mods = {"vinepaper.x.a": a, "vinepaper.x.b": b, "vinepaper.x.c": c}
+    assert _cycles(mods) == {frozenset(mods)}
+    c.write_text("import json\n")
+    assert _cycles(mods) == set()

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from vinepaper import paths
-from vinepaper.experiments import steps
+from vinepaper.experiments import currency, steps
 from vinepaper.sim.terrain import AERIAL_MAP_SHA256
 
 RUN = paths.PRETRAINED / "quick" / "ppo-seed0"
@@ -92,39 +92,39 @@ def _stamped_run(tmp_path):
 def test_a_committed_run_is_current_until_its_policy_or_a_module_changes(tmp_path, code):
 
     run = _stamped_run(tmp_path)
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert state == {"evaluate": None, "benchmark": None, "perturb": None, "validate": None, "fresh": None,
                      "crops": state["crops"], "fallback": "no fallback.csv.gz"}  # a path agent's table alone
     assert state["crops"] in (None, "no crops.csv.gz")
     edited = code / "vinepaper" / "sim" / "validation.py"  # the validation scenarios: that table alone
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
     assert "vinepaper/sim/validation.py" in state["validate"]
     assert state["evaluate"] is None and state["benchmark"] is None and state["perturb"] is None
     edited = code / "vinepaper" / "experiments" / "benchmark.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
     assert state["evaluate"] is None and state["perturb"] is None
     assert "vinepaper/experiments/benchmark.py" in state["benchmark"]
     assert "vinepaper/experiments/benchmark.py" in state["validate"]  # it drives the benchmark's leg protocol
     edited = code / "vinepaper" / "experiments" / "perturbed.py"
     edited.write_text(edited.read_text() + "\n_AN_EDIT = 1\n")
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256,
                                          code_root=code / "vinepaper")
     assert state["evaluate"] is None and "vinepaper/experiments/perturbed.py" in state["perturb"]
     policy = run / paths.POLICY_FILE
     policy.write_bytes(policy.read_bytes() + b"\0")
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert {k: v for k, v in state.items() if k not in ("crops", "fallback")} == {
         name: "policy changed since it was computed" for name in ("evaluate", "benchmark", "perturb", "validate",
                                                                   "fresh")}
-    assert steps.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
+    assert currency.committed_result_state(run, map_name="synthetic", map_sha256=None)["evaluate"].startswith(
         "it was computed on the aerial map")
     (run / "evaluation.json").unlink()
     (run / "perturbed.csv.gz").unlink()
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=None)
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=None)
     assert state["evaluate"] == "no evaluation.json" and state["perturb"] == "no perturbed.csv.gz"
 
 
@@ -151,9 +151,9 @@ def test_the_hybrids_spacings_are_a_profiles_setting_read_back_from_each_leg_tab
     assert eb.bench_id((2.0, 4.0)) != eb.bench_id() == eb.bench_id(eb.K_SWEEP)
     assert spec.stale_reason(t.assign(bench_id=eb.bench_id((2.0, 4.0))), "synthetic") == ""
     assert spec.stale_reason(t.assign(bench_id=eb.bench_id()), "synthetic") == "from another benchmark or protocol"
-    assert steps.settings_differ("benchmark", t, "quick") == ("it was driven with k_sweep = (2.0, 4.0) where its "
+    assert currency.settings_differ("benchmark", t, "quick") == ("it was driven with k_sweep = (2.0, 4.0) where its "
                                                               "profile now asks for (1.0, 2.0, 3.0, 4.0, 5.0)")
-    assert steps.settings_differ("benchmark", t.assign(k_m=[np.nan, 2.0, 2.0]), "smoke") is None
+    assert currency.settings_differ("benchmark", t.assign(k_m=[np.nan, 2.0, 2.0]), "smoke") is None
     with pytest.raises(ConfigError, match="k_sweep must be a list of waypoint spacings"):
         dataclasses.replace(load_profile("smoke"), k_sweep=[0.0])
 
@@ -162,7 +162,7 @@ def test_a_table_driven_with_other_settings_than_its_profiles_is_out_of_date(tmp
     """A profile's settings (the perturbed rollouts per scenario, the validation vineyards, the episode limit) are
     read back from each table: a table made with others is re-derived, and the reason names both values."""
     run = _stamped_run(tmp_path)
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert state["perturb"] is None and state["validate"] is None and state["fresh"] is None
     t = pd.read_csv(run / "perturbed.csv.gz")
     t.assign(k=4).to_csv(run / "perturbed.csv.gz", index=False)
@@ -170,14 +170,14 @@ def test_a_table_driven_with_other_settings_than_its_profiles_is_out_of_date(tmp
     t.assign(max_steps=200).to_csv(run / "fresh.csv.gz", index=False)
     t = pd.read_csv(run / "validation.csv.gz")
     t.iloc[:2].to_csv(run / "validation.csv.gz", index=False)
-    state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+    state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
     assert state["perturb"] == "it was driven with k = 4 where its profile now asks for 32"
     assert state["fresh"] == "it was driven with max_steps = 200 where its profile now asks for 1000"
     assert state["validate"] == "it was driven with n_synthetic = 2 where its profile now asks for 16"
     assert state["evaluate"] is None and state["benchmark"] is None
     t = pd.read_csv(run / "fresh.csv.gz")
     t.drop(columns="episode").to_csv(run / "fresh.csv.gz", index=False)  # stamped, but its settings are gone
-    assert "its settings cannot be read" in steps.committed_result_state(
+    assert "its settings cannot be read" in currency.committed_result_state(
         run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)["fresh"]
 
 
@@ -226,7 +226,7 @@ def test_the_committed_results_of_the_pipeline_profiles_are_current_with_this_co
     for run in sorted((paths.PRETRAINED / profile).glob("*-seed*")):
         if not (run / paths.POLICY_FILE).exists() or not (run / "evaluation.json").exists():
             continue
-        state = steps.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
+        state = currency.committed_result_state(run, map_name="aerial", map_sha256=AERIAL_MAP_SHA256)
         why = {k: v for k, v in state.items() if v and not v.startswith("no ")}  # a table not made is no staleness
         if why:
             stale[run.name] = why

@@ -234,7 +234,7 @@ def _drive(args, extra) -> int:
 
 
 def _controllers(args, extra) -> int:
-    from vinepaper.experiments import controllers
+    from vinepaper.experiments import controllers, controllertables
     from vinepaper.sim.aerial import AerialMapUnavailable, MapError
     from vinepaper.sim.world import World
 
@@ -245,8 +245,8 @@ def _controllers(args, extra) -> int:
                              " (the others are driven where they are shown)")
         world = World("aerial")
         if not args.skip_validation:
-            controllers.validation_table(world, args.name, cores=args.cores, write=True)
-        controllers.benchmark_table(world, args.name, cores=args.cores, write=True)
+            controllertables.validation_table(world, args.name, cores=args.cores, write=True)
+        controllertables.benchmark_table(world, args.name, cores=args.cores, write=True)
     except (ValueError, AerialMapUnavailable, MapError) as exc:
         print(f"vinepaper controllers: {exc}", file=sys.stderr)
         return 2

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 
 from vinepaper import paths
-from vinepaper.experiments.verify import Check, _csv_roundtrip, _normal, first_difference
+from vinepaper.experiments.compare import Check, csv_roundtrip, first_difference, normal
 
 #: The profile whose verification also re-derives the agent-free controllers' committed tables (the README's)
 CONTROLLERS_WITH = "quick"
@@ -20,6 +20,7 @@ def verify_controllers(world, *, all_legs: bool = False) -> list[Check]:
 
     from vinepaper.experiments import benchmark as eb
     from vinepaper.experiments import controllers as ct
+    from vinepaper.experiments import controllertables
 
     checks = []
     for name in (n for n, c in ct.CONTROLLERS.items() if c.committed):
@@ -35,10 +36,11 @@ def verify_controllers(world, *, all_legs: bool = False) -> list[Check]:
             per[per["done"]].sort_values("steps").groupby(level="kind").head(1).index.get_level_values("scenario"))
         scenarios = [s for s in eb.scenarios_for(world) if s.name in names]
         cols = [c for c in ct.COLUMNS if c != "settings"]
-        new = _csv_roundtrip(pd.DataFrame(ct.drive(name, scenarios, json.loads(table["settings"].iloc[0]))))[cols]
+        settings = json.loads(table["settings"].iloc[0])
+        new = csv_roundtrip(pd.DataFrame(controllertables.drive(name, scenarios, settings)))[cols]
         old = table[table["scenario"].isin(names)][cols].reset_index(drop=True)
         diff = next((d for i in range(min(len(old), len(new)))
-                     if (d := first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict())))),
+                     if (d := first_difference(normal(old.iloc[i].to_dict()), normal(new.iloc[i].to_dict())))),
                     None) if len(old) == len(new) else f"{len(old)} legs committed, {len(new)} driven"
         scope = "every leg" if all_legs else ", ".join(sorted(names))
         checks.append(Check(rel, "differs", f"{diff}; {fix}") if diff else

@@ -85,7 +85,7 @@ def install(src: Path, run: Path) -> Path:
 def install_results(src: Path, run: Path, *, tables=()) -> Path:
     """:func:`install`, and the committed test evaluation (``evaluation.json`` with its traces) and leg table with
     it: what the pipeline does for a run whose committed results are current
-    (:func:`vinepaper.experiments.steps.committed_result_state`), so nothing is computed again. The evaluation
+    (:func:`vinepaper.experiments.currency.committed_result_state`), so nothing is computed again. The evaluation
     is copied last: its presence says the traces are there. ``tables``: the other result tables to copy too (of
     :data:`TABLES`: those the pipeline found current)."""
     src, run = Path(src), Path(run)

@@ -7,11 +7,13 @@ comments or docstrings; the data files and the policy it drove, by their bytes) 
 part: a fresh clone, a ``touch`` or a copy changes nothing, nor does a comment; an edit to the code of one of the
 files makes exactly the results that read it out of date, and the message names the file.
 
-The pipeline (``workflow/Snakefile``) installs a committed result when it is current, and re-derives it (train ->
+The pipeline (``workflow/Snakefile``) installs a committed result when it is current
+(:func:`vinepaper.experiments.currency.committed_result_state`), and re-derives it (train ->
 evaluate -> benchmark, training being an install of the committed weights) when it is not. Inside one checkout
 the pipeline's own steps are re-run on a change of their inputs' content (a ``params`` digest, :func:`digest`).
 A behaviour-preserving change to a listed module makes every result out of date; ``vinepaper verify --all
---restamp`` re-derives them and, where every number is the same, records the new digests.
+--restamp`` re-derives them and, where every number is the same, records the new digests; a file a step comes to
+read that its results did not record is recorded from git history where it was the same then (``--from-history``).
 """
 
 from __future__ import annotations
@@ -63,8 +65,8 @@ STEPS = {
     "validate": Step("validate", ("experiments/validation.py", "sim/validation.py", "sim/tasks.py", *_LEGS),
                      ("scenarios.json",)),
     # the agent-free controllers' tables (MPPI's: its settings chosen on the validation legs, then the benchmark)
-    "controllers": Step("controllers", ("experiments/controllers.py", "experiments/validation.py", "planners/mppi.py",
-                                        "planners/tracking.py",
+    "controllers": Step("controllers", ("experiments/controllers.py", "experiments/controllertables.py",
+                                        "experiments/validation.py", "planners/mppi.py", "planners/tracking.py",
                                         "sim/validation.py", "sim/tasks.py", *_LEGS),
                         ("benchmark.json", "scenarios.json")),
     # a path agent's fallback switch: its threshold chosen on the validation legs, then the benchmark
@@ -201,70 +203,3 @@ def recorded_inputs_of_legs(table) -> dict | None:
     except (TypeError, ValueError):
         return None
     return {"inputs": inputs, "map": row.get("map"), "map_sha256": row.get("map_sha256")}
-
-
-def committed_result_state(run: Path, *, map_name: str, map_sha256: str | None, code_root=None,
-                           data_root=None) -> dict[str, str | None]:
-    """``{"evaluate": reason or None, "benchmark": ..., "perturb": ...}`` for the committed run directory ``run``:
-    None where its result there is current (it can be installed instead of re-derived)."""
-    import pandas as pd
-
-    from vinepaper.experiments import runtables
-
-    run = Path(run)
-    policy = run / paths.POLICY_FILE
-    out: dict[str, str | None] = {}
-    if not policy.exists():
-        return {name: "no policy" for name in ("evaluate", *TABLES)}
-    ev = run / "evaluation.json"
-    if ev.exists():
-        try:
-            recorded = json.loads(ev.read_text()).get("provenance")
-        except ValueError:
-            recorded = None
-        out["evaluate"] = out_of_date(recorded, input_hashes("evaluate", policy, code_root=code_root,
-                                                             data_root=data_root),
-                                      map_name=map_name, map_sha256=map_sha256)
-    else:
-        out["evaluate"] = "no evaluation.json"
-    for name, file in TABLES.items():
-        legs = run / file
-        if legs.exists():
-            registered = name in runtables.REGISTRY or name == runtables.BENCHMARK.step  # its settings are checked
-            # too: read it whole, once
-            text = runtables.get(name).text_columns if registered else ()
-            try:
-                table = pd.read_csv(legs, dtype={c: str for c in text}) if registered else \
-                    pd.read_csv(legs, usecols=lambda c: c in ("inputs", "map", "map_sha256"))
-            except (OSError, ValueError):
-                table = None
-            out[name] = out_of_date(recorded_inputs_of_legs(table),
-                                    input_hashes(name, policy, code_root=code_root, data_root=data_root),
-                                    map_name=map_name, map_sha256=map_sha256)
-            if out[name] is None and registered:
-                out[name] = settings_differ(name, table, paths.RunId.of(run).profile)
-        else:
-            out[name] = f"no {file}"
-    return out
-
-
-def settings_differ(step: str, table, profile: str) -> str | None:
-    """Why ``table``, the registered table ``step`` of a run of ``profile``
-    (:mod:`vinepaper.experiments.runtables`), is not what that profile asks for now (its rollouts per scenario, its
-    validation vineyards, its episode limit), or None: the settings it records, read back from it, against the
-    profile's."""
-    from vinepaper.experiments import runtables
-    from vinepaper.profiles import load_profile
-
-    spec = runtables.get(step)
-    try:
-        want = spec.settings_for(load_profile(profile))
-        have = spec.settings_of(table)
-    except Exception as e:  # noqa: BLE001 - a table without its settings, or a run of no known profile, is named
-        return f"its settings cannot be read ({type(e).__name__}: {e})"
-    # a setting the table cannot tell is not compared (a table of raw legs says nothing of the hybrid's spacings)
-    diff = {k: (have[k], v) for k, v in want.items() if k in have and have[k] != v}
-    if not diff:
-        return None
-    return "it was driven with " + ", ".join(f"{k} = {a} where its profile now asks for {b}"
-                                             for k, (a, b) in diff.items())

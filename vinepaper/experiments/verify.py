@@ -23,70 +23,18 @@ Each file gets one :class:`Check`: ``same``, ``differs`` (with the first differi
 
 from __future__ import annotations
 
-import io
 import json
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from vinepaper import paths
-from vinepaper.io import jsonable
+from vinepaper.experiments.compare import STATUSES, Check, csv_roundtrip, first_difference, normal  # noqa: F401
 
-STATUSES = ("same", "differs", "missing", "refused")
 #: Scenarios per kind whose legs ``verify`` drives by default (``all_legs`` drives every one).
 SAMPLE_SCENARIOS = 1
 #: Controllers a default sample drives (the hybrid at one spacing); ``all_legs`` drives every one in the table.
 SAMPLE_CONTROLLERS = (("raw", None), ("hybrid", 2.0))
-
-
-@dataclass(frozen=True)
-class Check:
-    """The verdict on one committed file."""
-
-    path: str
-    status: str  # one of STATUSES
-    detail: str = ""
-
-    def line(self) -> str:
-        return f"{self.status:8s} {self.path}" + (f": {self.detail}" if self.detail else "")
-
-
-def _fmt(v) -> str:
-    return repr(v) if not isinstance(v, float) else repr(float(v))
-
-
-def first_difference(old, new, where: str = "") -> str | None:
-    """The first place where two JSON-like values differ, as ``where: committed X, now Y`` (None if equal).
-    Floats are compared exactly (NaN equals NaN)."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        for k in list(old) + [k for k in new if k not in old]:
-            if k not in new:
-                return f"{where}{k}: committed {_fmt(old[k])}, now absent"
-            if k not in old:
-                return f"{where}{k}: absent in the committed file, now {_fmt(new[k])}"
-            d = first_difference(old[k], new[k], f"{where}{k}.")
-            if d:
-                return d
-        return None
-    if isinstance(old, list) and isinstance(new, list):
-        if len(old) != len(new):
-            return f"{where.rstrip('.') or 'the file'}: committed {len(old)} entries, now {len(new)}"
-        for i, (a, b) in enumerate(zip(old, new, strict=True)):
-            d = first_difference(a, b, f"{where}[{i}].")
-            if d:
-                return d
-        return None
-    both_nan = isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new)
-    if old != new and not both_nan:
-        return f"{where.rstrip('.') or 'the value'}: committed {_fmt(old)}, now {_fmt(new)}"
-    return None
-
-
-def _normal(obj):
-    """``obj`` as it reads back from JSON (numpy scalars to Python, tuples to lists)."""
-    return json.loads(json.dumps(obj, default=jsonable))
 
 
 # ------------------------------------------------------------------------------------------ evaluation
@@ -116,13 +64,13 @@ def verify_evaluation(run: Path, algo: str, world) -> list[Check]:
     result, _ = evaluate_run(run, algo, n_per_leg=int(proto.get("n_per_leg", 1)),
                              rollout_seed=int(proto.get("rollout_seed", 0)), profile=committed.get("profile"),
                              seed=committed.get("seed"), write=False, world=world)
-    new_rows = _normal([ev.row() for ev in result["evaluations"]])
+    new_rows = normal([ev.row() for ev in result["evaluations"]])
     out = []
     d = first_difference(rows, new_rows, "rows")
     if d is None:
         from vinepaper.sim import metrics
 
-        seg_rows = _normal([{"scenario": name, "leg": k, "success": tr.success, "n_steps": len(tr),
+        seg_rows = normal([{"scenario": name, "leg": k, "success": tr.success, "n_steps": len(tr),
                              "path_length_m": metrics.path_length(tr.points)}
                             for name, traces in result["segments"].items() for k, tr in enumerate(traces)])
         d = first_difference(segments, seg_rows, "segments")
@@ -171,15 +119,6 @@ def _trace_difference(old, new) -> str | None:
 
 
 # ------------------------------------------------------------------------------------------- benchmark
-def _csv_roundtrip(df):
-    import pandas as pd
-
-    buf = io.StringIO()
-    df.to_csv(buf, index=False)
-    buf.seek(0)
-    return pd.read_csv(buf)
-
-
 def sample_scenarios(scenarios, n_per_kind: int = SAMPLE_SCENARIOS) -> list:
     """The first ``n_per_kind`` scenarios of each kind (aerial, synthetic, test): a fixed, stated sample."""
     seen: dict[str, int] = {}
@@ -242,7 +181,7 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
     def difference(controller, k, scs) -> tuple[int, str | None, str | None]:
         """(legs driven, the first difference or None, the differing leg where a field differs)"""
         runs = eb.run_legs(policy, scs, controller, k_m=k or 2.0)
-        new = _csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, scs)))[compare]
+        new = csv_roundtrip(pd.DataFrame(eb.leg_rows(runs, scs)))[compare]
         sel = table["controller"] == controller
         sel &= table["k_m"].isna() if k is None else table["k_m"] == k
         old = table[sel & table["scenario"].isin({sc.name for sc in scs})][compare].reset_index(drop=True)
@@ -250,7 +189,7 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
         if len(old) != len(new):
             return len(new), f"{label}: the table holds {len(old)} legs of them, driving gives {len(new)}", None
         for i in range(len(new)):
-            if d := first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), ""):
+            if d := first_difference(normal(old.iloc[i].to_dict()), normal(new.iloc[i].to_dict()), ""):
                 leg = f"{label}, {new.iloc[i]['scenario']} leg {new.iloc[i]['leg']}"
                 return len(new), f"{leg}: {d}", leg
         return len(new), None, None
@@ -299,7 +238,7 @@ def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
         return [Check(rel, "refused", f"not a table of {spec.what} ({step}; {type(e).__name__}: {e}); {fix}")]
     if (bad := _policy_changed(run, table, rel, fix)) is not None:
         return [bad]
-    new = _csv_roundtrip(spec.drive(run, algo, world=world, write=False, log=lambda *_: None, **settings))
+    new = csv_roundtrip(spec.drive(run, algo, world=world, write=False, log=lambda *_: None, **settings))
     for col in spec.text_columns:
         new[col] = new[col].astype(str)
     shown = ", ".join(f"{k} = {v}" for k, v in settings.items())
@@ -325,7 +264,7 @@ def _compare_rows(rel: str, table, new, cols, key, what: str, fix: str, where: s
     if len(old) != len(new):
         return Check(rel, "differs", f"the table holds {len(old)} {what}, driving gives {len(new)}; {fix}")
     for i in range(len(new)):
-        d = first_difference(_normal(old.iloc[i].to_dict()), _normal(new.iloc[i].to_dict()), "")
+        d = first_difference(normal(old.iloc[i].to_dict()), normal(new.iloc[i].to_dict()), "")
         if d:
             row = new.iloc[i]
             named = " ".join(f"{k} {row[k]}" for k in ((key,) if isinstance(key, str) else key))
