@@ -482,3 +482,30 @@ def test_training_on_the_aerial_map_without_it_says_where_to_put_it_and_creates_
     assert rc == 2, err
     assert "no-such-map.jpg" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["train", "--algo", "ppo", "--seed", "0", "--profile", "smoke", "--map", "aerial", "--no-progress-bar"],
+    ["benchmark", "--algo", "ppo", "--seed", "0", "--profile", "quick", "--map", "aerial"],
+    ["controllers", "--name", "mppi"],
+    ["verify", "--profile", "quick", "--runs", "ppo-seed0", "--no-benchmark"],
+    ["results", "--map", "aerial", "--no-download", "--", "-n"],
+], ids=lambda a: a[0])
+def test_a_missing_aerial_map_is_one_line_with_the_fix_on_every_command(argv, tmp_path, monkeypatch, capsys):
+    from vinepaper.experiments.cli import main
+
+    monkeypatch.setenv("VINEPAPER_AERIAL_MAP", str(tmp_path / "missing.jpg"))
+    if argv[0] in ("train", "benchmark"):
+        argv = [*argv, "--runs-dir", str(tmp_path / "runs")]
+    if argv[0] == "benchmark":  # a run to drive: the committed policy
+        import shutil
+
+        from vinepaper import paths
+        run = tmp_path / "runs" / "quick" / "ppo-seed0"
+        run.mkdir(parents=True)
+        shutil.copy(paths.PRETRAINED / "quick" / "ppo-seed0" / paths.POLICY_FILE, run / paths.POLICY_FILE)
+    rc = main(argv)
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith(f"vinepaper {argv[0]}: ") and "missing.jpg" in err[0], err
+    assert "VINEPAPER_AERIAL_MAP" in err[0] and "Traceback" not in err[0], err

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from vinepaper import paths
 from vinepaper.experiments import runtables
-from vinepaper.sim.aerial import MAP_CHOICES
+from vinepaper.sim.aerial import MAP_CHOICES, AerialMapUnavailable, MapError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -145,7 +145,11 @@ def main(argv=None) -> int:
     extra = argv[argv.index("--") + 1 :] if "--" in argv else []
     argv = argv[: argv.index("--")] if "--" in argv else argv
     args = parser.parse_args(argv)
-    return COMMANDS[args.command](args, extra)
+    try:
+        return COMMANDS[args.command](args, extra)
+    except (AerialMapUnavailable, MapError) as exc:  # the map, wherever a command needs it: one line with the fix
+        print(f"vinepaper {args.command}: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
 
 
 def _train(args, extra) -> int:
@@ -161,8 +165,6 @@ def _train(args, extra) -> int:
         return 2
     from vinepaper.config import CheckpointError
     from vinepaper.experiments.training import TrainingInterrupted, resume_command
-    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
-
     try:
         print(f"run directory: {train(targs)}")
     except TrainingInterrupted as exc:
@@ -212,8 +214,6 @@ def _drive(args, extra) -> int:
     from vinepaper.config import ConfigError
     from vinepaper.experiments.steps import TABLES
     from vinepaper.profiles import load_profile
-    from vinepaper.sim.aerial import AerialMapUnavailable
-
     run = paths.RunId(args.profile, args.algo, args.seed).dir(args.runs_dir)
     try:
         check_algo(args.algo)
@@ -227,7 +227,7 @@ def _drive(args, extra) -> int:
                                     f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
         spec = runtables.get(args.command)
         spec.drive(run, args.algo, map_source=args.map_source, **spec.settings_for(load_profile(args.profile)))
-    except (ValueError, ConfigError, FileNotFoundError, AerialMapUnavailable) as exc:
+    except (ValueError, ConfigError, FileNotFoundError) as exc:
         print(f"vinepaper {args.command}: {exc}", file=sys.stderr)
         return 2
     return 0
@@ -235,7 +235,6 @@ def _drive(args, extra) -> int:
 
 def _controllers(args, extra) -> int:
     from vinepaper.experiments import controllers, controllertables
-    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
     from vinepaper.sim.world import World
 
     try:
@@ -247,7 +246,7 @@ def _controllers(args, extra) -> int:
         if not args.skip_validation:
             controllertables.validation_table(world, args.name, cores=args.cores, write=True)
         controllertables.benchmark_table(world, args.name, cores=args.cores, write=True)
-    except (ValueError, AerialMapUnavailable, MapError) as exc:
+    except ValueError as exc:
         print(f"vinepaper controllers: {exc}", file=sys.stderr)
         return 2
     return 0
@@ -269,7 +268,6 @@ def _convert_policy(args, extra) -> int:
 
 def _verify(args, extra) -> int:
     from vinepaper.experiments import restamp
-    from vinepaper.sim.aerial import AerialMapUnavailable, MapError
 
     if args.threads is not None:
         from vinepaper.experiments.training import set_threads
@@ -284,7 +282,7 @@ def _verify(args, extra) -> int:
                                       only=[r for r in (args.runs or "").split(",") if r] or None,
                                       all_legs=args.all_legs, benchmark=not args.no_benchmark, update=args.update,
                                       restamp=args.restamp, from_history=args.from_history)
-    except (FileNotFoundError, MapError, AerialMapUnavailable, restamp.RestampRefused) as e:
+    except (FileNotFoundError, restamp.RestampRefused) as e:
         print(f"vinepaper verify: {e}", file=sys.stderr)
         return 2
 
@@ -337,6 +335,10 @@ def _results(args, extra) -> int:
         print(f"vinepaper results: {exc}", file=sys.stderr)
         return 2
     resolved = resolve_map(args.map_source, download=not args.no_download, log=print)
+    local = paths.aerial_map_path()
+    if resolved == "aerial" and not (local and local.exists()):  # --no-download and no copy: nothing is started
+        raise AerialMapUnavailable(f"aerial map {str(local or paths.AERIAL_MAP_CACHE)!r} does not exist: point "
+                                   f"${paths.AERIAL_MAP_ENV} at the map file, or drop --no-download")
     how = "retraining every agent" if args.retrain else "pretrained policies where committed"
     print(f"profile {args.profile}, map {resolved}, {how}")
     try:

@@ -61,7 +61,9 @@ def fetch_aerial_map(
     candidates = [Path(p) for p in (path, os.environ.get(paths.AERIAL_MAP_ENV), cache) if p]
     for cand in candidates[:-1]:
         if not cand.exists():
-            raise AerialMapUnavailable(f"aerial map {str(cand)!r} does not exist")
+            raise AerialMapUnavailable(
+                f"aerial map {str(cand)!r} does not exist: point ${paths.AERIAL_MAP_ENV} (or path=...) at the map "
+                f"file, or unset it to use {cache} (downloaded with its sha256 checked)")
     for cand in candidates:
         if cand.exists():
             digest = sha256_of(cand)
