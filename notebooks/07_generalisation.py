@@ -74,7 +74,7 @@ from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments import controllertables, runtables
 from vinepaper.io import write_text
-from vinepaper.paths import POLICY_FILE, figures_out
+from vinepaper.paths import POLICY_FILE, RunId, figures_out
 from vinepaper.sim import benchmark as bm
 from vinepaper.sim.world import World
 
@@ -248,7 +248,8 @@ if len(chosen):
         for ax, (_, row) in zip(axes[i], chosen[chosen["failure"] == mode].iterrows(), strict=False):
             sc = by_name[row["scenario"]]
             r_root = sources[row["profile"]][0]
-            policy = load_policy(row["algo"], r_root / f"{row['algo']}-seed{int(row['seed'])}" / POLICY_FILE)
+            policy = load_policy(row["algo"], r_root / RunId(row["profile"], row["algo"], int(row["seed"])).name
+                                 / POLICY_FILE)
             one = replace(sc, waypoints=sc.waypoints[row["leg"]:row["leg"] + 2])
             run = eb.run_legs(policy, [one], "raw")[0]
             ax.axis("on")

@@ -59,6 +59,20 @@ def test_a_run_id_names_its_directory_and_parses_back(tmp_path):
     for bad in ("sac", "sac-seed", "sac-seedx", "-seed3", "checkpoints"):
         with pytest.raises(ValueError, match="not a run's name"):
             RunId.parse("quick", bad)
+    assert rid.flags == "--algo td3_bc --seed 7 --profile quick" and rid.label.endswith(", seed 7")
+    assert rid.label.startswith(vocabulary.label("td3_bc"))
+
+
+def test_the_runs_of_a_profile_are_the_folders_whose_names_parse(tmp_path):
+    from vinepaper.paths import RunId
+
+    for name in ("sac-seed10", "sac-seed2", "sac_ff-seed0", "ppo-seed1", "sac-seedx", "checkpoints"):
+        (tmp_path / "quick" / name).mkdir(parents=True)
+    (tmp_path / "quick" / "td3-seed0").write_text("a file, not a run")
+    assert [r.name for r in RunId.runs(tmp_path / "quick")] == ["ppo-seed1", "sac-seed2", "sac-seed10",
+                                                                 "sac_ff-seed0"]
+    assert [r.seed for r in RunId.runs(tmp_path / "quick", "sac")] == [2, 10]  # sac_ff is another algorithm
+    assert RunId.runs(tmp_path / "none") == [] and RunId.glob("sac") == "sac-seed*"
 
 
 def test_every_unknown_name_is_answered_with_the_closest_known_one():

@@ -63,11 +63,46 @@ class RunId:
     seed: int
 
     SEPARATOR: ClassVar[str] = "-seed"
+    #: A run directory's name as the pipeline's (Snakemake's) wildcards
+    WILDCARDS: ClassVar[str] = "{algo}-seed{seed}"
 
     @property
     def name(self) -> str:
         """The run directory's name: ``<algo>-seed<seed>``."""
         return f"{self.algo}{self.SEPARATOR}{self.seed}"
+
+    @property
+    def label(self) -> str:
+        """How tables, logs and the site name the run: the agent's label (:mod:`vinepaper.vocabulary`) and the
+        seed, e.g. ``"SAC, seed 3"``."""
+        from vinepaper.vocabulary import label
+
+        return f"{label(self.algo)}, seed {self.seed}"
+
+    @property
+    def flags(self) -> str:
+        """The command-line flags that name the run: ``--algo <algo> --seed <seed> --profile <profile>``."""
+        return f"--algo {self.algo} --seed {self.seed} --profile {self.profile}"
+
+    @classmethod
+    def glob(cls, algo: str = "*") -> str:
+        """A glob pattern of run directories' names: ``<algo>-seed*`` (every algorithm's by default)."""
+        return f"{algo}{cls.SEPARATOR}*"
+
+    @classmethod
+    def runs(cls, profile_dir, algo: str = "*") -> list[RunId]:
+        """Every run under ``profile_dir`` (``<root>/<profile>/``) whose directory name parses (of ``algo``), sorted
+        by algorithm and seed; other folders are not runs."""
+        profile_dir = Path(profile_dir)
+        out = []
+        for d in profile_dir.glob(cls.glob(algo)):
+            try:
+                rid = cls.parse(profile_dir.name, d.name)
+            except ValueError:
+                continue
+            if d.is_dir() and (algo == "*" or rid.algo == algo):
+                out.append(rid)
+        return sorted(out, key=lambda r: (r.algo, r.seed))
 
     def dir(self, runs_root=None) -> Path:
         """Where the run trains: ``<runs_root or runs/>/<profile>/<algo>-seed<seed>/``."""

@@ -162,11 +162,9 @@ def campaign_table(root=None):
 
     root = Path(root or paths.PRETRAINED)
     rows = []
-    for run in sorted(root.glob("*/*-seed*")):
-        try:
-            rid = paths.RunId.of(run)
-        except ValueError:  # not a run
-            continue
+    profiles = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    for rid in (r for d in profiles for r in paths.RunId.runs(d)):
+        run = root / rid.profile / rid.name
         algo, seed = rid.algo, str(rid.seed)
         if not (run / "summary.json").exists():
             continue

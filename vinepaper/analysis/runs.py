@@ -48,13 +48,11 @@ def read_episodes(run):
 def evaluated(root, agent: str) -> list[int]:
     """The seeds of ``agent`` with an ``evaluation.json`` under ``root`` (``<algo>-seed<seed>/``; for
     ``"<algo>@<profile>"`` under ``pretrained/<profile>/``), sorted."""
-    import re
+    from vinepaper.paths import RunId
 
     algo, _ = split_agent(agent)
     root = run_path(root, agent, 0).parent
-    pat = re.compile(rf"^{re.escape(algo)}-seed(\d+)$")
-    return sorted(int(m.group(1)) for d in (root.iterdir() if root.is_dir() else ())
-                  if (m := pat.match(d.name)) and (d / "evaluation.json").exists())
+    return [r.seed for r in RunId.runs(root, algo) if (root / r.name / "evaluation.json").exists()]
 
 
 def discover(profile: str, runs_dir=None, algos=None, seeds=None):

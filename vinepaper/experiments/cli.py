@@ -223,8 +223,8 @@ def _drive(args, extra) -> int:
             table = TABLES[args.command]
             hint = (f"; a committed policy is in {committed}: --runs-dir {paths.PRETRAINED} drives it and writes "
                     f"its {table} there") if (committed / paths.POLICY_FILE).exists() else ""
-            raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train --algo "
-                                    f"{args.algo} --seed {args.seed} --profile {args.profile}){hint}")
+            raise FileNotFoundError(f"{run} has no {paths.POLICY_FILE}: train it first (vinepaper train "
+                                    f"{paths.RunId(args.profile, args.algo, args.seed).flags}){hint}")
         spec = runtables.get(args.command)
         spec.drive(run, args.algo, map_source=args.map_source, **spec.settings_for(load_profile(args.profile)))
     except (ValueError, ConfigError, FileNotFoundError) as exc:
@@ -288,24 +288,24 @@ def _verify(args, extra) -> int:
 
 
 def _publish(args, extra) -> int:
-    import re
-
     from vinepaper.experiments.pretrained import pretrained_dir, publish
 
     root = Path(args.runs_dir or paths.RUNS) / args.profile
-    found = sorted({p.parent for pat in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"*-seed*/{pat}")})
+    pattern = paths.RunId.glob()
+    found = sorted({p.parent for f in (paths.POLICY_FILE, "policy.zip") for p in root.glob(f"{pattern}/{f}")})
     if not found:
         print(f"no finished runs (with {paths.POLICY_FILE}) under {root}")
         return 1
     refused = 0
     for run in found:
-        name = re.fullmatch(r"(?P<algo>[a-z0-9_]+)-seed(?P<seed>\d{1,9})", run.name)
-        if name is None:
+        try:
+            rid = paths.RunId.parse(args.profile, run.name)
+        except ValueError:
             print(f"vinepaper publish: skipped {run}: not a run directory name (<algo>-seed<N>)", file=sys.stderr)
             refused += 1
             continue
         try:
-            dst = publish(run, pretrained_dir(args.profile, name["algo"], int(name["seed"]), args.to))
+            dst = publish(run, pretrained_dir(args.profile, rid.algo, rid.seed, args.to))
         except FileNotFoundError as e:
             print(f"vinepaper publish: skipped {e}", file=sys.stderr)
             refused += 1

@@ -52,8 +52,7 @@ def load_pretrained(algo: str, seed: int = 0, profile: str = "quick", *, device:
     path = pretrained_dir(profile, algo, seed, root) / POLICY
     if not path.exists():
         base = Path(root or PRETRAINED) / profile
-        have = sorted(paths.RunId.of(p.parent).seed for p in base.glob(f"{algo}-seed*/{POLICY}")
-                      if paths.RunId.of(p.parent).algo == algo)
+        have = [r.seed for r in paths.RunId.runs(base, algo) if (base / r.name / POLICY).exists()]
         there = (f"seeds {have} are there" if have else f"none of {algo} is committed for profile {profile!r} "
                  f"(train one: vinepaper train --algo {algo} --profile {profile})")
         raise FileNotFoundError(f"no committed {algo} policy for seed {seed} under {base}: {there}")

@@ -52,7 +52,9 @@ class RunTable:
 
     def command(self, algo: str, seed: int, profile: str) -> str:
         """The command that drives this table for one run."""
-        return f"vinepaper {self.step} --algo {algo} --seed {seed} --profile {profile}"
+        from vinepaper.paths import RunId
+
+        return f"vinepaper {self.step} {RunId(profile, algo, int(seed)).flags}"
 
     def fix(self, algo: str, seed: int, profile: str) -> str:
         return f"drive them again: {self.command(algo, seed, profile)}"

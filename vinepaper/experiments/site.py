@@ -85,10 +85,12 @@ def seeds_of(notebooks_dir) -> dict[str, list[int]]:
     """``{algo: [seeds]}`` from the pipeline's executed training notebooks (``04_train-<algo>-seed<N>.ipynb``), for
     the stamp of a site built by hand."""
     out: dict[str, list[int]] = {}
-    for p in sorted(Path(notebooks_dir).glob("04_train-*-seed*.ipynb")):
-        m = re.match(r"^04_train-(.+)-seed(\d+)$", p.stem)
-        if m:
-            out.setdefault(m.group(1), []).append(int(m.group(2)))
+    for p in sorted(Path(notebooks_dir).glob(f"04_train-{RunId.glob()}.ipynb")):
+        try:
+            rid = RunId.parse("", p.stem.removeprefix("04_train-"))
+        except ValueError:  # not a training notebook's name
+            continue
+        out.setdefault(rid.algo, []).append(rid.seed)
     from vinepaper.analysis.results import KNOWN_ALGOS
 
     order = {a: i for i, a in enumerate(KNOWN_ALGOS)}
@@ -144,11 +146,8 @@ def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
 
     runs_dir, figures_dir, notebooks_dir = Path(runs_dir), Path(figures_dir), Path(notebooks_dir)
     parts, n = [], 0
-    for run in sorted(p for p in runs_dir.glob("*-seed*") if p.is_dir()):
-        try:
-            rid = RunId.of(run)
-        except ValueError:  # not a run
-            continue
+    for rid in RunId.runs(runs_dir):
+        run = runs_dir / rid.name
         algo, seed = rid.algo, str(rid.seed)
         n += 1
         cfg, ev, summary = ({} for _ in range(3))

@@ -143,8 +143,7 @@ def verify_benchmark(run: Path, algo: str, world, *, all_legs: bool = False,
 
     path = run / eb.RESULT_FILE
     rel = provenance.repo_path(path)
-    fix = f"drive it again: vinepaper benchmark --algo {algo} --seed {run.name.rsplit('-seed', 1)[1]} --profile " \
-          f"{run.parent.name}"
+    fix = f"drive it again: vinepaper benchmark {paths.RunId.of(run).flags}"
     if not path.exists():
         return [Check(rel, "missing", fix)]
     try:
