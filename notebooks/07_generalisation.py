@@ -59,6 +59,7 @@ from IPython.display import Markdown, display
 from vinepaper.agents import load_policy
 from vinepaper.analysis import ablations, results
 from vinepaper.analysis import generalisation as gen
+from vinepaper.analysis.benchmarktables import legs_finished_summary, planners_per_scenario
 from vinepaper.analysis.plotting import (
     mark_segments,
     plot_k_sweep,
@@ -144,9 +145,7 @@ for kind in ("aerial", "synthetic"):
 synth = pd.DataFrame([{"scenario": s.name, **s.generator, "legs": s.n_legs} for s in bench if s.kind == "synthetic"])
 save_table(synth, "benchmark_synthetic_parameters", fig_dir, note=note)
 planners = pd.DataFrame(eb.planner_rows(scenarios))
-per_scenario = planners.groupby(["kind", "scenario", "planner"], sort=False).agg(
-    legs=("leg", "size"), path_length_m=("path_length_m", "sum"), avg_impassability_pct=("avg_impassability_pct", "mean"),
-    max_impassability_pct=("max_impassability_pct", "max"), plan_ms=("plan_ms", "sum")).round(2).reset_index()
+per_scenario = planners_per_scenario(planners)
 save_table(per_scenario.drop(columns="plan_ms"), "benchmark_planners", fig_dir, note=note)
 if measure_timings:  # planning times are measurements: apart, in figures/timings/, only when asked
     save_timings(per_scenario[["kind", "scenario", "planner", "legs", "plan_ms"]], "benchmark_planners_ms", fig_dir,
@@ -169,14 +168,7 @@ tracker = tracker[tracker["kind"].isin({s.kind for s in scenarios})].assign(algo
                                                                             profile="planner")
 finished = gen.legs_finished_table(legs, reps=bootstrap_reps)
 raw = finished[finished["controller"] == "raw"]
-wide = raw.pivot_table(index="agent", columns="kind", values="legs_finished_pct", sort=False)
-shown = raw.assign(legs_finished=[f"{p:.1f} [{lo:.1f}-{hi:.1f}]" for p, lo, hi in
-                                  zip(raw["legs_finished_pct"], raw["ci_low"], raw["ci_high"], strict=True)])
-shown = shown.pivot_table(index="agent", columns="kind", values="legs_finished", aggfunc="first", sort=False)
-shown = shown.reindex(columns=[k for k in ("aerial", "synthetic", "test") if k in shown.columns]).reset_index()
-for name, g in tracker.groupby("controller", sort=False):
-    trk = g.groupby("kind")["finished"].mean().mul(100).round(1)
-    shown.loc[len(shown)] = [gen.controller_label(name), *[f"{trk.get(k, np.nan):.1f}" for k in shown.columns[1:]]]
+shown = legs_finished_summary(finished, tracker, list(dict.fromkeys(s.kind for s in scenarios)), gen.controller_label)
 per_seed = gen.per_seed_table(legs)
 save_table(finished, "benchmark_legs_finished", fig_dir, note=note)
 save_table(per_seed, "benchmark_legs_finished_per_seed", fig_dir, note=note)
