@@ -213,3 +213,18 @@ def test_the_cycle_checker_finds_a_cycle_through_a_function_import(tmp_path):
     assert _cycles(mods) == {frozenset(mods)}
     c.write_text("import json\n")
     assert _cycles(mods) == set()
+
+
+def test_the_profile_example_of_the_architecture_page_loads(tmp_path):
+    """docs/architecture.md's example profile is one ``load_profile`` accepts (its keys are the schema's)."""
+    import re
+
+    from vinepaper.profiles import load_profile
+
+    page = (paths.ROOT / "docs" / "architecture.md").read_text()
+    block = re.search(r"```json\n(.*?)```", page, re.S).group(1)
+    f = tmp_path / "profiles.json"
+    f.write_text("{" + block.strip() + "}")
+    name = next(iter(json.loads(f.read_text())))
+    prof = load_profile(name, f)
+    assert tuple(prof.seeds) == (0, 1, 2) and prof.budget("sac").hyper["learning_rate"] == 3e-5
