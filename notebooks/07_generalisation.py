@@ -57,7 +57,7 @@ import pandas as pd
 from IPython.display import Markdown, display
 
 from vinepaper.agents import load_policy
-from vinepaper.analysis import ablations, results
+from vinepaper.analysis import ablations, benchmarkclaims, results
 from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis.benchmarktables import legs_finished_summary, planners_per_scenario
 from vinepaper.analysis.plotting import (
@@ -305,9 +305,9 @@ display(Markdown(to_markdown(at_k.drop(columns=["profile", "algo", *ms]))))
 # (`analysis.ablations`: the difference's bootstrap interval over scenarios and each agent's seeds, against 0).
 
 # %%
-claims = gen.findings(finished, ctrl, per_seed, chosen=chosen, legs=legs)
+claims = benchmarkclaims.findings(finished, ctrl, per_seed, chosen=chosen, legs=legs)
 open_questions = runtables.agents_legs(ablations.agents(), runs_dir=runs_dir, map_source=map_source)
 claims += ablations.answers(open_questions, reps=bootstrap_reps)  # does memory help; the safe-speed reward
-text = gen.findings_markdown(claims, note)
+text = benchmarkclaims.findings_markdown(claims, note)
 write_text(fig_dir / "findings_generalisation.md", text)
 display(Markdown(text))

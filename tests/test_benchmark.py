@@ -9,6 +9,7 @@ import pytest
 
 from vinepaper import planners
 from vinepaper.agents.scripted import ScriptedAgent
+from vinepaper.analysis import benchmarkclaims
 from vinepaper.analysis import generalisation as gen
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments.evaluation import rollout
@@ -309,7 +310,7 @@ def test_findings_without_the_aerial_benchmark_are_not_judged():
             for p in ("quick", "general") for k in ("synthetic", "test") for i in range(3)]
     legs = pd.DataFrame(rows)
     finished = gen.legs_finished_table(legs, reps=50)
-    claims = gen.findings(finished, gen.controller_table(legs), gen.per_seed_table(legs))
+    claims = benchmarkclaims.findings(finished, gen.controller_table(legs), gen.per_seed_table(legs))
     assert [c.holds for c in claims[:2]] == [None, None]
     assert claims[2].holds is True  # the tests are there: judged
 

@@ -183,12 +183,24 @@ def test_one_rule_judges_every_claim_by_its_interval():
     assert verdicts.any_of([True, False]) is False
 
 
+def test_one_runner_judges_every_claim_in_order():
+    """verdicts.run_checks: each checker on the same keyword inputs, in the registry's order; a list is several
+    claims, None none (its inputs were not given)."""
+    from vinepaper.analysis import benchmarkclaims, findings, verdicts
+
+    checks = {"a": lambda x, **_: verdicts.Claim(f"x={x}", x > 0), "b": lambda **_: None,
+              "c": lambda x, **_: [verdicts.Claim("one", True), verdicts.Claim("two", None)]}
+    got = verdicts.run_checks(checks, x=1, unused="ignored")
+    assert [(cid, c.claim) for cid, c in got] == [("a", "x=1"), ("c", "one"), ("c", "two")]
+    assert list(benchmarkclaims.CHECKS)[-1] == "hybrid" and list(findings.CHECKS)[0] == "paths_shorter_than_wastar"
+
+
 def test_every_claim_is_one_type_with_one_status_rule():
     """The paper's findings, the benchmark's claims and the open questions are all verdicts.Claim: one status
     rule (holds / partial / does not hold / cannot judge) and one row for every table."""
     import pandas as pd
 
-    from vinepaper.analysis import ablations, findings, generalisation, verdicts
+    from vinepaper.analysis import ablations, benchmarkclaims, findings, verdicts
 
     c = verdicts.Claim("x > 0", True, {"x": 1.0})
     assert (c.status, verdicts.Claim("x", True, unjudged=("S2",)).status) == ("holds", "partial")
@@ -202,9 +214,9 @@ def test_every_claim_is_one_type_with_one_status_rule():
     assert all(type(f) is verdicts.Claim and f.id == k and f.paper for k, f in paper.items())
     empty = pd.DataFrame(columns=["controller", "profile", "agent", "algo", "kind", "legs_finished_pct", "ci_low",
                                   "ci_high", "seeds", "k_m"])
-    bench = generalisation.findings(empty, empty)
+    bench = benchmarkclaims.findings(empty, empty)
     assert bench and all(type(b) is verdicts.Claim and b.holds is None for b in bench)
-    text = generalisation.findings_markdown([c, *bench[:1]], "note")
+    text = benchmarkclaims.findings_markdown([c, *bench[:1]], "note")
     assert "- **holds** — x > 0 (x: 1.0)" in text and "- **not judged** — " in text
     legs = pd.DataFrame({"profile": ["quick"] * 4, "algo": ["sac", "sac", "sac_nomem", "sac_nomem"], "seed": [0] * 4,
                          "controller": ["raw"] * 4, "kind": ["aerial", "synthetic"] * 2, "scenario": ["a", "b"] * 2,

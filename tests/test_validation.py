@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from tests.conftest import ROOT
+from vinepaper.analysis import benchmarkclaims
 from vinepaper.analysis import generalisation as gen
 from vinepaper.experiments import runtables
 from vinepaper.experiments import validation as ev
@@ -65,7 +66,7 @@ def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmark
     ctrl = gen.controller_table(legs)
     chosen = pd.DataFrame([{"profile": "quick", "algo": "sac", "k_m": 3.0, "legs_finished_pct": 80.0}])
     claims = {c.claim.split(":")[0] if ":" in c.claim else c.claim: c
-              for c in gen._hybrid_claims(ctrl, chosen, legs)}
+              for c in benchmarkclaims.claim_hybrid(ctrl, chosen, legs)}
     sac = claims["SAC"]
     assert sac.holds is False and sac.values["chosen k [m]"] == 3.0  # 25 % < raw's 50 %, and surely
     assert sac.values["hybrid k=3 m %"] == 25.0 and sac.values["raw %"] == 50.0
@@ -77,13 +78,13 @@ def test_the_hybrid_is_judged_at_the_k_chosen_on_validation_not_at_the_benchmark
     assert kept == [("hybrid", 3.0), ("raw", 0.0), ("tracker", 0.0)]
     # the benchmark's own best (k = 1, 100 %) would have said the opposite: the choice is what decides
     chosen_best = chosen.assign(k_m=1.0)
-    assert {c.holds for c in gen._hybrid_claims(ctrl, chosen_best, legs)} == {True}
+    assert {c.holds for c in benchmarkclaims.claim_hybrid(ctrl, chosen_best, legs)} == {True}
     # no validation table, or no leg rows to draw intervals from: not judged
-    assert {c.holds for c in gen._hybrid_claims(ctrl, None, legs)} == {None}
-    assert {c.holds for c in gen._hybrid_claims(ctrl, chosen_best, None)} == {None}
+    assert {c.holds for c in benchmarkclaims.claim_hybrid(ctrl, None, legs)} == {None}
+    assert {c.holds for c in benchmarkclaims.claim_hybrid(ctrl, chosen_best, None)} == {None}
     # four scenarios: a difference of one scenario's leg is within the resampling's reach of 0: not judged
     few = _benchmark_legs(4)
-    (sac4,) = [c for c in gen._hybrid_claims(gen.controller_table(few), chosen_best, few)
+    (sac4,) = [c for c in benchmarkclaims.claim_hybrid(gen.controller_table(few), chosen_best, few)
                if c.claim.startswith("SAC")]
     assert sac4.values["difference [points]"] == 50.0 and sac4.holds is None
 
@@ -283,5 +284,5 @@ def test_a_share_of_at_least_90_percent_is_judged_by_its_interval(lo, hi, holds)
                               "kind": kind, "seeds": 3, "legs_finished_pct": 92.0 if kind == "aerial" else 80.0,
                               "ci_low": lo if kind == "aerial" else 70.0, "ci_high": hi if kind == "aerial" else 90.0}
                              for kind in ("aerial", "synthetic", "test")])
-    first = gen.findings(finished, gen.controller_table(_benchmark_legs()))[0]
+    first = benchmarkclaims.findings(finished, gen.controller_table(_benchmark_legs()))[0]
     assert first.holds is holds and first.values["95 % CI"] == f"{lo:.1f}-{hi:.1f}"

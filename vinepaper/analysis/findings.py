@@ -201,12 +201,7 @@ def check_claims(t1, steps=None, speed=None, algos=AGENTS) -> dict[str, Claim]:
 
     :param t1: :func:`table1`; :param steps: :func:`success_table`; :param speed: :func:`speed_terrain_summary`.
     """
-    out = {}
-    for cid, check in CHECKS.items():
-        f = check(t1, algos=algos, steps=steps, speed=speed)
-        if f is not None:
-            out[cid] = f
-    return out
+    return dict(verdicts.run_checks(CHECKS, t1=t1, algos=algos, steps=steps, speed=speed))
 
 
 def stand_in(t1, steps=None, variant: str = "td3_bc", role: str = "td3"):

@@ -1,6 +1,6 @@
 """How every claim vinepaper checks is judged: by an interval against a value, never by a point estimate alone.
 
-One rule, used by the paper's findings (:mod:`.findings`), the benchmark's claims (:mod:`.generalisation`) and the
+One rule, used by the paper's findings (:mod:`.findings`), the benchmark's claims (:mod:`.benchmarkclaims`) and the
 controllers' dominance (:mod:`.beyond`): a claim "x op ref" (op one of ``>=``, ``>``, ``<=``, ``<``) **holds** when
 the whole interval ``[low, high]`` of x satisfies it, **does not hold** when none of it does, and **cannot be
 judged** otherwise (it straddles, or a value is missing). A claim of several parts holds when all hold
@@ -28,7 +28,7 @@ STATUSES = ("holds", "partial", "does not hold", "cannot judge")
 @dataclass(frozen=True)
 class Claim:
     """One claim checked on vinepaper's results: the paper's findings (:mod:`.findings`), the benchmark's claims
-    (:mod:`.generalisation`) and the open questions (:mod:`.ablations`) are all of this type.
+    (:mod:`.benchmarkclaims`) and the open questions (:mod:`.ablations`) are all of this type.
 
     :param claim: what is claimed, in words.
     :param holds: True or False, or None where it cannot be judged (an interval straddles, a value is missing).
@@ -88,3 +88,15 @@ def any_of(parts: Iterable[bool | None]) -> bool | None:
     None if none can be judged."""
     parts = list(parts)
     return False if False in parts else True if True in parts else None
+
+
+def run_checks(checks: dict, **inputs) -> list[tuple[str, Claim]]:
+    """Every checker of ``checks`` (``{id: check(**inputs) -> Claim, a list of them, or None}``) on ``inputs``, in
+    order: ``(id, claim)`` for each claim it returns, a checker's None (its inputs not given) left out. The one
+    runner of every claim vinepaper judges: the paper's (:data:`vinepaper.analysis.findings.CHECKS`) and the
+    benchmark's (:data:`vinepaper.analysis.benchmarkclaims.CHECKS`)."""
+    out = []
+    for cid, check in checks.items():
+        got = check(**inputs)
+        out += [(cid, c) for c in ([] if got is None else got if isinstance(got, list) else [got])]
+    return out
