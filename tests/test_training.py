@@ -87,6 +87,7 @@ def test_bad_arguments(tmp_path):
         train(_args(tmp_path, "ppo"), sed=3)
 
 
+@pytest.mark.slow
 def test_command_line(tmp_path, capsys):
     from vinepaper.experiments.cli import main
 
@@ -96,6 +97,7 @@ def test_command_line(tmp_path, capsys):
     assert (tmp_path / "smoke" / "td3-seed2" / "model.safetensors").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_published_weights_act_like_the_best_model_and_install_as_a_run(tmp_path, algo):
     import numpy as np
@@ -313,6 +315,7 @@ def test_killed_and_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, monke
         [k for k in a if not torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k]))][:5]
 
 
+@pytest.mark.slow
 def test_a_finished_run_reruns_as_a_no_op_and_rewrites_a_missing_policy(tmp_path):
     run = train(_args(tmp_path, "sac", total_timesteps=700))
     before = {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.is_file()}
@@ -484,6 +487,7 @@ def test_train_help_lists_every_flag_with_its_help_and_default(capsys):
     assert capsys.readouterr().out.startswith("vinepaper ")
 
 
+@pytest.mark.slow
 def test_hyper_overrides_reach_the_agent_and_a_resume_keeps_them(tmp_path, capsys):
     """``--hyper`` goes over the profile's hyperparameters into the agent and config.json; resuming with other
     values is refused with the fix, not silently mixed."""
