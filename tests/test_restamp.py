@@ -57,13 +57,15 @@ def _older(tmp_path):
             (run / file).unlink(missing_ok=True)
     raw = gzip.decompress((run / "benchmark.csv.gz").read_bytes()).decode()
     t = pd.read_csv(io.StringIO(raw), dtype=str, keep_default_na=False)
-    inputs = json.loads(t["inputs"][0])
-    inputs.pop(NEW, None)
-    t["inputs"] = json.dumps(inputs, sort_keys=True)
+    # the files as they are now, but NEW: as if computed by this code before its step read NEW
+    inputs = {k: v for k, v in steps.input_hashes("benchmark", run / paths.POLICY_FILE).items() if k != NEW}
+    t["inputs"], t["dirty"] = json.dumps(inputs, sort_keys=True), "False"
     with gzip.open(run / "benchmark.csv.gz", "wt") as f:
         t.to_csv(f, index=False)
     ev = json.loads((run / "evaluation.json").read_text())
-    del ev["provenance"]["inputs"][NEW]
+    ev["provenance"]["inputs"] = {k: v for k, v in steps.input_hashes("evaluate", run / paths.POLICY_FILE).items()
+                                  if k != NEW}
+    ev["provenance"]["dirty"] = False
     (run / "evaluation.json").write_text(json.dumps(ev, indent=1))
     commits = {t["commit"][0], ev["provenance"]["commit"]}
     return run, t, {(c, NEW): (paths.PACKAGE / "experiments" / "evaluation.py").read_bytes() for c in commits}
