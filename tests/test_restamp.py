@@ -20,31 +20,51 @@ def _read(files):
     return lambda commit, name: files.get((commit, name))
 
 
+def known(commit):
+    return commit != "d" * 40  # every commit but d...d is in the stand-in's history
+
+
+def _from(rec, cur, commit, dirty, files):
+    return restamp.inputs_from_history(rec, cur, commit, dirty, known=known, read=_read(files))
+
+
 def test_a_missing_input_is_recorded_only_where_it_was_the_same_at_the_results_commit():
     code = b"def f():\n    return 1\n"
     now = steps.content_digest(code, NEW)
     rec, cur = {"a.py": "1"}, {"a.py": "1", NEW: now}
     c = "c" * 40
-    assert restamp.inputs_from_history(rec, {"a.py": "1"}, c, False, read=_read({})) == (rec, "")  # nothing missing
-    assert restamp.inputs_from_history(rec, cur, c, "False", read=_read({(c, NEW): code})) == (cur, "")
+    assert _from(rec, {"a.py": "1"}, c, False, {}) == (rec, "")  # nothing missing
+    assert _from(rec, cur, c, "False", {(c, NEW): code}) == (cur, "")
     # a docstring or comment is not code: the digest is the code's
-    assert restamp.inputs_from_history(rec, cur, c, False, read=_read(
-        {(c, NEW): b'"""doc"""\ndef f():  # why\n    return 1\n'}))[0] == cur
-    new, why = restamp.inputs_from_history(rec, cur, c, False, read=_read({(c, NEW): b"def f():\n    return 2\n"}))
+    assert _from(rec, cur, c, False, {(c, NEW): b'"""doc"""\ndef f():  # why\n    return 1\n'})[0] == cur
+    new, why = _from(rec, cur, c, False, {(c, NEW): b"def f():\n    return 2\n"})
     assert new is None and f"{NEW} at its commit ccccccc differs from now" in why
-    new, why = restamp.inputs_from_history(rec, cur, c, False, read=_read({}))
-    assert new is None and why == f"{NEW} is not in its commit ccccccc"
-    for dirty in (True, "True"):
-        new, why = restamp.inputs_from_history(rec, cur, c, dirty, read=_read({(c, NEW): code}))
+    new, why = _from(rec, cur, c, False, {})
+    assert new is None and why.startswith(f"{NEW} is not in its commit ccccccc")
+    for dirty in (True, "True", ""):
+        new, why = _from(rec, cur, c, dirty, {(c, NEW): code})
         assert new is None and "differed from its commit" in why
-    new, why = restamp.inputs_from_history({"a.py": "0"}, cur, c, False, read=_read({(c, NEW): code}))
+    new, why = _from({"a.py": "0"}, cur, c, False, {(c, NEW): code})
     assert new is None and "a.py changed since it was computed" in why  # a recorded file that changed: re-derive
+    assert "verify --all --restamp" in why
+    new, why = _from(rec, cur, "d" * 40, False, {("d" * 40, NEW): code})
+    assert new is None and "not in this clone's history" in why and "--unshallow" in why
+    new, why = _from(rec, cur, c, False, {(c, NEW): b"def (:\n"})
+    assert new is None and "cannot be read as code" in why
+    # what it records is what the step reads now: a file it no longer reads is dropped
+    assert _from({**rec, "old.py": "9"}, cur, c, False, {(c, NEW): code})[0] == cur
 
 
-def test_git_gives_a_files_bytes_at_a_commit():
-    assert restamp.file_at("HEAD", "pyproject.toml") == (ROOT / "pyproject.toml").read_bytes()
-    assert restamp.file_at("HEAD", "no/such/file") is None
-    assert restamp.file_at("0" * 40, "pyproject.toml") is None
+def test_git_gives_a_files_bytes_at_a_full_commit_id_only():
+    import subprocess
+
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                          check=True).stdout.strip()
+    assert restamp.commit_known(head)
+    assert restamp.file_at(head, "pyproject.toml") == (ROOT / "pyproject.toml").read_bytes()
+    assert restamp.file_at(head, "no/such/file") is None
+    for not_an_id in ("HEAD", "main", head[:7], "--output=x", "0" * 40):  # a name or an expression is no record
+        assert not restamp.commit_known(not_an_id) and restamp.file_at(not_an_id, "pyproject.toml") is None
 
 
 def _older(tmp_path):
@@ -75,7 +95,7 @@ def test_a_run_is_restamped_from_history_with_its_commit_and_every_number_kept(t
     run, before, files = _older(tmp_path)
     ev_before = json.loads((run / "evaluation.json").read_text())
     logged = []
-    counts = restamp.restamp_from_history([run], read=_read(files), log=logged.append)
+    counts = restamp.restamp_from_history([run], known=known, read=_read(files), log=logged.append)
     assert counts["restamped"] == 2 and counts["refused"] == 0, logged  # the evaluation and the benchmark table
     t = pd.read_csv(run / "benchmark.csv.gz", dtype=str, keep_default_na=False)
     assert json.loads(t["inputs"][0]) == steps.input_hashes("benchmark", run / paths.POLICY_FILE)
@@ -87,7 +107,7 @@ def test_a_run_is_restamped_from_history_with_its_commit_and_every_number_kept(t
                                                                    if k != "provenance"}
     assert ev["provenance"]["commit"] == ev_before["provenance"]["commit"]
     assert any("benchmark.csv.gz: restamped: vinepaper/experiments/evaluation.py recorded as at" in m for m in logged)
-    again = restamp.restamp_from_history([run], read=_read({}), log=logged.append)
+    again = restamp.restamp_from_history([run], known=known, read=_read({}), log=logged.append)
     assert again["restamped"] == 0 and again["refused"] == 0 and again["current"] >= 2  # nothing left to record
 
 
@@ -96,7 +116,7 @@ def test_a_run_whose_file_differed_then_is_refused_and_left_as_it_was(tmp_path):
     table, ev = (run / "benchmark.csv.gz").read_bytes(), (run / "evaluation.json").read_bytes()
     changed = {k: b"def drive():\n    return None\n" for k in files}
     logged = []
-    counts = restamp.restamp_from_history([run], read=_read(changed), log=logged.append)
+    counts = restamp.restamp_from_history([run], known=known, read=_read(changed), log=logged.append)
     assert counts["refused"] == 2 and counts["restamped"] == 0
     assert (run / "benchmark.csv.gz").read_bytes() == table and (run / "evaluation.json").read_bytes() == ev
     assert any("differs from now: re-derive it" in m for m in logged)
@@ -121,3 +141,13 @@ def test_from_history_refuses_a_dirty_checkout(monkeypatch, capsys):
         assert "commit first" in capsys.readouterr().err
     finally:
         provenance.git_state.cache_clear()
+
+
+def test_a_table_whose_rows_disagree_is_refused(tmp_path):
+    run, t, files = _older(tmp_path)
+    t.loc[t.index[::2], "dirty"] = ""  # half its rows record no checkout state
+    with gzip.open(run / "benchmark.csv.gz", "wt") as f:
+        t.to_csv(f, index=False)
+    status, why = restamp._from_history_one(run / "benchmark.csv.gz", "benchmark", run / paths.POLICY_FILE,
+                                            read=_read(files), known=known)
+    assert status == "refused" and "one commit and one input set" in why

@@ -41,8 +41,8 @@ def verify_command(profile: str, *, root: Path | None = None, only: list[str] | 
     if from_history:
         from vinepaper.experiments.controllercheck import CONTROLLERS_WITH
 
-        counts = restamp_from_history(committed_runs(profile, root, only), controllers=profile == CONTROLLERS_WITH,
-                                      log=log)
+        counts = restamp_from_history(committed_runs(profile, root, only), log=log,
+                                      controllers=profile == CONTROLLERS_WITH and root is None and only is None)
         return 2 if counts["refused"] else 0
     if update:
         rederive_profile(profile, root=root, only=only, log=log)
@@ -135,7 +135,8 @@ def _rewrite_columns(path: Path, new: dict[str, str]) -> Path:
 
     from vinepaper.io import atomic_write
 
-    rows = list(csv.reader(io.StringIO(gzip.decompress(path.read_bytes()).decode())))
+    text = gzip.decompress(path.read_bytes()).decode()
+    rows = list(csv.reader(io.StringIO(text)))
     header = rows[0]
     if "inputs" not in header:
         header.insert(header.index("versions") + 1 if "versions" in header else len(header), "inputs")
@@ -146,7 +147,7 @@ def _rewrite_columns(path: Path, new: dict[str, str]) -> Path:
         for k, i in at.items():
             r[i] = new[k]
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows(rows)
+    csv.writer(buf, lineterminator="\r\n" if "\r\n" in text else "\n").writerows(rows)  # the file's line ends
 
     def write(tmp):
         with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as gz:
@@ -187,63 +188,93 @@ def restamp_profile(checks: list[Check], runs: list[Path], *, all_legs: bool, lo
     return written
 
 
-def file_at(commit: str, name: str) -> bytes | None:
-    """The bytes of the repository file ``name`` at ``commit`` (None where git has no such commit or file)."""
+_FIX = "re-derive it (vinepaper verify --all --restamp)"
+
+
+def _git(*args) -> bytes | None:
     import subprocess
 
     try:
-        return subprocess.run(["git", "show", f"{commit}:{name}"], cwd=paths.ROOT, capture_output=True, check=True,
-                              timeout=60).stdout
+        return subprocess.run(["git", *args], cwd=paths.ROOT, capture_output=True, check=True, timeout=60).stdout
     except (OSError, subprocess.SubprocessError):
         return None
 
 
-def inputs_from_history(recorded: dict, current: dict[str, str], commit: str, dirty, *, read=file_at):
-    """``recorded`` (a result's ``inputs``, computed at ``commit``) completed with the files of ``current`` (what its
-    step reads now) it does not hold, where each such file at ``commit`` has the digest it has now: ``(inputs, "")``;
-    or ``(None, why)`` where that cannot be shown: the result was computed in a checkout that differed from its commit,
-    a file it recorded has changed since (re-derive it), or a file it lacks differed then or is not in the commit.
-    ``(recorded, "")`` unchanged where nothing is missing."""
+def commit_known(commit: str) -> bool:
+    """Whether ``commit`` is a full commit id (40 hex digits, never a branch or an expression) in this clone's
+    history."""
+    import re
+
+    full = re.fullmatch(r"[0-9a-f]{40}", str(commit)) is not None
+    return full and _git("cat-file", "-e", f"{commit}^{{commit}}") is not None
+
+
+def file_at(commit: str, name: str) -> bytes | None:
+    """The bytes of the repository file ``name`` at ``commit`` (a full commit id: :func:`commit_known`), None where
+    the commit has no such file."""
+    return _git("cat-file", "blob", f"{commit}:{name}") if commit_known(commit) else None
+
+
+def inputs_from_history(recorded: dict, current: dict[str, str], commit: str, dirty, *, read=file_at,
+                        known=commit_known):
+    """What a result should record (``current``: what its step reads now, with the digests now), where its record
+    ``recorded`` (computed at ``commit``) lacks some of those files and git shows each was the same at ``commit``:
+    ``(current, "")``; ``(recorded, "")`` where it lacks none; or ``(None, why)`` where that cannot be shown (a file
+    it recorded has changed since; it was computed in a checkout that differed from its commit, or at no commit of
+    this clone's history; a file it lacks differed then, or was not in the commit), ``why`` naming the fix."""
     from vinepaper.experiments import steps
 
     changed = sorted(k for k in current if k in recorded and recorded[k] != current[k])
     if changed:
-        return None, f"{', '.join(changed)} changed since it was computed: re-derive it (vinepaper verify --restamp)"
+        return None, f"{', '.join(changed)} changed since it was computed: {_FIX}"
     missing = sorted(k for k in current if k not in recorded)
     if not missing:
         return recorded, ""
-    if str(dirty) not in ("False", "0") or not commit or commit == "unknown":
-        return None, "it was computed in a checkout that differed from its commit, so git cannot say what it read"
+    if dirty is not False and str(dirty) != "False":
+        return None, ("it was computed in a checkout that differed from its commit, so git cannot say what it read: "
+                      + _FIX)
+    if not known(commit):
+        return None, (f"its commit {str(commit)[:12] or '(none)'} is not in this clone's history (a shallow clone: "
+                      f"git fetch --unshallow; or a commit never kept): {_FIX}")
     for name in missing:
         data = read(commit, name)
         if data is None:
-            return None, f"{name} is not in its commit {commit[:7]}"
-        if steps.content_digest(data, name) != current[name]:
-            return None, f"{name} at its commit {commit[:7]} differs from now: re-derive it (verify --restamp)"
-    return {**recorded, **{k: current[k] for k in missing}}, ""
+            return None, f"{name} is not in its commit {commit[:7]}: {_FIX}"
+        try:
+            then = steps.content_digest(data, name)
+        except (SyntaxError, ValueError):  # not Python 3.11 source, or not UTF-8, at that commit
+            return None, f"{name} at its commit {commit[:7]} cannot be read as code: {_FIX}"
+        if then != current[name]:
+            return None, f"{name} at its commit {commit[:7]} differs from now: {_FIX}"
+    return dict(current), ""
 
 
-def _from_history_one(path: Path, step: str, policy: Path | None, *, read=file_at) -> tuple[str, str]:
+def _from_history_one(path: Path, step: str, policy: Path | None, *, read=file_at, known=commit_known
+                      ) -> tuple[str, str]:
     """``(status, detail)`` of one committed result: ``"current"``, ``"restamped"`` (its record completed; its commit
-    kept: it names the code that computed the numbers) or ``"refused"``."""
+    kept: it names the code that computed the numbers) or ``"refused"`` (with why and the fix)."""
     import pandas as pd
 
     from vinepaper.experiments import steps
     from vinepaper.io import write_text
 
     current = steps.input_hashes(step, policy)
-    if path.name == "evaluation.json":
-        data = json.loads(path.read_text())
-        prov = data.get("provenance") or {}
-        rec, commit, dirty = prov.get("inputs"), prov.get("commit", ""), prov.get("dirty", True)
-    else:
-        t = pd.read_csv(path, usecols=lambda c: c in ("inputs", "commit", "dirty"), dtype=str)
-        if any(c not in t or t[c].nunique() != 1 for c in ("inputs", "commit", "dirty")):
-            return "refused", "its rows record no single commit and input set"
-        rec, commit, dirty = json.loads(t["inputs"].iloc[0]), t["commit"].iloc[0], t["dirty"].iloc[0]
+    try:
+        if path.name == "evaluation.json":
+            data = json.loads(path.read_text())
+            prov = data.get("provenance") or {}
+            rec, commit, dirty = prov.get("inputs"), prov.get("commit", ""), prov.get("dirty", True)
+        else:
+            t = pd.read_csv(path, usecols=lambda c: c in ("inputs", "commit", "dirty"), dtype=str,
+                            keep_default_na=False)
+            if any(c not in t or t[c].nunique(dropna=False) != 1 for c in ("inputs", "commit", "dirty")):
+                return "refused", f"its rows do not record one commit and one input set: {_FIX}"
+            rec, commit, dirty = json.loads(t["inputs"].iloc[0]), t["commit"].iloc[0], t["dirty"].iloc[0]
+    except (OSError, ValueError) as exc:  # unreadable, or its record is not JSON
+        return "refused", f"its record cannot be read ({type(exc).__name__}): {_FIX}"
     if not isinstance(rec, dict):
-        return "refused", "it records no input hashes"
-    new, why = inputs_from_history(rec, current, commit, dirty, read=read)
+        return "refused", f"it records no input hashes: {_FIX}"
+    new, why = inputs_from_history(rec, current, commit, dirty, read=read, known=known)
     if new is None:
         return "refused", why
     if new == rec:
@@ -257,7 +288,8 @@ def _from_history_one(path: Path, step: str, policy: Path | None, *, read=file_a
     return "restamped", f"{added} recorded as at {commit[:7]}"
 
 
-def restamp_from_history(runs: list[Path], *, controllers: bool = False, log=print, read=file_at) -> dict[str, int]:
+def restamp_from_history(runs: list[Path], *, controllers: bool = False, log=print, read=file_at,
+                         known=commit_known) -> dict[str, int]:
     """Every committed result of ``runs`` (and, with ``controllers``, the agent-free controllers' committed tables)
     whose step now reads a file it did not record: recorded, without driving anything, where git shows the file was
     the same at the commit that computed it (:func:`inputs_from_history`). Each result is logged as current,
@@ -277,7 +309,7 @@ def restamp_from_history(runs: list[Path], *, controllers: bool = False, log=pri
                  for f in (ct.table_file(name, "validation"), ct.table_file(name, "benchmark")) if f.exists()]
     counts = {"current": 0, "restamped": 0, "refused": 0}
     for path, step, policy in todo:
-        status, detail = _from_history_one(path, step, policy, read=read)
+        status, detail = _from_history_one(path, step, policy, read=read, known=known)
         counts[status] += 1
         if status != "current":
             log(f"{provenance.repo_path(path)}: {status}{': ' + detail if detail else ''}")
