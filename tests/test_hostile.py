@@ -509,3 +509,26 @@ def test_a_missing_aerial_map_is_one_line_with_the_fix_on_every_command(argv, tm
     assert rc == 2 and len(err) == 1, err
     assert err[0].startswith(f"vinepaper {argv[0]}: ") and "missing.jpg" in err[0], err
     assert "VINEPAPER_AERIAL_MAP" in err[0] and "Traceback" not in err[0], err
+
+
+def test_publishing_again_never_overwrites_a_published_run_unless_forced(tmp_path, capsys):
+    """A run already published (the same policy) is skipped: its committed results may have been re-derived or
+    re-stamped since; --force copies its files over."""
+    import shutil
+
+    from vinepaper import paths
+    from vinepaper.experiments.cli import main
+
+    run = tmp_path / "runs" / "quick" / "ppo-seed0"
+    run.mkdir(parents=True)
+    for f in (paths.POLICY_FILE, "evaluation.json"):
+        shutil.copy(paths.PRETRAINED / "quick" / "ppo-seed0" / f, run / f)
+    argv = ["publish", "--profile", "quick", "--runs-dir", str(tmp_path / "runs"), "--to", str(tmp_path / "p")]
+    assert main(argv) == 0
+    published = tmp_path / "p" / "quick" / "ppo-seed0" / "evaluation.json"
+    published.write_text(published.read_text().replace("{", "{ ", 1))  # as if re-stamped since
+    newer = published.read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 0 and published.read_bytes() == newer
+    assert "already published" in capsys.readouterr().out
+    assert main([*argv, "--force"]) == 0 and published.read_bytes() == (run / "evaluation.json").read_bytes()

@@ -59,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     pub = sub.add_parser("publish", help="copy finished runs' weights, logs and evaluations into pretrained/")
     common(pub, runs_dir=True)
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
+    pub.add_argument("--force", action="store_true", help="copy a run's files over a published copy of the same "
+                     "policy too (by default such a run is skipped: its committed results may be newer)")
     cv = sub.add_parser("convert-policy", help="convert a trusted SB3-style policy zip into a policy.safetensors",
                         description="Reading a zip unpickles what it holds, which can run code: convert only zips "
                         "you or vinepaper wrote. The converted policy is checked to act exactly as the zip's.")
@@ -288,7 +290,7 @@ def _verify(args, extra) -> int:
 
 
 def _publish(args, extra) -> int:
-    from vinepaper.experiments.pretrained import pretrained_dir, publish
+    from vinepaper.experiments.pretrained import pretrained_dir, publish, same_policy
 
     root = Path(args.runs_dir or paths.RUNS) / args.profile
     pattern = paths.RunId.glob()
@@ -304,8 +306,12 @@ def _publish(args, extra) -> int:
             print(f"vinepaper publish: skipped {run}: not a run directory name (<algo>-seed<N>)", file=sys.stderr)
             refused += 1
             continue
+        dst = pretrained_dir(args.profile, rid.algo, rid.seed, args.to)
+        if not args.force and same_policy(run, dst):
+            print(f"skipped {run}: already published in {dst} (the same policy; --force copies its files over)")
+            continue
         try:
-            dst = publish(run, pretrained_dir(args.profile, rid.algo, rid.seed, args.to))
+            dst = publish(run, dst)
         except FileNotFoundError as e:
             print(f"vinepaper publish: skipped {e}", file=sys.stderr)
             refused += 1

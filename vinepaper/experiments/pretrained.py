@@ -99,6 +99,15 @@ def install_results(src: Path, run: Path, *, tables=()) -> Path:
     return run
 
 
+def same_policy(run: Path, dst: Path) -> bool:
+    """Whether ``dst`` already holds ``run``'s policy (the same sha256): a published run, whose committed results
+    (re-derived or re-stamped since, say) a second publish would overwrite with the run's own."""
+    from vinepaper.provenance import sha256_file
+
+    a, b = Path(run) / POLICY, Path(dst) / POLICY
+    return a.exists() and b.exists() and sha256_file(a) == sha256_file(b)
+
+
 def publish(run: Path, dst: Path) -> Path:
     """Copy a finished run's shareable files (see the module docstring) into ``dst``.
 
