@@ -248,7 +248,7 @@ def test_mppis_committed_benchmark_legs_re_derive_and_a_tampered_leg_is_named(ae
     world = World("aerial")
     (check,) = verify_controllers(world)
     assert check.status == "same" and "legs re-driven" in check.detail, check.line()
-    committed = pd.read_csv(ct.table_file("mppi", "benchmark"), dtype={"scenario": str})
+    committed = pd.read_csv(ct.table_file("mppi", "benchmark"), dtype={"scenario": str}, float_precision="round_trip")
     sampled = check.detail.split("(")[1].rstrip(")").split(", ")
     bad = committed.copy()
     first = bad.index[bad["scenario"] == sampled[0]][0]
