@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+from functools import lru_cache
 from pathlib import Path
 
 from vinepaper import paths
@@ -200,9 +201,10 @@ def _git(*args) -> bytes | None:
         return None
 
 
+@lru_cache(maxsize=256)
 def commit_known(commit: str) -> bool:
     """Whether ``commit`` is a full commit id (40 hex digits, never a branch or an expression) in this clone's
-    history."""
+    history (asked of git once per commit: many results share one)."""
     import re
 
     full = re.fullmatch(r"[0-9a-f]{40}", str(commit)) is not None
