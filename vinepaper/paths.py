@@ -64,7 +64,7 @@ class RunId:
 
     SEPARATOR: ClassVar[str] = "-seed"
     #: A run directory's name as the pipeline's (Snakemake's) wildcards
-    WILDCARDS: ClassVar[str] = "{algo}-seed{seed}"
+    WILDCARDS: ClassVar[str] = "{algo}" + SEPARATOR + "{seed}"
 
     @property
     def name(self) -> str:
