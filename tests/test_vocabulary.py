@@ -96,3 +96,20 @@ def test_every_subcommand_is_one_function_of_the_dispatch_table():
     sub = next(a for a in cli.build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
     assert set(sub.choices) == set(cli.COMMANDS)
     assert all(callable(f) for f in cli.COMMANDS.values())
+
+
+def test_each_subcommand_s_arguments_are_one_function_of_the_parser():
+    import argparse
+
+    from vinepaper.experiments import cli, cliparser
+
+    added = []
+    for add in cliparser.PARSERS:  # each function alone on a bare parser: what it adds is its own
+        sub = argparse.ArgumentParser().add_subparsers(dest="command")
+        add(sub, "a profile")
+        assert sub.choices, f"{add.__name__} adds no subcommand"
+        added += list(sub.choices)
+    assert sorted(added) == sorted(set(added)) == sorted(cli.COMMANDS)
+    help_text = cli.build_parser().format_help()
+    assert help_text.index("results") < help_text.index("publish") < help_text.index("verify") < help_text.index(
+        "train")
