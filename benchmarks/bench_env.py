@@ -4,6 +4,7 @@ the authors' MATLAB style), all in the same run on the same map.
 
     python benchmarks/bench_env.py                      # full sizes (1, 64, 1024 robots), ~2 s per figure
     python benchmarks/bench_env.py --seconds 0.2 --sizes 1 8   # tiny (CI keeps it working)
+    python benchmarks/bench_env.py --write figures/timings     # also the table docs/results.md quotes
 
 Actions are uniform random torques, so episodes are short (~45 steps) and auto-resets are included in the
 figures, as in early training. Prints a table; it is not a pass/fail gate.
@@ -113,6 +114,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=2.0, help="wall time per figure")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     ap.add_argument("--map", default="auto", choices=("auto", "aerial", "synthetic"))
+    ap.add_argument("--write", default=None, metavar="DIR", help="also write env_throughput.csv / .md into DIR")
     args = ap.parse_args(argv)
     from vinepaper.provenance import cpu_line
 
@@ -123,6 +125,9 @@ def main(argv=None) -> None:
     task = make_task(args.map)
     print(f"vinepaper env benchmark on {task.name}; {platform.processor() or platform.machine()}, "
           f"numpy {np.__version__}, {args.seconds:g} s per figure")
+    from vinepaper import measurements
+
+    load = measurements.load_average()
     ref = bench_reference(task, 64, args.seconds)
     rows = [("reference: per-robot Python loop, window cell by cell", ref)]
     for n in args.sizes:
@@ -133,10 +138,21 @@ def main(argv=None) -> None:
     rows.append(("gym.make(VineyardNav-v0) (with checker wrappers)", bench_gym(task, args.seconds, wrapped=True)))
     print(f"{'':58s} {'robot-steps/s':>14s} {'us/step':>9s} {'x reference':>12s}")
     for name, rate in rows:
-        per = 1e6 / rate if "robots" not in name or name.startswith(("VineyardNav", "gym")) else None
-        us = f"{1e6 / rate:9.2f}" if per is not None else f"{1e6 / rate:9.3f}"
-        print(f"{name:58s} {rate:14,.0f} {us} {rate / ref:12.1f}")
-    print("targets: >= 1,000,000 robot-steps/s at 1024 robots; < 30 us per step of one gymnasium env")
+        print(f"{name:58s} {rate:14,.0f} {1e6 / rate:9.3f} {rate / ref:12.1f}")
+    targets = "targets: >= 1,000,000 robot-steps/s at 1024 robots; < 30 us per step of one gymnasium env"
+    print(targets)
+    if args.write:
+        from vinepaper.measurements import fixed, text, times
+
+        figures = [{"what": name, "robot_steps_per_s": rate, "us_per_robot_step": 1e6 / rate,
+                    "vs_reference": rate / ref} for name, rate in rows]
+        cols = [("what", "what", text), ("robot_steps_per_s", "robot-steps/s", fixed(0)),
+                ("us_per_robot_step", "µs per robot-step", fixed(3)), ("vs_reference", "vs the reference", times)]
+        measurements.write(args.write, "env_throughput", figures, cols,
+                           measurements.stamp("benchmarks/bench_env.py", None, load) +
+                           f"; map {task.name}, {args.seconds:g} s per figure, random torques with auto-resets; "
+                           "the reference steps 64 robots",
+                           note=targets[0].upper() + targets[1:] + ".")
 
 
 if __name__ == "__main__":

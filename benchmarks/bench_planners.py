@@ -8,6 +8,7 @@
 
     python benchmarks/bench_planners.py            # full
     python benchmarks/bench_planners.py --tiny     # CI: small map, few iterations
+    python benchmarks/bench_planners.py --write figures/timings   # also the table docs/results.md quotes
 
 Prints a table; not a pass/fail gate. Targets: whole-map W-A* < 0.5 s, CHOMP and STOMP < 1 s each.
 """
@@ -23,10 +24,13 @@ import numpy as np
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tiny", action="store_true", help="a small synthetic map and few iterations (CI)")
+    ap.add_argument("--write", default=None, metavar="DIR", help="also write planner_speed.csv / .md into DIR")
     args = ap.parse_args(argv)
+    from vinepaper import measurements
     from vinepaper.provenance import cpu_line
 
     print(cpu_line())
+    load = measurements.load_average()
 
     from vinepaper import planners
     from vinepaper.planners import reference
@@ -75,7 +79,20 @@ def main(argv=None) -> None:
     print(f"{'':72s} {'vinepaper [s]':>13s} {'reference [s]':>14s} {'speed-up':>9s}")
     for name, fast, ref, _ in rows:
         print(f"{name:72s} {fast:13.4f} {ref:14.2f} {ref / fast:8.0f}x")
-    print("targets: whole-map W-A* < 0.5 s; CHOMP and STOMP < 1 s each at the paper's settings")
+    targets = "targets: whole-map W-A* < 0.5 s; CHOMP and STOMP < 1 s each at the paper's settings"
+    print(targets)
+    if args.write:
+        from vinepaper.measurements import fixed, text, times
+
+        figures = [{"what": name, "vinepaper_s": fast, "reference_s": ref, "speed_up": ref / fast}
+                   for name, fast, ref, _ in rows]
+        cols = [("what", "what", text), ("vinepaper_s", "vinepaper [s]", fixed(3)),
+                ("reference_s", "reference [s]", fixed(2)), ("speed_up", "speed-up", times)]
+        measurements.write(args.write, "planner_speed", figures, cols,
+                           measurements.stamp("benchmarks/bench_planners.py", None, load) +
+                           f"; {label}; references: an A* whose open set is a full array scan (the authors' MATLAB "
+                           "style) and Python loops over points and rollouts, extrapolated per expansion / iteration",
+                           note=targets[0].upper() + targets[1:] + ".")
 
 
 if __name__ == "__main__":

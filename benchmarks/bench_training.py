@@ -9,6 +9,10 @@ networks allow on this machine, and policy inference cost per control step (batc
     python benchmarks/bench_training.py --before 45ec488 --algos sac td3  # this tree against an older commit's
     python benchmarks/bench_training.py --kernels       # each LSTM of the recurrent agents alone; twin critics grouped
 
+``--write figures/timings`` (with any of these but ``--before``) also writes the figures as a measurement record
+(``training_throughput``, ``training_side_by_side``, ``training_precision``, ``training_kernels`` .csv / .md) that the
+documents quote.
+
 "What the networks allow": the FLOPs one gradient step needs (forward + backward ~ 3x a forward pass of every
 network it touches, 2 FLOPs per weight per sample-step) divided by this machine's measured dense matmul rate.
 Prints a table; not a pass/fail gate.
@@ -275,6 +279,16 @@ def _write_json(path: str | None, figures: dict) -> None:
             json.dump(figures, fh, indent=2)
 
 
+def _record(args, name: str, rows: list[dict], columns, what: str, threads=None, note: str = "") -> None:
+    """``--write DIR``: ``rows`` as the measurement record ``DIR/<name>.csv`` / ``.md`` (nothing without it)."""
+    if args.write:
+        from vinepaper import measurements
+
+        measurements.write(args.write, name, rows, columns,
+                           measurements.stamp("benchmarks/bench_training.py", threads, args.load) + "; " + what,
+                           note=note)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=20.0, help="training wall time per algorithm")
@@ -298,15 +312,19 @@ def main(argv=None) -> None:
     ap.add_argument("--batch", type=int, default=32, help="sequences per LSTM call with --kernels (quick: 32)")
     ap.add_argument("--seq-len", type=int, default=10, help="steps per sequence with --kernels")
     ap.add_argument("--kernel-repeats", type=int, default=100, help="timed calls per figure with --kernels")
+    ap.add_argument("--write", default=None, metavar="DIR", help="also write the figures as a measurement record")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-precision", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         _worker(args.algos[0], args.seconds, args.n_envs, args.profile, args.learning_starts, args.worker_precision)
         return
+    from vinepaper.measurements import fixed, load_average, text, times
     from vinepaper.provenance import cpu, cpu_line  # not at the top: --before's workers import an older vinepaper
+    from vinepaper.vocabulary import label
 
     print(cpu_line())
+    args.load = load_average()
     if args.before:
         algos = [a for a in args.algos if a in ("sac", "td3", "td3_bc")] or args.algos
         print(f"before/after: commit {args.before} against this tree, profile {args.profile}, {args.n_envs} robots, "
@@ -331,6 +349,13 @@ def main(argv=None) -> None:
             out.append({"algo": algo, "fp32": fp32, "bf16": bf16, "speedup": ratio})
             print(f"{algo:6s} {fp32['env_steps_per_s']:17,.0f} {bf16['env_steps_per_s']:17,.0f} {ratio:9.2f}")
         _write_json(args.json, {"precision": out})
+        _record(args, "training_precision",
+                [{"algo": o["algo"], "fp32": o["fp32"]["env_steps_per_s"], "bf16": o["bf16"]["env_steps_per_s"],
+                  "speed_up": o["speedup"]} for o in out],
+                [("algo", "agent", label), ("fp32", "float32 env steps/s", fixed(0)),
+                 ("bf16", "bfloat16 env steps/s", fixed(0)), ("speed_up", "bf16 / fp32", times)],
+                f"profile {args.profile}, {args.n_envs} robots, {args.seconds:g} s each, one after the other",
+                threads=torch.get_num_threads())
         return
     if args.kernels:
         torch.set_num_threads(args.threads)  # as one campaign run (--threads, default 1)
@@ -364,6 +389,14 @@ def main(argv=None) -> None:
                   + " the time of the two critics' separate LSTMs")
         _write_json(args.json, {"cpu": cpu(), "precisions": list(precs), "bf16_note": why, "matmul_gflops": peak,
                                 "lstm_kernels": rows})
+        cols = [("network", "network", text), ("lstm", "LSTM", text), ("count", "count", text),
+                *((f"{p}_{k}", f"{p} {h}", fmt) for p in precs
+                  for k, h, fmt in (("us", "µs", fixed(0)), ("gflops", "GFLOP/s", fixed(1)),
+                                    ("grouped_us", "twins grouped µs", fixed(0))))]
+        _record(args, "training_kernels", rows, cols,
+                f"each LSTM alone, batch {args.batch} sequences of {args.seq_len} steps, forward + backward; dense "
+                "1024^3 matmul " + ", ".join(f"{peak[p]:.0f} GFLOP/s {p}" for p in precs) + f"; {why}",
+                threads=torch.get_num_threads())
         return
     if args.side_by_side:
         print(f"side by side: {args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds} s each")
@@ -377,6 +410,13 @@ def main(argv=None) -> None:
         print(f"two runs at once: one thread each {max(two.values()) / min(two.values()):.1f}x faster each than "
               f"{max(alone)} threads each" if two[1] >= two[max(alone)] else "two runs at once: the defaults win")
         _write_json(args.json, {"side_by_side": rows})
+        for r in rows:
+            r["vs_alone"] = r["env_steps_per_s_each"] / alone[r["threads"]]
+        _record(args, "training_side_by_side", rows,
+                [("threads", "threads per run", text), ("runs", "runs at once", text),
+                 ("env_steps_per_s_each", "env steps/s each", fixed(0)),
+                 ("env_steps_per_s_total", "total", fixed(0)), ("vs_alone", "each vs alone", times)],
+                f"{args.algos[0]}, profile {args.profile}, {args.n_envs} robots, {args.seconds:g} s each")
         return
     from stable_baselines3.common.utils import get_device
 
@@ -400,6 +440,16 @@ def main(argv=None) -> None:
         print("no CUDA device here: the paper profile's GPU gradient-step rate needs a GPU machine "
               "(python benchmarks/bench_training.py --device cuda)")
     _write_json(args.json, {"device": device, "matmul_gflops": peak, "rows": rows})
+    for r in rows:
+        r["achieved_gflops"] = r["grad_steps_per_s"] * r["flops_per_update"] / 1e9
+    _record(args, "training_throughput", rows,
+            [("algo", "agent", label), ("env_steps_per_s", "env steps/s", fixed(0)),
+             ("grad_steps_per_s", "gradient steps/s", fixed(1)), ("achieved_gflops", "achieved GFLOP/s", fixed(1)),
+             ("allowed_grad_steps_per_s", "gradient steps/s the matmul rate allows", fixed(0)),
+             ("inference_us_b1", "predict µs (batch 1)", fixed(0)), ("inference_us_b64", "predict µs (batch 64)",
+                                                                     fixed(0))],
+            f"profile {args.profile}, {args.n_envs} robots, {args.seconds:g} s per agent, device {device}, dense "
+            f"matmul {peak:.0f} GFLOP/s", threads=torch.get_num_threads())
 
 
 if __name__ == "__main__":

@@ -24,9 +24,44 @@ def _load(name):
     return mod
 
 
-def test_bench_env_runs_tiny(capsys):
-    _load("bench_env").main(["--seconds", "0.02", "--sizes", "1", "4", "--map", "synthetic"])
+def _record(path) -> tuple[str, list[dict]]:
+    """A measurement record's stamp line and its CSV rows."""
+    import csv
+
+    stamp = path.with_suffix(".md").read_text().split("\n", 1)[0]
+    with open(path.with_suffix(".csv")) as fh:
+        return stamp, list(csv.DictReader(fh))
+
+
+def test_a_measurement_record_is_its_figures_with_what_measured_them(tmp_path):
+    from vinepaper import measurements
+    from vinepaper.analysis import prose
+
+    rows = [{"what": "a", "rate": 1234.5678, "x": 12.0}, {"what": "b", "rate": 2.0, "x": 1.5, "extra": 7}]
+    cols = [("what", "what", measurements.text), ("rate", "rate", measurements.fixed(1)),
+            ("x", "speed-up", measurements.times), ("extra", "extra", measurements.text)]
+    stamp = measurements.stamp("benchmarks/bench_x.py", 1, load=0.5)
+    assert stamp.startswith("Measured by benchmarks/bench_x.py on ") and ", 1 thread(s), load average 0.5" in stamp
+    assert re.search(r"commit [0-9a-f]{7}|commit unknown", stamp)
+    md = measurements.write(tmp_path, "x", rows, cols, stamp, note="Targets: none.")
+    assert md.read_text().splitlines()[2:6] == ["| what | rate | speed-up | extra |", "|---|---|---|---|",
+                                                "| a | 1,234.6 | 12x |  |", "| b | 2.0 | 1.50x | 7 |"]
+    assert _record(md)[1][1] == {"what": "b", "rate": "2.0", "x": "1.5", "extra": "7"}  # every key, unrounded
+    assert _record(md)[1][0]["rate"] == "1234.5678"
+    body = prose.render(md)  # a document quotes it: the table, the note, then the stamp in italics
+    assert body.startswith("| what |") and body.rstrip().endswith(f"*{stamp}*") and "Targets: none." in body
+    with pytest.raises(ValueError, match="no measurements to write for 'y'"):
+        measurements.write(tmp_path, "y", [], cols, stamp)
+
+
+def test_bench_env_runs_tiny(capsys, tmp_path):
+    _load("bench_env").main(["--seconds", "0.02", "--sizes", "1", "4", "--map", "synthetic", "--write", str(tmp_path)])
     out = capsys.readouterr().out
+    stamp, rec = _record(tmp_path / "env_throughput.md")
+    assert "bench_env.py" in stamp and len(rec) == 6
+    assert [float(r["vs_reference"]) for r in rec][0] == 1.0
+    for r in rec:  # the record holds what was printed
+        assert float(r["robot_steps_per_s"]) == pytest.approx(_rows(out, r["what"])[0][0], abs=0.51)
     ref = _rows(out, "reference: per-robot Python loop")
     vec = _rows(out, "VineyardVecEnv, 4 robots (with auto-resets)")
     assert len(ref) == 1 and len(vec) == 1
@@ -35,9 +70,12 @@ def test_bench_env_runs_tiny(capsys):
     assert abs(ratio - rate_vec / rate_ref) <= 0.051 * ratio + 0.06  # the "x reference" column is rate / reference
 
 
-def test_bench_planners_runs_tiny(capsys):
-    _load("bench_planners").main(["--tiny"])
+def test_bench_planners_runs_tiny(capsys, tmp_path):
+    _load("bench_planners").main(["--tiny", "--write", str(tmp_path)])
     out = capsys.readouterr().out
+    stamp, rec = _record(tmp_path / "planner_speed.md")
+    assert "bench_planners.py" in stamp and [r["what"].split(",")[0] for r in rec] == ["weighted A*", "CHOMP", "STOMP"]
+    assert all(float(r["speed_up"]) == pytest.approx(float(r["reference_s"]) / float(r["vinepaper_s"])) for r in rec)
     rows = [line for line in out.splitlines() if line.rstrip().endswith("x")]
     assert [r.split(",")[0].split(" (")[0] for r in rows][-2:] == ["CHOMP", "STOMP"]
     assert any(r.startswith("weighted A*") for r in rows)
@@ -63,10 +101,12 @@ def test_bench_paper_cost_runs_tiny_and_its_projection_is_its_figures(capsys, tm
 
 
 @pytest.mark.slow
-def test_bench_training_runs_tiny(capsys):
+def test_bench_training_runs_tiny(capsys, tmp_path):
     _load("bench_training").main(["--seconds", "0.1", "--algos", "ppo", "sac", "--n-envs", "4",
-                                  "--learning-starts", "100", "--repeats", "10"])
+                                  "--learning-starts", "100", "--repeats", "10", "--write", str(tmp_path)])
     out = capsys.readouterr().out
+    stamp, rec = _record(tmp_path / "training_throughput.md")
+    assert [r["algo"] for r in rec] == ["ppo", "sac"] and "| SAC |" in (tmp_path / "training_throughput.md").read_text()
     for algo in ("ppo", "sac"):
         (row,) = _rows(out, f"{algo} ")
         env_steps, grad_steps, gflop, achieved, allowed, infer1, infer64 = row
@@ -87,9 +127,11 @@ def test_bench_training_side_by_side_runs_tiny(capsys):
 
 
 @pytest.mark.slow
-def test_bench_training_precision_runs_tiny(capsys):
+def test_bench_training_precision_runs_tiny(capsys, tmp_path):
     _load("bench_training").main(["--precision", "--seconds", "0.1", "--algos", "sac", "--n-envs", "4",
-                                  "--learning-starts", "100"])
+                                  "--learning-starts", "100", "--write", str(tmp_path)])
+    (rec,) = _record(tmp_path / "training_precision.md")[1]
+    assert float(rec["speed_up"]) == pytest.approx(float(rec["bf16"]) / float(rec["fp32"]))
     (row,) = _rows(capsys.readouterr().out, "sac ")
     fp32, bf16, ratio = row
     # the printed rates are rounded to whole steps/s (tiny at this size), the ratio is not: allow their rounding
