@@ -131,7 +131,8 @@ def main(argv=None) -> None:
     ref = bench_reference(task, 64, args.seconds)
     rows = [("reference: per-robot Python loop, window cell by cell", ref)]
     for n in args.sizes:
-        rows.append((f"VineyardVecEnv, {n} robots (with auto-resets)", bench_vec(task, n, args.seconds)))
+        name = f"VineyardVecEnv, {n} robot{'s' * (n != 1)} (with auto-resets)"
+        rows.append((name, bench_vec(task, n, args.seconds)))
     big = max(args.sizes)
     rows.append((f"mdp.transition alone, {big} robots (no resets)", bench_transition_only(task, big, args.seconds)))
     rows.append(("VineyardNavEnv (gymnasium, unwrapped)", bench_gym(task, args.seconds, wrapped=False)))
