@@ -389,10 +389,13 @@ def main(argv=None) -> None:
                   + " the time of the two critics' separate LSTMs")
         _write_json(args.json, {"cpu": cpu(), "precisions": list(precs), "bf16_note": why, "matmul_gflops": peak,
                                 "lstm_kernels": rows})
+        for r in rows:  # the twins as one grouped network against the two networks' separate time
+            r.update({f"{p}_grouped_ratio": r[p + "_grouped_us"] / (2 * r[p + "_us"]) for p in precs
+                      if p + "_grouped_us" in r})
         cols = [("network", "network", text), ("lstm", "LSTM", text), ("count", "count", text),
                 *((f"{p}_{k}", f"{p} {h}", fmt) for p in precs
                   for k, h, fmt in (("us", "µs", fixed(0)), ("gflops", "GFLOP/s", fixed(1)),
-                                    ("grouped_us", "twins grouped µs", fixed(0))))]
+                                    ("grouped_ratio", "twins grouped / separate", times)))]
         _record(args, "training_kernels", rows, cols,
                 f"each LSTM alone, batch {args.batch} sequences of {args.seq_len} steps, forward + backward; dense "
                 "1024^3 matmul " + ", ".join(f"{peak[p]:.0f} GFLOP/s {p}" for p in precs) + f"; {why}",

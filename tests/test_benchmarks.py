@@ -152,11 +152,18 @@ def test_bench_training_kernels_times_each_lstm_and_the_grouped_twins(capsys, tm
         monkeypatch.setattr(mod, "matmul_gflops", lambda dtype=None, **kw: 1.0)
     monkeypatch.setattr(mod, "bf16_lstm_support", lambda: (True, "forced") if bf16 else (False, "no bf16 here"))
     out_json = tmp_path / "k.json"
-    mod.main(["--kernels", "--batch", "2", "--seq-len", "3", "--kernel-repeats", "2", "--json", str(out_json)])
+    mod.main(["--kernels", "--batch", "2", "--seq-len", "3", "--kernel-repeats", "2", "--json", str(out_json),
+              "--write", str(tmp_path)])
     out = capsys.readouterr().out
     data = json.loads(out_json.read_text())
     rows = data["lstm_kernels"]
     precs = ("fp32", "bf16") if bf16 else ("fp32",)
+    record = _record(tmp_path / "training_kernels.md")[1]
+    assert len(record) == len(rows)
+    for r, rec in zip(rows, record, strict=True):  # the record's ratio: grouped against twice the separate time
+        for p in precs:
+            if p + "_grouped_us" in r:
+                assert float(rec[p + "_grouped_ratio"]) == pytest.approx(r[p + "_grouped_us"] / (2 * r[p + "_us"]))
     assert data["precisions"] == list(precs)
     assert out.splitlines()[0].startswith("CPU: ") and data["cpu"]["isa"] in out.splitlines()[0]
     assert f"precisions timed: {', '.join(precs)}" in out
