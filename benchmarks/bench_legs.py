@@ -7,6 +7,7 @@ step for every leg at once) and the plain reference, :func:`vinepaper.experiment
 
     python benchmarks/bench_legs.py                 # synthetic benchmark, scripted and committed agents
     python benchmarks/bench_legs.py --tiny          # CI: 3 scenarios, 200 steps, scripted only
+    python benchmarks/bench_legs.py --write figures/timings   # also the table docs/results.md quotes
 """
 
 from __future__ import annotations
@@ -20,10 +21,13 @@ def main(argv=None) -> None:
     ap.add_argument("--tiny", action="store_true", help="3 scenarios, 200 steps, the scripted policy (CI)")
     ap.add_argument("--steps", type=int, default=1000, help="the legs' step limit")
     ap.add_argument("--agents", nargs="*", default=["ppo", "sac"], help="committed quick agents (seed 0) to time")
+    ap.add_argument("--write", default=None, metavar="DIR", help="also write leg_protocol_speed.csv / .md into DIR")
     args = ap.parse_args(argv)
+    from vinepaper import measurements
     from vinepaper.provenance import cpu_line
 
     print(cpu_line())
+    load = measurements.load_average()
 
     import numpy as np
     import torch
@@ -48,6 +52,7 @@ def main(argv=None) -> None:
     n_legs = sum(s.n_legs for s in scen)
     print(f"{len(scen)} synthetic benchmark scenarios, {n_legs} legs, step limit {steps}, 1 thread")
     print(f"{'policy':34s} {'reference legs/s':>17s} {'batched legs/s':>15s} {'leg-steps/s':>12s} {'speed-up':>9s}")
+    rows = []
     for name, pol in policies.items():
         t0 = time.perf_counter()
         ref_steps = 0
@@ -62,6 +67,17 @@ def main(argv=None) -> None:
         bat_steps = int(np.sum([len(r.points) - 1 for r in runs]))
         print(f"{name:34s} {n_legs / t_ref:17.1f} {n_legs / t_bat:15.1f} {bat_steps / t_bat:12,.0f} "
               f"{t_ref / t_bat:8.1f}x")
+        rows.append({"policy": name, "reference_legs_per_s": n_legs / t_ref, "batched_legs_per_s": n_legs / t_bat,
+                     "leg_steps_per_s": bat_steps / t_bat, "speed_up": t_ref / t_bat})
+    if args.write:
+        from vinepaper.measurements import fixed, text, times
+
+        cols = [("policy", "policy", text), ("reference_legs_per_s", "one rollout per leg: legs/s", fixed(1)),
+                ("batched_legs_per_s", "all legs at once: legs/s", fixed(1)),
+                ("leg_steps_per_s", "leg-steps/s", fixed(0)), ("speed_up", "speed-up", times)]
+        measurements.write(args.write, "leg_protocol_speed", rows, cols,
+                           measurements.stamp("benchmarks/bench_legs.py", 1, load)
+                           + f"; {len(scen)} synthetic benchmark scenarios, {n_legs} legs, step limit {steps}")
 
 
 if __name__ == "__main__":

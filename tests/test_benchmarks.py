@@ -209,9 +209,12 @@ def test_bench_training_before_after_times_an_older_commit(capsys):
         _load("bench_training").main(["--before", "no-such-commit", "--seconds", "0.1", "--algos", "sac"])
 
 
-def test_bench_legs_runs_tiny(capsys):
-    _load("bench_legs").main(["--tiny"])
+def test_bench_legs_runs_tiny(capsys, tmp_path):
+    _load("bench_legs").main(["--tiny", "--write", str(tmp_path)])
     out = capsys.readouterr().out
+    (rec,) = _record(tmp_path / "leg_protocol_speed.md")[1]
+    ratio = float(rec["batched_legs_per_s"]) / float(rec["reference_legs_per_s"])
+    assert float(rec["speed_up"]) == pytest.approx(ratio)
     rows = _rows(out, "scripted heading controller")
     assert len(rows) == 1
     ref, batched, steps, speedup = rows[0]
