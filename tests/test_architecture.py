@@ -12,8 +12,8 @@ import pytest
 from vinepaper import paths
 
 PKG = paths.PACKAGE
-BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.limits", "vinepaper.paths",
-        "vinepaper.provenance", "vinepaper.vocabulary"}
+BASE = {"vinepaper", "vinepaper.config", "vinepaper.io", "vinepaper.limits", "vinepaper.measurements",
+        "vinepaper.paths", "vinepaper.provenance", "vinepaper.vocabulary"}
 #: room -> the rooms (besides itself and the base modules) it may import
 ALLOWED = {
     "sim": set(),
