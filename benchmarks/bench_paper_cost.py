@@ -142,8 +142,9 @@ def main(argv=None) -> dict:
         out = Path(a.write)
         out.mkdir(parents=True, exist_ok=True)
         atomic_write(out / "paper_cost.csv", lambda tmp: pd.DataFrame(rows).to_csv(tmp, index=False))
-        stamp = (f"Measured by benchmarks/bench_paper_cost.py on {info.get('model', '?')} ({info['isa']}), "
-                 f"{a.threads} thread(s), load average {load:.1f} while timing.")
+        from vinepaper.measurements import stamp as measured_by
+
+        stamp = measured_by("benchmarks/bench_paper_cost.py", a.threads, load) + f"; device {a.device}"
         write_text(out / "paper_cost.md", stamp + "\n\n" + table + "\n")
     return {"rows": rows, "table": table}
 
