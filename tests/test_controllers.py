@@ -5,7 +5,6 @@ where it is current."""
 import json
 from types import SimpleNamespace
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -152,28 +151,3 @@ def test_the_benchmark_table_is_the_same_driven_in_parts(monkeypatch, one_scenar
     cols = list(ct.COLUMNS)
     pd.testing.assert_frame_equal(one[cols], two[cols])
     assert list(one["scenario"].unique()) == [s.name for s in sc]
-
-
-def test_a_controller_s_leg_says_why_it_ended(monkeypatch):
-    """``goal`` or ``step_limit`` unless the controller says otherwise; MPPI's early stop short of the goal is its
-    non-finite state, recorded as such in the leg table."""
-    from vinepaper.experiments import controllers
-    from vinepaper.planners import mppi
-    from vinepaper.planners.tracking import TrackResult
-
-    pts, th = np.zeros((3, 2)), np.zeros(3)
-    assert controllers.Followed(pts, th, True).end_reason == "goal"
-    assert controllers.Followed(pts, th, False).end_reason == "step_limit"
-    with pytest.raises(ValueError, match="non-finite state, got 'crashed'"):
-        controllers.Followed(pts, th, False, "crashed")
-
-    def stopped_after(n):
-        def fake(path_m, heading, *, grid, params):
-            return TrackResult(np.zeros((n + 1, 7)), np.zeros((n, 4)), False, np.zeros(n + 1))
-        return fake
-
-    path = np.array([[0.0, 0.0], [5.0, 0.0]])
-    monkeypatch.setattr(mppi, "mppi_path", stopped_after(10))
-    assert controllers.follow_mppi(path, 0.0, np.zeros((60, 60)), 50, mppi.MPPIParams()).end_reason == "non_finite"
-    monkeypatch.setattr(mppi, "mppi_path", stopped_after(50))
-    assert controllers.follow_mppi(path, 0.0, np.zeros((60, 60)), 50, mppi.MPPIParams()).end_reason == "step_limit"

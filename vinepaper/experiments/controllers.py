@@ -31,20 +31,11 @@ import numpy as np
 @dataclass(frozen=True)
 class Followed:
     """Where an agent-free controller drove one leg: positions ``(T + 1, 2)`` [m], headings ``(T + 1,)`` [rad],
-    whether it reached the leg's goal, and why it stopped (``end_reason``: ``goal``, ``step_limit`` or
-    ``non_finite``, as an agent's leg; left out, ``goal`` if it reached the goal, else ``step_limit``)."""
+    and whether it reached the leg's goal."""
 
     points: np.ndarray
     thetas: np.ndarray
     reached: bool
-    end_reason: str = ""
-
-    def __post_init__(self):
-        if not self.end_reason:
-            object.__setattr__(self, "end_reason", "goal" if self.reached else "step_limit")
-        if self.end_reason not in ("goal", "step_limit", "non_finite"):
-            raise ValueError(f"a controller's leg ends at its goal, at the step limit or at a non-finite state, got "
-                             f"{self.end_reason!r}")
 
 
 @dataclass(frozen=True)
@@ -95,9 +86,7 @@ def follow_mppi(path_m, heading, grid, max_steps, params=None) -> Followed:
 
     mp = replace(params or MPPIParams(**_chosen()), max_steps=max_steps)
     r = mppi_path(path_m, heading, grid=grid, params=mp)
-    # mppi_path stops early only at the goal or at a non-finite state (which it does not keep)
-    stopped = not r.reached and len(r.states) - 1 < max_steps
-    return Followed(r.states[:, :2], r.states[:, 2], bool(r.reached), "non_finite" if stopped else "")
+    return Followed(r.states[:, :2], r.states[:, 2], bool(r.reached))
 
 
 register_controller("tracker", _tracker)
@@ -136,15 +125,16 @@ def settings_key(settings: dict) -> str:
 
 
 def choose(table) -> dict:
-    """The candidate settings that finish the most validation legs; ties go to fewer collision steps per leg, then
-    fewer steps (median of the finished legs), then the earlier candidate
-    (:func:`vinepaper.experiments.choice.best`)."""
+    """The candidate that finishes the most validation legs; ties go to fewer collision steps per leg, then fewer
+    steps (median of the finished legs), then the earlier candidate."""
     import json
 
-    from vinepaper.experiments.choice import best
-
     order = {k: i for i, k in enumerate(dict.fromkeys(table["settings"]))}
-    return json.loads(best(table, "settings", order.__getitem__))
+    score = table.groupby("settings").apply(lambda g: (
+        -g["finished"].mean(), g["collision_steps"].mean(),
+        g.loc[g["finished"].astype(bool), "n_steps"].median() if g["finished"].any() else float("inf"),
+        order[g.name]), include_groups=False)
+    return json.loads(min(score.index, key=lambda k: score[k]))
 
 
 def current(table) -> bool:

@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from vinepaper.sim import mdp, metrics
-from vinepaper.sim.layout import TEST_HEADING, TEST_MAX_STEPS  # the test protocol's (docs/model.md#test-protocol)
 from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.tasks import Task
 from vinepaper.sim.terrain import MapStack
 from vinepaper.sim.trace import Trace, save_results, save_trace, segment_path, trace_path
 
 #: The protocol's constants, defined here only (the benchmark's leg protocol reads them; docs/model.md#test-protocol)
+TEST_MAX_STEPS = 2000  # [steps] the test protocol's limit for a whole route (docs/model.md#test-protocol)
+TEST_HEADING = math.pi / 2  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
 UNTIL = ("route", "episode")
 
 
