@@ -8,7 +8,7 @@ import pytest
 from vinepaper.analysis import ablations
 
 
-def _legs(profile, algo, seeds, finished_of, impass=10.0, kinds=("aerial", "synthetic"), scenarios=6):
+def _legs(profile, algo, seeds, finished_of, impass=10.0, kinds=("aerial", "synthetic"), scenarios=6, steps=100):
     rows = []
     for kind in kinds:
         for s in seeds:
@@ -16,7 +16,8 @@ def _legs(profile, algo, seeds, finished_of, impass=10.0, kinds=("aerial", "synt
                 for leg in range(3):
                     rows.append({"profile": profile, "algo": algo, "seed": s, "controller": "raw", "kind": kind,
                                  "scenario": f"{kind}{c}", "leg": leg, "finished": finished_of(s, c, leg),
-                                 "avg_impassability_pct": impass + c})
+                                 "avg_impassability_pct": impass + c, "max_impassability_pct": 5 * impass + c,
+                                 "n_steps": steps + 10 * c + leg})
     return pd.DataFrame(rows)
 
 
@@ -43,6 +44,10 @@ def test_answers_hold_where_the_interval_is_wholly_on_the_claimed_side_and_need_
     (two,) = ablations.answers(pd.concat([sac, nomem[nomem["seed"] < 2]]), reps=300)
     assert two.holds is None and "fewer than 3 seeds" in two.values["note"]
     assert ablations.answers(sac, reps=50) == []  # a question without both agents is not asked
-    safe = _legs("quick-safespeed", "sac", [0, 1, 2], lambda s, c, leg: True, impass=4.0)
-    both = {q.claim[:40]: q.holds for q in ablations.answers(pd.concat([sac, safe]), reps=300)}
-    assert list(both.values()) == [True, True]  # lower impassability; and as many legs in every resample
+    safe = _legs("quick-safespeed", "sac", [0, 1, 2], lambda s, c, leg: True, impass=4.0, steps=130)
+    both = [q.holds for q in ablations.answers(pd.concat([sac, safe]), reps=300)]
+    # lower average and peak impassability; as many legs in every resample; and more steps per finished leg
+    assert both == [True, True, True, True]
+    slower = [q.holds for q in ablations.answers(pd.concat([sac, safe.assign(n_steps=safe["n_steps"] - 60)]),
+                                                 reps=300)]
+    assert slower[-1] is False  # fewer steps: the cost in steps does not hold

@@ -32,8 +32,12 @@ QUESTIONS = (
      ("quick", "ppo"), "finished", ">"),
     ("The look-ahead safe-speed reward lowers the impassability SAC drives through (median average impassability "
      "over finished legs)", ("quick-safespeed", "sac"), ("quick", "sac"), "avg_impassability_pct", "<"),
+    ("The look-ahead safe-speed reward lowers the peak impassability SAC drives through (median peak impassability "
+     "over finished legs)", ("quick-safespeed", "sac"), ("quick", "sac"), "max_impassability_pct", "<"),
     ("The look-ahead safe-speed reward costs no legs: SAC trained with it finishes as many benchmark legs as SAC",
      ("quick-safespeed", "sac"), ("quick", "sac"), "finished", ">="),
+    ("The look-ahead safe-speed reward costs steps: SAC trained with it takes more control steps per finished leg "
+     "than SAC (median)", ("quick-safespeed", "sac"), ("quick", "sac"), "n_steps", ">"),
 )
 
 
