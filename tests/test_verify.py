@@ -78,6 +78,23 @@ def test_a_fresh_evaluation_verifies_the_same_with_other_threads(committed, caps
 
 
 @pytest.mark.slow
+def test_verify_on_two_cores_says_what_one_core_says(committed, tmp_path, capsys):
+    """``--cores 2`` checks two runs at once, each in a process of its own: the same verdicts, in the same order."""
+    root, run = _copy(committed, tmp_path)
+    shutil.copytree(run, run.parent / "ppo-seed1")
+
+    def lines(out):  # the verdicts, without the summary line's wall time
+        return [line for line in out.out.splitlines() if not line.startswith("vinepaper verify --profile")]
+
+    rc1, one = _verify(root, capsys, "--cores", "1")
+    rc2, two = _verify(root, capsys, "--cores", "2")
+    assert rc1 == rc2 and lines(one) == lines(two), (one.out, two.out)
+    assert sum("ppo-seed1" in line for line in lines(two)) >= 2 and sum("ppo-seed0" in line for line in lines(two)) >= 2
+    rc, bad = _verify(root, capsys, "--cores", "0")
+    assert rc == 2 and "--cores is how many runs are checked at once" in bad.err
+
+
+@pytest.mark.slow
 def test_a_tampered_evaluation_names_the_field_and_both_values(committed, tmp_path, capsys):
     root, run = _copy(committed, tmp_path)
     ev = json.loads((run / "evaluation.json").read_text())

@@ -157,7 +157,7 @@ def _verify(args, extra) -> int:
         return restamp.verify_command(args.profile, root=Path(args.root) if args.root else None,
                                       only=[r for r in (args.runs or "").split(",") if r] or None,
                                       all_legs=args.all_legs, benchmark=not args.no_benchmark, update=args.update,
-                                      restamp=args.restamp, from_history=args.from_history)
+                                      restamp=args.restamp, from_history=args.from_history, cores=args.cores)
     except (FileNotFoundError, restamp.RestampRefused) as e:
         print(f"vinepaper verify: {e}", file=sys.stderr)
         return 2

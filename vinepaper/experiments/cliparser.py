@@ -115,6 +115,8 @@ def _verify_parser(sub, profiles: str) -> None:
     vf.add_argument("--runs", default=None, help="comma-separated run names (e.g. sac-seed0,ppo-seed3); default all")
     vf.add_argument("--no-benchmark", action="store_true", help="check the test evaluations only")
     vf.add_argument("--threads", type=int, default=None, help="torch and numba threads (results do not depend on it)")
+    vf.add_argument("--cores", type=int, default=1, help="runs checked at once, each in a process of its own with one "
+                    "thread (default 1; the verdicts do not depend on it)")
     vf.add_argument("--root", default=None, help="where the committed runs are (default pretrained/)")
     vf.add_argument("--update", action="store_true", help="write the runs' evaluations and leg tables again with "
                     "this code (after an intended change of the evaluation), then verify them")

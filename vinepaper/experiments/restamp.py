@@ -23,11 +23,12 @@ class RestampRefused(RuntimeError):
 
 def verify_command(profile: str, *, root: Path | None = None, only: list[str] | None = None, all_legs: bool = False,
                    benchmark: bool = True, update: bool = False, restamp: bool = False, from_history: bool = False,
-                   log=print) -> int:
+                   cores: int = 1, log=print) -> int:
     """``vinepaper verify``: re-derive (``update``: write first), verify, and with ``restamp`` stamp what re-derived;
     with ``from_history`` too, stamp from git history instead, driving nothing (:func:`restamp_from_history`; the
     agent-free controllers' tables with the profile :data:`~vinepaper.experiments.controllercheck.CONTROLLERS_WITH`).
-    Prints the summary line; returns the exit status (0 no difference, 1 differences, 2 missing or refused)."""
+    ``cores``: runs checked at once (:func:`~vinepaper.experiments.verify.verify_profile`). Prints the summary
+    line; returns the exit status (0 no difference, 1 differences, 2 missing or refused)."""
     import time
 
     from vinepaper import provenance
@@ -47,7 +48,9 @@ def verify_command(profile: str, *, root: Path | None = None, only: list[str] | 
         return 2 if counts["refused"] else 0
     if update:
         rederive_profile(profile, root=root, only=only, log=log)
-    checks = verify_profile(profile, root=root, only=only, all_legs=all_legs, benchmark=benchmark)
+    if cores < 1:
+        raise RestampRefused(f"--cores is how many runs are checked at once, at least 1; got {cores}")
+    checks = verify_profile(profile, root=root, only=only, all_legs=all_legs, benchmark=benchmark, cores=cores)
     if restamp:
         restamp_profile(checks, committed_runs(profile, root, only), all_legs=all_legs, log=log)
     counts = {s: sum(c.status == s for c in checks) for s in ("same", "differs", "missing", "refused")}

@@ -305,32 +305,67 @@ def needs_aerial(runs: list[Path]) -> bool:
     return False
 
 
-def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
-                   all_legs: bool = False, benchmark: bool = True, log=print) -> list[Check]:
-    """Every check of every committed run of ``profile``; each verdict is logged as it comes."""
+def _run_checks(run: Path, world, *, legs: bool, all_legs: bool, benchmark: bool) -> list[Check]:
+    """Every check of one committed run (its evaluation; its leg table where ``legs``; its other tables where
+    ``benchmark``)."""
     from vinepaper.experiments import runtables
+
+    algo = paths.RunId.of(run).algo
+    return (verify_evaluation(run, algo, world)
+            + (verify_benchmark(run, algo, world, all_legs=all_legs) if legs else [])
+            + ([c for step in runtables.REGISTRY for c in verify_table(run, algo, world, step)] if benchmark else []))
+
+
+#: A worker process's :class:`~vinepaper.sim.world.World` per map (built once, for every run it checks).
+_WORKER_WORLDS: dict = {}
+
+
+def _worker_checks(run: str, map_name: str, legs: bool, all_legs: bool, benchmark: bool) -> list[Check]:
+    """:func:`_run_checks` in a worker process of :func:`verify_profile` (one thread: the cores are the workers)."""
+    from vinepaper.experiments.training import set_threads
+    from vinepaper.sim.world import World
+
+    set_threads(1)
+    world = _WORKER_WORLDS.get(map_name) or _WORKER_WORLDS.setdefault(map_name, World(map_name))
+    return _run_checks(Path(run), world, legs=legs, all_legs=all_legs, benchmark=benchmark)
+
+
+def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
+                   all_legs: bool = False, benchmark: bool = True, cores: int = 1, log=print) -> list[Check]:
+    """Every check of every committed run of ``profile``; each verdict is logged as it comes, run by run in the
+    runs' order. ``cores`` > 1 checks that many runs at once, each in a process of its own with one thread (the
+    verdicts do not depend on it: evaluation is exact whatever the threads)."""
     from vinepaper.experiments.benchmark import RESULT_FILE
     from vinepaper.sim.world import World
 
     runs = committed_runs(profile, root, only)
-    world = World("aerial" if needs_aerial(runs) else "synthetic")
-
+    map_name = "aerial" if needs_aerial(runs) else "synthetic"
+    world = None
     # a profile whose runs were never driven over the benchmark (the ablation probes) has no leg tables to check;
     # where some run has one, every run must
     legs = benchmark and any((run / RESULT_FILE).exists() for run in runs)
     checks: list[Check] = []
-    for run in runs:  # (--no-benchmark: the test evaluations only; the other tables where a run has them)
-        algo = paths.RunId.of(run).algo
-        for c in (verify_evaluation(run, algo, world)
-                  + (verify_benchmark(run, algo, world, all_legs=all_legs) if legs else [])
-                  + ([c for step in runtables.REGISTRY for c in verify_table(run, algo, world, step)]
-                     if benchmark else [])):
-            log(c.line())
-            checks.append(c)
+    if cores > 1 and len(runs) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(cores, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_worker_checks, str(run), map_name, legs, all_legs, benchmark) for run in runs]
+            per_run = (f.result() for f in futures)  # in the runs' order, each as soon as it and those before are done
+            for run_checks in per_run:
+                for c in run_checks:
+                    log(c.line())
+                    checks.append(c)
+    else:
+        world = World(map_name)
+        for run in runs:  # (--no-benchmark: the test evaluations only; the other tables where a run has them)
+            for c in _run_checks(run, world, legs=legs, all_legs=all_legs, benchmark=benchmark):
+                log(c.line())
+                checks.append(c)
     from vinepaper.experiments.controllercheck import CONTROLLERS_WITH, verify_controllers
 
-    if profile == CONTROLLERS_WITH and root is None and only is None and benchmark and world.is_aerial:
-        for c in verify_controllers(world, all_legs=all_legs):
+    if profile == CONTROLLERS_WITH and root is None and only is None and benchmark and map_name == "aerial":
+        for c in verify_controllers(world or World(map_name), all_legs=all_legs):
             log(c.line())
             checks.append(c)
     return checks
