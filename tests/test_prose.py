@@ -71,3 +71,36 @@ def test_the_readme_is_short_and_every_page_it_links_exists():
     for doc in sorted((ROOT / "docs").glob("*.md")):  # and the pages' links to each other
         for link in re.findall(r"\]\(([^)#:]+\.md)(?:#[^)]*)?\)", doc.read_text()):
             assert (doc.parent / link).exists(), (doc.name, link)
+
+
+def test_the_model_documents_numbers_of_the_test_crops_are_notebook_03s():
+    """docs/model.md explains how the test crops were chosen with weighted A*'s route on each (length, mean and
+    peak impassability): those numbers are notebook 03's, as committed in figures/03_baselines_metrics.csv."""
+    import re
+
+    import pandas as pd
+
+    text = (ROOT / "docs" / "model.md").read_text()
+    wa = pd.read_csv(ROOT / "figures" / "03_baselines_metrics.csv")
+    wa = wa[wa["planner"] == "weighted_astar"].set_index("scenario")
+    quoted = {1: re.search(r"on Scenario 1's crop weighted A\* gives ([\d.]+) m, ([\d.]+) %, ([\d.]+) %", text),
+              2: re.search(r"\): ([\d.]+) m, ([\d.]+) %, ([\d.]+) % here", text)}
+    for scen, m in quoted.items():
+        assert m, f"docs/model.md no longer quotes weighted A*'s route on scenario {scen}: update this test"
+        row = wa.loc[scen]
+        want = (row["geo_path_length_m"], row["geo_avg_impassability_pct"], row["geo_max_impassability_pct"])
+        assert [float(v) for v in m.groups()] == [round(float(w), 2) for w in want], scen
+
+
+def test_the_model_documents_share_of_impassable_cells_is_the_maps(aerial_path):
+    import re
+
+    import numpy as np
+
+    from vinepaper.sim.terrain import load_passability
+
+    text = (ROOT / "docs" / "model.md").read_text()
+    m = re.search(r"About ([\d.]+) % of the aerial map's\s+cells are exactly 1.0", text)
+    assert m, "docs/model.md no longer quotes the share of impassable cells: update this test"
+    grid = load_passability(aerial_path).grid
+    assert float(m.group(1)) == round(100 * float(np.mean(grid == 1.0)), 1)
