@@ -122,7 +122,8 @@ def test_bench_training_side_by_side_runs_tiny(capsys):
     out = capsys.readouterr().out
     rows = [[float(x.replace(",", "")) for x in NUMBER.findall(line)] for line in out.splitlines()
             if re.match(r"^\s+\d+\s+[12]\s", line)]
-    assert len(rows) == 4 and all(r[2] > 0 and r[3] >= r[2] for r in rows), out
+    # each rate is printed rounded to whole steps/s: at this tiny size on a loaded machine one may print 0
+    assert len(rows) == 4 and all(r[2] >= 0 and r[3] >= r[2] for r in rows) and rows[0][2] > 0, out
     assert [r[1] for r in rows] == [1, 2, 1, 2] and "two runs at once" in out
 
 
