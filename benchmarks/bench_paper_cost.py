@@ -16,7 +16,6 @@ not a pass/fail gate. Other processes on the machine slow every figure: the load
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -104,7 +103,9 @@ def main(argv=None) -> dict:
     prof = load_profile("paper")
     n_envs = prof.n_envs
     info = cpu()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    from vinepaper.measurements import load_average
+
+    load = load_average()
     print(f"CPU: {info.get('model', '?')} ({info['isa']}), {a.threads} thread(s); load average {load:.1f} while "
           f"timing; device {a.device}")
     rows = []

@@ -23,6 +23,7 @@ Each file gets one :class:`Check`: ``same``, ``differs`` (with the first differi
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -326,8 +327,9 @@ def _worker_checks(run: str, map_name: str, legs: bool, all_legs: bool, benchmar
     from vinepaper.sim.world import World
 
     set_threads(1)
-    world = _WORKER_WORLDS.get(map_name) or _WORKER_WORLDS.setdefault(map_name, World(map_name))
-    return _run_checks(Path(run), world, legs=legs, all_legs=all_legs, benchmark=benchmark)
+    if map_name not in _WORKER_WORLDS:
+        _WORKER_WORLDS[map_name] = World(map_name)
+    return _run_checks(Path(run), _WORKER_WORLDS[map_name], legs=legs, all_legs=all_legs, benchmark=benchmark)
 
 
 def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
@@ -345,21 +347,20 @@ def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | 
     # where some run has one, every run must
     legs = benchmark and any((run / RESULT_FILE).exists() for run in runs)
     checks: list[Check] = []
-    if cores > 1 and len(runs) > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+    with contextlib.ExitStack() as stack:
+        if cores > 1 and len(runs) > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(min(cores, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+            pool = stack.enter_context(ProcessPoolExecutor(min(cores, len(runs)),
+                                                           mp_context=multiprocessing.get_context("spawn")))
             futures = [pool.submit(_worker_checks, str(run), map_name, legs, all_legs, benchmark) for run in runs]
             per_run = (f.result() for f in futures)  # in the runs' order, each as soon as it and those before are done
-            for run_checks in per_run:
-                for c in run_checks:
-                    log(c.line())
-                    checks.append(c)
-    else:
-        world = World(map_name)
-        for run in runs:  # (--no-benchmark: the test evaluations only; the other tables where a run has them)
-            for c in _run_checks(run, world, legs=legs, all_legs=all_legs, benchmark=benchmark):
+        else:
+            world = World(map_name)
+            per_run = (_run_checks(run, world, legs=legs, all_legs=all_legs, benchmark=benchmark) for run in runs)
+        for run_checks in per_run:  # (--no-benchmark: the test evaluations only; the other tables where a run has them)
+            for c in run_checks:
                 log(c.line())
                 checks.append(c)
     from vinepaper.experiments.controllercheck import CONTROLLERS_WITH, verify_controllers
