@@ -51,3 +51,20 @@ def test_answers_hold_where_the_interval_is_wholly_on_the_claimed_side_and_need_
     slower = [q.holds for q in ablations.answers(pd.concat([sac, safe.assign(n_steps=safe["n_steps"] - 60)]),
                                                  reps=300)]
     assert slower[-1] is False  # fewer steps: the cost in steps does not hold
+
+
+def test_the_pipeline_reruns_the_questions_when_another_profiles_run_is_committed(tmp_path):
+    """The generalisation notebook answers the questions from other profiles' committed runs: the pipeline takes
+    their leg tables and evaluations as its inputs (a new safe-speed seed reruns it), never its own profile's."""
+    from vinepaper.experiments import runtables
+
+    for rel in ("quick-safespeed/sac-seed3/benchmark.csv.gz", "quick-safespeed/sac-seed3/evaluation.json",
+                "quick-safespeed/ppo-seed0/benchmark.csv.gz", "quick/sac-seed0/benchmark.csv.gz",
+                "general/ppo-seed1/validation.csv.gz", "controllers/mppi-benchmark.csv.gz"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x")
+    shown = {str(f.relative_to(tmp_path)) for f in runtables.shown_beside("quick", ablations.agents(), tmp_path)}
+    assert shown == {"quick-safespeed/sac-seed3/benchmark.csv.gz", "quick-safespeed/sac-seed3/evaluation.json",
+                     "general/ppo-seed1/validation.csv.gz", "controllers/mppi-benchmark.csv.gz"}
+    assert "quick/sac-seed0/benchmark.csv.gz" in {
+        str(f.relative_to(tmp_path)) for f in runtables.shown_beside("general", ablations.agents(), tmp_path)}

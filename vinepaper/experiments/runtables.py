@@ -348,3 +348,23 @@ def agents_legs(agents, *, runs_dir=None, map_source: str = "auto", log=print):
         parts.append(t.assign(profile=profile, algo=algo))
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
         columns=["profile", "algo", "seed", "controller", "kind", "scenario", "finished"])
+
+
+def shown_beside(profile: str, agents=(), root=None) -> list:
+    """The committed files of other profiles that notebooks 07 and 08 show beside ``profile``'s runs, so that the
+    pipeline reruns them when one changes: the agent-free controllers' tables, the leg, validation and fallback tables
+    of the pool profiles (:data:`~vinepaper.vocabulary.POOL_PROFILES`), and the leg tables and evaluations of the
+    ablation questions' ``agents`` (``(profile, algo)``, :func:`vinepaper.analysis.ablations.agents`). ``root``:
+    where the committed runs are (default ``pretrained/``)."""
+    from pathlib import Path
+
+    from vinepaper import paths
+    from vinepaper.vocabulary import POOL_PROFILES
+
+    root = paths.PRETRAINED if root is None else Path(root)
+    wanted = [(other, "*", (steps.TABLES["benchmark"], steps.TABLES["validate"], steps.TABLES["fallback"]))
+              for other in POOL_PROFILES]
+    wanted += [(other, algo, (steps.TABLES["benchmark"], "evaluation.json")) for other, algo in agents]
+    files = {f for other, algo, names in wanted if other != profile for name in names
+             for f in (root / other).glob(f"{paths.RunId.glob(algo)}/{name}")}
+    return sorted((root / "controllers").glob("*.csv.gz")) + sorted(files)
