@@ -104,3 +104,19 @@ def test_the_model_documents_share_of_impassable_cells_is_the_maps(aerial_path):
     assert m, "docs/model.md no longer quotes the share of impassable cells: update this test"
     grid = load_passability(aerial_path).grid
     assert float(m.group(1)) == round(100 * float(np.mean(grid == 1.0)), 1)
+
+
+def test_the_results_pages_counts_of_the_benchmark_are_data_benchmark_jsons():
+    """docs/results.md introduces the scenario benchmark with its counts of crops, vineyards and legs and its
+    crops' sizes: they are data/benchmark.json's."""
+    import json
+    import re
+
+    text = (ROOT / "docs" / "results.md").read_text()
+    bench = json.loads((ROOT / "data" / "benchmark.json").read_text())
+    m = re.search(r"\*\*(\d+) aerial crops\*\* of (\d+) and (\d+) cells in the held-out region\s+\((\d+) legs\) and "
+                  r"\*\*(\d+) synthetic vineyards\*\* .*? \((\d+) legs\)", text, re.S)
+    assert m, "docs/results.md no longer counts the benchmark's scenarios and legs: update this test"
+    legs = {kind: sum(len(sc["waypoints"]) - 1 for sc in bench[kind].values()) for kind in ("aerial", "synthetic")}
+    assert [int(v) for v in m.groups()] == [len(bench["aerial"]), *bench["rules"]["sizes"], legs["aerial"],
+                                            len(bench["synthetic"]), legs["synthetic"]]
