@@ -146,6 +146,8 @@ class AgentSpec:
         the agent has one actor and two critics.
     :param path: ``"residual"`` or ``"path"`` for a path-conditioned agent (:mod:`vinepaper.agents.pathfollow`'s
         modes), else None; a residual agent's ``bound`` [N m] is one of its hyperparameters.
+    :param learner_policy: ``"module:Class"``, the policy class the learner is built with in place of ``policy``'s
+        (SB3 agents only; the same parameters, so a policy file loads into ``policy``'s class), or None.
     """
 
     name: str
@@ -157,9 +159,17 @@ class AgentSpec:
     policy_kwargs: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     networks: tuple[str, str] | None = None
     path: str | None = None
+    learner_policy: str | None = None
 
     def load_class(self):
         module, name = self.cls.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    def learner_policy_class(self):
+        """The policy the learner is built with: ``learner_policy``'s class, else the alias ``policy``."""
+        if self.learner_policy is None:
+            return self.policy
+        module, name = self.learner_policy.split(":")
         return getattr(importlib.import_module(module), name)
 
 
@@ -192,7 +202,8 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
     _spec("td3_ff", "TD3, feed-forward (ablation)", "stable_baselines3:TD3", False, _OFF, policy="MlpPolicy",
           policy_kwargs={"net_arch": [256, 256]}),
     _spec("recurrent_ppo", "PPO with an LSTM (ablation)", "sb3_contrib:RecurrentPPO", True, _PPO,
-          policy="MlpLstmPolicy", policy_kwargs={"net_arch": {"pi": [256], "vf": [256]}, "lstm_hidden_size": 128}),
+          policy="MlpLstmPolicy", policy_kwargs={"net_arch": {"pi": [256], "vf": [256]}, "lstm_hidden_size": 128},
+          learner_policy="vinepaper.agents.lstmpolicy:SequenceLstmPolicy"),
     _spec("sac_residual", "SAC on weighted A*'s path, the tracker's torque plus a learned residual (beyond the paper)",
           "vinepaper.agents.residual:ResidualSAC", False, {**_OFF, **_RESIDUAL}, policy="MlpPolicy",
           policy_kwargs={"net_arch": [256, 256]}, path="residual"),
