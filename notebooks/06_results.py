@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from IPython.display import Image, Markdown, display
 
-from vinepaper.analysis import results, stats
+from vinepaper.analysis import ablations, results, stats
 from vinepaper.analysis.plotting import (
     AGENT_COLORS,
     agent_label,
@@ -59,7 +59,7 @@ from vinepaper.analysis.plotting import (
 from vinepaper.analysis.plotting import animate as write_gif
 from vinepaper.analysis.tables import save_table, to_markdown
 from vinepaper.experiments import runtables
-from vinepaper.paths import FIGURES, figures_out
+from vinepaper.paths import FIGURES, PRETRAINED, figures_out
 from vinepaper.profiles import load_profile
 from vinepaper.sim import trace
 from vinepaper.sim.world import World
@@ -343,6 +343,30 @@ save_table(fresh, "learning_fresh_episodes", fig_dir, note=note + "; fresh train
 fresh_summary = results.fresh_summary(fresh)
 save_table(fresh_summary, "learning_fresh_summary", fig_dir, note=note + "; fresh training-route episodes")
 display(Markdown(to_markdown(fresh_summary)))
+
+# %% [markdown]
+# ### The open questions' agents side by side
+#
+# The agents the open questions compare on the benchmark (notebook 07, `analysis.ablations`): recurrent SAC, SAC
+# with its memory removed and SAC trained with the look-ahead safe-speed reward; PPO and PPO with an LSTM. Here,
+# from their committed runs (`pretrained/`), the same measures as above: Table 1 on the test scenarios, with
+# every seed's completion and its 95 % Wilson interval, and the success on the training routes.
+
+# %%
+side = {a: s for a in ablations.side_by_side() if (s := results.evaluated(PRETRAINED / ablations.PROFILE, a))}
+if side:
+    side_root = PRETRAINED / ablations.PROFILE
+    side_df = results.collect(side_root, list(side), side)
+    side_note = results.provenance(ablations.PROFILE, side, world.note) + "; the committed runs (pretrained/)"
+    side_t1 = results.table1_display(results.table1(side_df, results.baseline_values(baselines_csv), list(side)),
+                                     list(side), df=side_df).fillna("")
+    save_table(side_t1, "table1_ablations", fig_dir, note=side_note)
+    side_learned = results.learning_summary(results.training_success_table(
+        results.eval_curves(side_root, list(side), side)))
+    save_table(side_learned, "learning_success_ablations", fig_dir, note=side_note)
+    display(Markdown(to_markdown(side_t1)), Markdown(to_markdown(side_learned)))
+else:
+    print("no committed runs of the open questions' agents")
 
 # %% [markdown]
 # ## What the paper did not do: IQM, bootstrap intervals, probability of improvement

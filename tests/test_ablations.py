@@ -68,3 +68,15 @@ def test_the_pipeline_reruns_the_questions_when_another_profiles_run_is_committe
                      "general/ppo-seed1/validation.csv.gz", "controllers/mppi-benchmark.csv.gz"}
     assert "quick/sac-seed0/benchmark.csv.gz" in {
         str(f.relative_to(tmp_path)) for f in runtables.shown_beside("general", ablations.agents(), tmp_path)}
+
+
+def test_notebook_06_shows_the_questions_agents_side_by_side_each_once_by_its_vocabulary_name():
+    from vinepaper import vocabulary
+
+    side = ablations.side_by_side()
+    wanted = {a if p == ablations.PROFILE else f"{a}@{p}" for p, a in ablations.agents()}
+    assert set(side) == wanted and len(side) == len(wanted)
+    assert all(vocabulary.term(name) is not None for name in side)  # each has its label and colour
+    order = [t.name for t in vocabulary.TERMS]
+    assert side == sorted(side, key=order.index)
+    assert "sac@quick-safespeed" in side and "sac_nomem" in side and "ppo" in side

@@ -46,6 +46,21 @@ def agents() -> list[tuple[str, str]]:
     return list(dict.fromkeys(x for _q, a, b, _m, _op in QUESTIONS for x in (a, b)))
 
 
+#: The profile the questions are asked of: its agents' committed runs are ``pretrained/<PROFILE>/``.
+PROFILE = "quick"
+
+
+def side_by_side() -> list[str]:
+    """The questions' agents as notebook 06 shows them side by side (Table 1's metrics and the training-route
+    success of their committed runs, read from ``pretrained/<PROFILE>/``): an agent of :data:`PROFILE` by its
+    name, one of another profile as ``"<algo>@<profile>"``; in the vocabulary's order."""
+    from vinepaper import vocabulary
+
+    names = [algo if profile == PROFILE else f"{algo}@{profile}" for profile, algo in agents()]
+    order = {t.name: i for i, t in enumerate(vocabulary.TERMS)}
+    return sorted(names, key=lambda n: order.get(n, len(order)))
+
+
 def _value(legs: pd.DataFrame, metric: str) -> float:
     if metric == "finished":
         return 100.0 * float(legs["finished"].mean()) if len(legs) else np.nan
