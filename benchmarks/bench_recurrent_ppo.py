@@ -19,16 +19,14 @@ import time
 def timed(sequence_pass: bool, *, updates: int, n_envs: int, horizon: int, map_source: str):
     """(env steps per second, seconds per update, the policy's weights) of ``updates`` PPO updates."""
     import torch
-    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 
     from vinepaper.agents import make_agent
     from vinepaper.agents.vecenv import VineyardVecEnv
 
     env = VineyardVecEnv(n_envs, map_source, seed=0)
     model = make_agent("recurrent_ppo", env, {"horizon": horizon}, seed=0, device="cpu")
-    if not sequence_pass:  # the same agent with sb3-contrib's own policy class, initialised from the same seed
-        model.policy_class = RecurrentActorCriticPolicy
-        model._setup_model()
+    if not sequence_pass:  # the same agent, the same initial weights, with sb3-contrib's own LSTM pass
+        vars(model.policy).pop("_process_sequence")
     steps = model.n_steps * n_envs * updates
     t0 = time.perf_counter()
     model.learn(steps)

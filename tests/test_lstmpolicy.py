@@ -7,7 +7,7 @@ import pytest
 import torch as th
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 
-from vinepaper.agents.lstmpolicy import SequenceLstmPolicy, process_sequence
+from vinepaper.agents.lstmpolicy import process_sequence, use_sequence_pass
 
 LOOP = RecurrentActorCriticPolicy._process_sequence
 
@@ -52,39 +52,44 @@ def test_one_step_as_when_acting_is_bit_for_bit_the_loops(starts_at):
         assert th.equal(a, b)
 
 
-def test_recurrent_ppo_learns_with_it_and_has_sb3_contribs_parameters():
-    from gymnasium import spaces
+def test_recurrent_ppo_learns_with_it_and_stays_sb3_contribs_policy(tmp_path):
+    """vinepaper's recurrent_ppo uses the sequence pass in an sb3-contrib policy of sb3-contrib's class, so what it
+    saves (an exported zip among them) names only sb3-contrib's classes and loads without vinepaper."""
+    import json
+    import zipfile
 
-    from vinepaper.agents import make_agent
-    from vinepaper.agents.registry import agent_spec
+    from vinepaper.agents import make_agent, save_policy
+    from vinepaper.agents.policyfile import export_sb3_zip
     from vinepaper.agents.vecenv import VineyardVecEnv
 
     model = make_agent("recurrent_ppo", VineyardVecEnv(2, "synthetic", seed=0), seed=0, device="cpu")
-    assert type(model.policy) is SequenceLstmPolicy
-    spec = agent_spec("recurrent_ppo")
-    stock = model.policy_aliases[spec.policy](spaces.Box(-np.inf, np.inf, (407,), np.float32), model.action_space,
-                                              lambda _: 3e-4, **model.policy_kwargs)
-    assert type(stock) is not SequenceLstmPolicy
-    assert {k: v.shape for k, v in stock.state_dict().items()} == {
-        k: v.shape for k, v in model.policy.state_dict().items()}
+    assert type(model.policy).__module__.startswith("sb3_contrib.")
+    assert model.policy._process_sequence is process_sequence
+    save_policy(model, tmp_path / "p.safetensors")
+    export_sb3_zip("recurrent_ppo", tmp_path / "p.safetensors", tmp_path / "p.zip")
+    with zipfile.ZipFile(tmp_path / "p.zip") as z:
+        data = json.loads(z.read("data"))
+    assert data["policy_class"]["__module__"].startswith("sb3_contrib."), data["policy_class"]
 
 
-def _trained(policy_class, steps=96):
+def _trained(sequence_pass: bool, steps=96):
     from sb3_contrib import RecurrentPPO
 
     from vinepaper.agents.vecenv import VineyardVecEnv
 
-    model = RecurrentPPO(policy_class, VineyardVecEnv(2, "synthetic", seed=0), n_steps=48, batch_size=32, n_epochs=2,
-                         seed=0, device="cpu", policy_kwargs={"lstm_hidden_size": 16, "net_arch": [16]})
+    model = RecurrentPPO("MlpLstmPolicy", VineyardVecEnv(2, "synthetic", seed=0), n_steps=48, batch_size=32,
+                         n_epochs=2, seed=0, device="cpu", policy_kwargs={"lstm_hidden_size": 16, "net_arch": [16]})
+    if sequence_pass:
+        use_sequence_pass(model)
     if steps:
         model.learn(steps)
     return th.nn.utils.parameters_to_vector(model.policy.parameters()).detach()
 
 
 def test_training_with_it_is_deterministic_and_moves_the_weights_as_the_loop_does():
-    fast = _trained(SequenceLstmPolicy)
-    assert th.equal(fast, _trained(SequenceLstmPolicy))  # one seed fixes the run
-    loop = _trained(RecurrentActorCriticPolicy)
-    moved = (fast - _trained(SequenceLstmPolicy, steps=0)).abs().max().item()
+    fast = _trained(True)
+    assert th.equal(fast, _trained(True))  # one seed fixes the run
+    loop = _trained(False)
+    moved = (fast - _trained(True, steps=0)).abs().max().item()
     assert moved > 1e-3  # the updates moved the weights, so that agreeing with the loop says something
     np.testing.assert_allclose(fast.numpy(), loop.numpy(), rtol=0, atol=1e-3 * moved)

@@ -56,11 +56,11 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     if "horizon" in kw:  # on-policy: the horizon (transitions per update) is split over the robots
         kw["n_steps"] = max(kw.pop("horizon") // env.num_envs, 2)
     policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
-    model = cls(spec.learner_policy_class(), env, policy_kwargs=policy_kwargs, seed=seed, device=device,
+    model = cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
                 tensorboard_log=tensorboard_log, verbose=0, **kw)
     if spec.path is not None:  # how its actions become torques: what its policy file records
         model.path_settings = path_settings(algo, hyper)
-    return model
+    return spec.setup_learner(model)
 
 
 def agent_env(algo: str, venv, hyper: dict[str, Any] | None = None):

@@ -1,16 +1,18 @@
-"""RecurrentPPO's LSTM policy with its training pass over whole sequences at once.
+"""RecurrentPPO's LSTM run over whole sequences in training.
 
 sb3-contrib's :class:`~sb3_contrib.common.recurrent.policies.RecurrentActorCriticPolicy` runs its LSTM one time
 step at a time, in Python, whenever an episode starts anywhere in a mini-batch, so that it can reset the state
 there. In training every mini-batch has such starts: the rollout buffer cuts the rollout into sequences at each
-episode start (and at each robot's boundary), so a sequence begins with a start and holds no other. The loop then
-costs one LSTM call, its state resets and its backward pass per step of the longest sequence (thousands, with
-vinepaper's 3,000-step horizon), and it is where RecurrentPPO's training spends its time.
+episode start, at each robot's boundary and at the mini-batch's first step, so an episode start only ever falls on
+a sequence's first step (a sequence that does not begin an episode carries its stored state in). The loop then
+costs one LSTM call, its state resets and its backward pass per step of the longest sequence (hundreds, with
+vinepaper's 3,000-step horizon over 16 robots), and it is where RecurrentPPO's training spends its time.
 
-:class:`SequenceLstmPolicy` computes the same thing in one LSTM call per mini-batch: where no start lies after a
+:func:`process_sequence` computes the same thing in one LSTM call per mini-batch: where no start lies after a
 sequence's first step it resets the state that first step asks for and runs the LSTM over the whole sequence;
-any other batch (a start in the middle of a sequence) goes through sb3-contrib's loop unchanged. The parameters,
-their names and shapes are sb3-contrib's, so a policy file written from it loads into sb3-contrib's class, and a
+any other batch (a start in the middle of a sequence) goes through sb3-contrib's loop unchanged.
+:func:`use_sequence_pass` makes a built agent's policy use it; the policy stays sb3-contrib's class, with its
+parameters, so a saved agent, a policy file or an exported zip is sb3-contrib's and loads without vinepaper. A
 single step (acting: one step per robot) does the very same operations as the loop, so its actions are bit for
 bit the same. Over a sequence the two differ by rounding (the LSTM's kernel over many steps groups its sums
 differently; about 1e-6 on float32 outputs and gradients, ``tests/test_lstmpolicy.py``), so a run trained with it
@@ -42,7 +44,8 @@ def process_sequence(features: th.Tensor, lstm_states: tuple[th.Tensor, th.Tenso
     return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
 
 
-class SequenceLstmPolicy(RecurrentActorCriticPolicy):
-    """sb3-contrib's ``MlpLstmPolicy`` with :func:`process_sequence` as its LSTM pass (this module's docstring)."""
-
-    _process_sequence = staticmethod(process_sequence)
+def use_sequence_pass(model):
+    """``model`` (an sb3-contrib RecurrentPPO) with its policy's LSTM pass :func:`process_sequence`; its policy's
+    class and parameters are unchanged. Returns ``model``."""
+    model.policy._process_sequence = process_sequence  # an instance attribute: called unbound, as the static one
+    return model

@@ -146,8 +146,8 @@ class AgentSpec:
         the agent has one actor and two critics.
     :param path: ``"residual"`` or ``"path"`` for a path-conditioned agent (:mod:`vinepaper.agents.pathfollow`'s
         modes), else None; a residual agent's ``bound`` [N m] is one of its hyperparameters.
-    :param learner_policy: ``"module:Class"``, the policy class the learner is built with in place of ``policy``'s
-        (SB3 agents only; the same parameters, so a policy file loads into ``policy``'s class), or None.
+    :param learner: ``"module:function"`` applied to the built learner (SB3 agents only: a faster computation of
+        the same update that leaves the policy's class and parameters as they are), or None.
     """
 
     name: str
@@ -159,18 +159,18 @@ class AgentSpec:
     policy_kwargs: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     networks: tuple[str, str] | None = None
     path: str | None = None
-    learner_policy: str | None = None
+    learner: str | None = None
 
     def load_class(self):
         module, name = self.cls.split(":")
         return getattr(importlib.import_module(module), name)
 
-    def learner_policy_class(self):
-        """The policy the learner is built with: ``learner_policy``'s class, else the alias ``policy``."""
-        if self.learner_policy is None:
-            return self.policy
-        module, name = self.learner_policy.split(":")
-        return getattr(importlib.import_module(module), name)
+    def setup_learner(self, model):
+        """``model`` as ``learner`` sets it up (itself where there is none)."""
+        if self.learner is None:
+            return model
+        module, name = self.learner.split(":")
+        return getattr(importlib.import_module(module), name)(model)
 
 
 def _spec(name, summary, cls, recurrent, defaults=None, **kw) -> AgentSpec:
@@ -203,7 +203,7 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           policy_kwargs={"net_arch": [256, 256]}),
     _spec("recurrent_ppo", "PPO with an LSTM (ablation)", "sb3_contrib:RecurrentPPO", True, _PPO,
           policy="MlpLstmPolicy", policy_kwargs={"net_arch": {"pi": [256], "vf": [256]}, "lstm_hidden_size": 128},
-          learner_policy="vinepaper.agents.lstmpolicy:SequenceLstmPolicy"),
+          learner="vinepaper.agents.lstmpolicy:use_sequence_pass"),
     _spec("sac_residual", "SAC on weighted A*'s path, the tracker's torque plus a learned residual (beyond the paper)",
           "vinepaper.agents.residual:ResidualSAC", False, {**_OFF, **_RESIDUAL}, policy="MlpPolicy",
           policy_kwargs={"net_arch": [256, 256]}, path="residual"),
