@@ -73,7 +73,7 @@ from vinepaper.analysis.plotting import (
 )
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
-from vinepaper.experiments import controllertables, runtables
+from vinepaper.experiments import benchmarkrun, controllertables, runtables
 from vinepaper.io import write_text
 from vinepaper.paths import POLICY_FILE, RunId, figures_out
 from vinepaper.sim import benchmark as bm
@@ -160,7 +160,7 @@ per_scenario.head(8)
 # resample scenarios and seeds.
 
 # %%
-legs = pd.concat([eb.collect(r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
+legs = pd.concat([benchmarkrun.collect(r, m, profile=p, map_source=map_source) for p, (r, m) in sources.items()],
                  ignore_index=True)
 legs = legs[legs["kind"].isin({s.kind for s in scenarios})]
 tracker = controllertables.collect(world, skip_missing=not drive_controllers)  # agent-free: W-A* + tracker, + MPPI
@@ -181,7 +181,7 @@ display(Markdown(to_markdown(shown)))
 
 # %%
 if apart_seeds:
-    legs_apart = eb.collect(root, apart_seeds, profile=profile, map_source=map_source)
+    legs_apart = benchmarkrun.collect(root, apart_seeds, profile=profile, map_source=map_source)
     legs_apart = legs_apart[legs_apart["kind"].isin({s.kind for s in scenarios})]
     shown_apart = gen.per_seed_table(legs_apart)
     save_table(shown_apart, "benchmark_seeds_apart", fig_dir,

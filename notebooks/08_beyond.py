@@ -84,7 +84,8 @@ legs = pd.concat([runtables.collect("benchmark", r, m, profile=p, map_source=map
 val = pd.concat([runtables.collect("validate", r, m, profile=p, map_source=map_source)
                  for p, (r, m) in src.runs.items()], ignore_index=True)
 chosen = gen.choose_k(val)
-switched = fallback.collect(src.runs, map_source=map_source)
+switch_tables = fallback.tables(src.runs, map_source=map_source)  # validation and benchmark rows, read once
+switched = fallback.benchmark_rows(switch_tables)
 free = controllertables.collect(world, skip_missing=not drive_controllers)
 free = free.assign(algo=free["controller"], seed=0, profile="planner")
 shown = beyond.select(pd.concat([legs, switched, free], ignore_index=True), chosen)
@@ -155,9 +156,7 @@ write_text(fig_dir / "findings_beyond.md", f"# Beyond the paper: dominance over 
 # the driving is the tracker's at the chosen one.
 
 # %%
-sweep = beyond.fallback_sweep(pd.concat(
-    [runtables.collect("fallback", r, m, profile=p, map_source=map_source, compute_missing=False, skip_missing=True,
-                       log=lambda *_: None) for p, (r, m) in src.runs.items()], ignore_index=True))
+sweep = beyond.fallback_sweep(switch_tables)
 if sweep.empty:
     print("no fallback tables of path agents on this map")
 else:

@@ -146,11 +146,8 @@ def test_the_facade_is_lazy():
 
 
 #: Module cycles still in the graph, each with why it stays for now (the list can only shrink: a cycle not listed
-#: fails, and so does a listed one that is gone). ``benchmark.benchmark_run`` (the shell that loads a run's policy
-#: and writes its leg table through ``runtables``) lives in ``experiments/benchmark.py``, a module every leg table
-#: records among its inputs: moving it out makes every committed leg table out of date, so it moves with the next
-#: full re-derivation (``vinepaper verify --all --restamp``).
-PENDING_CYCLES = {frozenset({"vinepaper.experiments.benchmark", "vinepaper.experiments.runtables"})}
+#: fails, and so does a listed one that is gone). None is left.
+PENDING_CYCLES: set[frozenset] = set()
 
 
 def _cycles(sources: dict[str, Path]) -> set[frozenset]:

@@ -12,6 +12,7 @@ from vinepaper.agents.scripted import ScriptedAgent
 from vinepaper.analysis import benchmarkclaims
 from vinepaper.analysis import generalisation as gen
 from vinepaper.experiments import benchmark as eb
+from vinepaper.experiments import benchmarkrun
 from vinepaper.experiments.evaluation import rollout
 from vinepaper.sim import benchmark as bm
 from vinepaper.sim import split as sp
@@ -289,16 +290,16 @@ def test_collect_drives_again_what_another_map_or_benchmark_drove(tmp_path, monk
         calls.append(kw["write"])
         return pd.DataFrame([{"algo": algo, "map": "synthetic", "bench_id": eb.bench_id(), "finished": True}])
 
-    monkeypatch.setattr(eb, "benchmark_run", fake_run)
+    monkeypatch.setattr(benchmarkrun, "benchmark_run", fake_run)
     fresh = pd.DataFrame([{"algo": "ppo", "map": "synthetic", "bench_id": eb.bench_id(), "finished": False}])
     fresh.to_csv(run / eb.RESULT_FILE, index=False)
-    out = eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    out = benchmarkrun.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
     assert calls == [] and not out["finished"].iloc[0]  # current: read as it is
     fresh.assign(bench_id="0123456789ab").to_csv(run / eb.RESULT_FILE, index=False)
-    out = eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
+    out = benchmarkrun.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic")
     assert calls == [True] and out["finished"].iloc[0]  # stale: driven again (and written: not committed)
     with pytest.raises(FileNotFoundError, match="vinepaper benchmark --algo ppo --seed 0"):
-        eb.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic", compute_missing=False)
+        benchmarkrun.collect(tmp_path, {"ppo": [0]}, profile="smoke", map_source="synthetic", compute_missing=False)
 
 
 def test_findings_without_the_aerial_benchmark_are_not_judged():
@@ -401,8 +402,8 @@ def test_a_registered_controller_and_scenario_set_appear_in_the_benchmark_tables
     monkeypatch.setattr(scenariosets, "SCENARIO_SETS", {})  # only the dummy set: a quick table
     monkeypatch.setattr(controllers, "CONTROLLERS", {"tracker": controllers.CONTROLLERS["tracker"]})
 
-    def stand_still(path_m, heading, grid, max_steps):  # never moves: no leg finished
-        return controllers.Followed(np.asarray(path_m[:1], dtype=np.float64), np.array([heading]), reached=False)
+    def stand_still(path_m, grid, params):  # never moves: no leg finished
+        return lambda robot_state: np.zeros(4)
 
     controllers.register_controller("stand_still", stand_still)
     assert eb.bench_id() == base_id  # an agent's legs do not depend on which controllers there are
@@ -430,6 +431,47 @@ def test_a_registered_controller_and_scenario_set_appear_in_the_benchmark_tables
     controllers.unregister("stand_still")
     scenariosets.unregister("tiny")
     assert scenariosets.extra() == () and "stand_still" not in eb.controllers()
+
+
+def test_a_registered_planner_is_a_baseline_and_in_the_benchmark_planner_table(synthetic):
+    """Extension by registration: a dummy planner, registered and nothing else, is planned and driven among the
+    baselines and measured on every benchmark leg beside weighted A* and the straight line."""
+    from vinepaper import planners
+    from vinepaper.planners.baselines import run_baselines
+
+    calls = []
+
+    def diagonal(grid, start, goal):  # the straight line at 20 points: the same length as the straight line's
+        calls.append((start, goal))
+        return planners.straight_line(grid, start, goal, n_points=20)
+
+    def geometry(rows):  # the rows but their measured planning time
+        return [{k: v for k, v in r.items() if k != "plan_ms"} for r in rows]
+
+    scen = synthetic[:2]
+    before = geometry(eb.planner_rows(scen))
+    planners.register_planner("diagonal", diagonal, executed=True, benchmark=True)
+    try:
+        rows = eb.planner_rows(scen)
+        legs = sum(s.n_legs for s in scen)
+        assert geometry([r for r in rows if r["planner"] != "diagonal"]) == before  # the others' rows as they were
+        mine = [r for r in rows if r["planner"] == "diagonal"]
+        straight = [r for r in rows if r["planner"] == "straight_line"]
+        assert len(mine) == len(straight) == legs == len(calls) and all(r["ok"] for r in mine)
+        for m, st in zip(mine, straight, strict=True):
+            assert (m["scenario"], m["leg"]) == (st["scenario"], st["leg"])
+            assert m["path_length_m"] == pytest.approx(st["path_length_m"], rel=1e-9)
+        runs = run_baselines(scen[0])
+        assert [r.planner for r in runs] == [*planners.BASELINES] and runs[-1].planner == "diagonal"
+        assert runs[-1].executed is not None and runs[-1].geometric.path_length_m > 0
+        with pytest.raises(ValueError, match="new identifier"):
+            planners.register_planner("weighted_astar", diagonal)
+        with pytest.raises(ValueError, match="vinepaper's own"):
+            planners.unregister_planner("astar")
+    finally:
+        planners.unregister_planner("diagonal")
+    assert "diagonal" not in planners.PLANNERS and planners.BENCHMARK_PLANNERS == ["weighted_astar", "straight_line"]
+    assert geometry(eb.planner_rows(scen)) == before
 
 
 def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):

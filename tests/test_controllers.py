@@ -5,6 +5,7 @@ where it is current."""
 import json
 from types import SimpleNamespace
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -151,3 +152,86 @@ def test_the_benchmark_table_is_the_same_driven_in_parts(monkeypatch, one_scenar
     cols = list(ct.COLUMNS)
     pd.testing.assert_frame_equal(one[cols], two[cols])
     assert list(one["scenario"].unique()) == [s.name for s in sc]
+
+
+def _driven(starts, chains, max_steps=400, size=80):
+    """Each controller of ``starts`` following the straight line of its chain on a free grid, all at once through
+    the episode loop; the drives and the number of steps each controller computed."""
+    from vinepaper.experiments import evaluation
+    from vinepaper.planners.following import Following
+    from vinepaper.sim.terrain import MapStack
+
+    grid = np.zeros((size, size))
+    paths = [np.linspace(c[0], c[1], 50) for c in chains]
+    calls = [0] * len(starts)
+
+    def start(path_m, g, params):  # robot i's own controller, counting the steps it computes
+        i = next(k for k, p in enumerate(paths) if p is path_m)
+        step = starts[i](path_m, g, params)
+
+        def counted(state):
+            calls[i] += 1
+            return step(state)
+        return counted
+
+    policy = Following(paths, [grid] * len(paths), start)
+    runs = evaluation.drive(policy, MapStack([grid]), [0] * len(chains), [np.asarray(c) for c in chains],
+                            max_steps=max_steps, reset_state=False)
+    return runs, calls, policy
+
+
+def test_a_controller_drives_through_the_episode_loop_and_its_legs_end_by_the_agents_rules():
+    """The tracker reaches its goal (within the MDP's acceptance radius); a controller that stands still runs to
+    the step limit; one that drives straight ahead, away from its goal, leaves the map. A robot that has ended is
+    not computed any more, and each robot's controller time is measured."""
+    from vinepaper.experiments import controllers
+
+    tracker = controllers.CONTROLLERS["tracker"].start
+
+    def still(path_m, grid, params):
+        return lambda state: np.zeros(4)
+
+    def ahead(path_m, grid, params):
+        return lambda state: np.full(4, 8.0)
+
+    chains = [np.array([[2.0, 2.0], [2.0, 6.0]]), np.array([[4.0, 2.0], [4.0, 3.0]]),
+              np.array([[6.0, 2.0], [7.5, 2.0]])]
+    runs, calls, policy = _driven([tracker, still, ahead], chains, max_steps=400)
+    assert [r.end_reason for r in runs] == ["goal", "step_limit", "off_map"]
+    assert np.hypot(*(runs[0].states[-1, :2] - chains[0][1])) < 0.3
+    assert len(runs[1].states) == 401
+    assert calls == [len(r.actions) for r in runs]  # each computed only while it drove
+    assert calls[0] < 400 and calls[2] < 400 and (policy.seconds > 0).all()
+
+
+def test_a_controllers_leg_is_the_same_alone_and_beside_others():
+    """MPPI (its own noise per robot) drives a leg the same whether it drives alone or beside other legs."""
+    from vinepaper.experiments import controllers
+    from vinepaper.planners.mppi import MPPIParams
+
+    def mppi(path_m, grid, params):
+        return controllers.start_mppi(path_m, grid, params, settings=MPPIParams(samples=32, horizon=15))
+
+    chains = [np.array([[2.0, 2.0], [3.5, 4.0]]), np.array([[5.0, 2.0], [5.0, 3.0]])]
+    together, _, _ = _driven([mppi, mppi], chains, max_steps=120)
+    (alone,), _, _ = _driven([mppi], chains[:1], max_steps=120)
+    np.testing.assert_array_equal(alone.states, together[0].states)
+    assert alone.end_reason == together[0].end_reason
+
+
+
+def test_a_leg_weighted_astar_cannot_plan_is_not_driven_and_keeps_its_place(monkeypatch):
+    """An agent-free controller drives every leg weighted A* plans, all at once; a leg it cannot plan is
+    ``no_plan``, unfinished and untimed, in its place among the others."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.sim import benchmark as bm
+
+    scs = bm.load_benchmark(kinds=("synthetic",))[:1]
+    legs = list(eb._legs(scs))
+    real = eb.plan_leg
+    monkeypatch.setattr(eb, "plan_leg", lambda grid, a, b: (None, 0.0) if tuple(a) == tuple(legs[1][3])
+                        else real(grid, a, b))
+    runs = eb.run_legs(None, scs, "tracker")
+    assert [(r.scenario, r.leg) for r in runs] == [(sc.name, k) for _, sc, k, _, _ in legs]
+    assert runs[1].end_reason == "no_plan" and not runs[1].finished and runs[1].control_ms == 0
+    assert all(r.end_reason != "no_plan" and r.control_ms > 0 for i, r in enumerate(runs) if i != 1)

@@ -42,11 +42,11 @@ class FallbackPolicy:
         self.history: list[np.ndarray] = []
         self._seen = None
 
-    def observe_state(self, state, maps, params) -> None:
+    def observe_state(self, state, maps, params, active=None) -> None:
         """The robots' :class:`vinepaper.sim.mdp.NavState` on ``maps`` before the next :meth:`predict` (for the
         switch and for ``inner``)."""
         self._seen = (state, maps, params)
-        self.inner.observe_state(state, maps, params)
+        self.inner.observe_state(state, maps, params, active)
 
     def takes_over(self) -> np.ndarray:
         """``(N,)`` where the tracker drives the next step, for the states last shown."""

@@ -299,8 +299,9 @@ class PathPolicy:
         self._goals: np.ndarray | None = None
         self._seen = None
 
-    def observe_state(self, state, maps, params) -> None:
-        """The robots' :class:`vinepaper.sim.mdp.NavState` on ``maps`` before the next :meth:`predict`."""
+    def observe_state(self, state, maps, params, active=None) -> None:
+        """The robots' :class:`vinepaper.sim.mdp.NavState` on ``maps`` before the next :meth:`predict` (every robot
+        is computed, ``active`` or not: one batched call of its policy)."""
         self._seen = (state, maps, params)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):

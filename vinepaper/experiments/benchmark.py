@@ -17,9 +17,9 @@ scenario is a *success* when every leg is. Legs run independently, so one pinned
   goal); the leg's goal keeps the MDP's 0.3 m. With 0.3 m everywhere the agents overshoot the intermediate
   waypoints and circle back (spinning and leaving the crop rise; recurrent SAC seed 1 at k = 2 m finishes 89.9 %
   of the benchmark's legs against 97.9 % with 0.6 m);
-* ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03 (:func:`vinepaper.planners.tracking.
-  track_path`), no learning; it, MPPI and any other agent-free controller are registered in
-  :mod:`vinepaper.experiments.controllers`, the scenario sets in :mod:`vinepaper.experiments.scenariosets`.
+* ``"tracker"`` — weighted A* plus the pure-pursuit tracker of notebook 03, no learning; it, MPPI and any other
+  agent-free controller are registered in :mod:`vinepaper.experiments.controllers` and drive their legs through
+  the same loop, by the same rules; the scenario sets are registered in :mod:`vinepaper.experiments.scenariosets`.
 
 All legs of all scenarios are driven at once: one batched MDP step (:func:`vinepaper.sim.mdp.transition`) and
 one batched policy call per control step. Policies are evaluated in float64 and their torques rounded to
@@ -42,11 +42,11 @@ from vinepaper.analysis.generalisation import LEG_COLUMNS, legs_finished_ci, sce
 from vinepaper.experiments import evaluation, scenariosets
 from vinepaper.planners import PlanningError, weighted_astar
 from vinepaper.sim import mdp, metrics
+from vinepaper.sim.layout import TEST_HEADING
 from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.terrain import MapStack
 
-LEG_STEPS = 1000  # [steps] a leg's limit: the training episodes' (docs/model.md#episode-end)
-HEADING = evaluation.TEST_HEADING  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
+LEG_STEPS = mdp.MDPParams().max_steps  # [steps] a leg's limit: the training episodes' (docs/model.md#episode-end)
 AGENT_CONTROLLERS = ("raw", "hybrid")  # what drives an agent; the agent-free controllers are registered
 
 
@@ -72,7 +72,7 @@ class LegRun:
     end_reason: str  # goal, step_limit, off_map, non_finite
     n_waypoints: int  # waypoints driven through (2 for a raw leg)
     plan_ms: float = 0.0
-    control_ms: float = 0.0  # [ms] an agent-free controller's measured time for the whole leg (0: not measured)
+    control_ms: float = 0.0  # [ms] an agent-free controller's own measured time over the leg (0: not measured)
 
 
 def thin_path(points_m, k_m: float) -> np.ndarray:
@@ -96,7 +96,7 @@ def plan_leg(grid, a, b) -> tuple[np.ndarray | None, float]:
     return res.points, 1000.0 * res.runtime_s
 
 
-def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS, theta0: float = HEADING,
+def drive(policy, maps: MapStack, map_ids, chains, *, max_steps: int = LEG_STEPS, theta0: float = TEST_HEADING,
           params: mdp.MDPParams | None = None, switch_m: float | None = None, reset_state: bool = True) -> list[dict]:
     """The leg protocol for N robots at once: :func:`vinepaper.experiments.evaluation.drive` (the one episode
     loop) by the test protocol's rules, robot i from ``chains[i][0]`` through ``chains[i][1:]`` ([m]) on map
@@ -132,20 +132,7 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
     legs = list(_legs(scenarios))
     plans = [plan_leg(sc.map.grid, a, b) if controller != "raw" else (None, 0.0) for _, sc, _, a, b in legs]
     if controller not in AGENT_CONTROLLERS:
-        from vinepaper.experiments.controllers import CONTROLLERS
-
-        out = []
-        follow = CONTROLLERS[controller].follow
-        for (_si, sc, k, a, _b), (path, ms) in zip(legs, plans, strict=True):
-            if path is None:
-                pts = np.asarray(a, dtype=np.float64)[None] * res
-                out.append(LegRun(sc.name, k, pts, np.array([HEADING]), False, "no_plan", 2, ms))
-                continue
-            t0 = time.perf_counter()
-            r = follow(path, HEADING, sc.map.grid, max_steps)
-            out.append(LegRun(sc.name, k, r.points, r.thetas, bool(r.reached), "goal" if r.reached else "step_limit",
-                              2, ms, 1000.0 * (time.perf_counter() - t0)))
-        return out
+        return _controller_legs(controller, legs, plans, maps, res, max_steps=max_steps, params=params)
     chains = []
     for (_si, _sc, _k, a, b), (path, _) in zip(legs, plans, strict=True):
         a_m, b_m = np.asarray(a) * res, np.asarray(b) * res
@@ -159,6 +146,32 @@ def run_legs(policy, scenarios, controller: str = "raw", *, k_m: float = 2.0, ma
                  switch_m=switch_m if controller == "hybrid" else None, reset_state=reset_state)
     return [LegRun(sc.name, k, r["points"], r["thetas"], r["finished"], r["end_reason"], len(c), ms)
             for (si, sc, k, a, b), r, c, (_, ms) in zip(legs, runs, chains, plans, strict=True)]
+
+
+def _controller_legs(controller: str, legs, plans, maps, res, *, max_steps: int, params) -> list[LegRun]:
+    """The legs driven by an agent-free controller: all at once through the episode loop, each robot following
+    weighted A*'s path of its leg (:class:`vinepaper.planners.following.Following`); a leg weighted A* could not
+    plan is not finished (``no_plan``)."""
+    from vinepaper.experiments.controllers import CONTROLLERS
+    from vinepaper.planners.following import Following
+
+    todo = [i for i, (path, _) in enumerate(plans) if path is not None]
+    grids = [legs[i][1].map.grid for i in todo]
+    following = Following([plans[i][0] for i in todo], grids, CONTROLLERS[controller].start)
+    chains = [np.stack([np.asarray(legs[i][3]), np.asarray(legs[i][4])]) * res for i in todo]
+    runs = dict(zip(todo, drive(following, maps, [legs[i][0] for i in todo], chains, max_steps=max_steps,
+                                params=params, reset_state=False), strict=True))
+    seconds = dict(zip(todo, following.seconds, strict=True))
+    out = []
+    for i, ((_si, sc, k, a, _b), (_path, ms)) in enumerate(zip(legs, plans, strict=True)):
+        if i not in runs:
+            pts = np.asarray(a, dtype=np.float64)[None] * res
+            out.append(LegRun(sc.name, k, pts, np.array([TEST_HEADING]), False, "no_plan", 2, ms))
+            continue
+        r = runs[i]
+        out.append(LegRun(sc.name, k, r["points"], r["thetas"], r["finished"], r["end_reason"], 2, ms,
+                          1000.0 * seconds[i]))
+    return out
 
 
 def failure_mode(run: LegRun, grid, *, window: int = 200) -> str:
@@ -216,18 +229,48 @@ def leg_rows(runs: list[LegRun], scenarios, *, ms_per_step: float = 0.0) -> list
     return rows
 
 
+def _astar_leg(grid, a, b, res):
+    path, ms = plan_leg(grid, a, b)
+    return path, ms
+
+
+def _straight_leg(grid, a, b, res):
+    straight = np.stack([np.asarray(a), np.asarray(b)]) * res
+    return np.linspace(straight[0], straight[1], 50), 0.0
+
+
+def _planned_leg(name):
+    """A registered planner's path on a leg, densified for its metrics (every 0.05 m), and its runtime [ms]."""
+    from vinepaper.planners import get_planner
+    from vinepaper.planners.baselines import densify
+
+    def leg(grid, a, b, res):
+        try:
+            r = get_planner(name)(grid, tuple(int(v) for v in a), tuple(int(v) for v in b))
+        except PlanningError:
+            return None, 0.0
+        return densify(r.points, 0.05), 1000.0 * r.runtime_s
+
+    return leg
+
+
+#: How the benchmark's own planners are measured on a leg (any other registered one: :func:`_planned_leg`):
+#: weighted A*'s path as planned, the straight line at 50 points.
+LEG_PATHS = {"weighted_astar": _astar_leg, "straight_line": _straight_leg}
+
+
 def planner_rows(scenarios) -> list[dict]:
-    """Weighted A*'s and the straight line's geometric metrics per leg (paths, not driven)."""
+    """The geometric metrics per leg of every planner of :data:`vinepaper.planners.BENCHMARK_PLANNERS` (weighted
+    A*, the straight line and any registered with ``benchmark=True``; paths, not driven)."""
+    from vinepaper.planners import BENCHMARK_PLANNERS
+
     rows = []
     for _, sc, k, a, b in _legs(scenarios):
-        res = sc.map.resolution
-        path, ms = plan_leg(sc.map.grid, a, b)
-        straight = np.stack([np.asarray(a), np.asarray(b)]) * res
-        for name, pts in (("weighted_astar", path), ("straight_line", straight)):
+        for name in BENCHMARK_PLANNERS:
+            dense, ms = LEG_PATHS.get(name, _planned_leg(name))(sc.map.grid, a, b, sc.map.resolution)
             row = {"scenario": sc.name, "kind": getattr(sc, "kind", "paper"), "leg": k, "planner": name,
-                   "ok": pts is not None, "plan_ms": ms if name == "weighted_astar" else 0.0}
-            if pts is not None:
-                dense = pts if name == "weighted_astar" else np.linspace(straight[0], straight[1], 50)
+                   "ok": dense is not None, "plan_ms": ms}
+            if dense is not None:
                 m = metrics.route_metrics(sc.map.grid, dense)
                 row.update({"path_length_m": m.path_length_m, "avg_impassability_pct": m.avg_impassability_pct,
                             "max_impassability_pct": m.max_impassability_pct})
@@ -280,31 +323,6 @@ def scenarios_for(world) -> list[Scenario]:
     return scenariosets.scenarios(world)
 
 
-def benchmark_run(run, algo: str, *, map_source: str = "auto", controllers=("raw", "hybrid"), k_sweep=K_SWEEP,
-                  device: str = "cpu", world=None, write: bool = True, log=print):
-    """Every leg of the benchmark and of the two test scenarios driven by the run's policy under each of ``controllers``
-    (the hybrid once per k of ``k_sweep``); written atomically to ``<run>/benchmark.csv.gz`` with provenance columns
-    (unless ``write`` is False) and returned as a DataFrame."""
-    from pathlib import Path
-
-    import pandas as pd
-
-    from vinepaper.experiments.runtables import finish, run_policy
-    from vinepaper.sim.world import World
-
-    _, policy = run_policy(run, algo, device)
-    world = world or World(map_source)
-    scenarios = scenarios_for(world)
-    t0 = time.perf_counter()
-    table = pd.DataFrame(benchmark_policy(policy, scenarios, controllers=controllers, k_sweep=k_sweep))
-    table["bench_id"] = bench_id(k_sweep)
-    table = finish(table, run, algo, "benchmark", world, write=write)
-    done = table[table["controller"] == "raw"].groupby("kind")["finished"].mean().mul(100).round(1).to_dict()
-    log(f"{Path(run).name}: {len(scenarios)} scenarios, {len(table)} legs driven in {time.perf_counter() - t0:.0f} s; "
-        f"raw legs finished (%): {done}")
-    return table
-
-
 #: Columns that are measurements (they cannot repeat) and that ``vinepaper verify`` does not compare.
 MEASURED_COLUMNS = ("plan_ms", "inference_ms")
 
@@ -321,14 +339,3 @@ def tracker_table(world, names=None) -> pd.DataFrame:  # noqa: F821
             for c in (CONTROLLERS if names is None else names)
             for r in leg_rows(run_legs(None, scenarios, c), scenarios)]
     return pd.DataFrame(rows)
-
-
-def collect(root, seed_map: dict, *, profile: str, map_source: str = "auto", compute_missing: bool = True,
-            log=print) -> pd.DataFrame:  # noqa: F821
-    """The leg tables of every run ``<root>/<algo>-seed<N>/`` of ``seed_map``, concatenated: a run's
-    ``benchmark.csv.gz`` where it was driven on this map against this benchmark and protocol (its ``map`` and
-    ``bench_id`` columns), else driven now (:func:`vinepaper.experiments.runtables.collect`, as every run table)."""
-    from vinepaper.experiments import runtables
-
-    return runtables.collect("benchmark", root, seed_map, profile=profile, map_source=map_source,
-                             compute_missing=compute_missing, log=log)

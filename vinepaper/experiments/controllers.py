@@ -1,14 +1,18 @@
 """The benchmark's agent-free **controllers**, by registration: each follows weighted A*'s path of a leg from the
-leg's start, at rest, heading pi/2, with no learning, and says where it drove.
+leg's start, at rest, heading pi/2, with no learning, inside the episode loop every agent is evaluated by
+(:class:`vinepaper.planners.following.Following` in :func:`vinepaper.experiments.evaluation.drive`), so its legs
+end by the agents' rules.
 
 Registering one is all it takes for the benchmark (:func:`vinepaper.experiments.benchmark.run_legs`,
 :func:`~vinepaper.experiments.benchmark.tracker_table`) to drive it on every leg and for its rows to appear in the
-leg tables beside the agents' (``docs/architecture.md#where-new-things-go``)::
+leg tables beside the agents' (``docs/architecture.md#where-new-things-go``). A controller is
+``start(path_m, grid, params) -> step``, ``step(robot_state) -> torques`` for one robot (``params``: the MDP's,
+with its robot, control step and torque limit; :mod:`vinepaper.planners.following`)::
 
     from vinepaper.experiments import controllers
 
-    def stand_still(path_m, heading, grid, max_steps):
-        return controllers.Followed(path_m[:1], np.array([heading]), reached=False)
+    def stand_still(path_m, grid, params):
+        return lambda robot_state: np.zeros(4)
 
     controllers.register_controller("stand_still", stand_still)
 
@@ -25,26 +29,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numpy as np
-
-
-@dataclass(frozen=True)
-class Followed:
-    """Where an agent-free controller drove one leg: positions ``(T + 1, 2)`` [m], headings ``(T + 1,)`` [rad],
-    and whether it reached the leg's goal."""
-
-    points: np.ndarray
-    thetas: np.ndarray
-    reached: bool
-
 
 @dataclass(frozen=True)
 class Controller:
-    """A registered controller: ``follow(path_m, heading, grid, max_steps) -> Followed``; ``committed`` when its
-    benchmark table is too slow to drive in a notebook and is committed instead (:func:`controller_table`)."""
+    """A registered controller: ``start(path_m, grid, params) -> step`` (this module's docstring); ``committed``
+    when its benchmark table is too slow to drive in a notebook and is committed instead (:func:`controller_table`)."""
 
     name: str
-    follow: Callable
+    start: Callable
     committed: bool = False
 
 
@@ -53,12 +45,14 @@ CONTROLLERS: dict[str, Controller] = {}
 DEFAULT_CONTROLLERS = ("tracker", "mppi")
 
 
-def register_controller(name: str, follow: Callable, *, committed: bool = False) -> None:
-    """Make ``follow`` a controller of the benchmark under ``name`` (an identifier other than ``raw`` and
-    ``hybrid``, which drive agents)."""
+def register_controller(name: str, start: Callable, *, committed: bool = False) -> None:
+    """Make ``start`` (``start(path_m, grid, params) -> step``) a controller of the benchmark under ``name`` (an
+    identifier other than ``raw`` and ``hybrid``, which drive agents)."""
     if not name.isidentifier() or name in ("raw", "hybrid"):
         raise ValueError(f"a controller's name must be an identifier other than raw and hybrid, got {name!r}")
-    CONTROLLERS[name] = Controller(name, follow, committed)
+    if not callable(start):
+        raise TypeError(f"a controller is a function start(path_m, grid, params) -> step, got {type(start).__name__}")
+    CONTROLLERS[name] = Controller(name, start, committed)
 
 
 def unregister(name: str) -> None:
@@ -69,28 +63,26 @@ def unregister(name: str) -> None:
 
 
 # ------------------------------------------------------------------------------------ the defaults
-def _tracker(path_m, heading, grid, max_steps) -> Followed:
-    """Weighted A*'s path followed by the pure-pursuit tracker (:func:`vinepaper.planners.tracking.track_path`)."""
-    from vinepaper.planners.tracking import TrackerParams, track_path
+def _tracker(path_m, grid, params):
+    """Weighted A*'s path followed by the pure-pursuit tracker of notebook 03
+    (:func:`vinepaper.planners.following.pursuit`), clipped to the MDP's torque limit, on its robot."""
+    from vinepaper.planners.following import pursuit
+    from vinepaper.planners.tracking import TrackerParams
 
-    r = track_path(path_m, heading, grid=grid, params=TrackerParams(max_steps=max_steps))
-    return Followed(r.points, r.states[:, 2], bool(r.reached))
+    return pursuit(path_m, grid, TrackerParams(torque_limit=params.action_limit), params.robot)
 
 
-def follow_mppi(path_m, heading, grid, max_steps, params=None) -> Followed:
-    """Weighted A*'s path followed by MPPI (:func:`vinepaper.planners.mppi.mppi_path`) with ``params`` (default:
-    the settings chosen on the validation legs, :func:`mppi_settings`)."""
-    from dataclasses import replace
+def start_mppi(path_m, grid, params, settings=None):
+    """Weighted A*'s path followed by MPPI (:func:`vinepaper.planners.mppi.mppi_step`) on the MDP's robot and
+    control step, with ``settings`` (an ``MPPIParams``; default: the settings chosen on the validation legs,
+    :func:`mppi_settings`)."""
+    from vinepaper.planners.mppi import MPPIParams, mppi_step
 
-    from vinepaper.planners.mppi import MPPIParams, mppi_path
-
-    mp = replace(params or MPPIParams(**_chosen()), max_steps=max_steps)
-    r = mppi_path(path_m, heading, grid=grid, params=mp)
-    return Followed(r.states[:, :2], r.states[:, 2], bool(r.reached))
+    return mppi_step(path_m, grid, settings or MPPIParams(**_chosen()), params.robot, params.dt)
 
 
 register_controller("tracker", _tracker)
-register_controller("mppi", follow_mppi, committed=True)
+register_controller("mppi", start_mppi, committed=True)
 
 
 # ------------------------------------------------------------------ MPPI's settings, chosen on validation legs
@@ -125,16 +117,15 @@ def settings_key(settings: dict) -> str:
 
 
 def choose(table) -> dict:
-    """The candidate that finishes the most validation legs; ties go to fewer collision steps per leg, then fewer
-    steps (median of the finished legs), then the earlier candidate."""
+    """The candidate settings that finish the most validation legs; ties go to fewer collision steps per leg, then
+    fewer steps (median of the finished legs), then the earlier candidate
+    (:func:`vinepaper.experiments.choice.best`)."""
     import json
 
+    from vinepaper.experiments.choice import best
+
     order = {k: i for i, k in enumerate(dict.fromkeys(table["settings"]))}
-    score = table.groupby("settings").apply(lambda g: (
-        -g["finished"].mean(), g["collision_steps"].mean(),
-        g.loc[g["finished"].astype(bool), "n_steps"].median() if g["finished"].any() else float("inf"),
-        order[g.name]), include_groups=False)
-    return json.loads(min(score.index, key=lambda k: score[k]))
+    return json.loads(best(table, "settings", order.__getitem__))
 
 
 def current(table) -> bool:

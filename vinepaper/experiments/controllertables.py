@@ -27,10 +27,10 @@ def drive(name: str, scenarios, settings: dict | None = None, *, progress: str |
 
         mp = from_dict(MPPIParams, settings, where="MPPI settings")  # an unknown key or a bad value is refused
 
-        def follow(path_m, heading, grid, max_steps):
-            return ct.follow_mppi(path_m, heading, grid, max_steps, params=mp)
+        def start(path_m, grid, params):
+            return ct.start_mppi(path_m, grid, params, settings=mp)
 
-        ct.CONTROLLERS["_candidate"] = ct.Controller("_candidate", follow)
+        ct.CONTROLLERS["_candidate"] = ct.Controller("_candidate", start)
         driving = "_candidate"
     else:
         driving = name

@@ -28,14 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from vinepaper.sim import mdp, metrics
+from vinepaper.sim.layout import TEST_HEADING, TEST_MAX_STEPS  # the test protocol's (docs/model.md#test-protocol)
 from vinepaper.sim.scenarios import Scenario
 from vinepaper.sim.tasks import Task
 from vinepaper.sim.terrain import MapStack
 from vinepaper.sim.trace import Trace, save_results, save_trace, segment_path, trace_path
 
 #: The protocol's constants, defined here only (the benchmark's leg protocol reads them; docs/model.md#test-protocol)
-TEST_MAX_STEPS = 2000  # [steps] the test protocol's limit for a whole route (docs/model.md#test-protocol)
-TEST_HEADING = math.pi / 2  # [rad] the test protocol's initial heading (docs/model.md#test-protocol)
 UNTIL = ("route", "episode")
 
 
@@ -97,8 +96,9 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     robot), the periodic evaluation on the training routes, Fig. 3's rollouts and the benchmark's legs and
     controllers (:mod:`vinepaper.experiments.benchmark`, all legs at once).
 
-    Each control step is one batched policy call (a policy with ``observe_state(state, maps, params)``, a
-    path-conditioned one, is shown the robots' states first), the torques made the protocol's
+    Each control step is one batched policy call (a policy with ``observe_state(state, maps, params, active)``,
+    a path-conditioned agent or an agent-free controller, is shown the robots' states and which are still driving
+    first), the torques made the protocol's
     (:func:`vinepaper.sim.mdp.protocol_action`), and one :func:`vinepaper.sim.mdp.transition`. On reaching the
     active waypoint the next one becomes active (``d0`` restarts from the current position) and, with
     ``reset_state``, the policy's recurrent state of that robot is reset. A robot that has ended is parked at its
@@ -153,10 +153,10 @@ def drive(policy, maps: MapStack, map_ids, chains, *, theta0=TEST_HEADING, max_s
     terms: dict[str, np.ndarray] = {}
     rstate, start = None, np.ones(n, dtype=bool)
     goal_code, ends_route = mdp.GOAL, (mdp.OFF_MAP, mdp.NON_FINITE)
-    sees = getattr(policy, "observe_state", None)  # a path-conditioned policy (agents.pathfollow.PathPolicy)
+    sees = getattr(policy, "observe_state", None)  # agents.pathfollow.PathPolicy, planners.following.Following
     for t in range(max_steps):
         if sees is not None:
-            sees(state, maps, params)
+            sees(state, maps, params, ~done)
         action, rstate = policy.predict(obs, rstate, start, deterministic=deterministic)
         action = mdp.protocol_action(action, n, params)
         action[done] = 0.0

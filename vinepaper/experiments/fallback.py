@@ -25,18 +25,14 @@ COLUMNS = ("table", "controller", "threshold", "scenario", "kind", "leg", "leg_k
 
 def choose(table) -> float:
     """The threshold that finishes the most validation legs; ties go to fewer collision steps per leg, then fewer
-    steps (median of the finished legs), then the higher threshold (the agent drives more)."""
+    steps (median of the finished legs), then the higher threshold, where the agent drives more
+    (:func:`vinepaper.experiments.choice.best`)."""
+    from vinepaper.experiments.choice import best
+
     val = table[table["table"] == "validation"]
     if val.empty:
         raise ValueError("no validation legs to choose the fallback threshold from")
-
-    def score(g):
-        done = g["finished"].astype(bool)
-        return (-done.mean(), g["collision_steps"].mean(),
-                g.loc[done, "n_steps"].median() if done.any() else float("inf"), -float(g.name))
-
-    scores = val.groupby("threshold").apply(score, include_groups=False)
-    return float(min(scores.index, key=lambda t: scores[t]))
+    return float(best(val, "threshold", lambda t: -float(t)))
 
 
 def drive(policy, scenarios, threshold: float, *, timed: bool = False) -> list[dict]:
@@ -103,10 +99,10 @@ def fallback_run(run, algo: str, *, map_source: str = "auto", device: str = "cpu
     return table
 
 
-def collect(runs: dict, *, map_source: str = "auto", log=print):
-    """The benchmark rows of every committed fallback table of the path agents in ``runs`` (``{profile: (root,
-    {agent: [seeds]})}``, :attr:`vinepaper.experiments.runtables.Sources.runs`) driven on this map against this
-    benchmark, never driving one (a seed without one is left out, saying so); ``controller`` ``"fallback"``."""
+def tables(runs: dict, *, map_source: str = "auto", log=print):
+    """Every committed fallback table (its validation and benchmark rows) of the path agents in ``runs``
+    (``{profile: (root, {agent: [seeds]})}``, :attr:`vinepaper.experiments.runtables.Sources.runs`) driven on this
+    map against this benchmark, never driving one (a seed without one is left out, saying so)."""
     import pandas as pd
 
     from vinepaper.agents.registry import AGENTS
@@ -115,16 +111,21 @@ def collect(runs: dict, *, map_source: str = "auto", log=print):
 
     parts = []
     for profile, (root, seed_map) in runs.items():
-        for agent, seeds in seed_map.items():
-            spec = AGENTS.get(split_agent(agent)[0])
-            if spec is None or spec.path is None:
-                continue
-            for s in seeds:
-                try:
-                    t = runtables.collect("fallback", root, {agent: [s]}, profile=profile, map_source=map_source,
-                                          compute_missing=False)
-                except FileNotFoundError as exc:
-                    log(f"{agent} seed {s} of {profile}: no fallback row ({exc})")
-                    continue
-                parts.append(t[t["table"] == "benchmark"])
+        path_agents = {a: s for a, s in seed_map.items()
+                       if (spec := AGENTS.get(split_agent(a)[0])) is not None and spec.path is not None}
+        if path_agents:
+            parts.append(runtables.collect("fallback", root, path_agents, profile=profile, map_source=map_source,
+                                           compute_missing=False, skip_missing=True, log=log))
+    parts = [t for t in parts if len(t)]
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+
+def benchmark_rows(table):
+    """The benchmark legs of fallback ``table`` (:func:`tables`), at each run's chosen threshold; ``controller``
+    ``"fallback"``."""
+    return table[table["table"] == "benchmark"].reset_index(drop=True) if len(table) else table
+
+
+def collect(runs: dict, *, map_source: str = "auto", log=print):
+    """The benchmark rows (:func:`benchmark_rows`) of :func:`tables` of ``runs``."""
+    return benchmark_rows(tables(runs, map_source=map_source, log=log))

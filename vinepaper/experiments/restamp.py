@@ -66,7 +66,7 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
     import pandas as pd
 
     from vinepaper.experiments import benchmark as eb
-    from vinepaper.experiments import runtables
+    from vinepaper.experiments import benchmarkrun, runtables
     from vinepaper.experiments.evaluation import EVALUATION_FILE, evaluate_run
     from vinepaper.sim.world import World
 
@@ -88,7 +88,7 @@ def rederive_profile(profile: str, *, root: Path | None = None, only: list[str] 
         written.append(run / EVALUATION_FILE)
         log(f"{run}: {EVALUATION_FILE} and its traces written")
         if (run / eb.RESULT_FILE).exists():
-            eb.benchmark_run(run, algo, world=world, log=log)
+            benchmarkrun.benchmark_run(run, algo, world=world, log=log)
             written.append(run / eb.RESULT_FILE)
         for spec in runtables.REGISTRY.values():  # the run's other tables, with the settings they were made with
             if (run / spec.file).exists():

@@ -145,7 +145,7 @@ def _benchmark_stale(table, map_name: str) -> str:
 BENCHMARK = RunTable("benchmark", "drive one run's policy over the scenario benchmark",
                      "Every leg of the scenario benchmark and of the two test scenarios, driven raw and by the hybrid "
                      "W-A* + agent controller (k = 1-5 m); writes <run>/benchmark.csv.gz.",
-                     "benchmark", "benchmark_run", key=("controller", "k_m", "leg"), what="legs",
+                     "benchmarkrun", "benchmark_run", key=("controller", "k_m", "leg"), what="legs",
                      settings_of=_k_sweep, settings_for=_k_sweep_for, stale_reason=_benchmark_stale)
 
 

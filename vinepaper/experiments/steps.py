@@ -57,7 +57,7 @@ class Step:
 
 STEPS = {
     "evaluate": Step("evaluate", ("experiments/evaluation.py", *_PROTOCOL), ("scenarios.json",)),
-    "benchmark": Step("benchmark", _LEGS, ("benchmark.json", "scenarios.json")),
+    "benchmark": Step("benchmark", ("experiments/benchmarkrun.py", *_LEGS), ("benchmark.json", "scenarios.json")),
     "perturb": Step("perturb", ("experiments/perturbed.py", "experiments/evaluation.py", *_PROTOCOL),
                     ("scenarios.json",)),
     "crops": Step("crops", ("experiments/crops.py", "sim/crops.py", "sim/split.py", "experiments/evaluation.py",
@@ -66,12 +66,14 @@ STEPS = {
                      ("scenarios.json",)),
     # the agent-free controllers' tables (MPPI's: its settings chosen on the validation legs, then the benchmark)
     "controllers": Step("controllers", ("experiments/controllers.py", "experiments/controllertables.py",
-                                        "experiments/validation.py", "planners/mppi.py", "planners/tracking.py",
-                                        "sim/validation.py", "sim/tasks.py", *_LEGS),
+                                        "experiments/choice.py", "experiments/validation.py", "planners/mppi.py",
+                                        "planners/tracking.py", "planners/following.py", "sim/validation.py",
+                                        "sim/tasks.py", *_LEGS),
                         ("benchmark.json", "scenarios.json")),
     # a path agent's fallback switch: its threshold chosen on the validation legs, then the benchmark
-    "fallback": Step("fallback", ("experiments/fallback.py", "agents/fallback.py", "experiments/validation.py",
-                                  "sim/validation.py", "sim/tasks.py", *_LEGS), ("benchmark.json", "scenarios.json")),
+    "fallback": Step("fallback", ("experiments/fallback.py", "agents/fallback.py", "experiments/choice.py",
+                                  "experiments/validation.py", "sim/validation.py", "sim/tasks.py", *_LEGS),
+                     ("benchmark.json", "scenarios.json")),
     "fresh": Step("fresh", ("experiments/fresh.py", "experiments/evaluation.py", "sim/tasks.py", "sim/benchmark.py",
                             "sim/split.py", *_PROTOCOL), ("scenarios.json",)),
 }

@@ -37,17 +37,20 @@ class BaselineRun:
         return out
 
 
-def run_baselines(scenario: Scenario, planners=("weighted_astar", "astar", "chomp", "stomp", "straight_line"),
-                  *, execute=("weighted_astar", "chomp", "stomp"), planner_kwargs: dict | None = None,
+def run_baselines(scenario: Scenario, planners=None, *, execute=None, planner_kwargs: dict | None = None,
                   tracker: tracking.TrackerParams | None = None, seed: int = 0) -> list[BaselineRun]:
-    """Plan the scenario's waypoint route with each planner, measure it, and drive the ``execute`` ones.
+    """Plan the scenario's waypoint route with each of ``planners`` (default: the registered baselines,
+    :data:`vinepaper.planners.BASELINES`), measure it, and drive the ``execute`` ones (default:
+    :data:`vinepaper.planners.EXECUTED`) with the pure-pursuit tracker.
 
     Geometric metrics sample the path densely (every 0.05 m) so that straight segments are measured along
     their length; executed metrics use the robot's states, one per control step, as the learned agents' do.
     Execution starts at the first waypoint, at rest, heading pi/2 (the paper's test protocol).
     """
-    from vinepaper.planners import warmup
+    from vinepaper.planners import BASELINES, EXECUTED, warmup
 
+    planners = tuple(BASELINES if planners is None else planners)
+    execute = tuple(EXECUTED if execute is None else execute)
     warmup()
     grid = scenario.map.grid
     runs = []

@@ -16,8 +16,9 @@ Per control step (dt = 0.05 s), from the robot's state:
 
 The ground terms are read from maps computed once per path (the hitbox mean and the collision flag of every
 cell, the arc length of, distance to and direction along the path of every cell), so a rollout step is a few
-array lookups. The interface is the tracker's (:func:`vinepaper.planners.tracking.track_path`): a path in, a
-:class:`~vinepaper.planners.tracking.TrackResult` out.
+array lookups. :func:`mppi_step` is MPPI as the benchmark drives it (one robot's controller inside the episode
+loop, :mod:`vinepaper.planners.following`); :func:`mppi_path` drives it on the robot model alone, a path in and a
+:class:`~vinepaper.planners.tracking.TrackResult` out, as the tracker's :func:`~vinepaper.planners.tracking.track_path`.
 """
 
 from __future__ import annotations
@@ -171,26 +172,48 @@ def mppi_update(state: np.ndarray, nominal: np.ndarray, maps: GroundMaps, mp: MP
     return np.clip((w[:, None, None] * u).sum(axis=0), -mp.torque_limit, mp.torque_limit), float(cost[0])
 
 
-def mppi_path(path_m, start_theta: float = math.pi / 2, *, grid, params: MPPIParams | None = None,
-              robot_params: RobotParams | None = None, dt: float = robot.DT) -> TrackResult:
-    """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta``, with
-    MPPI on ``grid``; the run stops within ``goal_radius`` of the path's end or after ``max_steps``."""
+def mppi_step(path_m, grid, params: MPPIParams | None = None, robot_params: RobotParams | None = None,
+              dt: float = robot.DT):
+    """MPPI along ``path_m`` ``(k, 2)`` [m] on ``grid`` as a controller of
+    :class:`vinepaper.planners.following.Following`: ``step(state) -> torque`` for one robot, which carries its
+    nominal sequence (warm-started by a shift each step) and its noise generator (seeded ``params.seed``) from
+    step to step."""
     mp = params or MPPIParams()
     rp = robot_params or RobotParams()
     path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
     maps = ground_maps(grid, path, lookahead=mp.heading_lookahead)
     rng = np.random.default_rng(mp.seed)
-    state = robot.initial_state(path[0, 0], path[0, 1], start_theta)
     nominal = np.zeros((mp.horizon, 4))
+    end = path[-1]
+
+    def step(state):
+        nonlocal nominal
+        nominal, _ = mppi_update(np.asarray(state, dtype=np.float64), nominal, maps, mp, rp, rng, dt, end)
+        torque = nominal[0].copy()
+        nominal = np.concatenate([nominal[1:], nominal[-1:]])  # warm start: shift by one step
+        return torque
+
+    return step
+
+
+def mppi_path(path_m, start_theta: float = math.pi / 2, *, grid, params: MPPIParams | None = None,
+              robot_params: RobotParams | None = None, dt: float = robot.DT) -> TrackResult:
+    """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta``, with
+    MPPI (:func:`mppi_step`) on ``grid``, on the robot model alone (``benchmarks/bench_controllers.py``; the
+    benchmark drives MPPI through the episode loop instead); the run stops within ``goal_radius`` of the path's
+    end, at a non-finite state or after ``max_steps``."""
+    mp = params or MPPIParams()
+    rp = robot_params or RobotParams()
+    path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
+    control = mppi_step(path_m, grid, mp, rp, dt)
+    state = robot.initial_state(path[0, 0], path[0, 1], start_theta)
     states, torques, reached = [state], [], False
     end = path[-1]
     for _ in range(mp.max_steps):
         if math.hypot(end[0] - state[0], end[1] - state[1]) < mp.goal_radius:
             reached = True
             break
-        nominal, _ = mppi_update(state, nominal, maps, mp, rp, rng, dt, end)
-        tq = nominal[0].copy()
-        nominal = np.concatenate([nominal[1:], nominal[-1:]])  # warm start: shift by one step
+        tq = control(state)
         state = robot.step(state, tq, rp, dt)
         if not np.isfinite(state).all():
             break

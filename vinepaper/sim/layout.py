@@ -3,6 +3,8 @@ environments, the metrics and the agents all import them from here (sources: ``d
 
 from __future__ import annotations
 
+import math
+
 RESOLUTION = 0.1  # [m] per map cell (paper Sec. 4; docs/model.md#aerial-map)
 WINDOW = 20  # [cells] side of the local window (eq. 4; docs/model.md#local-window)
 WINDOW_CENTER = 10  # window index of the robot's cell: offsets -10..+9
@@ -22,3 +24,8 @@ REWARD_TERMS = ("r_fin", "r_progress", "r_heading", "r_speed")
 #: What a transition reports per robot and step, in the kernels' column order: the reward terms, then the hitbox
 #: mean, the safe speed and the goal distance.
 STEP_TERMS = (*REWARD_TERMS, "t_diff", "v_safe", "distance")
+
+#: The test protocol (docs/model.md#test-protocol), which the benchmark's legs follow too (docs/model.md#benchmark):
+#: every route starts at rest with this heading, and a whole route is cut after this many control steps.
+TEST_HEADING = math.pi / 2  # [rad]
+TEST_MAX_STEPS = 2000  # [steps]
