@@ -6,8 +6,11 @@ step-by-step LSTM pass, in the same run, from the same seed, with the quick prof
     python benchmarks/bench_recurrent_ppo.py                    # 2 updates (6,000 env steps) each
     python benchmarks/bench_recurrent_ppo.py --updates 1 --n-envs 2 --horizon 64   # tiny (CI keeps it working)
     python benchmarks/bench_recurrent_ppo.py --write figures/timings   # also the table docs/training.md quotes
+    python benchmarks/bench_recurrent_ppo.py --rounds 2          # each timed twice, in the order A B B A; the best
 
-One thread (as the training campaign runs). Prints a table; it is not a pass/fail gate.
+One thread (as the training campaign runs). Before anything is timed, a tiny run of each warms up what both pay
+once (the simulator's compiled kernels, torch's first calls), so neither side is charged for it; with --rounds the
+order alternates, so neither side always runs first. Prints a table; it is not a pass/fail gate.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ def main(argv=None) -> None:
     ap.add_argument("--n-envs", type=int, default=16, help="robots (the quick profile's 16)")
     ap.add_argument("--horizon", type=int, default=3000, help="transitions per update, over all robots")
     ap.add_argument("--map", default="synthetic", choices=("auto", "aerial", "synthetic"))
+    ap.add_argument("--rounds", type=int, default=1, help="times each figure is measured (order alternating); the best")
     ap.add_argument("--write", default=None, metavar="DIR", help="also write recurrent_ppo_speed.csv / .md into DIR")
     args = ap.parse_args(argv)
     import torch
@@ -51,8 +55,17 @@ def main(argv=None) -> None:
     print(cpu_line())
     load = measurements.load_average()
     kw = {"updates": args.updates, "n_envs": args.n_envs, "horizon": args.horizon, "map_source": args.map}
-    loop_rate, loop_update, loop_w = timed(False, **kw)
-    rate, per_update, w = timed(True, **kw)
+    if args.rounds < 1:
+        ap.error(f"--rounds must be at least 1 (got {args.rounds})")
+    for sequence_pass in (False, True):  # warm-up, not timed
+        timed(sequence_pass, updates=1, n_envs=2, horizon=64, map_source=args.map)
+    best = {}
+    for i in range(args.rounds):
+        for sequence_pass in ((False, True) if i % 2 == 0 else (True, False)):
+            result = timed(sequence_pass, **kw)
+            if sequence_pass not in best or result[0] > best[sequence_pass][0]:
+                best[sequence_pass] = result
+    (loop_rate, loop_update, loop_w), (rate, per_update, w) = best[False], best[True]
     apart = float((w - loop_w).abs().max())
     rows = [{"what": "sb3-contrib's LSTM pass, step by step (reference)", "env_steps_per_s": loop_rate,
              "s_per_update": loop_update, "vs_reference": 1.0},
@@ -71,7 +84,7 @@ def main(argv=None) -> None:
         measurements.write(args.write, "recurrent_ppo_speed", rows, cols,
                            measurements.stamp("benchmarks/bench_recurrent_ppo.py", 1, load) +
                            f"; {args.n_envs} robots on the {args.map} map, horizon {args.horizon}, "
-                           f"{args.updates} update(s) per figure", note=note)
+                           f"{args.updates} update(s) per figure, best of {args.rounds}", note=note)
 
 
 if __name__ == "__main__":

@@ -115,10 +115,11 @@ def test_bench_training_runs_tiny(capsys, tmp_path):
 
 
 def test_bench_recurrent_ppo_runs_tiny_and_both_passes_learn_the_same(capsys, tmp_path):
-    _load("bench_recurrent_ppo").main(["--updates", "1", "--n-envs", "2", "--horizon", "64", "--write", str(tmp_path)])
+    _load("bench_recurrent_ppo").main(["--updates", "1", "--n-envs", "2", "--horizon", "64", "--rounds", "2",
+                                       "--write", str(tmp_path)])
     out = capsys.readouterr().out
     stamp, rec = _record(tmp_path / "recurrent_ppo_speed.md")
-    assert "bench_recurrent_ppo.py" in stamp and len(rec) == 2
+    assert "bench_recurrent_ppo.py" in stamp and "best of 2" in stamp and len(rec) == 2
     assert float(rec[0]["vs_reference"]) == 1.0 and float(rec[1]["env_steps_per_s"]) > 0
     apart = float(re.search(r"differ by at most (\S+)\.$", out.strip()).group(1))
     assert apart < 1e-4  # the same updates, to rounding
