@@ -73,3 +73,21 @@ def clone_env(clone: Path, **extra) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("VINEPAPER_AERIAL_MAP", "MPLBACKEND")}
     env.update(PYTHONPATH=str(clone), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1", **extra)
     return env
+
+
+def _package_files() -> dict[str, tuple[int, int]]:
+    """Every file under ``vinepaper/`` but compiled bytecode: (size, mtime in ns) by path."""
+    root = Path(__file__).resolve().parents[1] / "vinepaper"
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_test_writes_into_the_package():
+    """The suite leaves the package as it found it: no test adds, changes or removes a file under ``vinepaper/``
+    (a probe or a result written there would ship with the package or hide in a clone's diff)."""
+    before = _package_files()
+    yield
+    after = _package_files()
+    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+    assert not changed, f"tests wrote into the package (write under tmp_path instead): {changed[:10]}"

@@ -474,6 +474,33 @@ def test_a_registered_planner_is_a_baseline_and_in_the_benchmark_planner_table(s
     assert geometry(eb.planner_rows(scen)) == before
 
 
+def test_a_registered_planner_is_measured_on_a_registered_scenario_sets_legs(synthetic, monkeypatch):
+    """Both extensions at once, each registered and nothing else: the benchmark's scenarios are the new set's, and
+    its planner table measures the new planner on every one of their legs, tagged with the set's kind."""
+    from types import SimpleNamespace
+
+    from vinepaper import planners
+    from vinepaper.experiments import scenariosets
+
+    monkeypatch.setattr(scenariosets, "SCENARIO_SETS", {})  # only the dummy set: a quick table
+    scenariosets.register_scenario_set("tiny", lambda world: [
+        bm.BenchmarkScenario(s.name, s.map, s.corners, s.waypoints, s.straight_line_m, s.choice, kind="tiny")
+        for s in synthetic[:2]])
+    planners.register_planner("diagonal", lambda grid, start, goal: planners.straight_line(grid, start, goal,
+                                                                                          n_points=20),
+                              benchmark=True)
+    try:
+        scen = eb.scenarios_for(SimpleNamespace(is_aerial=False, tests=[], full_map=None))
+        rows = eb.planner_rows(scen)
+        mine = [(r["scenario"], r["leg"], r["kind"]) for r in rows if r["planner"] == "diagonal"]
+        assert mine == [(s.name, k, "tiny") for s in synthetic[:2] for k in range(s.n_legs)]
+        assert {r["planner"] for r in rows} == {"weighted_astar", "straight_line", "diagonal"}
+    finally:
+        planners.unregister_planner("diagonal")
+        scenariosets.unregister("tiny")
+    assert "diagonal" not in planners.PLANNERS and scenariosets.extra() == ()
+
+
 def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):
     """The registered sets give the benchmark's scenarios in its order: aerial, synthetic, then the two tests."""
     from types import SimpleNamespace

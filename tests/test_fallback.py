@@ -109,3 +109,20 @@ def test_the_fallback_table_is_registered_with_its_step_command_and_settings():
     t = pd.DataFrame({"table": ["validation"] * 3 + ["benchmark"], "threshold": [0.2, 0.5, 0.5, 0.5],
                       "kind": ["synthetic", "synthetic", "aerial", "aerial"], "scenario": ["s1", "s2", "a", "b"]})
     assert spec.settings_of(t) == {"n_synthetic": 2, "thresholds": (0.2, 0.5)}
+
+
+def test_the_switch_at_zero_drives_the_benchmarks_tracker_row_leg_for_leg():
+    """Threshold 0 hands every step to the tracker: on the benchmark's legs the fallback's rows are the agent-free
+    tracker's, in every compared column (both are driven by the one episode loop)."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import fallback
+    from vinepaper.sim.world import World
+
+    scenarios = eb.scenarios_for(World("synthetic"))[:1]
+    switched = fallback.drive(PathPolicy(Full(), "residual", 3.0), scenarios, 0.0)
+    tracker = eb.leg_rows(eb.run_legs(None, scenarios, "tracker"), scenarios)
+    assert len(switched) == len(tracker) > 1
+    compared = [c for c in fallback.COLUMNS if c not in ("table", "controller", "threshold", "tracker_pct")]
+    for fb, tr in zip(switched, tracker, strict=True):
+        assert fb["tracker_pct"] == 100.0
+        assert {c: fb[c] for c in compared} == {c: tr[c] for c in compared}

@@ -511,6 +511,15 @@ def test_a_missing_aerial_map_is_one_line_with_the_fix_on_every_command(argv, tm
     assert "VINEPAPER_AERIAL_MAP" in err[0] and "Traceback" not in err[0], err
 
 
+def test_an_unknown_controller_name_is_one_line_that_suggests_the_closest_and_drives_nothing(capsys):
+    from vinepaper.experiments.cli import main
+
+    rc = main(["controllers", "--name", "mpi"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 2 and len(err) == 1, err
+    assert "'mpi'" in err[0] and "Did you mean 'mppi'?" in err[0] and "Traceback" not in err[0], err
+
+
 def test_publishing_again_never_overwrites_a_published_run_unless_forced(tmp_path, capsys):
     """A run already published (the same policy) is skipped: its committed results may have been re-derived or
     re-stamped since; --force copies its files over."""

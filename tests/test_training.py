@@ -1,6 +1,7 @@
 """Training runs: what a run writes, determinism, resuming, the command line."""
 
 import csv
+import dataclasses
 import json
 import os
 import subprocess
@@ -393,10 +394,10 @@ def test_ctrl_c_saves_a_checkpoint_and_the_printed_command_resumes_the_same_run_
     printed = re.search(r"resume with: (vinepaper train .*)$", err, re.M | re.I)
     assert printed, err[-2000:]
     argv = shlex.split(printed.group(1))
-    assert "--hyper" in argv and "gamma=0.98" in argv
+    assert "--hyper" in argv and "gamma=0.98" in argv and "--no-progress-bar" in argv
     state = json.loads((run / "checkpoints" / "state.json").read_text())
     assert 0 < state["timesteps"] < steps and not (run / "summary.json").exists()
-    done = subprocess.run([sys.executable, "-m", "vinepaper.experiments.cli", *argv[1:], "--no-progress-bar"],
+    done = subprocess.run([sys.executable, "-m", "vinepaper.experiments.cli", *argv[1:]],
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads((run / "config.json").read_text())["hyper"]["gamma"] == 0.98
@@ -532,15 +533,18 @@ def test_the_printed_resume_command_gives_back_the_same_run_flags_and_hyperparam
     from vinepaper.experiments import cli, training
 
     args = TrainArgs(algo="sac", seed=3, profile="smoke", map_source="synthetic", n_envs=2, runs_dir=str(tmp_path),
-                     threads=1, hyper={"learning_rate": 1e-4, "seq_len": 8, "noise_type": "ou"})
+                     threads=1, total_timesteps=500, device="cpu", progress_bar=False,
+                     hyper={"learning_rate": 1e-4, "seq_len": 8, "noise_type": "ou"})
     cmd = training.resume_command(args)
-    assert "--hyper learning_rate=0.0001" in cmd and "noise_type=\"ou\"" in cmd
+    assert "--hyper learning_rate=0.0001" in cmd and "noise_type=\"ou\"" in cmd and "--no-progress-bar" in cmd
     seen = []
     monkeypatch.setattr(training, "train", lambda a: seen.append(a) or tmp_path)
     argv = shlex.split(cmd)
     assert argv[:2] == ["vinepaper", "train"]
     assert cli.main(argv[1:]) == 0
     got = seen[0]
-    for field in ("algo", "seed", "profile", "map_source", "n_envs", "runs_dir", "threads", "hyper", "device",
-                  "total_timesteps"):
+    for field in (f.name for f in dataclasses.fields(TrainArgs)):  # every field, so a new one cannot be forgotten
         assert getattr(got, field) == getattr(args, field), field
+    # a run started afresh (--no-resume) is continued by its resume command; defaults are left out
+    fresh = TrainArgs(algo="ppo", seed=0, profile="smoke", map_source="synthetic", resume=False)
+    assert training.resume_command(fresh) == "vinepaper train --algo ppo --seed 0 --profile smoke --map synthetic"

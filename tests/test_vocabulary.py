@@ -21,6 +21,9 @@ def test_the_vocabulary_names_every_registered_agent_and_planner_and_nothing_els
             algo, profile = t.name.split("@")
             assert algo in ALGOS and profile in profile_names() and algo in load_profile(profile).algos, t.name
     assert vocabulary.PIPELINE_ALGOS == ("sac", "td3", "td3_bc", "ppo")  # the paper's order, the TD3 variant
+    from vinepaper.analysis import findings, results
+
+    assert results.AGENTS == findings.AGENTS == vocabulary.PAPER_AGENTS == ("sac", "td3", "ppo")  # Table 1's
 
 
 def test_labels_and_colours_come_from_the_table():

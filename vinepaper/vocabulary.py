@@ -76,6 +76,8 @@ if len(BY_NAME) != len(TERMS):  # pragma: no cover - a duplicate is a typo in th
 
 #: The agents trained under their own profile (``algo`` names), in table order.
 ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and "@" not in t.name)
+#: The paper's own agents (its Table 1's columns, the claims' subjects), in table order.
+PAPER_AGENTS = tuple(t.name for t in TERMS if t.family == "agent" and t.paper and "@" not in t.name)
 #: The agents the pipeline trains by default, in table order (those a profile has budgets for).
 PIPELINE_ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and t.pipeline)
 

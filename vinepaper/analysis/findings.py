@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from vinepaper import vocabulary
 from vinepaper.analysis import stats, verdicts
 from vinepaper.analysis.paper import CLAIMS
 from vinepaper.analysis.verdicts import Claim
 
-AGENTS = ("sac", "td3", "ppo")  # the paper's order
+AGENTS = vocabulary.PAPER_AGENTS  # the paper's three, in its order
 
 
 def _finding(claim_id: str, holds, detail: str, values: dict, unjudged=(), intervals: dict | None = None) -> Claim:

@@ -49,7 +49,7 @@ from vinepaper.io import atomic_write
 from vinepaper.sim.robot import TORQUE_FIELDS
 from vinepaper.sim.trace import load_results
 
-AGENTS = ("sac", "td3", "ppo")  # the paper's order
+AGENTS = vocabulary.PAPER_AGENTS  # the paper's three, in its order
 PAPER_AGENTS = frozenset(AGENTS)
 METRIC_LABELS = {"path_length_m": "path (m)", "avg_impassability_pct": "avg impass. (%)",
                  "max_impassability_pct": "max impass. (%)", "n_steps": "steps"}

@@ -110,14 +110,15 @@ def _drive(args, extra) -> int:
 
 
 def _controllers(args, extra) -> int:
+    from vinepaper.config import did_you_mean
     from vinepaper.experiments import controllers, controllertables
     from vinepaper.sim.world import World
 
     try:
         if args.name not in controllers.CONTROLLERS or not controllers.CONTROLLERS[args.name].committed:
             committed = [n for n, c in controllers.CONTROLLERS.items() if c.committed]
-            raise ValueError(f"unknown committed controller {args.name!r}: one of {', '.join(committed)}"
-                             " (the others are driven where they are shown)")
+            raise ValueError(f"unknown committed controller {args.name!r}.{did_you_mean(args.name, committed)} Use "
+                             f"one of {', '.join(committed)} (the others are driven where they are shown)")
         world = World("aerial")
         if not args.skip_validation:
             controllertables.validation_table(world, args.name, cores=args.cores, write=True)

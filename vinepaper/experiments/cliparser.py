@@ -129,8 +129,8 @@ def _verify_parser(sub, profiles: str) -> None:
 
 def _train_parser(sub, profiles: str) -> None:
     """``train``'s flags are :class:`~vinepaper.experiments.training.TrainArgs`' fields, with their help."""
-    from vinepaper.agents.registry import ALGOS
     from vinepaper.experiments.training import TrainArgs, field_help
+    from vinepaper.vocabulary import ALGOS  # in table order
 
     tr = sub.add_parser("train", help="train one agent for one seed under a profile (data/profiles.json)",
                         description="Train one agent for one seed; rerunning the same command resumes it exactly.",

@@ -94,18 +94,24 @@ def field_help(cls) -> dict[str, str]:
 
 
 def resume_command(args: TrainArgs) -> str:
-    """The ``vinepaper train`` command that continues the run of ``args``."""
+    """The ``vinepaper train`` command that continues the run of ``args``: the run's name
+    (:attr:`vinepaper.paths.RunId.flags`), the map, and every other field that is not at its default (``resume``
+    aside: the command resumes), ``--hyper`` as JSON."""
+    import dataclasses
     import json
     import shlex
 
-    parts = ["vinepaper", "train", "--algo", args.algo, "--seed", str(args.seed), "--profile", args.profile,
+    parts = ["vinepaper", "train", *shlex.split(paths.RunId(args.profile, args.algo, args.seed).flags),
              "--map", args.map_source]
-    for name in ("n_envs", "total_timesteps", "threads", "runs_dir"):
-        v = getattr(args, name)
-        if v is not None:
-            parts += ["--" + name.replace("_", "-"), str(v)]
-    if args.device != "auto":
-        parts += ["--device", args.device]
+    for f in dataclasses.fields(TrainArgs):
+        value = getattr(args, f.name)
+        if f.name in ("algo", "seed", "profile", "map_source", "resume", "hyper") or value == f.default:
+            continue
+        flag = f.name.replace("_", "-")
+        if isinstance(f.default, bool):
+            parts.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            parts += [f"--{flag}", str(value)]
     for key, value in sorted((args.hyper or {}).items()):  # each as JSON, which --hyper reads back as the same value
         parts += ["--hyper", f"{key}={json.dumps(value)}"]
     return " ".join(shlex.quote(p) for p in parts)
