@@ -49,14 +49,11 @@ measure_timings = False  # True: write the planners' times of this run to figure
 drive_controllers = False  # True: drive MPPI now where its committed table does not apply (minutes, not seconds)
 
 # %%
-from dataclasses import replace
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 from IPython.display import Markdown, display
 
-from vinepaper.agents import load_policy
 from vinepaper.analysis import ablations, benchmarkclaims, results
 from vinepaper.analysis import generalisation as gen
 from vinepaper.analysis.benchmarktables import legs_finished_summary, planners_per_scenario
@@ -66,16 +63,15 @@ from vinepaper.analysis.plotting import (
     plot_legs_finished,
     plot_map,
     plot_scenario_gallery,
-    plot_trajectory,
-    plot_waypoints,
     save_figure,
     shade_region,
 )
 from vinepaper.analysis.tables import save_table, save_timings, to_markdown
 from vinepaper.experiments import benchmark as eb
 from vinepaper.experiments import benchmarkrun, controllertables, runtables
+from vinepaper.experiments.failurecases import failure_cases, plot_failure_cases
 from vinepaper.io import write_text
-from vinepaper.paths import POLICY_FILE, RunId, figures_out
+from vinepaper.paths import figures_out
 from vinepaper.sim import benchmark as bm
 from vinepaper.sim.world import World
 
@@ -227,31 +223,9 @@ versus
 modes = gen.failure_counts(legs)
 save_table(modes, "benchmark_failures", fig_dir, note=note)
 display(modes)
-by_name = {s.name: s for s in scenarios}
-examples = legs[(legs["controller"] == "raw") & ~legs["finished"] & (legs["kind"] != "test")]
-chosen = examples.groupby("failure").head(n_failure_examples)
-if len(chosen):
-    modes_seen = list(dict.fromkeys(chosen["failure"]))
-    fig, axes = plt.subplots(len(modes_seen), n_failure_examples, figsize=(3.2 * n_failure_examples,
-                                                                          3.4 * len(modes_seen)), squeeze=False)
-    for ax in axes.flat:
-        ax.axis("off")
-    for i, mode in enumerate(modes_seen):
-        for ax, (_, row) in zip(axes[i], chosen[chosen["failure"] == mode].iterrows(), strict=False):
-            sc = by_name[row["scenario"]]
-            r_root = sources[row["profile"]][0]
-            policy = load_policy(row["algo"], r_root / RunId(row["profile"], row["algo"], int(row["seed"])).name
-                                 / POLICY_FILE)
-            one = replace(sc, waypoints=sc.waypoints[row["leg"]:row["leg"] + 2])
-            run = eb.run_legs(policy, [one], "raw")[0]
-            ax.axis("on")
-            plot_map(sc.map, ax=ax)
-            plot_trajectory(np.column_stack([run.points, run.thetas]), ax=ax, color="C1", lw=1.4)
-            plot_waypoints(one.waypoints, ax=ax)
-            ax.set_title(f"{mode}: {gen.agent_name(row['algo'], row['profile'])} seed {int(row['seed'])}\n"
-                         f"{sc.name} leg {row['leg']}", fontsize=8)
-            ax.set_xticks([])
-            ax.set_yticks([])
+cases = failure_cases(legs, scenarios, sources, n_failure_examples)
+if cases:
+    fig = plot_failure_cases(cases, n_failure_examples)
     save_figure(fig, "benchmark_failure_cases", fig_dir, note=note)
     plt.show()
 
