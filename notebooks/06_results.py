@@ -43,11 +43,10 @@ import numpy as np
 import pandas as pd
 from IPython.display import Image, Markdown, display
 
-from vinepaper.analysis import ablations, results, stats
+from vinepaper.analysis import ablations, figures, results
 from vinepaper.analysis.plotting import (
     AGENT_COLORS,
     agent_label,
-    plot_box_seeds,
     plot_eval_success,
     plot_map,
     plot_series,
@@ -270,23 +269,7 @@ torques.groupby(["algo", "scenario"])[["at_limit_pct", "mean_abs_torque", "mean_
 # says how many of the agent's seeds finished.
 
 # %%
-base = results.baseline_values(baselines_csv)
-labels = results.METRIC_LABELS
-scen = sorted(df["scenario"].astype(str).unique())
-fig, axes = plt.subplots(len(scen), 3, figsize=(13, 3.8 * len(scen)), squeeze=False)
-for i, s in enumerate(scen):
-    sub = df[df["scenario"].astype(str) == s]
-    finished = sub[sub["success"].astype(bool)]
-    ticks = [agent_label(a).replace(" (", "\n(")
-             + f"\n{(finished['algo'] == a).sum()}/{(sub['algo'] == a).sum()} finished" for a in agents]
-    for j, metric in enumerate(stats.METRICS):
-        ref = {"W-A*": base.get((s, metric), {}).get("weighted_astar", np.nan)}
-        if metric == "path_length_m":
-            ref["straight"] = base.get((s, metric), {}).get("straight_line", np.nan)
-        plot_box_seeds(finished, metric, order=agents, ax=axes[i, j], reference=ref, ylabel=labels[metric])
-        axes[i, j].set_xticks(range(len(agents)), ticks, fontsize=8)
-        axes[i, j].set_title(f"scenario {s}", fontsize=10)
-fig.tight_layout()
+fig = figures.fig5_metrics_over_seeds(df, agents, results.baseline_values(baselines_csv))
 save_figure(fig, "fig5_metrics_over_seeds", fig_dir, note=note)
 plt.show()
 
@@ -383,15 +366,7 @@ iqm_table, poi_table = results.statistics_tables(df, agents, reps=bootstrap_reps
 save_table(iqm_table, "stats_iqm", fig_dir, note=note)
 save_table(poi_table, "stats_probability_of_improvement", fig_dir, note=note)
 
-fig, axes = plt.subplots(1, 3, figsize=(14, 3.2))
-for ax, metric in zip(axes, stats.METRICS, strict=True):
-    sub = iqm_table[iqm_table["metric"] == metric].reset_index(drop=True)
-    for k, r in sub.iterrows():
-        ax.errorbar(r["iqm"], k, xerr=[[r["iqm"] - r["ci_lo"]], [r["ci_hi"] - r["iqm"]]], fmt="o",
-                    color=AGENT_COLORS.get(r["algo"]), capsize=4)
-    ax.set_yticks(range(len(sub)), [agent_label(a) for a in sub["algo"]])
-    ax.set_xlabel(f"IQM of {labels[metric]} (95 % CI)")
-fig.tight_layout()
+fig = figures.iqm_summary(iqm_table)
 save_figure(fig, "stats_iqm", fig_dir, note=note)
 plt.show()
 poi_table.pivot_table(index=["metric", "x"], columns="y", values="p") if len(poi_table) else poi_table  # one agent: none
