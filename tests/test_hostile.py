@@ -453,6 +453,7 @@ def test_a_refused_resume_changes_no_byte_of_the_run(interrupted_sac, tmp_path, 
     assert _snapshot(run) == before
 
 
+@pytest.mark.slow  # its fixture trains a smoke run to its first checkpoint
 def test_the_command_line_says_a_refused_resume_in_one_line(interrupted_sac, tmp_path, capsys):
     import shutil
 
