@@ -238,12 +238,27 @@ def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
         return [Check(rel, "refused", f"not a table of {spec.what} ({step}; {type(e).__name__}: {e}); {fix}")]
     if (bad := _policy_changed(run, table, rel, fix)) is not None:
         return [bad]
+    world = _world_of(table, world)
     new = csv_roundtrip(spec.drive(run, algo, world=world, write=False, log=lambda *_: None, **settings))
     for col in spec.text_columns:
         new[col] = new[col].astype(str)
     shown = ", ".join(f"{k} = {v}" for k, v in settings.items())
     return [_compare_rows(rel, table, new, spec.compared_columns(), spec.key, spec.what, fix, spec.text_columns[0])
             or Check(rel, "same", f"{len(new)} {spec.what} re-driven" + (f" ({shown})" if shown else ""))]
+
+
+def _world_of(table, world):
+    """The world ``table`` was driven on: ``world``, or the one of the map its ``map`` column names where that is
+    another (a run's tables need not share its evaluation's map: some were driven once the aerial map was at hand)."""
+    from vinepaper.sim.world import World
+
+    maps = set(table["map"].astype(str)) if "map" in table else set()
+    if len(maps) != 1 or maps == {"aerial" if world.is_aerial else "synthetic"}:
+        return world
+    (name,) = maps
+    if name not in _WORKER_WORLDS:
+        _WORKER_WORLDS[name] = World(name)
+    return _WORKER_WORLDS[name]
 
 
 def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
