@@ -64,10 +64,7 @@ from vinepaper.sim import trace
 from vinepaper.sim.world import World
 
 prof = load_profile(profile)
-root, seed_map, found = results.discover(profile, runs_dir, algos, seeds)
-for extra in beside:  # every committed seed of another profile's agent (pretrained/<profile>/)
-    seed_map[extra] = results.evaluated(root, extra)
-    found += f"; {extra}: committed seeds {seed_map[extra]}"
+root, seed_map, found = results.discover(profile, runs_dir, algos, seeds, beside)  # beside: other profiles' agents
 seed_map, apart_seeds, apart_note = results.set_apart(seed_map, apart)  # chosen on: not judged by
 found += f"; {apart_note}" if apart_note else ""
 agents = list(seed_map)

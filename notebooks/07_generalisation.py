@@ -102,13 +102,7 @@ if world.is_aerial:
     fig, ax = plt.subplots(figsize=(13, 7.5))
     plot_map(world.full_map, ax=ax)
     shade_region(split.held_out(world.full_map.shape), ax=ax, label="held-out region (tests, benchmark)")
-    boxes = {f"train {s.name}": (*s.map.offset, *s.map.shape) for s in world.task.segments}
-    boxes.update({f"test {t.name}": (*t.map.offset, *t.map.shape) for t in world.tests})
-    colors = {k: "C0" if k.startswith("train") else "C3" for k in boxes}
-    for s in bench:
-        if s.kind == "aerial":
-            boxes[s.name.replace("aerial-", "")] = (*s.map.offset, *s.map.shape)
-            colors[s.name.replace("aerial-", "")] = "orange"
+    boxes, colors = gen.split_boxes(world.task.segments, world.tests, bench)
     mark_segments(boxes, ax=ax, colors=colors, lw=1.2)
     ax.set_title("Fig. 1 with the benchmark's split: training region (untinted) and held-out region (tinted)")
     save_figure(fig, "benchmark_split", fig_dir, note=note)

@@ -514,3 +514,16 @@ def test_the_default_registrations_are_the_benchmark_as_it_was(aerial):
     assert [s.name for s in sc if s.kind == "test"] == ["test1", "test2"]
     assert len(sc) == len(SPEC["aerial"]) + len(SPEC["synthetic"]) + 2
     assert scenariosets.extra() == () and eb.controllers() == ("raw", "hybrid", "tracker", "mppi")
+
+
+def test_fig1s_boxes_are_the_training_segments_the_test_crops_and_the_aerial_benchmark_crops():
+    from types import SimpleNamespace as NS
+
+    def crop(name, offset, shape, kind=None):
+        return NS(name=name, map=NS(offset=offset, shape=shape), kind=kind)
+
+    boxes, colors = gen.split_boxes([crop("290-990", (290, 990), (40, 120))], [crop("test1", (10, 20), (50, 60))],
+                                    [crop("aerial-07", (500, 600), (80, 80), "aerial"),
+                                     crop("synthetic-03", (0, 0), (80, 80), "synthetic")])
+    assert boxes == {"train 290-990": (290, 990, 40, 120), "test test1": (10, 20, 50, 60), "07": (500, 600, 80, 80)}
+    assert colors == {"train 290-990": "C0", "test test1": "C3", "07": "orange"}

@@ -276,6 +276,10 @@ def test_discover_finds_runs_or_the_committed_ones(tmp_path, monkeypatch):
     assert root == tmp_path / "runs" / "quick" and seeds == {"ppo": [4]}
     with pytest.raises(FileNotFoundError, match="no evaluated runs of profile 'nope'"):
         results.discover("nope")
+    monkeypatch.setattr(paths, "RUNS", tmp_path / "none")
+    root, seeds, note = results.discover("quick", algos=["sac"], beside=["ppo@paper"])
+    assert list(seeds) == ["sac", "ppo@paper"] and seeds["ppo@paper"] == results.evaluated(root, "ppo@paper")
+    assert len(seeds["ppo@paper"]) >= 10 and note.endswith(f"; ppo@paper: committed seeds {seeds['ppo@paper']}")
 
 
 def test_an_agent_of_another_profile_reads_its_committed_runs():

@@ -30,6 +30,21 @@ def agent_name(algo: str, profile: str) -> str:
     return label if profile == "quick" else f"{label} [{profile}]"
 
 
+def split_boxes(segments, tests, bench) -> tuple[dict, dict]:
+    """The boxes of Fig. 1 with the benchmark (notebook 07): ``({label: (row0, col0, rows, cols)}, {label: colour})``
+    of the training segments (``"train <name>"``, blue), the test crops (``"test <name>"``, red) and the aerial
+    benchmark crops (``bench``'s of kind ``"aerial"``, labelled by their number, orange), each a map crop with an
+    ``offset`` and a ``shape`` on the full map (:func:`vinepaper.analysis.plotting.mark_segments` draws them)."""
+    boxes = {f"train {s.name}": (*s.map.offset, *s.map.shape) for s in segments}
+    boxes.update({f"test {t.name}": (*t.map.offset, *t.map.shape) for t in tests})
+    colors = {k: "C0" if k.startswith("train") else "C3" for k in boxes}
+    for s in bench:
+        if s.kind == "aerial":
+            boxes[s.name.replace("aerial-", "")] = (*s.map.offset, *s.map.shape)
+            colors[s.name.replace("aerial-", "")] = "orange"
+    return boxes, colors
+
+
 def scenario_table(legs) -> pd.DataFrame:  # noqa: F821
     """Per (group, scenario): legs finished, success (every leg finished) and summed/peak metrics, from a
     leg table (a DataFrame of :func:`leg_rows` rows with any grouping columns such as agent, seed, controller)."""

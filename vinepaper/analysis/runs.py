@@ -55,13 +55,14 @@ def evaluated(root, agent: str) -> list[int]:
     return [r.seed for r in RunId.runs(root, algo) if (root / r.name / "evaluation.json").exists()]
 
 
-def discover(profile: str, runs_dir=None, algos=None, seeds=None):
+def discover(profile: str, runs_dir=None, algos=None, seeds=None, beside=()):
     """Where notebook 06 reads its runs, and which: ``(root, {algo: [seeds]}, note)``.
 
     With ``runs_dir`` given, its ``<profile>/`` folder. Without, ``runs/<profile>/`` when it holds any evaluated
     run (04 and 05 run with their defaults put one there), else the committed ``pretrained/<profile>/``. ``algos``
     None: every known agent with an evaluated seed there. ``seeds`` None: each agent's evaluated seeds; a list
-    or ``{algo: [...]}``: exactly those (a missing one is an error in :func:`collect`).
+    or ``{algo: [...]}``: exactly those (a missing one is an error in :func:`collect`). ``beside``: other
+    profiles' agents (``"<algo>@<profile>"``), each with every committed seed, after the profile's own.
 
     :raises FileNotFoundError: nothing evaluated for ``profile`` anywhere (naming where it looked, and the fix).
     """
@@ -86,6 +87,9 @@ def discover(profile: str, runs_dir=None, algos=None, seeds=None):
     seed_map = seed_sets(algos, seeds) if seeds is not None else {a: have[a] for a in algos}
     where = "committed pretrained runs" if root == paths.PRETRAINED / profile else "runs"
     note = f"{where} in {root}: " + ", ".join(f"{a} seeds {seed_map[a]}" for a in algos)
+    for extra in beside:  # every committed seed of another profile's agent (pretrained/<profile>/)
+        seed_map[extra] = evaluated(root, extra)
+        note += f"; {extra}: committed seeds {seed_map[extra]}"
     return root, seed_map, note
 
 
