@@ -49,7 +49,6 @@ measure_timings = False  # True: write the planners' times of this run to figure
 drive_controllers = False  # True: drive MPPI now where its committed table does not apply (minutes, not seconds)
 
 # %%
-
 import matplotlib.pyplot as plt
 import pandas as pd
 from IPython.display import Markdown, display

@@ -77,17 +77,29 @@ def clone_env(clone: Path, **extra) -> dict:
 
 def _package_files() -> dict[str, tuple[int, int]]:
     """Every file under ``vinepaper/`` but compiled bytecode: (size, mtime in ns) by path."""
-    root = Path(__file__).resolve().parents[1] / "vinepaper"
+    root = PACKAGE
     return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*")
             if p.is_file() and "__pycache__" not in p.parts}
+
+
+def _content(rel: str) -> bytes | None:
+    path = PACKAGE / rel
+    return path.read_bytes() if path.is_file() else None
+
+
+PACKAGE = Path(__file__).resolve().parents[1] / "vinepaper"
 
 
 @pytest.fixture(scope="session", autouse=True)
 def no_test_writes_into_the_package():
     """The suite leaves the package as it found it: no test adds, changes or removes a file under ``vinepaper/``
-    (a probe or a result written there would ship with the package or hide in a clone's diff)."""
+    (a probe or a result written there would ship with the package or hide in a clone's diff). A file whose time
+    stamp moved but whose bytes did not is not a change."""
     before = _package_files()
+    saved = {k: _content(k) for k in before}
     yield
     after = _package_files()
-    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
-    assert not changed, f"tests wrote into the package (write under tmp_path instead): {changed[:10]}"
+    changed = sorted(k for k in before.keys() | after.keys()
+                     if before.get(k) != after.get(k) and (k not in saved or saved[k] != _content(k)))
+    assert not changed, (f"files under vinepaper/ changed during the test run (by a test, or by an edit while it "
+                         f"ran; a test writes under tmp_path instead): {changed[:10]}")

@@ -543,7 +543,10 @@ def test_the_printed_resume_command_gives_back_the_same_run_flags_and_hyperparam
     assert argv[:2] == ["vinepaper", "train"]
     assert cli.main(argv[1:]) == 0
     got = seen[0]
-    for field in (f.name for f in dataclasses.fields(TrainArgs)):  # every field, so a new one cannot be forgotten
+    named = {"algo", "seed", "profile", "map_source", "resume"}  # the run's name and map; resume: it resumes
+    changed = {f.name for f in dataclasses.fields(TrainArgs) if getattr(args, f.name) != f.default}
+    assert changed - named == {f.name for f in dataclasses.fields(TrainArgs)} - named  # a new field: set it above
+    for field in (f.name for f in dataclasses.fields(TrainArgs)):
         assert getattr(got, field) == getattr(args, field), field
     # a run started afresh (--no-resume) is continued by its resume command; defaults are left out
     fresh = TrainArgs(algo="ppo", seed=0, profile="smoke", map_source="synthetic", resume=False)

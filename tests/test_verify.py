@@ -326,16 +326,21 @@ def test_a_sampled_leg_that_differs_only_in_the_samples_batch_is_judged_in_the_t
     assert check.status == "differs" and "the table holds" in check.detail, check.line()
 
 
-def test_a_table_is_driven_again_on_the_map_it_records_not_its_runs_evaluation_map():
+def test_a_table_is_driven_again_on_the_map_it_records_not_its_runs_evaluation_map(monkeypatch):
     """A run evaluated on the synthetic map may have tables driven on the aerial one (and back): each table is
     re-derived on the map of its own ``map`` column."""
     from types import SimpleNamespace
 
     from vinepaper.experiments import verify
 
+    monkeypatch.setattr(verify, "_WORKER_WORLDS", {})  # no World left cached for other tests
     on_aerial = SimpleNamespace(is_aerial=True)
     assert verify._world_of(pd.DataFrame({"map": ["aerial"] * 3}), on_aerial) is on_aerial
     assert verify._world_of(pd.DataFrame({"x": [1]}), on_aerial) is on_aerial  # no map column: the run's
     other = verify._world_of(pd.DataFrame({"map": ["synthetic", "synthetic"]}), on_aerial)
     assert other is not on_aerial and not other.is_aerial
     assert verify._world_of(pd.DataFrame({"map": ["synthetic"]}), on_aerial) is other  # built once
+    assert verify._world_of(pd.DataFrame({"map": [np.nan, "aerial"]}), on_aerial) is on_aerial
+    for bad in (["aerial", "synthetic"], ["moon"]):
+        with pytest.raises(ValueError, match="one table is driven on one map"):
+            verify._world_of(pd.DataFrame({"map": bad}), on_aerial)

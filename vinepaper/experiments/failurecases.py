@@ -53,6 +53,8 @@ def plot_failure_cases(cases: list[FailureCase], n: int, name=None):
     from vinepaper.analysis.generalisation import agent_name
     from vinepaper.analysis.plotting import plot_map, plot_trajectory, plot_waypoints
 
+    if n < 1 or not cases:
+        raise ValueError(f"a gallery needs at least one case and one column, got {len(cases)} cases and n = {n}")
     name = name or agent_name
     modes = list(dict.fromkeys(c.mode for c in cases))
     fig, axes = plt.subplots(len(modes), n, figsize=(3.2 * n, 3.4 * len(modes)), squeeze=False)

@@ -238,7 +238,12 @@ def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
         return [Check(rel, "refused", f"not a table of {spec.what} ({step}; {type(e).__name__}: {e}); {fix}")]
     if (bad := _policy_changed(run, table, rel, fix)) is not None:
         return [bad]
-    world = _world_of(table, world)
+    from vinepaper.sim.aerial import AerialMapUnavailable
+
+    try:
+        world = _world_of(table, world)
+    except (ValueError, AerialMapUnavailable) as e:  # named per table: the other tables and runs are still checked
+        return [Check(rel, "refused", f"{str(e).splitlines()[0]}; {fix}")]
     new = csv_roundtrip(spec.drive(run, algo, world=world, write=False, log=lambda *_: None, **settings))
     for col in spec.text_columns:
         new[col] = new[col].astype(str)
@@ -249,12 +254,17 @@ def verify_table(run: Path, algo: str, world, step: str) -> list[Check]:
 
 def _world_of(table, world):
     """The world ``table`` was driven on: ``world``, or the one of the map its ``map`` column names where that is
-    another (a run's tables need not share its evaluation's map: some were driven once the aerial map was at hand)."""
+    another (a run's tables need not share its evaluation's map: some were driven once the aerial map was at hand).
+
+    :raises ValueError: the column names more than one map, or one that is neither aerial nor synthetic."""
     from vinepaper.sim.world import World
 
-    maps = set(table["map"].astype(str)) if "map" in table else set()
-    if len(maps) != 1 or maps == {"aerial" if world.is_aerial else "synthetic"}:
+    maps = set(table["map"].dropna().astype(str)) if "map" in table else set()
+    if not maps or maps == {"aerial" if world.is_aerial else "synthetic"}:
         return world
+    if len(maps) > 1 or not maps <= {"aerial", "synthetic"}:
+        raise ValueError(f"its map column names {', '.join(sorted(maps))}: one table is driven on one map, "
+                         "aerial or synthetic")
     (name,) = maps
     if name not in _WORKER_WORLDS:
         _WORKER_WORLDS[name] = World(name)
