@@ -75,19 +75,18 @@ def clone_env(clone: Path, **extra) -> dict:
     return env
 
 
+PACKAGE = ROOT / "vinepaper"
+
+
 def _package_files() -> dict[str, tuple[int, int]]:
     """Every file under ``vinepaper/`` but compiled bytecode: (size, mtime in ns) by path."""
-    root = PACKAGE
-    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*")
+    return {str(p.relative_to(PACKAGE)): (p.stat().st_size, p.stat().st_mtime_ns) for p in PACKAGE.rglob("*")
             if p.is_file() and "__pycache__" not in p.parts}
 
 
 def _content(rel: str) -> bytes | None:
     path = PACKAGE / rel
     return path.read_bytes() if path.is_file() else None
-
-
-PACKAGE = Path(__file__).resolve().parents[1] / "vinepaper"
 
 
 @pytest.fixture(scope="session", autouse=True)

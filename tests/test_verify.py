@@ -334,7 +334,7 @@ def test_a_table_is_driven_again_on_the_map_it_records_not_its_runs_evaluation_m
     from vinepaper.experiments import verify
 
     monkeypatch.setattr(verify, "_WORKER_WORLDS", {})  # no World left cached for other tests
-    on_aerial = SimpleNamespace(is_aerial=True)
+    on_aerial = SimpleNamespace(is_aerial=True, map_name="aerial")
     assert verify._world_of(pd.DataFrame({"map": ["aerial"] * 3}), on_aerial) is on_aerial
     assert verify._world_of(pd.DataFrame({"x": [1]}), on_aerial) is on_aerial  # no map column: the run's
     other = verify._world_of(pd.DataFrame({"map": ["synthetic", "synthetic"]}), on_aerial)

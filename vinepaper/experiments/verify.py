@@ -257,18 +257,13 @@ def _world_of(table, world):
     another (a run's tables need not share its evaluation's map: some were driven once the aerial map was at hand).
 
     :raises ValueError: the column names more than one map, or one that is neither aerial nor synthetic."""
-    from vinepaper.sim.world import World
-
     maps = set(table["map"].dropna().astype(str)) if "map" in table else set()
-    if not maps or maps == {"aerial" if world.is_aerial else "synthetic"}:
+    if not maps or maps == {world.map_name}:
         return world
     if len(maps) > 1 or not maps <= {"aerial", "synthetic"}:
         raise ValueError(f"its map column names {', '.join(sorted(maps))}: one table is driven on one map, "
                          "aerial or synthetic")
-    (name,) = maps
-    if name not in _WORKER_WORLDS:
-        _WORKER_WORLDS[name] = World(name)
-    return _WORKER_WORLDS[name]
+    return _world_named(maps.pop())
 
 
 def _policy_changed(run: Path, table, rel: str, fix: str) -> Check | None:
@@ -342,19 +337,25 @@ def _run_checks(run: Path, world, *, legs: bool, all_legs: bool, benchmark: bool
             + ([c for step in runtables.REGISTRY for c in verify_table(run, algo, world, step)] if benchmark else []))
 
 
-#: A worker process's :class:`~vinepaper.sim.world.World` per map (built once, for every run it checks).
+#: This process's :class:`~vinepaper.sim.world.World` per map (built once, for every run and table it checks).
 _WORKER_WORLDS: dict = {}
+
+
+def _world_named(map_name: str):
+    """The :class:`~vinepaper.sim.world.World` of ``map_name`` (``"aerial"`` or ``"synthetic"``), built once."""
+    from vinepaper.sim.world import World
+
+    if map_name not in _WORKER_WORLDS:
+        _WORKER_WORLDS[map_name] = World(map_name)
+    return _WORKER_WORLDS[map_name]
 
 
 def _worker_checks(run: str, map_name: str, legs: bool, all_legs: bool, benchmark: bool) -> list[Check]:
     """:func:`_run_checks` in a worker process of :func:`verify_profile` (one thread: the cores are the workers)."""
     from vinepaper.experiments.training import set_threads
-    from vinepaper.sim.world import World
 
     set_threads(1)
-    if map_name not in _WORKER_WORLDS:
-        _WORKER_WORLDS[map_name] = World(map_name)
-    return _run_checks(Path(run), _WORKER_WORLDS[map_name], legs=legs, all_legs=all_legs, benchmark=benchmark)
+    return _run_checks(Path(run), _world_named(map_name), legs=legs, all_legs=all_legs, benchmark=benchmark)
 
 
 def verify_profile(profile: str, *, root: Path | None = None, only: list[str] | None = None,
