@@ -2,8 +2,9 @@
 chosen on the validation legs), and the committed residual agent (``pretrained/beyond/sac_residual-seed0``: weighted
 A* + the tracker + its learned residual, alone and with its fallback switch at its chosen threshold), on every leg of
 the two test scenarios, beside a plain reference for MPPI's rollouts: the same K x H robot steps one sample at a
-time in a Python loop. The agents are driven by the leg protocol's episode loop, one leg at a time, so their time
-includes the MDP's step, weighted A*'s plan and the tracker's step.
+time in a Python loop. Every controller is driven by the episode loop, one leg at a time: the tracker's and MPPI's
+time is their control law's alone (timed per robot by the loop's ``Following``), the agents' includes the MDP's
+step, weighted A*'s plan and the tracker's step.
 
     python benchmarks/bench_controllers.py              # every test leg
     python benchmarks/bench_controllers.py --tiny       # one leg, 16 MPPI samples (CI)
@@ -78,42 +79,44 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--tiny", action="store_true")
     ap.add_argument("--map", default="auto")
     a = ap.parse_args(argv)
+    from vinepaper.experiments.baselines import follow_paths
     from vinepaper.experiments.benchmark import LEG_STEPS, plan_leg
     from vinepaper.experiments.controllers import mppi_settings
-    from vinepaper.planners.mppi import MPPIParams, mppi_path
-    from vinepaper.planners.tracking import TrackerParams, track_path
+    from vinepaper.planners.following import pursuit
+    from vinepaper.planners.mppi import MPPIParams, mppi_step
+    from vinepaper.planners.tracking import TrackerParams
     from vinepaper.provenance import cpu
     from vinepaper.sim import metrics
     from vinepaper.sim.robot import RobotParams
     from vinepaper.sim.world import World
 
     limit = 200 if a.tiny else LEG_STEPS  # every controller gets the leg protocol's step limit
-    mp = MPPIParams(samples=16, max_steps=limit) if a.tiny else MPPIParams(**{**mppi_settings(), "max_steps": limit})
+    mp = MPPIParams(samples=16) if a.tiny else MPPIParams(**mppi_settings())
     world = World(a.map)
     info = cpu()
     print(f"CPU: {info.get('model', '?')} ({info['isa']}); map {world.map_name}; MPPI K = {mp.samples}, H = "
           f"{mp.horizon}")
     legs = [(sc, k) for sc in world.tests for k in range(len(sc.waypoints) - 1)][: 1 if a.tiny else None]
     rows = []
-    for name, drive in (("tracker", lambda p, g: track_path(p, grid=g, params=TrackerParams(max_steps=limit))),
-                        ("MPPI", lambda p, g: mppi_path(p, grid=g, params=mp))):
+    for name, start in (("tracker", lambda p, g, prm: pursuit(p, g, TrackerParams(torque_limit=prm.action_limit),
+                                                                prm.robot)),
+                        ("MPPI", lambda p, g, prm: mppi_step(p, g, mp, prm.robot, prm.dt))):
         steps = secs = finished = collisions = 0
         for sc, k in legs:
             pts, _ = plan_leg(sc.map.grid, sc.waypoints[k], sc.waypoints[k + 1])
-            t0 = time.perf_counter()
-            run = drive(pts, sc.map.grid)
-            secs += time.perf_counter() - t0
-            steps += run.n_steps
-            finished += run.reached
-            collisions += metrics.route_metrics(sc.map.grid, run.points).collision_steps
+            (run,), following = follow_paths(start, [pts], sc.map.grid, [sc.waypoints_m[k:k + 2]], max_steps=limit)
+            secs += float(following.seconds[0])
+            steps += len(run.actions)
+            finished += run.finished
+            collisions += metrics.route_metrics(sc.map.grid, run.states[:, :2]).collision_steps
         rows.append({"controller": name, "legs": len(legs), "finished": finished, "steps": steps,
                      "collision_steps": collisions, "ms_per_step": 1e3 * secs / max(steps, 1)})
     rows += agent_rows(legs, max_steps=limit)
     state = np.array([1.0, 1.0, np.pi / 2, 0, 0, 0, 0])
     ref = reference_update_ms(state, mp, RobotParams(), repeats=1)
     print(f"per control step: the tracker's and MPPI's control law on weighted A*'s path (planned apart); the agents' "
-          f"policy, their own plan, the tracker's step and the MDP's step (the leg protocol's loop); {limit} steps "
-          "at most per leg")
+          f"policy, their own plan, the tracker's step and the MDP's step; every one in the episode loop, {limit} "
+          "steps at most per leg")
     print(f"{'controller':<22} {'legs':>5} {'finished':>9} {'steps':>7} {'collision steps':>16} {'ms/step':>9}")
     for r in rows:
         print(f"{r['controller']:<22} {r['legs']:>5} {r['finished']:>9} {r['steps']:>7} {r['collision_steps']:>16} "

@@ -42,8 +42,9 @@ from vinepaper.agents import networks
 from vinepaper.analysis import paper
 from vinepaper.analysis.plotting import plot_map, plot_trajectory, save_figure
 from vinepaper.analysis.tables import load_timings, save_table, save_timings
+from vinepaper.experiments import baselines
 from vinepaper.paths import FIGURES, figures_out
-from vinepaper.planners import baselines, querycost
+from vinepaper.planners import querycost
 from vinepaper.sim.world import World
 
 world = World(map_source, seed=seed)
@@ -86,8 +87,10 @@ plt.show()
 # The tracker (`vinepaper.planners.tracking`) is pure pursuit with a 0.6 m lookahead and a speed profile capped by
 # curvature ($\sqrt{a_{lat}/|\kappa|}$, 1.5 m/s²), by the MDP's safe speed $v_{safe} = 2(1 - T_{diff})$ and by a
 # braking ramp; it turns on the spot when the path lies more than 1.2 rad off the heading, and inverts eq. (3)
-# to command the four torques through the same `robot.step` the agents drive. Every run starts at the first
-# waypoint, at rest, heading $\pi/2$, as the paper's test protocol does.
+# to command the four torques through the same `robot.step` the agents drive. Each plan is driven through the
+# episode loop every agent is evaluated by (`vinepaper.experiments.baselines`): from the first waypoint, at rest,
+# heading $\pi/2$, through every waypoint, its torques clipped and rounded as an agent's, ending where an agent's
+# run would (the last waypoint, leaving the map, 2000 steps).
 
 # %%
 fig, axes = plt.subplots(1, len(world.tests), figsize=(7 * len(world.tests), 6.5))
@@ -115,7 +118,7 @@ plt.show()
 table = pd.DataFrame([r.row() for scen_runs in runs.values() for r in scen_runs])
 cols = ["scenario", "planner", "evaluations", "geo_path_length_m", "geo_avg_impassability_pct",
         "geo_max_impassability_pct", "geo_collision_steps", "exec_path_length_m", "exec_avg_impassability_pct",
-        "exec_max_impassability_pct", "exec_n_steps", "exec_collision_steps", "exec_reached"]
+        "exec_max_impassability_pct", "exec_n_steps", "exec_collision_steps", "exec_reached", "exec_end_reason"]
 save_table(table[[c for c in cols if c in table]].round(4), "03_baselines_metrics", fig_dir, note=world.note)
 # planning times are measurements: they live apart (figures/timings/), written only when asked to measure
 if measure_timings:

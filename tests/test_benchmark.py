@@ -437,7 +437,7 @@ def test_a_registered_planner_is_a_baseline_and_in_the_benchmark_planner_table(s
     """Extension by registration: a dummy planner, registered and nothing else, is planned and driven among the
     baselines and measured on every benchmark leg beside weighted A* and the straight line."""
     from vinepaper import planners
-    from vinepaper.planners.baselines import run_baselines
+    from vinepaper.experiments.baselines import run_baselines
 
     calls = []
 

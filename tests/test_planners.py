@@ -222,9 +222,10 @@ def test_save_table_writes_csv_and_markdown(tmp_path):
 def test_mppi_improves_its_own_cost_over_iterations_and_drives_a_path_around_a_block():
     import math
 
+    from vinepaper.experiments.baselines import follow_paths
     from vinepaper.planners import weighted_astar
-    from vinepaper.planners.mppi import MPPIParams, ground_maps, mppi_path, mppi_update
-    from vinepaper.planners.tracking import _resample
+    from vinepaper.planners.mppi import MPPIParams, ground_maps, mppi_step, mppi_update
+    from vinepaper.planners.tracking import _resample, distance_to_polyline
     from vinepaper.sim import metrics
     from vinepaper.sim.robot import RobotParams
 
@@ -239,14 +240,21 @@ def test_mppi_improves_its_own_cost_over_iterations_and_drives_a_path_around_a_b
         nominal, c = mppi_update(state, nominal, maps, MPPIParams(), RobotParams(), rng)
         costs.append(c)
     assert costs[-1] < costs[0] - 20 and np.abs(nominal).max() <= 10.0  # the plan gets better, within the limit
-    run = mppi_path(path, grid=grid, params=MPPIParams(samples=64))
-    m = metrics.route_metrics(grid, run.points)
-    assert run.reached and m.collision_steps == 0 and run.cross_track.max() < 0.6
-    assert np.abs(run.torques).max() <= 10.0 and run.n_steps < 300
-    again = mppi_path(path, grid=grid, params=MPPIParams(samples=64))
+
+    def mppi(path_m, g, params):
+        return mppi_step(path_m, g, MPPIParams(samples=64), params.robot, params.dt)
+
+    (run,), following = follow_paths(mppi, [path], grid)  # through the episode loop, by the test protocol
+    m = metrics.route_metrics(grid, run.states[:, :2])
+    assert run.finished and run.end_reason == "goal" and m.collision_steps == 0
+    assert distance_to_polyline(run.states[:, :2], path).max() < 0.6
+    assert np.abs(run.actions).max() <= 10.0 and len(run.actions) < 300 and following.seconds[0] > 0
+    (again,), _ = follow_paths(mppi, [path], grid)
     np.testing.assert_array_equal(run.states, again.states)  # seeded: the same run twice
     with pytest.raises(ValueError, match="temperature"):
         MPPIParams(temperature=0.0)
+    with pytest.raises(ValueError, match="one chain of waypoints per path"):
+        follow_paths(mppi, [path, path], grid, [path[[0, -1]]])
 
 
 def test_ground_maps_by_hand():
@@ -255,7 +263,7 @@ def test_ground_maps_by_hand():
 
     grid = np.zeros((10, 10))
     grid[0:3, 0:2] = 1.0  # six cells at 1.0 in the corner
-    m = ground_maps(grid, _resample(np.array([[0.0, 0.5], [0.9, 0.5]]), 0.05))  # as mppi_path gives it
+    m = ground_maps(grid, _resample(np.array([[0.0, 0.5], [0.9, 0.5]]), 0.05))  # as mppi_step gives it
     # the corner cell's 5 x 5 hitbox: 16 cells off the grid (impassable) and the 6 at 1.0 in the grid
     assert m.t_diff[0, 0] == pytest.approx((16 + 6) / 25) and m.collision[0, 0]
     assert m.t_diff[9, 9] == pytest.approx(16 / 25) and not m.collision[5, 5]

@@ -80,6 +80,9 @@ ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and "@" not in t.name
 PAPER_AGENTS = tuple(t.name for t in TERMS if t.family == "agent" and t.paper and "@" not in t.name)
 #: The agents the pipeline trains by default, in table order (those a profile has budgets for).
 PIPELINE_ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and t.pipeline)
+#: vinepaper's own agent-free controllers of the benchmark, in table order (registered by
+#: :mod:`vinepaper.experiments.controllers`).
+CONTROLLERS = tuple(t.name for t in TERMS if t.family == "controller")
 
 
 def term(name: str) -> Term | None:

@@ -74,7 +74,10 @@ def _controllers_parser(sub, profiles: str) -> None:
                         "chosen: most legs finished, then fewest collision steps), then the chosen settings over every "
                         "benchmark leg; writes pretrained/controllers/<name>-validation.csv.gz and "
                         "<name>-benchmark.csv.gz. Needs the aerial map.")
-    ct.add_argument("--name", default="mppi", help="the controller (default mppi)")
+    from vinepaper.experiments.controllers import committed
+
+    ct.add_argument("--name", default=committed()[0], help=f"the controller: one of {', '.join(committed())} (those "
+                    f"whose tables are committed; default {committed()[0]})")
     ct.add_argument("--cores", type=int, default=1, help="processes driving at a time (default 1)")
     ct.add_argument("--skip-validation", action="store_true", help="keep the committed validation table")
 

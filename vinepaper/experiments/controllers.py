@@ -29,6 +29,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
+from vinepaper import vocabulary
+
 
 @dataclass(frozen=True)
 class Controller:
@@ -42,7 +44,8 @@ class Controller:
 
 #: name -> Controller, in the tables' order
 CONTROLLERS: dict[str, Controller] = {}
-DEFAULT_CONTROLLERS = ("tracker", "mppi")
+#: vinepaper's own, registered below (their labels, colours and order: :data:`vinepaper.vocabulary.CONTROLLERS`)
+DEFAULT_CONTROLLERS = vocabulary.CONTROLLERS
 
 
 def register_controller(name: str, start: Callable, *, committed: bool = False) -> None:
@@ -83,6 +86,14 @@ def start_mppi(path_m, grid, params, settings=None):
 
 register_controller("tracker", _tracker)
 register_controller("mppi", start_mppi, committed=True)
+if tuple(CONTROLLERS) != DEFAULT_CONTROLLERS:  # pragma: no cover - the vocabulary and the registrations disagree
+    raise RuntimeError(f"vinepaper.experiments.controllers registers {tuple(CONTROLLERS)}, but the vocabulary names "
+                       f"{DEFAULT_CONTROLLERS}: give each its Term in vinepaper/vocabulary.py, in this order")
+
+
+def committed() -> tuple[str, ...]:
+    """The controllers whose tables are committed (``vinepaper controllers --name``), in the tables' order."""
+    return tuple(n for n, c in CONTROLLERS.items() if c.committed)
 
 
 # ------------------------------------------------------------------ MPPI's settings, chosen on validation legs

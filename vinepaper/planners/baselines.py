@@ -1,5 +1,6 @@
-"""The classical baselines on the test scenarios: each planner's route, its geometric metrics, and the metrics
-of the trajectory the robot executes when a tracking controller drives it along the route."""
+"""The classical baselines on the test scenarios: each planner's route and its geometric metrics. The executed
+trajectories (the tracker driving a route through the episode loop, and their metrics) are added by
+:func:`vinepaper.experiments.baselines.run_baselines`."""
 
 from __future__ import annotations
 
@@ -14,14 +15,15 @@ from vinepaper.sim.scenarios import Scenario
 
 @dataclass(frozen=True)
 class BaselineRun:
-    """One planner on one scenario: the plan, its metrics, and the executed trajectory with its metrics."""
+    """One planner on one scenario: the plan, its metrics, and (where it was driven) the executed trajectory with
+    its metrics."""
 
     scenario: str
     planner: str
     plan: PlanResult | None
     geometric: metrics.RouteMetrics | None
-    executed: tracking.TrackResult | None
-    executed_metrics: metrics.RouteMetrics | None
+    executed: tracking.TrackResult | None = None
+    executed_metrics: metrics.RouteMetrics | None = None
     error: str = ""
 
     def row(self) -> dict:
@@ -34,23 +36,21 @@ class BaselineRun:
         if self.executed_metrics is not None:
             out.update({f"exec_{k}": v for k, v in self.executed_metrics.as_dict().items()})
             out["exec_reached"] = self.executed.reached
+            out["exec_end_reason"] = self.executed.end_reason
         return out
 
 
-def run_baselines(scenario: Scenario, planners=None, *, execute=None, planner_kwargs: dict | None = None,
-                  tracker: tracking.TrackerParams | None = None, seed: int = 0) -> list[BaselineRun]:
+def run_baselines(scenario: Scenario, planners=None, *, planner_kwargs: dict | None = None,
+                  seed: int = 0) -> list[BaselineRun]:
     """Plan the scenario's waypoint route with each of ``planners`` (default: the registered baselines,
-    :data:`vinepaper.planners.BASELINES`), measure it, and drive the ``execute`` ones (default:
-    :data:`vinepaper.planners.EXECUTED`) with the pure-pursuit tracker.
+    :data:`vinepaper.planners.BASELINES`) and measure it; a route a planner cannot plan is a run with its error.
 
     Geometric metrics sample the path densely (every 0.05 m) so that straight segments are measured along
-    their length; executed metrics use the robot's states, one per control step, as the learned agents' do.
-    Execution starts at the first waypoint, at rest, heading pi/2 (the paper's test protocol).
+    their length. (:func:`vinepaper.experiments.baselines.run_baselines` also drives the executed planners' routes.)
     """
-    from vinepaper.planners import BASELINES, EXECUTED, warmup
+    from vinepaper.planners import BASELINES, warmup
 
     planners = tuple(BASELINES if planners is None else planners)
-    execute = tuple(EXECUTED if execute is None else execute)
     warmup()
     grid = scenario.map.grid
     runs = []
@@ -61,16 +61,12 @@ def run_baselines(scenario: Scenario, planners=None, *, execute=None, planner_kw
         try:
             plan = plan_route(get_planner(name), grid, scenario.waypoints, **kwargs)
         except PlanningError as exc:
-            runs.append(BaselineRun(scenario.name, name, None, None, None, None, str(exc)))
+            runs.append(BaselineRun(scenario.name, name, None, None, error=str(exc)))
             continue
         geo = metrics.route_metrics(grid, densify(plan.points, 0.05))
         geo = metrics.RouteMetrics(metrics.path_length(plan.points), geo.avg_impassability_pct,
                                    geo.max_impassability_pct, len(plan.cells) - 1, geo.collision_steps)
-        ex = ex_m = None
-        if name in execute:
-            ex = tracking.track_path(plan.points, grid=grid, params=tracker)
-            ex_m = metrics.route_metrics(grid, ex.points)
-        runs.append(BaselineRun(scenario.name, name, plan, geo, ex, ex_m))
+        runs.append(BaselineRun(scenario.name, name, plan, geo))
     return runs
 
 

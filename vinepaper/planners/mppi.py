@@ -16,9 +16,9 @@ Per control step (dt = 0.05 s), from the robot's state:
 
 The ground terms are read from maps computed once per path (the hitbox mean and the collision flag of every
 cell, the arc length of, distance to and direction along the path of every cell), so a rollout step is a few
-array lookups. :func:`mppi_step` is MPPI as the benchmark drives it (one robot's controller inside the episode
-loop, :mod:`vinepaper.planners.following`); :func:`mppi_path` drives it on the robot model alone, a path in and a
-:class:`~vinepaper.planners.tracking.TrackResult` out, as the tracker's :func:`~vinepaper.planners.tracking.track_path`.
+array lookups. :func:`mppi_step` is MPPI as a controller: one robot's, inside the episode loop every agent is
+evaluated by (:mod:`vinepaper.planners.following`; a path or several driven with it:
+:func:`vinepaper.experiments.baselines.follow_paths`), so its runs end by the agents' rules.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vinepaper.planners.tracking import TrackResult, _resample, distance_to_polyline
+from vinepaper.planners.tracking import _resample
 from vinepaper.sim import robot
 from vinepaper.sim.layout import COLLISION_CELLS, HITBOX, RESOLUTION
 from vinepaper.sim.robot import RobotParams
@@ -36,7 +36,7 @@ from vinepaper.sim.robot import RobotParams
 
 @dataclass(frozen=True)
 class MPPIParams:
-    """Settings of :func:`mppi_path` (vinepaper's; to be chosen on validation scenarios, never on the benchmark)."""
+    """Settings of :func:`mppi_step` (vinepaper's; to be chosen on validation scenarios, never on the benchmark)."""
 
     samples: int = 128  # K torque sequences per control step
     horizon: int = 40  # [steps] H: 2 s ahead
@@ -56,14 +56,13 @@ class MPPIParams:
     # goal reward, so a short leg into rough ground is finished rather than avoided
     torque_limit: float = 10.0  # [N m] motor limit (eq. 7)
     goal_radius: float = 0.3  # [m] the path is done within this distance of its end
-    max_steps: int = 2000  # [steps] as the test protocol
     seed: int = 0  # the sampling noise
 
     def __post_init__(self) -> None:
         from vinepaper.config import check_fields
 
         check_fields(self)
-        for name in ("samples", "horizon", "max_steps"):
+        for name in ("samples", "horizon"):
             if getattr(self, name) < 1:
                 raise ValueError(f"MPPIParams.{name} must be >= 1, got {getattr(self, name)!r}")
         if not self.temperature > 0 or not self.noise_std >= 0 or not 0 <= self.smoothing < 1:
@@ -194,30 +193,3 @@ def mppi_step(path_m, grid, params: MPPIParams | None = None, robot_params: Robo
         return torque
 
     return step
-
-
-def mppi_path(path_m, start_theta: float = math.pi / 2, *, grid, params: MPPIParams | None = None,
-              robot_params: RobotParams | None = None, dt: float = robot.DT) -> TrackResult:
-    """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta``, with
-    MPPI (:func:`mppi_step`) on ``grid``, on the robot model alone (``benchmarks/bench_controllers.py``; the
-    benchmark drives MPPI through the episode loop instead); the run stops within ``goal_radius`` of the path's
-    end, at a non-finite state or after ``max_steps``."""
-    mp = params or MPPIParams()
-    rp = robot_params or RobotParams()
-    path = _resample(np.asarray(path_m, dtype=np.float64), 0.05)
-    control = mppi_step(path_m, grid, mp, rp, dt)
-    state = robot.initial_state(path[0, 0], path[0, 1], start_theta)
-    states, torques, reached = [state], [], False
-    end = path[-1]
-    for _ in range(mp.max_steps):
-        if math.hypot(end[0] - state[0], end[1] - state[1]) < mp.goal_radius:
-            reached = True
-            break
-        tq = control(state)
-        state = robot.step(state, tq, rp, dt)
-        if not np.isfinite(state).all():
-            break
-        states.append(state)
-        torques.append(tq)
-    states = np.array(states)
-    return TrackResult(states, np.array(torques).reshape(-1, 4), reached, distance_to_polyline(states[:, :2], path))

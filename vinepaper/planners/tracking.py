@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vinepaper.sim import robot, terrain
+from vinepaper.sim.layout import TEST_MAX_STEPS
 from vinepaper.sim.robot import RobotParams
 
 
@@ -43,7 +44,7 @@ class TrackerParams:
     tau_w: float = 0.2  # [s] time constant of the yaw-rate loop
     torque_limit: float = 10.0  # [N m] motor limit (eq. 7)
     goal_radius: float = 0.3  # [m] the path is done within this distance of its end
-    max_steps: int = 2000  # [steps] as the test protocol
+    max_steps: int = TEST_MAX_STEPS  # [steps] of :func:`track_path` (the episode loop has its own limit)
 
 
 @dataclass(frozen=True)
@@ -54,12 +55,15 @@ class TrackResult:
     :param torques: ``(T, 4)`` commanded torques [N m].
     :param reached: whether the robot came within ``goal_radius`` of the path's end.
     :param cross_track: ``(T + 1,)`` [m] distance from the robot to the path polyline.
+    :param end_reason: why the run ended: ``"goal"``, ``"step_limit"``, or where the episode loop drove it
+        (:func:`vinepaper.experiments.baselines.follow_paths`) any of its end reasons.
     """
 
     states: np.ndarray
     torques: np.ndarray
     reached: bool
     cross_track: np.ndarray
+    end_reason: str = ""
 
     @property
     def points(self) -> np.ndarray:
@@ -154,9 +158,12 @@ def pursuit_step(state, path: np.ndarray, s_along: np.ndarray, idx: int, *, grid
                    float(v_ref), float(w_ref))
 
 
-def track_path(path_m, start_theta: float = math.pi / 2, *, grid=None, params: TrackerParams | None = None,
+def track_path(path_m, start_theta: float, *, grid=None, params: TrackerParams | None = None,
                robot_params: RobotParams | None = None, dt: float = robot.DT) -> TrackResult:
-    """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta``.
+    """Drive the robot along ``path_m`` ``(k, 2)`` [m] from its first point, at rest, heading ``start_theta`` [rad],
+    on the robot model alone: the warm-up's demonstrations (:mod:`vinepaper.agents.demos`), which replay its
+    torques. An evaluation drives the tracker through the episode loop instead
+    (:func:`vinepaper.experiments.baselines.follow_paths`).
 
     :param grid: the passability grid the robot drives on (for ``v_safe``); None treats the ground as free.
     :return: :class:`TrackResult`; the run stops at the path's end or after ``max_steps``.
@@ -179,4 +186,5 @@ def track_path(path_m, start_theta: float = math.pi / 2, *, grid=None, params: T
         states.append(state)
         torques.append(tq)
     states = np.array(states)
-    return TrackResult(states, np.array(torques).reshape(-1, 4), reached, distance_to_polyline(states[:, :2], path))
+    return TrackResult(states, np.array(torques).reshape(-1, 4), reached, distance_to_polyline(states[:, :2], path),
+                       "goal" if reached else "step_limit")
