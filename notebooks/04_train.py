@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -47,7 +49,7 @@ from vinepaper.agents import parameter_count
 from vinepaper.analysis.plotting import plot_counts, save_figure
 from vinepaper.analysis.results import read_episodes
 from vinepaper.experiments.training import TrainArgs, train_or_install
-from vinepaper.paths import figures_out
+from vinepaper.paths import RunId, figures_out
 
 args = TrainArgs(algo=algo, seed=seed, profile=profile, map_source=map_source, n_envs=n_envs, device=device,
                  runs_dir=runs_dir, total_timesteps=total_timesteps, progress_bar=progress_bar, threads=threads,
@@ -92,6 +94,6 @@ axes[1].legend(fontsize=8)
 plot_counts(episodes["end_reason"].value_counts().to_dict(), ax=axes[2],
             order=["goal", "collision", "off_map", "entrapment", "step_limit"])
 axes[2].set_title("how training episodes ended", fontsize=10)
-save_figure(fig, f"04_train_{profile}_{algo}_seed{seed}", fig_dir, note=note)
+save_figure(fig, RunId(profile, algo, seed).figure_stem, fig_dir, note=note)
 plt.show()
 evals.tail()

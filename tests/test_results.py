@@ -350,7 +350,9 @@ def test_every_committed_figure_has_a_caption():
 
     figures = sorted(p.name for p in paths.FIGURES.glob("*") if p.suffix in (".png", ".gif"))
     assert figures and [f for f in figures if not caption(f)] == []
-    assert caption("04_train_quick_sac_nomem_seed3.png").startswith("Learning curve of one training run")
+    stem = paths.RunId("quick", "sac_nomem", 3).figure_stem  # notebook 04's name for the run's curve
+    assert stem == "04_train_quick_sac_nomem_seed3"
+    assert caption(f"{stem}.png").startswith("Learning curve of one training run")
     assert caption("no_such_figure.png") == ""
 
 

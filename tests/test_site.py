@@ -54,3 +54,18 @@ def test_paths_of_the_building_machine_are_stripped_and_tex_becomes_mathml():
     assert out == "saved figures/x.png and …/y.csv; see https://example.org/a/b"
     md = tex_to_mathml("speed $v = 2 (1 - T)$ and `$not math$` and $$\\frac{a}{b}$$")
     assert "<math" in md and "$v" not in md and "`$not math$`" in md and "$$" not in md
+
+
+def test_the_runs_page_shows_each_runs_own_learning_curve_not_another_profiles(tmp_path):
+    from vinepaper.experiments.site import runs_page
+    from vinepaper.paths import RunId
+
+    runs, figures = tmp_path / "quick", tmp_path / "figures"
+    (runs / "sac-seed1").mkdir(parents=True)
+    (runs / "ppo-seed0").mkdir()
+    figures.mkdir()
+    (figures / f"{RunId('quick', 'sac', 1).figure_stem}.png").write_bytes(PNG)
+    (figures / f"{RunId('paper', 'ppo', 0).figure_stem}.png").write_bytes(PNG)  # the paper profile's PPO, seed 0
+    body, n = runs_page(runs, figures, tmp_path / "notebooks")
+    assert n == 2 and "04_train_quick_sac_seed1.png" in body
+    assert "04_train_paper_ppo_seed0" not in body  # the quick PPO run has no curve of its own here

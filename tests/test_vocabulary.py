@@ -28,12 +28,11 @@ def test_the_vocabulary_names_every_registered_agent_and_planner_and_nothing_els
 
 def test_labels_and_colours_come_from_the_table():
     from vinepaper.analysis import plotting, results
-    from vinepaper.profiles import PIPELINE_ALGOS
 
     assert plotting.agent_label("sac_nomem") == "SAC (memory removed)" == vocabulary.label("sac_nomem")
     assert plotting.agent_label("unknown_agent") == "UNKNOWN_AGENT"
     assert plotting.AGENT_COLORS["sac"] == "C0" and "sac_ff" not in plotting.AGENT_COLORS  # the default cycle
-    assert results.KNOWN_ALGOS == vocabulary.ALGOS and PIPELINE_ALGOS == vocabulary.PIPELINE_ALGOS
+    assert results.known_algos() == vocabulary.ALGOS
     colours = [c for c in vocabulary.colours().values()]
     assert len(colours) == len(set(colours))  # no two methods share a colour
     with pytest.raises(ValueError, match="family"):

@@ -63,6 +63,8 @@ class RunId:
     seed: int
 
     SEPARATOR: ClassVar[str] = "-seed"
+    #: The learning-curve figure's file stem (notebook 04 writes it; the site and the captions read it)
+    FIGURE_STEM: ClassVar[str] = "04_train_{profile}_{algo}_seed{seed}"
     #: A run directory's name as the pipeline's (Snakemake's) wildcards
     WILDCARDS: ClassVar[str] = "{algo}" + SEPARATOR + "{seed}"
 
@@ -78,6 +80,11 @@ class RunId:
         from vinepaper.vocabulary import label
 
         return f"{label(self.algo)}, seed {self.seed}"
+
+    @property
+    def figure_stem(self) -> str:
+        """The stem of the run's learning-curve figure (:data:`FIGURE_STEM`), e.g. ``"04_train_quick_sac_seed3"``."""
+        return self.FIGURE_STEM.format(profile=self.profile, algo=self.algo, seed=self.seed)
 
     @property
     def flags(self) -> str:

@@ -13,9 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vinepaper import paths
+from vinepaper import paths, vocabulary
 from vinepaper.config import ConfigError, from_dict
-from vinepaper.vocabulary import PIPELINE_ALGOS  # noqa: F401  (the pipeline's agents, in table order; re-exported)
 
 PROFILES_FILE = paths.DATA / "profiles.json"
 
@@ -118,8 +117,9 @@ class Profile:
 
     @property
     def pipeline_algos(self) -> list[str]:
-        """The agents the pipeline runs by default: those of :data:`PIPELINE_ALGOS` this profile has budgets for."""
-        return [a for a in PIPELINE_ALGOS if a in self.algos]
+        """The agents the pipeline runs by default: those of :data:`vinepaper.vocabulary.PIPELINE_ALGOS` this profile
+        has budgets for."""
+        return [a for a in vocabulary.PIPELINE_ALGOS if a in self.algos]
 
     def seeds_for(self, algo: str) -> list[int]:
         """The seeds the pipeline trains and evaluates for ``algo``: its budget's own, else the profile's."""
@@ -172,6 +172,9 @@ def load_profile(name: str, path: str | Path = PROFILES_FILE) -> Profile:
     algos = raw.pop("algos", None)
     if not isinstance(algos, dict):
         raise ConfigError(f"{where}: 'algos' must map algorithm names to budgets")
+    from vinepaper.agents.registry import registered_budgets
+
+    algos = {**registered_budgets(name), **algos}  # a registered agent's budget, unless the profile gives its own
     raw["algos"] = {a: from_dict(Budget, b, where=f"{where}.algos.{a}") for a, b in algos.items()}
     if "seeds" in raw and isinstance(raw["seeds"], list):
         raw["seeds"] = tuple(raw["seeds"])

@@ -6,9 +6,11 @@ figures, its family, whether it is in the paper's comparison, and whether the pi
 order of :data:`TERMS` is the order of every table and legend. Plain data, importing nothing else of vinepaper (nor
 torch), so that :mod:`vinepaper.analysis`, the command line and the pipeline read it cheaply.
 
-A new agent is one :class:`Term` here and one ``AgentSpec`` in :mod:`vinepaper.agents.registry` (a test checks the
-two name the same agents); a new planner is one :class:`Term` and one entry of :mod:`vinepaper.planners`'s registry;
-a new agent-free controller one :class:`Term` and one registration in :mod:`vinepaper.experiments.controllers`.
+vinepaper's own agents are one :class:`Term` here and one ``AgentSpec`` in :mod:`vinepaper.agents.registry` (a test
+checks the two name the same agents); an agent of one's own is one call,
+:func:`vinepaper.agents.registry.register_agent`, which adds both (:func:`register`). A new planner is one
+:class:`Term` and one entry of :mod:`vinepaper.planners`'s registry; a new agent-free controller one :class:`Term` and
+one registration in :mod:`vinepaper.experiments.controllers`.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ TERMS: tuple[Term, ...] = (
     Term("mppi", "W-A* + MPPI", "controller", False, "C7"),
 )
 BY_NAME = {t.name: t for t in TERMS}
+_OWN = frozenset(BY_NAME)
 if len(BY_NAME) != len(TERMS):  # pragma: no cover - a duplicate is a typo in the table above
     raise RuntimeError("vinepaper.vocabulary: a name appears twice in TERMS")
 
@@ -83,6 +86,37 @@ PIPELINE_ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and t.pipeli
 #: vinepaper's own agent-free controllers of the benchmark, in table order (registered by
 #: :mod:`vinepaper.experiments.controllers`).
 CONTROLLERS = tuple(t.name for t in TERMS if t.family == "controller")
+
+
+def register(t: Term) -> None:
+    """Add ``t`` (a name not yet in :data:`TERMS`) to the table, after the others: every table, legend and list that
+    reads the vocabulary when it is drawn, and :data:`ALGOS` (and :data:`PIPELINE_ALGOS` where ``t.pipeline``) for
+    an agent, then name it. (vinepaper's own terms are the table above; this is for one's own agents.)"""
+    global TERMS, ALGOS, PIPELINE_ALGOS
+    if not isinstance(t, Term):
+        raise TypeError(f"register a vinepaper.vocabulary.Term, got {type(t).__name__}")
+    if t.name in BY_NAME:
+        raise ValueError(f"{t.name!r} is already in the vocabulary (as {BY_NAME[t.name].label!r}): choose a new name")
+    TERMS = (*TERMS, t)
+    BY_NAME[t.name] = t
+    ALGOS = tuple(x.name for x in TERMS if x.family == "agent" and "@" not in x.name)
+    PIPELINE_ALGOS = tuple(x.name for x in TERMS if x.family == "agent" and x.pipeline)
+
+
+def unregister(name: str) -> None:
+    """Remove a term :func:`register` added (a test's, say); vinepaper's own stay."""
+    global TERMS, ALGOS, PIPELINE_ALGOS
+    if name in _OWN:
+        raise ValueError(f"{name!r} is one of vinepaper's own terms and stays")
+    TERMS = tuple(t for t in TERMS if t.name != name)
+    BY_NAME.pop(name, None)
+    ALGOS = tuple(x for x in ALGOS if x != name)
+    PIPELINE_ALGOS = tuple(x for x in PIPELINE_ALGOS if x != name)
+
+
+def agent_colours() -> dict[str, str]:
+    """Every agent with a fixed colour -> its colour (a registered one's included)."""
+    return {t.name: t.colour for t in TERMS if t.family == "agent" and t.colour is not None}
 
 
 def term(name: str) -> Term | None:

@@ -58,6 +58,7 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     policy_kwargs = {**_plain(spec.policy_kwargs), "activation_fn": act}
     model = cls(spec.policy, env, policy_kwargs=policy_kwargs, seed=seed, device=device,
                 tensorboard_log=tensorboard_log, verbose=0, **kw)
+    model.algo = spec.name  # what its files record (two agents may share an SB3 class: sac_ff and a registered one)
     if spec.path is not None:  # how its actions become torques: what its policy file records
         model.path_settings = path_settings(algo, hyper)
     return spec.setup_learner(model)

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import re
 
-#: ``file-name pattern -> caption``; a pattern may hold ``{algo}`` and ``{seed}`` (one training run's figure).
+from vinepaper.paths import RunId
+
+#: ``file-name pattern -> caption``; a pattern may hold ``{profile}``, ``{algo}`` and ``{seed}`` (one training run's
+#: figure).
 CAPTIONS = {
     "01_traction_saturation": "Track force against commanded motor torque: the friction limit saturates it (eqs. 1-2).",
     "01_step_responses": "Step responses of forward speed v and yaw rate ω to constant torques (eq. 3).",
@@ -19,7 +22,7 @@ CAPTIONS = {
     "03_planned_routes": "Every classical planner's route on both test scenarios.",
     "03_executed_routes": "The routes the robot drives when the pure-pursuit tracker executes each plan.",
     "03_query_cost": "What a query costs each planner as the route grows.",
-    "04_train_{profile}_{algo}_seed{seed}": "Learning curve of one training run: episode return and periodic "
+    RunId.FIGURE_STEM: "Learning curve of one training run: episode return and periodic "
                                              "training-route success.",
     "fig1_map": "Fig. 1: the aerial passability map with the training segments and the test crops.",
     "fig2_window_hitbox": "Fig. 2: the robot's 20 x 20 local window and its 5 x 5 hitbox.",

@@ -3,6 +3,8 @@ its map come from :mod:`vinepaper.sim.render`.)"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from vinepaper import vocabulary
@@ -159,9 +161,22 @@ def plot_counts(counts: dict, *, ax=None, order=None, color="C0"):
 
 
 # ------------------------------------------------------------------------------------------ results plots
-#: Figure colours and table names of the agents, from the one table of them (:mod:`vinepaper.vocabulary`).
-AGENT_COLORS = {t.name: t.colour for t in vocabulary.TERMS if t.family == "agent" and t.colour is not None}
-AGENT_LABELS = {t.name: t.label for t in vocabulary.TERMS if t.family == "agent"}
+class _AgentColours(Mapping):
+    """The agents' figure colours, read from the one table of them (:func:`vinepaper.vocabulary.agent_colours`) when
+    asked, so an agent registered after this module was imported has its colour too."""
+
+    def __getitem__(self, name: str) -> str:
+        return vocabulary.agent_colours()[name]
+
+    def __iter__(self):
+        return iter(vocabulary.agent_colours())
+
+    def __len__(self) -> int:
+        return len(vocabulary.agent_colours())
+
+
+#: agent -> figure colour (agents without one take the default cycle)
+AGENT_COLORS = _AgentColours()
 
 
 def agent_label(algo: str) -> str:

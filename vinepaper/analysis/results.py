@@ -33,10 +33,10 @@ from vinepaper.analysis.learning import (  # noqa: F401  (so have the learning s
 from vinepaper.analysis.paper import paper_entry, paper_value
 from vinepaper.analysis.plotting import agent_label
 from vinepaper.analysis.runs import (  # noqa: F401  (and the run discovery)
-    KNOWN_ALGOS,
     _pairs,
     discover,
     evaluated,
+    known_algos,
     read_episodes,
     run_name,
     run_path,

@@ -8,9 +8,11 @@ from pathlib import Path
 
 from vinepaper import vocabulary
 
-#: Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations
-#: (:data:`vinepaper.vocabulary.ALGOS`).
-KNOWN_ALGOS = vocabulary.ALGOS
+
+def known_algos() -> tuple[str, ...]:
+    """Every agent notebook 06 knows, in the order of its tables: the paper's three, the TD3 variant, the ablations
+    and any registered one (:data:`vinepaper.vocabulary.ALGOS`, read now)."""
+    return vocabulary.ALGOS
 
 
 def run_name(algo: str, seed: int) -> str:
@@ -74,7 +76,7 @@ def discover(profile: str, runs_dir=None, algos=None, seeds=None, beside=()):
         roots = [paths.RUNS / profile, paths.PRETRAINED / profile]
     found = None
     for root in roots:
-        have = {a: evaluated(root, a) for a in (algos or KNOWN_ALGOS)}
+        have = {a: evaluated(root, a) for a in (algos or known_algos())}
         if any(have.values()):
             found = root, have
             break
@@ -83,7 +85,7 @@ def discover(profile: str, runs_dir=None, algos=None, seeds=None, beside=()):
             f"no evaluated runs of profile {profile!r} in {' or '.join(str(r) for r in roots)}: run notebooks 04 and "
             f"05 (or `vinepaper results --profile {profile}`), or pick a profile with committed runs (quick)")
     root, have = found
-    algos = list(algos) if algos is not None else [a for a in KNOWN_ALGOS if have[a]]
+    algos = list(algos) if algos is not None else [a for a in known_algos() if have[a]]
     seed_map = seed_sets(algos, seeds) if seeds is not None else {a: have[a] for a in algos}
     where = "committed pretrained runs" if root == paths.PRETRAINED / profile else "runs"
     note = f"{where} in {root}: " + ", ".join(f"{a} seeds {seed_map[a]}" for a in algos)

@@ -21,7 +21,6 @@ from pathlib import Path
 
 from vinepaper import paths
 from vinepaper.io import atomic_write
-from vinepaper.profiles import PIPELINE_ALGOS  # noqa: F401 (the pipeline's default agents, re-exported)
 
 NOTEBOOKS = ("01_robot_model", "02_mdp", "03_baselines", "04_train", "05_evaluate", "06_results",
              "07_generalisation", "08_beyond")

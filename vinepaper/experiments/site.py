@@ -91,9 +91,9 @@ def seeds_of(notebooks_dir) -> dict[str, list[int]]:
         except ValueError:  # not a training notebook's name
             continue
         out.setdefault(rid.algo, []).append(rid.seed)
-    from vinepaper.analysis.results import KNOWN_ALGOS
+    from vinepaper.analysis.runs import known_algos
 
-    order = {a: i for i, a in enumerate(KNOWN_ALGOS)}
+    order = {a: i for i, a in enumerate(known_algos())}
     return {a: sorted(out[a]) for a in sorted(out, key=lambda a: (order.get(a, len(order)), a))}
 
 
@@ -162,8 +162,8 @@ def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
         facts += [f"best success on the training routes: {summary['best_success']}"] if "best_success" in summary \
             else []
         parts.append(f"<p>{html.escape(' · '.join(facts))}</p>" if facts else "")
-        fig = next(iter(sorted(figures_dir.glob(f"04_train_*_{algo}_seed{seed}.png"))), None)
-        if fig is not None:
+        fig = figures_dir / f"{rid.figure_stem}.png"
+        if fig.exists():
             parts.append(f'<figure><img src="../figures/{html.escape(fig.name)}" alt="learning curve" '
                          f'loading="lazy"><figcaption>{html.escape(fig.name)}</figcaption></figure>')
         rows = ev.get("rows") or []
