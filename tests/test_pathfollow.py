@@ -144,8 +144,9 @@ def test_a_path_policy_drives_through_the_one_episode_loop_and_a_zero_residual_f
 
 def test_path_agents_are_registered_built_on_their_env_and_their_policy_file_says_how_they_act(tmp_path):
     from vinepaper.agents import load_policy, make_agent, save_policy
+    from vinepaper.agents.hyper import check_hyper
     from vinepaper.agents.pathfollow import PathPolicy, PathVecEnv
-    from vinepaper.agents.registry import agent_spec, check_hyper, path_settings
+    from vinepaper.agents.registry import agent_spec, path_settings
     from vinepaper.agents.savefile import SaveFileError
     from vinepaper.agents.vecenv import VineyardVecEnv
     from vinepaper.config import ConfigError

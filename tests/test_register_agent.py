@@ -22,6 +22,7 @@ def wide():
 
 
 def test_one_call_names_builds_and_budgets_a_new_agent(wide, capsys):
+    from vinepaper.agents.hyper import check_hyper
     from vinepaper.analysis import plotting, results
     from vinepaper.config import ConfigError
     from vinepaper.experiments import cli
@@ -34,9 +35,9 @@ def test_one_call_names_builds_and_budgets_a_new_agent(wide, capsys):
     assert smoke.budget("sac_wide").total_timesteps == 300 and "sac_wide" not in smoke.pipeline_algos
     with pytest.raises(ConfigError, match="no budget"):
         load_profile("quick").budget("sac_wide")
-    registry.check_hyper("sac_wide", {"learning_starts": 50})
+    check_hyper("sac_wide", {"learning_starts": 50})
     with pytest.raises(ConfigError, match="no hyperparameter"):
-        registry.check_hyper("sac_wide", {"learning_sarts": 50})
+        check_hyper("sac_wide", {"learning_sarts": 50})
     with pytest.raises(SystemExit):
         cli.main(["train", "--help"])
     assert "sac_wide" in capsys.readouterr().out  # the command line's list of agents

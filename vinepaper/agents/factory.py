@@ -6,15 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from vinepaper.agents.registry import (
-    ENV_HYPER,
-    OffPolicyConfig,
-    _activation,
-    _check_sb3_hyper,
-    _plain,
-    agent_spec,
-    path_settings,
-)
+from vinepaper.agents.hyper import _activation, _check_sb3_hyper
+from vinepaper.agents.registry import ENV_HYPER, OffPolicyConfig, _plain, agent_spec, path_settings
 
 
 def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int = 0, device: str = "auto",

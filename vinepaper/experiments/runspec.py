@@ -9,7 +9,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from vinepaper import paths
-from vinepaper.agents.registry import check_algo, check_hyper
+from vinepaper.agents.hyper import check_hyper
+from vinepaper.agents.registry import check_algo
 
 
 @dataclass(frozen=True)
