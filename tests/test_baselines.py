@@ -39,14 +39,29 @@ def test_executed_baselines_follow_the_test_protocol(scenario):
     q = ex.torques / mdp.TORQUE_QUANTUM  # the torques an agent's would be: clipped and rounded
     np.testing.assert_allclose(q, np.round(q), atol=1e-9)
     assert np.abs(ex.torques).max() <= mdp.MDPParams().action_limit
-    if ex.reached:  # every waypoint passed within the acceptance radius, in order
-        t = 0
-        for wp in scenario.waypoints_m[1:]:
-            d = np.hypot(*(ex.points[t:] - wp).T)
-            assert d.min() < mdp.MDPParams().goal_radius + 1e-9
-            t += int(np.argmax(d < mdp.MDPParams().goal_radius + 1e-9))
-    assert ex.end_reason in {"goal", "step_limit", "off_map", "non_finite"}
-    assert wa.row()["exec_end_reason"] == ex.end_reason and len(ex.cross_track) == len(ex.states)
+    # this route has a corner the tracker cut by 0.5 m when it followed the whole plan at once, leaving waypoint 2
+    # active until the step limit; leg by leg it aims at every waypoint, and finishes
+    assert ex.reached and ex.end_reason == "goal" and len(ex.torques) < 1000
+    radius, t = mdp.MDPParams().reward.goal_radius, 0
+    for wp in scenario.waypoints_m[1:]:  # every waypoint passed within the acceptance radius, in order
+        d = np.hypot(*(ex.points[t:] - wp).T)
+        assert d.min() < radius
+        t += int(np.argmax(d < radius))
+    assert wa.row()["exec_end_reason"] == "goal" and len(ex.cross_track) == len(ex.states)
+
+
+def test_one_path_over_several_legs_is_followed_without_a_restart(scenario):
+    """follow_paths keeps one controller for a whole multi-waypoint chain; follow_legs restarts it at each
+    waypoint (and insists on one path per leg)."""
+    from vinepaper.experiments.controllers import CONTROLLERS
+
+    (run,) = baselines.run_baselines(scenario, planners=("weighted_astar",))
+    whole, _ = baselines.follow_paths(CONTROLLERS["tracker"].start, [run.plan.points], scenario.map.grid,
+                                      [scenario.waypoints_m])
+    assert (whole[0].reached == -1).any()  # it cuts past a waypoint, which then stays active
+    with pytest.raises(ValueError, match="a path per leg"):
+        baselines.follow_legs(CONTROLLERS["tracker"].start, [[run.plan.points] * 2], scenario.map.grid,
+                              [scenario.waypoints_m])
 
 
 def test_follow_paths_keeps_each_controller_for_its_whole_chain():

@@ -69,3 +69,7 @@ def test_the_runs_page_shows_each_runs_own_learning_curve_not_another_profiles(t
     body, n = runs_page(runs, figures, tmp_path / "notebooks")
     assert n == 2 and "04_train_quick_sac_seed1.png" in body
     assert "04_train_paper_ppo_seed0" not in body  # the quick PPO run has no curve of its own here
+    elsewhere = tmp_path / "my-runs"  # runs kept in a folder not named after their profile
+    runs.rename(elsewhere)
+    body, _ = runs_page(elsewhere, figures, tmp_path / "notebooks", profile="quick")
+    assert "04_train_quick_sac_seed1.png" in body

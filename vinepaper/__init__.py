@@ -24,3 +24,9 @@ def __getattr__(name: str):
 
         return load_pretrained
     raise AttributeError(f"module 'vinepaper' has no attribute {name!r}")
+
+
+# last, with the package complete: the modules of one's own named in VINEPAPER_PLUGINS register what they add
+from vinepaper.vocabulary import load_plugins as _load_plugins  # noqa: E402
+
+_load_plugins()

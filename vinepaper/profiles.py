@@ -150,6 +150,40 @@ def _read(path: str | Path) -> dict:
     return data
 
 
+#: profile -> {algo: budget} added for agents of one's own (:func:`add_budgets`), checked when added
+_ADDED: dict[str, dict[str, dict]] = {}
+
+
+def check_budgets(algo: str, budgets, path: str | Path = PROFILES_FILE) -> dict[str, dict]:
+    """``budgets`` (``{profile: {"total_timesteps": ..., "hyper": {...}}}``) checked as :class:`Budget` s of real
+    profiles, for :func:`add_budgets`; a :class:`~vinepaper.config.ConfigError` names the problem."""
+    if not isinstance(budgets, dict) or not all(isinstance(b, dict) for b in budgets.values()):
+        raise ConfigError(f"{algo}: budgets maps profile names to budgets, e.g. {{'quick': {{'total_timesteps': "
+                          f"800000}}}}, got {budgets!r}")
+    names = profile_names(path)
+    for profile, b in budgets.items():
+        if profile not in names:
+            from vinepaper.config import did_you_mean
+
+            raise ConfigError(f"{algo}: unknown profile {profile!r}.{did_you_mean(str(profile), names)} Use one of "
+                              f"{', '.join(names)}")
+        from_dict(Budget, b, where=f"{algo}'s budget under {profile!r}")
+    return {p: dict(b) for p, b in budgets.items()}
+
+
+def add_budgets(algo: str, budgets) -> None:
+    """Give ``algo`` (an agent of one's own) a budget under each profile of ``budgets`` (:func:`check_budgets`):
+    :func:`load_profile` then lists it after the profile's own, unless the profile gives it one in the file."""
+    for profile, b in check_budgets(algo, budgets).items():
+        _ADDED.setdefault(profile, {})[algo] = b
+
+
+def remove_budgets(algo: str) -> None:
+    """Take back every budget :func:`add_budgets` gave ``algo``."""
+    for added in _ADDED.values():
+        added.pop(algo, None)
+
+
 def profile_names(path: str | Path = PROFILES_FILE) -> list[str]:
     return [k for k in _read(path) if not k.startswith("_")]
 
@@ -172,9 +206,7 @@ def load_profile(name: str, path: str | Path = PROFILES_FILE) -> Profile:
     algos = raw.pop("algos", None)
     if not isinstance(algos, dict):
         raise ConfigError(f"{where}: 'algos' must map algorithm names to budgets")
-    from vinepaper.agents.registry import registered_budgets
-
-    algos = {**registered_budgets(name), **algos}  # a registered agent's budget, unless the profile gives its own
+    algos = {**algos, **{a: b for a, b in _ADDED.get(name, {}).items() if a not in algos}}  # the file's own first
     raw["algos"] = {a: from_dict(Budget, b, where=f"{where}.algos.{a}") for a, b in algos.items()}
     if "seeds" in raw and isinstance(raw["seeds"], list):
         raw["seeds"] = tuple(raw["seeds"])

@@ -144,3 +144,31 @@ def colours() -> dict[str, str]:
 #: The profiles whose agents train on the general pool (not the paper's protocol): notebooks 07 and 08 show them
 #: beside the notebook's own, and the paper-protocol claims leave them out.
 POOL_PROFILES = ("general", "beyond")
+
+
+#: The environment variable naming modules of one's own that register agents, planners or controllers
+#: (comma-separated; :func:`load_plugins`), so that every process of a run knows them.
+PLUGINS_ENV = "VINEPAPER_PLUGINS"
+
+
+def load_plugins(names: str | None = None) -> list[str]:
+    """Import each module named in ``names`` (default: :data:`PLUGINS_ENV`'s value), comma-separated; each
+    registers what it adds when imported (:func:`vinepaper.experiments.registration.register_agent`,
+    :func:`vinepaper.planners.register_planner`, :func:`vinepaper.experiments.controllers.register_controller`).
+    ``import vinepaper`` runs it, so the command line, the pipeline's steps and the notebooks it runs, each a
+    process of its own, know them. Returns the modules imported."""
+    import importlib
+    import os
+
+    raw = os.environ.get(PLUGINS_ENV, "") if names is None else names
+    loaded = []
+    for module in (m.strip() for m in raw.split(",")):
+        if not module:
+            continue
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            raise ImportError(f"{PLUGINS_ENV} names {module!r}, which cannot be imported ({exc}): fix the name, or "
+                              f"put its folder on PYTHONPATH") from exc
+        loaded.append(module)
+    return loaded

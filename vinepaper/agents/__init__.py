@@ -13,7 +13,6 @@ import importlib
 _LAZY = {
     "ALGOS": "registry", "AGENTS": "registry", "AgentSpec": "registry", "RECURRENT": "registry",
     "OffPolicyConfig": "registry", "agent_class": "registry", "agent_spec": "registry", "load_agent": "agentfile",
-    "register_agent": "registry", "unregister_agent": "registry",
     "load_policy": ("policyfile", "read_policy"), "make_agent": "factory", "parameter_count": "factory",
     "save_policy": ("policyfile", "write_policy"),
     "RecurrentSAC": "recurrent", "RecurrentTD3": "recurrent", "RecurrentState": "recurrent",

@@ -32,6 +32,10 @@ def make_agent(algo: str, env, hyper: dict[str, Any] | None = None, *, seed: int
     if spec.networks is not None:
         from vinepaper.config import from_dict
 
+        if getattr(cls, "algo", None) != spec.name:  # its files record the class's name, and are read by it
+            raise TypeError(f"{algo}: a recurrent agent's class names its algorithm, and {spec.cls} names "
+                            f"{getattr(cls, 'algo', None)!r}: subclass it with algo = {spec.name!r}")
+
         return complete(cls(env, from_dict(OffPolicyConfig, {**spec.defaults, **hyper}), seed=seed, device=device,
                             tensorboard_log=tensorboard_log))
     act = _activation(hyper.pop("activation", "relu"))

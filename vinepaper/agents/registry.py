@@ -1,5 +1,5 @@
 """One table of every agent (:data:`AGENTS`): its class, memory, default hyperparameters and network shapes, the
-check of its name, and :func:`register_agent` for one's own. Agents are built by
+check of its name, and :func:`add_agent` for one's own. Agents are built by
 :func:`vinepaper.agents.factory.make_agent`, their hyperparameters checked by :mod:`.hyper`, and stored by
 :mod:`.agentfile` (whole agents) and :mod:`.policyfile` (policies).
 
@@ -215,66 +215,41 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
 ALGOS = tuple(AGENTS)
 RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
 _OWN = frozenset(AGENTS)
-#: profile -> {algo: budget} of the registered agents (:func:`register_agent`; ``vinepaper.profiles.load_profile``
-#: adds them to a profile that gives the agent none of its own)
-_BUDGETS: dict[str, dict[str, dict]] = {}
 
 
-def register_agent(name: str, summary: str, cls: str, *, label: str, colour: str | None = None,
-                   recurrent: bool = False, defaults: dict | None = None, pipeline: bool = False,
-                   budgets: dict[str, dict] | None = None, **spec) -> AgentSpec:
-    """An agent of one's own, in one call: its :class:`AgentSpec` (``cls``: ``"module:Class"``; ``defaults``, and
-    ``spec``'s ``policy``, ``policy_kwargs``, ``networks``, ``path``, ``learner`` as the spec's fields), its
-    :class:`~vinepaper.vocabulary.Term` (``label`` and ``colour`` in every table, figure and the command line's
-    list; ``pipeline``: the pipeline trains it by default) and ``budgets``, ``{profile: {"total_timesteps": ...,
-    "hyper": {...}}}``: what each profile trains it for (an entry of the profile's own in ``data/profiles.json``
-    wins). Training, evaluation, the benchmark, the tables and the figures then take it as one of vinepaper's own.
-
-    :raises ValueError: ``name`` is not an identifier or is taken; ``budgets`` is not a mapping of mappings.
-    :raises TypeError: ``spec`` holds something an :class:`AgentSpec` has no field for.
-    """
+def add_agent(spec: AgentSpec) -> None:
+    """Put ``spec`` (a new name) into :data:`AGENTS`, after vinepaper's own (the one-call way to add an agent, its
+    label and budgets included, is :func:`vinepaper.experiments.registration.register_agent`)."""
     global ALGOS, RECURRENT
-    from vinepaper import vocabulary
+    if not isinstance(spec, AgentSpec):
+        raise TypeError(f"add an AgentSpec, got {type(spec).__name__}")
+    if not spec.name.isidentifier() or spec.name in AGENTS:
+        raise ValueError(f"an agent's name must be a new identifier, got {spec.name!r} (taken: {', '.join(AGENTS)})")
+    AGENTS[spec.name] = spec
+    ALGOS, RECURRENT = tuple(AGENTS), frozenset(a for a, s in AGENTS.items() if s.recurrent)
 
-    if not isinstance(name, str) or not name.isidentifier() or name in AGENTS or vocabulary.term(name) is not None:
+
+def remove_agent(name: str) -> None:
+    """Take out an agent :func:`add_agent` put in (a test's, say); vinepaper's own stay."""
+    global ALGOS, RECURRENT
+    if name in _OWN:
+        raise ValueError(f"{name!r} is one of vinepaper's own agents and stays registered")
+    AGENTS.pop(name, None)
+    ALGOS, RECURRENT = tuple(AGENTS), frozenset(a for a, s in AGENTS.items() if s.recurrent)
+
+
+def make_spec(name: str, summary: str, cls: str, *, recurrent: bool = False, defaults: dict | None = None,
+              **spec) -> AgentSpec:
+    """An :class:`AgentSpec` from plain values (``cls``: ``"module:Class"``; ``spec``: its other fields), each
+    checked, for :func:`add_agent`."""
+    if not isinstance(name, str) or not name.isidentifier() or name in AGENTS:
         raise ValueError(f"an agent's name must be a new identifier, got {name!r} (taken: {', '.join(AGENTS)})")
     if ":" not in str(cls):
         raise ValueError(f"cls is the agent's class as 'module:Class' (e.g. 'stable_baselines3:SAC'), got {cls!r}")
-    budgets = dict(budgets or {})
-    if not all(isinstance(p, str) and isinstance(b, dict) for p, b in budgets.items()):
-        raise ValueError("budgets maps profile names to budgets, e.g. {'quick': {'total_timesteps': 800000}}")
     fields = set(AgentSpec.__dataclass_fields__) - {"name", "summary", "cls", "recurrent", "defaults"}
     if set(spec) - fields:
-        raise TypeError(f"register_agent: no AgentSpec field {sorted(set(spec) - fields)}; use "
-                        f"{', '.join(sorted(fields))}")
-    new = _spec(name, summary, cls, recurrent, defaults, **spec)
-    vocabulary.register(vocabulary.Term(name, label, "agent", False, colour, pipeline))
-    AGENTS[name] = new
-    ALGOS = tuple(AGENTS)
-    RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
-    for profile, budget in budgets.items():
-        _BUDGETS.setdefault(profile, {})[name] = dict(budget)
-    return new
-
-
-def unregister_agent(name: str) -> None:
-    """Remove an agent :func:`register_agent` added (a test's, say); vinepaper's own stay."""
-    global ALGOS, RECURRENT
-    from vinepaper import vocabulary
-
-    if name in _OWN:
-        raise ValueError(f"{name!r} is one of vinepaper's own agents and stays registered")
-    if AGENTS.pop(name, None) is not None:
-        vocabulary.unregister(name)
-    ALGOS = tuple(AGENTS)
-    RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
-    for budgets in _BUDGETS.values():
-        budgets.pop(name, None)
-
-
-def registered_budgets(profile: str) -> dict[str, dict]:
-    """``{algo: budget}`` the registered agents give ``profile`` (:func:`register_agent`)."""
-    return {a: dict(b) for a, b in _BUDGETS.get(profile, {}).items()}
+        raise TypeError(f"no AgentSpec field {sorted(set(spec) - fields)}; use {', '.join(sorted(fields))}")
+    return _spec(name, summary, cls, recurrent, defaults, **spec)
 
 
 def agent_spec(algo: str) -> AgentSpec:

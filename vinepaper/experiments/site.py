@@ -137,17 +137,20 @@ def _markdown(text: str) -> str:
     return mistune.create_markdown(plugins=["table"])(text)
 
 
-def runs_page(runs_dir, figures_dir, notebooks_dir) -> tuple[str, int]:
+def runs_page(runs_dir, figures_dir, notebooks_dir, profile: str | None = None) -> tuple[str, int]:
     """``(body, n)``: one section per run of ``runs_dir`` (``<algo>-seed<N>/``): its budget, its learning curve
     (``04_train_<profile>_<algo>_seed<N>.png`` from ``figures_dir``), its test-scenario outcome and what made the
     evaluation (:func:`vinepaper.provenance.short`), with links to the run's executed notebooks where the
-    pipeline executed them (a run installed from ``pretrained/`` with current results has none: nothing ran)."""
+    pipeline executed them (a run installed from ``pretrained/`` with current results has none: nothing ran).
+    ``profile``: the runs' profile (default: ``runs_dir``'s name), whose learning curves are shown."""
     from vinepaper import provenance
 
     runs_dir, figures_dir, notebooks_dir = Path(runs_dir), Path(figures_dir), Path(notebooks_dir)
     parts, n = [], 0
     for rid in RunId.runs(runs_dir):
         run = runs_dir / rid.name
+        if profile is not None:
+            rid = RunId(profile, rid.algo, rid.seed)
         algo, seed = rid.algo, str(rid.seed)
         n += 1
         cfg, ev, summary = ({} for _ in range(3))
@@ -275,7 +278,7 @@ def build_site(notebooks_dir, figures_dir, out, *, profile: str, map_source: str
                          f"{' — ' + html.escape(first) if first else ''}</li>")
         parts.append("</ul>")
     if runs_dir is not None and Path(runs_dir).is_dir():
-        body, n_runs = runs_page(runs_dir, figures_dir, notebooks_dir)
+        body, n_runs = runs_page(runs_dir, figures_dir, notebooks_dir, profile)
         if n_runs:
             (tmp / "notebooks" / "runs.html").write_text(_page(f"vinepaper runs ({profile})", stamp,
                                                                f"<h1>Every run of profile {html.escape(profile)}</h1>"

@@ -53,7 +53,8 @@ class TrackResult:
 
     :param states: ``(T + 1, 7)`` robot states, the start first.
     :param torques: ``(T, 4)`` commanded torques [N m].
-    :param reached: whether the robot came within ``goal_radius`` of the path's end.
+    :param reached: whether the run finished: for :func:`track_path`, the robot came within ``goal_radius`` of the
+        path's end; driven through the episode loop, it reached every waypoint in order (the MDP's rule).
     :param cross_track: ``(T + 1,)`` [m] distance from the robot to the path polyline.
     :param end_reason: why the run ended: ``"goal"``, ``"step_limit"``, or where the episode loop drove it
         (:func:`vinepaper.experiments.baselines.follow_paths`) any of its end reasons.
