@@ -16,22 +16,25 @@ DESCRIPTION = ("Command line: ``vinepaper results`` regenerates every notebook, 
                "pipeline);\n``vinepaper train`` trains one agent for one seed.")
 
 
-def _profile_arg(p, profiles: str, runs_dir: bool = False) -> None:
-    """The arguments several subcommands share, said once: ``--profile`` (and ``--runs-dir``)."""
+def _profile_parser(sub, name: str, profiles: str, *, runs_dir: bool = False, **kwargs):
+    """A subcommand that works on one profile's runs, with the arguments they share said once: ``--profile`` (and
+    ``--runs-dir``); ``kwargs`` go to ``add_parser`` (help, description)."""
+    p = sub.add_parser(name, **kwargs)
     p.add_argument("--profile", default="quick", help=f"{profiles}; default quick")
     if runs_dir:
         p.add_argument("--runs-dir", default=None, help="runs are under <runs-dir>/<profile>/ (default runs/)")
+    return p
 
 
 def _results_parser(sub, profiles: str) -> None:
     from vinepaper.vocabulary import PIPELINE_ALGOS
 
-    res = sub.add_parser("results", help="regenerate every notebook, figure and table (the Snakemake pipeline)",
-                         description="Run workflow/Snakefile: baselines, train[algo, seed] (or install the "
-                         "committed pretrained policies), evaluate[algo, seed], results. Only missing or "
-                         "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
-                         "slurm, -- --dry-run).")
-    _profile_arg(res, profiles)
+    res = _profile_parser(sub, "results", profiles,
+                          help="regenerate every notebook, figure and table (the Snakemake pipeline)",
+                          description="Run workflow/Snakefile: baselines, train[algo, seed] (or install the "
+                          "committed pretrained policies), evaluate[algo, seed], results. Only missing or "
+                          "out-of-date steps run. Arguments after -- go to snakemake (e.g. -- --executor "
+                          "slurm, -- --dry-run).")
     res.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto",
                      help="auto: the aerial map if it is available or can be downloaded, else synthetic")
     res.add_argument("--no-download", action="store_true", help="never try to download the aerial map")
@@ -50,8 +53,8 @@ def _results_parser(sub, profiles: str) -> None:
 
 
 def _publish_parser(sub, profiles: str) -> None:
-    pub = sub.add_parser("publish", help="copy finished runs' weights, logs and evaluations into pretrained/")
-    _profile_arg(pub, profiles, runs_dir=True)
+    pub = _profile_parser(sub, "publish", profiles, runs_dir=True,
+                          help="copy finished runs' weights, logs and evaluations into pretrained/")
     pub.add_argument("--to", default=None, help="default pretrained/ (files go to <to>/<profile>/<run>/)")
     pub.add_argument("--force", action="store_true", help="copy a run's files over a published copy of the same "
                      "policy too (by default such a run is skipped: its committed results may be newer)")
@@ -83,10 +86,10 @@ def _controllers_parser(sub, profiles: str) -> None:
 
 
 def _site_parser(sub, profiles: str) -> None:
-    st = sub.add_parser("site", help="render executed notebooks and figures into a static site (vinepaper results "
-                        "does it itself)", description="Every executed notebook as a page with its figures, "
-                        "Table 1, the findings and the figures, each page stamped with profile, map and seeds.")
-    _profile_arg(st, profiles)
+    st = _profile_parser(sub, "site", profiles, help="render executed notebooks and figures into a static site "
+                         "(vinepaper results does it itself)", description="Every executed notebook as a page with "
+                         "its figures, Table 1, the findings and the figures, each page stamped with profile, map "
+                         "and seeds.")
     st.add_argument("--map", dest="map_source", default="aerial", help="the map the results used (for the stamp)")
     st.add_argument("--seeds", default=None, help='JSON {"algo": [seeds]} for the stamp (default: the executed '
                     "training notebooks' agents and seeds)")
@@ -100,20 +103,19 @@ def _site_parser(sub, profiles: str) -> None:
 def _drive_parsers(sub, profiles: str) -> None:
     """One subcommand per table a run's policy is driven for (:mod:`vinepaper.experiments.runtables`)."""
     for t in (runtables.BENCHMARK, *runtables.REGISTRY.values()):
-        bm = sub.add_parser(t.step, help=t.help, description=t.description)
+        bm = _profile_parser(sub, t.step, profiles, runs_dir=True, help=t.help, description=t.description)
         bm.add_argument("--algo", required=True)
         bm.add_argument("--seed", type=int, required=True)
-        _profile_arg(bm, profiles, runs_dir=True)
         bm.add_argument("--map", dest="map_source", choices=MAP_CHOICES, default="auto")
 
 
 def _verify_parser(sub, profiles: str) -> None:
-    vf = sub.add_parser("verify", help="re-derive committed results from committed weights and report differences",
-                        description="Evaluate every committed run of a profile again (the test evaluation, bit for "
-                        "bit, and a sample of its benchmark legs; every leg with --all) and report per file: same, "
-                        "or the first differing field with both values. rc 0: no difference; 1: differences; "
-                        "2: missing or refused files.")
-    _profile_arg(vf, profiles)
+    vf = _profile_parser(sub, "verify", profiles,
+                         help="re-derive committed results from committed weights and report differences",
+                         description="Evaluate every committed run of a profile again (the test evaluation, bit for "
+                         "bit, and a sample of its benchmark legs; every leg with --all) and report per file: "
+                         "same, or the first differing field with both values. rc 0: no difference; 1: "
+                         "differences; 2: missing or refused files.")
     vf.add_argument("--all", dest="all_legs", action="store_true", help="drive every benchmark leg, not a sample")
     vf.add_argument("--runs", default=None, help="comma-separated run names (e.g. sac-seed0,ppo-seed3); default all")
     vf.add_argument("--no-benchmark", action="store_true", help="check the test evaluations only")
