@@ -8,7 +8,7 @@ torch), so that :mod:`vinepaper.analysis`, the command line and the pipeline rea
 
 vinepaper's own agents are one :class:`Term` here and one ``AgentSpec`` in :mod:`vinepaper.agents.registry` (a test
 checks the two name the same agents); an agent of one's own is one call,
-:func:`vinepaper.agents.registry.register_agent`, which adds both (:func:`register`). A new planner is one
+:func:`vinepaper.experiments.registration.register_agent`, which adds both (:func:`register`). A new planner is one
 :class:`Term` and one entry of :mod:`vinepaper.planners`'s registry; a new agent-free controller one :class:`Term` and
 one registration in :mod:`vinepaper.experiments.controllers`.
 """
@@ -77,12 +77,17 @@ _OWN = frozenset(BY_NAME)
 if len(BY_NAME) != len(TERMS):  # pragma: no cover - a duplicate is a typo in the table above
     raise RuntimeError("vinepaper.vocabulary: a name appears twice in TERMS")
 
-#: The agents trained under their own profile (``algo`` names), in table order.
-ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and "@" not in t.name)
+def _agent_lists(terms) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(ALGOS, PIPELINE_ALGOS)`` of ``terms``: the agents under their own profile, and those the pipeline trains."""
+    agents = [t for t in terms if t.family == "agent" and "@" not in t.name]
+    return tuple(t.name for t in agents), tuple(t.name for t in terms if t.family == "agent" and t.pipeline)
+
+
+#: The agents trained under their own profile (``algo`` names), in table order; and (:data:`PIPELINE_ALGOS`) those
+#: the pipeline trains by default, in table order (those a profile has budgets for).
+ALGOS, PIPELINE_ALGOS = _agent_lists(TERMS)
 #: The paper's own agents (its Table 1's columns, the claims' subjects), in table order.
 PAPER_AGENTS = tuple(t.name for t in TERMS if t.family == "agent" and t.paper and "@" not in t.name)
-#: The agents the pipeline trains by default, in table order (those a profile has budgets for).
-PIPELINE_ALGOS = tuple(t.name for t in TERMS if t.family == "agent" and t.pipeline)
 #: vinepaper's own agent-free controllers of the benchmark, in table order (registered by
 #: :mod:`vinepaper.experiments.controllers`).
 CONTROLLERS = tuple(t.name for t in TERMS if t.family == "controller")
@@ -99,8 +104,7 @@ def register(t: Term) -> None:
         raise ValueError(f"{t.name!r} is already in the vocabulary (as {BY_NAME[t.name].label!r}): choose a new name")
     TERMS = (*TERMS, t)
     BY_NAME[t.name] = t
-    ALGOS = tuple(x.name for x in TERMS if x.family == "agent" and "@" not in x.name)
-    PIPELINE_ALGOS = tuple(x.name for x in TERMS if x.family == "agent" and x.pipeline)
+    ALGOS, PIPELINE_ALGOS = _agent_lists(TERMS)
 
 
 def unregister(name: str) -> None:
@@ -110,8 +114,7 @@ def unregister(name: str) -> None:
         raise ValueError(f"{name!r} is one of vinepaper's own terms and stays")
     TERMS = tuple(t for t in TERMS if t.name != name)
     BY_NAME.pop(name, None)
-    ALGOS = tuple(x for x in ALGOS if x != name)
-    PIPELINE_ALGOS = tuple(x for x in PIPELINE_ALGOS if x != name)
+    ALGOS, PIPELINE_ALGOS = _agent_lists(TERMS)
 
 
 def agent_colours() -> dict[str, str]:

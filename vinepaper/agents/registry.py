@@ -212,38 +212,42 @@ AGENTS: dict[str, AgentSpec] = {s.name: s for s in (
           "vinepaper.agents.residual:PathSAC", False, _OFF, policy="MlpPolicy",
           policy_kwargs={"net_arch": [256, 256]}, path="path"),
 )}
-ALGOS = tuple(AGENTS)
-RECURRENT = frozenset(a for a, s in AGENTS.items() if s.recurrent)
 _OWN = frozenset(AGENTS)
+
+
+def _lists() -> tuple[tuple[str, ...], frozenset[str]]:
+    """``(ALGOS, RECURRENT)`` as :data:`AGENTS` holds them now: every name, and those with a recurrent state."""
+    return tuple(AGENTS), frozenset(a for a, s in AGENTS.items() if s.recurrent)
+
+
+ALGOS, RECURRENT = _lists()
 
 
 def add_agent(spec: AgentSpec) -> None:
     """Put ``spec`` (a new name) into :data:`AGENTS`, after vinepaper's own (the one-call way to add an agent, its
     label and budgets included, is :func:`vinepaper.experiments.registration.register_agent`)."""
-    global ALGOS, RECURRENT
     if not isinstance(spec, AgentSpec):
         raise TypeError(f"add an AgentSpec, got {type(spec).__name__}")
-    if not spec.name.isidentifier() or spec.name in AGENTS:
+    if not isinstance(spec.name, str) or not spec.name.isidentifier() or spec.name in AGENTS:
         raise ValueError(f"an agent's name must be a new identifier, got {spec.name!r} (taken: {', '.join(AGENTS)})")
+    global ALGOS, RECURRENT
     AGENTS[spec.name] = spec
-    ALGOS, RECURRENT = tuple(AGENTS), frozenset(a for a, s in AGENTS.items() if s.recurrent)
+    ALGOS, RECURRENT = _lists()
 
 
 def remove_agent(name: str) -> None:
     """Take out an agent :func:`add_agent` put in (a test's, say); vinepaper's own stay."""
-    global ALGOS, RECURRENT
     if name in _OWN:
         raise ValueError(f"{name!r} is one of vinepaper's own agents and stays registered")
+    global ALGOS, RECURRENT
     AGENTS.pop(name, None)
-    ALGOS, RECURRENT = tuple(AGENTS), frozenset(a for a, s in AGENTS.items() if s.recurrent)
+    ALGOS, RECURRENT = _lists()
 
 
 def make_spec(name: str, summary: str, cls: str, *, recurrent: bool = False, defaults: dict | None = None,
               **spec) -> AgentSpec:
     """An :class:`AgentSpec` from plain values (``cls``: ``"module:Class"``; ``spec``: its other fields), each
-    checked, for :func:`add_agent`."""
-    if not isinstance(name, str) or not name.isidentifier() or name in AGENTS:
-        raise ValueError(f"an agent's name must be a new identifier, got {name!r} (taken: {', '.join(AGENTS)})")
+    checked (its name by :func:`add_agent`), for :func:`add_agent`."""
     if ":" not in str(cls):
         raise ValueError(f"cls is the agent's class as 'module:Class' (e.g. 'stable_baselines3:SAC'), got {cls!r}")
     fields = set(AgentSpec.__dataclass_fields__) - {"name", "summary", "cls", "recurrent", "defaults"}

@@ -115,8 +115,8 @@ def _controllers(args, extra) -> int:
     from vinepaper.sim.world import World
 
     try:
-        if args.name not in controllers.committed():
-            committed = controllers.committed()
+        committed = controllers.committed()
+        if args.name not in committed:
             raise ValueError(f"unknown committed controller {args.name!r}.{did_you_mean(args.name, committed)} Use "
                              f"one of {', '.join(committed)} (the others are driven where they are shown)")
         world = World("aerial")
