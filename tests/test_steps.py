@@ -251,6 +251,14 @@ def test_the_committed_controller_tables_are_current_with_this_code():
         assert set(t["bench_id"]) == {eb.bench_id()} and set(t["map"]) == {"aerial"}, f.name
     bench = pd.read_csv(tables["benchmark"], dtype={"scenario": str})
     assert set(bench["settings"]) == {json.dumps(controllers.mppi_settings(), sort_keys=True)}
+
+
+def test_the_committed_controller_benchmark_covers_every_leg(aerial_path):
+    """MPPI's committed benchmark table has a row for every benchmark leg (the legs are cut from the aerial map)."""
+    from vinepaper.experiments import benchmark as eb
+    from vinepaper.experiments import controllers
+
+    bench = pd.read_csv(controllers.table_file("mppi", "benchmark"), dtype={"scenario": str})
     assert len(bench) == sum(sc.n_legs for sc in eb.scenarios_for(_aerial_world()))
 
 
